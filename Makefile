@@ -1,0 +1,24 @@
+# Set-up is two commands on a fresh clone: `make repro` and `make test`.
+# Each creates the virtual environment in .venv/ when it is missing or stale.
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+# dvc.yaml's commands call `python`: the environment's, whether or not it is activated.
+export PATH := $(CURDIR)/$(BIN):$(PATH)
+
+.PHONY: repro test bench
+
+$(BIN)/.installed: pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e .
+	touch $@
+
+repro: $(BIN)/.installed
+	$(BIN)/dvc repro
+
+test: $(BIN)/.installed
+	$(BIN)/python -m pytest
+
+bench: $(BIN)/.installed
+	$(BIN)/python benchmarks/synth_speed.py

@@ -1,0 +1,71 @@
+"""The one frame type that every stage consumes, whatever the data source."""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics of the colour/depth image, in pixels."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    def backproject(self, u: np.ndarray, v: np.ndarray, z_m: np.ndarray) -> np.ndarray:
+        """Camera-frame points (N, 3) in metres from pixel coordinates and depth.
+
+        The camera frame is x right, y down, z forward: `x = z/fx*(u-cx)`, `y = z/fy*(v-cy)`.
+        """
+        z = np.asarray(z_m, dtype=np.float64)
+        x = z / self.fx * (np.asarray(u, dtype=np.float64) - self.cx)
+        y = z / self.fy * (np.asarray(v, dtype=np.float64) - self.cy)
+        return np.stack([x, y, z], axis=-1)
+
+    def project(self, points_cam_m: np.ndarray) -> np.ndarray:
+        """Pixel coordinates (N, 2) as (u, v) of camera-frame points (N, 3) in metres."""
+        p = np.asarray(points_cam_m, dtype=np.float64)
+        u = self.fx * p[:, 0] / p[:, 2] + self.cx
+        v = self.fy * p[:, 1] / p[:, 2] + self.cy
+        return np.stack([u, v], axis=-1)
+
+
+@dataclass(frozen=True)
+class Instance:
+    """One ground-truth object instance of a frame."""
+
+    instance_id: int
+    mask: np.ndarray  # (H, W) bool, the visible pixels of the instance
+    visible_fraction: float | None  # visible share of the full silhouette in [0, 1]; None when unknown
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One RGB-D frame with optional ground truth.
+
+    Depth is in metres along the optical axis (z), float32, with NaN where the sensor
+    gave no depth. `instances` is None when the source has no ground-truth segmentation
+    (an empty tuple means ground truth exists and the frame has no object).
+    """
+
+    frame_id: str
+    rgb: np.ndarray  # (H, W, 3) uint8, RGB order
+    depth_m: np.ndarray  # (H, W) float32 metres, NaN = no depth
+    intrinsics: Intrinsics
+    instances: tuple[Instance, ...] | None
+    source: Path  # file or folder the frame was read from
+    depth_gt_m: np.ndarray | None = None  # (H, W) float32 metres, ideal depth when the source has it
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(H, W) in pixels."""
+        return self.depth_m.shape  # type: ignore[return-value]
+
+    @property
+    def has_ground_truth(self) -> bool:
+        return self.instances is not None

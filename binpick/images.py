@@ -1,0 +1,83 @@
+"""Reading and writing PNG images with checks that name the file on failure."""
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from binpick.errors import DatasetError
+
+PNG_SUFFIX = ".png"
+
+
+def read_png(path: Path, expected_dtype: type | tuple[type, ...] | None = None) -> np.ndarray:
+    """Read a PNG as stored (no conversion): (H, W) or (H, W, C) in file channel order.
+
+    Raises DatasetError naming the file when it is missing, not a decodable image, or
+    not of `expected_dtype`.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(path, "file not found")
+    data = np.fromfile(path, dtype=np.uint8)
+    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    if image is None:
+        raise DatasetError(path, "not a readable PNG image (corrupt, truncated or empty file)")
+    if expected_dtype is not None:
+        allowed = expected_dtype if isinstance(expected_dtype, tuple) else (expected_dtype,)
+        if image.dtype not in [np.dtype(t) for t in allowed]:
+            names = " or ".join(np.dtype(t).name for t in allowed)
+            raise DatasetError(path, f"expected a {names} image, got {image.dtype.name} with shape {image.shape}")
+    return image
+
+
+def read_rgb(path: Path) -> np.ndarray:
+    """An 8-bit colour or single-channel intensity PNG as (H, W, 3) uint8 RGB."""
+    image = read_png(path, np.uint8)
+    if image.ndim == 2:
+        return np.repeat(image[:, :, None], 3, axis=2)
+    if image.shape[2] == 4:
+        return cv2.cvtColor(image, cv2.COLOR_BGRA2RGB)
+    if image.shape[2] == 3:
+        return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+    raise DatasetError(path, f"expected 1, 3 or 4 channels, got {image.shape[2]}")
+
+
+def read_single_channel(path: Path, expected_dtype: type | tuple[type, ...]) -> np.ndarray:
+    """A single-channel PNG (H, W) of the expected integer type."""
+    image = read_png(path, expected_dtype)
+    if image.ndim != 2:
+        raise DatasetError(path, f"expected a single-channel image, got shape {image.shape}")
+    return image
+
+
+def write_png(path: Path, image: np.ndarray) -> None:
+    """Write (H, W) or (H, W, 3) RGB uint8/uint16 as PNG, creating parent folders."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if image.ndim == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+    if not cv2.imwrite(str(path), image):
+        raise OSError(f"{path}: could not write PNG")
+
+
+def find_by_stem(folder: Path, stem: str) -> Path | None:
+    """The PNG in `folder` named `stem` with any case of the .png extension, or None."""
+    for candidate in (folder / f"{stem}.PNG", folder / f"{stem}.png"):
+        if candidate.is_file():
+            return candidate
+    matches = [p for p in folder.glob(f"{stem}.*") if p.suffix.lower() == PNG_SUFFIX]
+    return matches[0] if matches else None
+
+
+def png_stems(folder: Path) -> list[str]:
+    """Sorted stems of the PNG files in `folder` (extension case-insensitive)."""
+    return sorted(p.stem for p in folder.iterdir() if p.is_file() and p.suffix.lower() == PNG_SUFFIX)
+
+
+def read_depth_png(path: Path) -> np.ndarray:
+    """A 16-bit single-channel depth PNG (H, W) uint16; an 8-bit one is refused (it cannot hold metric depth)."""
+    image = read_single_channel(path, (np.uint16, np.uint8))
+    if image.dtype == np.uint8:
+        raise DatasetError(path, "depth PNG is 8-bit; depth must be 16-bit single-channel")
+    return image

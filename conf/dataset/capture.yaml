@@ -1,0 +1,5 @@
+# RGB-D captures as written by `python -m binpick.realsense` (intrinsics.json, color/, depth/, masks/):
+#   dataset=capture dataset.root=/path/to/captures
+name: capture
+format: capture
+root: ???

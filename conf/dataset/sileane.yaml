@@ -1,0 +1,5 @@
+# A Siléane object folder (e.g. .../brick) or single-frame folder; give its path:
+#   dataset=sileane dataset.root=/path/to/sileane/brick
+name: sileane
+format: sileane
+root: ???
