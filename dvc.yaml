@@ -29,3 +29,25 @@ stages:
       - reports/${dataset.name}/dataset_preview.png
     metrics:
       - reports/${dataset.name}/dataset_summary.json
+
+  masks:
+    # persist: the per-frame cache survives reruns; frames whose content and proposer
+    # configuration hash match are not recomputed (binpick/proposal_cache.py).
+    cmd: python stages/masks.py dataset=${dataset.name} dataset.root=${dataset.root} proposals=${proposals}
+    deps:
+      - stages/masks.py
+      - binpick/proposals.py
+      - binpick/proposal_cache.py
+      - binpick/records.py
+      - binpick/geometric.py
+      - binpick/sam_proposers.py
+      - binpick/depth.py
+      - ${dataset.root}
+    params:
+      - dataset
+      - proposals
+      - conf/proposals/${proposals}.yaml:
+    outs:
+      - data/proposals/${dataset.name}/${proposals}:
+          persist: true
+      - data/proposals/${dataset.name}/${proposals}_run.json

@@ -6,3 +6,5 @@
 dataset:
   name: synthetic_bricks
   root: data/synthetic_bricks
+# The proposal backend of the `masks` stage (conf/proposals/<name>.yaml holds its settings).
+proposals: geometric

@@ -6,6 +6,7 @@ rejected by Hydra with a message naming the key.
 """
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
@@ -30,6 +31,9 @@ class PreviewConfig:
 @dataclass
 class Config:
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    # One of the backends' schemas (GeometricConfig, SamConfig, SamPromptedConfig), picked by
+    # its `backend` key and checked by `binpick.proposals.build_proposer`.
+    proposals: Any = MISSING
     synth: SynthConfig = field(default_factory=SynthConfig)
     preview: PreviewConfig = field(default_factory=PreviewConfig)
 

@@ -4,6 +4,7 @@ defaults:
   - config_schema
   - dataset: synthetic_bricks
   - synth: default
+  - proposals: geometric
   - override hydra/job_logging: stdout
   - _self_
 

@@ -12,7 +12,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from binpick.config import Config
+from binpick.config import DatasetConfig, PreviewConfig
 from binpick.datasets import open_dataset
 from binpick.preview import dataset_summary, preview_figure
 
@@ -21,18 +21,19 @@ logger = logging.getLogger(__name__)
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> None:
-    config: Config = OmegaConf.to_object(cfg)
-    dataset = open_dataset(config.dataset)
-    out_dir = Path("reports") / config.dataset.name
+    dataset_cfg: DatasetConfig = OmegaConf.to_object(cfg.dataset)
+    preview: PreviewConfig = OmegaConf.to_object(cfg.preview)
+    dataset = open_dataset(dataset_cfg)
+    out_dir = Path("reports") / dataset_cfg.name
     out_dir.mkdir(parents=True, exist_ok=True)
     summary = dataset_summary(tqdm(dataset, total=len(dataset), desc="frames", unit="frame"))
-    summary["root"] = config.dataset.root
+    summary["root"] = dataset_cfg.root
     (out_dir / "dataset_summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    picks = np.unique(np.linspace(0, len(dataset) - 1, min(config.preview.n_frames, len(dataset))).round().astype(int))
+    picks = np.unique(np.linspace(0, len(dataset) - 1, min(preview.n_frames, len(dataset))).round().astype(int))
     frames = [dataset.load(dataset.frame_ids[i]) for i in picks]
-    figure = preview_figure(frames, f"dataset '{config.dataset.name}' ({len(dataset)} frames)")
+    figure = preview_figure(frames, f"dataset '{dataset_cfg.name}' ({len(dataset)} frames)")
     figure.savefig(out_dir / "dataset_preview.png", dpi=80)
-    logger.info("read %d frames of %s: %s; wrote %s", len(dataset), config.dataset.root, summary, out_dir)
+    logger.info("read %d frames of %s: %s; wrote %s", len(dataset), dataset_cfg.root, summary, out_dir)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,75 @@
+"""Mask metrics against ground truth (METHOD.md, "Evaluation protocol").
+
+IoU, precision `TP/(TP+FP)`, recall `TP/(TP+FN)` and F1 of a predicted mask against a
+ground-truth instance, computed on COCO RLEs with pycocotools.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pycocotools import mask as mask_utils
+
+from binpick.frame import Instance
+from binpick.records import MaskRecord, encode_mask
+
+
+@dataclass(frozen=True)
+class PairMetrics:
+    """Metrics of every (prediction, ground truth) pair, each an (N, G) array."""
+
+    iou: np.ndarray
+    precision: np.ndarray
+    recall: np.ndarray
+    f1: np.ndarray
+
+
+def pair_metrics(predicted: list[dict], predicted_area_px: np.ndarray, ground_truth: list[dict],
+                 ground_truth_area_px: np.ndarray) -> PairMetrics:
+    """Metrics of N predicted against G ground-truth masks, given as COCO RLEs and their areas in pixels.
+
+    (Areas are passed in: pycocotools 2.0.11's `area` fails on more than 255 RLEs.)
+    """
+    n, g = len(predicted), len(ground_truth)
+    if n == 0 or g == 0:
+        empty = np.zeros((n, g))
+        return PairMetrics(empty, empty, empty, empty)
+    iou = np.asarray(mask_utils.iou(predicted, ground_truth, [0] * g), dtype=np.float64).reshape(n, g)
+    area_p = np.asarray(predicted_area_px, dtype=np.float64)[:, None]
+    area_g = np.asarray(ground_truth_area_px, dtype=np.float64)[None, :]
+    intersection = iou * (area_p + area_g) / (1.0 + iou)
+    precision = np.divide(intersection, area_p, out=np.zeros_like(iou), where=area_p > 0)
+    recall = np.divide(intersection, area_g, out=np.zeros_like(iou), where=area_g > 0)
+    f1 = np.divide(2 * precision * recall, precision + recall, out=np.zeros_like(iou), where=precision + recall > 0)
+    return PairMetrics(iou, precision, recall, f1)
+
+
+def instance_rles(instances: tuple[Instance, ...]) -> list[dict]:
+    return [encode_mask(instance.mask) for instance in instances]
+
+
+@dataclass(frozen=True)
+class BestProposal:
+    """For one ground-truth instance: the proposal with the highest IoU and its metrics."""
+
+    instance_id: int
+    visible_fraction: float | None
+    proposal_index: int  # -1 when the frame has no proposal
+    iou: float
+    precision: float
+    recall: float
+    f1: float
+
+
+def best_proposal_per_instance(records: list[MaskRecord], instances: tuple[Instance, ...]) -> list[BestProposal]:
+    """Proposal quality (thesis Table 1): per ground-truth instance, the best IoU any proposal reaches."""
+    metrics = pair_metrics([r["segmentation"] for r in records], np.array([r["area"] for r in records]),
+                           instance_rles(instances), np.array([i.mask.sum() for i in instances]))
+    best = []
+    for g, instance in enumerate(instances):
+        if len(records) == 0:
+            best.append(BestProposal(instance.instance_id, instance.visible_fraction, -1, 0.0, 0.0, 0.0, 0.0))
+            continue
+        i = int(np.argmax(metrics.iou[:, g]))
+        best.append(BestProposal(instance.instance_id, instance.visible_fraction, i, float(metrics.iou[i, g]),
+                                 float(metrics.precision[i, g]), float(metrics.recall[i, g]), float(metrics.f1[i, g])))
+    return best

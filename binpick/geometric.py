@@ -1,0 +1,277 @@
+"""The weight-free `geometric` proposer: a segmentation hierarchy over RGB-D discontinuities.
+
+Per frame:
+1. An edge map `E` (H, W) in [0, 1], the largest of three cues:
+   - depth discontinuities: the depth step to a 4-neighbour, divided by `depth_jump_m`;
+   - creases: the angle between surface normals a few pixels apart, divided by
+     `crease_angle_deg`; a convex crease (a ridge towards the camera, such as a brick's
+     top-to-side edge) counts `convex_crease_weight` of a concave one (a valley, such as
+     where a brick meets the floor or another brick), since objects are convex;
+   - colour edges: the Sobel gradient of the blurred image divided by `color_contrast`,
+     times `color_edge_weight`.
+   Missing depth is filled by Navier-Stokes inpainting first (`binpick.depth`).
+2. A hierarchy: for each threshold `t` in `thresholds`, the regions are the 4-connected
+   components of `E < t`, and every remaining pixel joins its nearest region. Low
+   thresholds give object parts (faces, the floor seen through a hole), high ones whole
+   objects and merges of touching objects, walls and floor.
+3. Every region of every level whose area lies within the configured fractions of the
+   image is a candidate; near-duplicates (mask IoU above `nms_iou`, common between
+   neighbouring levels) are dropped greedily in order of `predicted_iou`.
+
+The two confidence scores mean what SAM's mean:
+- `predicted_iou` (boundary quality, [0, 1]): the mean edge strength `E` (maximum over
+  each pixel's 3x3 neighbourhood) along the region's outline, image border excluded. A
+  region whose outline runs along discontinuities all the way round scores near 1; one
+  whose outline crosses smooth surfaces scores low. A region with no outline inside the
+  image scores 0.
+- `stability_score` ([0, 1]): the IoU between the region and the region of the next
+  higher threshold that holds most of its pixels (for the highest threshold, the next
+  lower one): a region that stays the same when the threshold moves is stable, as
+  SAM's stability is the IoU of a mask binarised at two offsets of its threshold.
+"""
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from binpick.depth import inpaint_missing_depth
+from binpick.frame import Frame, Intrinsics
+from binpick.records import MaskRecord, make_record
+
+BACKEND = "geometric"
+COLOR_BLUR_PX = 1.5  # Gaussian sigma before colour gradients, pixels
+
+
+@dataclass
+class GeometricConfig:
+    backend: str = BACKEND
+    depth_jump_m: float = 0.008  # depth step between neighbours that is a full discontinuity, metres
+    depth_jump_span_px: int = 2  # widest pixel offset over which depth steps are measured
+    normal_smoothing_px: float = 2.0  # spatial sigma of the bilateral filter on depth, pixels
+    normal_step_px: int = 3  # distance of the normals compared for creases, pixels
+    crease_angle_deg: float = 45.0  # normal angle that is a full crease, degrees
+    convex_crease_weight: float = 0.5  # weight of convex creases relative to concave ones
+    color_edge_weight: float = 0.6  # weight of colour edges
+    color_contrast: float = 60.0  # Sobel gradient (8-bit units) that is a full colour edge
+    thresholds: list[float] = field(default_factory=lambda: [0.15, 0.3, 0.45, 0.55, 0.7, 0.85])
+    min_area_fraction: float = 0.0005  # smallest candidate, fraction of the image
+    max_area_fraction: float = 0.95  # largest candidate, fraction of the image
+    nms_iou: float = 0.9  # mask IoU above which the lower-quality of two candidates is dropped
+
+
+def depth_discontinuity(depth_m: np.ndarray, depth_jump_m: float, span_px: int) -> np.ndarray:
+    """(H, W) in [0, 1]: the largest depth difference across each pixel over `depth_jump_m`.
+
+    Differences are taken between the pixels k to either side, along rows and columns,
+    for k = 1..span_px, so that a step blurred over a few pixels (a sensor's missing
+    band at an object's outline, filled by inpainting) still reads as one.
+    """
+    padded = np.pad(depth_m, span_px, mode="edge")
+    h, w = depth_m.shape
+    c = span_px
+    step = np.zeros_like(depth_m)
+    for k in range(1, span_px + 1):
+        step = np.maximum(step, np.abs(padded[c:c + h, c + k:c + k + w] - padded[c:c + h, c - k:c - k + w]))
+        step = np.maximum(step, np.abs(padded[c + k:c + k + h, c:c + w] - padded[c - k:c - k + h, c:c + w]))
+    return np.clip(step / depth_jump_m, 0.0, 1.0)
+
+
+def surface_normals(depth_m: np.ndarray, intrinsics: Intrinsics, step_px: int) -> np.ndarray:
+    """Unit normals (H, W, 3) in the camera frame from central differences `step_px` apart."""
+    h, w = depth_m.shape
+    v, u = np.mgrid[0:h, 0:w]
+    points = intrinsics.backproject(u, v, depth_m).astype(np.float32)
+    padded = np.pad(points, ((step_px, step_px), (step_px, step_px), (0, 0)), mode="edge")
+    du = padded[step_px:-step_px, 2 * step_px:] - padded[step_px:-step_px, : -2 * step_px]
+    dv = padded[2 * step_px:, step_px:-step_px] - padded[: -2 * step_px, step_px:-step_px]
+    normals = np.cross(du, dv)
+    return normals / (np.linalg.norm(normals, axis=2, keepdims=True) + 1e-12)
+
+
+def crease_strength(depth_m: np.ndarray, intrinsics: Intrinsics, jumps: np.ndarray, cfg: GeometricConfig) -> np.ndarray:
+    """(H, W) in [0, 1]: normal angle across each pixel, convex creases down-weighted.
+
+    `depth_m` should be smoothed already (see `edge_map`). Pixels whose normal stencil straddles a depth discontinuity (`jumps` (H, W) bool)
+    get no crease: the discontinuity itself marks that boundary, thinly.
+    """
+    s = cfg.normal_step_px
+    smooth = depth_m
+    normals = surface_normals(smooth, intrinsics, s)
+    padded_n = np.pad(normals, ((s, s), (s, s), (0, 0)), mode="edge")
+    padded_z = np.pad(smooth, s, mode="edge")
+    strength = np.zeros(depth_m.shape, dtype=np.float32)
+    for (a_rows, a_cols), (b_rows, b_cols) in (
+        ((slice(s, -s), slice(0, -2 * s)), (slice(s, -s), slice(2 * s, None))),  # left / right
+        ((slice(0, -2 * s), slice(s, -s)), (slice(2 * s, None), slice(s, -s))),  # up / down
+    ):
+        cos = np.clip(np.sum(padded_n[a_rows, a_cols] * padded_n[b_rows, b_cols], axis=2), -1.0, 1.0)
+        angle = np.minimum(np.degrees(np.arccos(cos)) / cfg.crease_angle_deg, 1.0)
+        # Convex (ridge towards the camera): the pixel is nearer than the mean of the two sides.
+        convex = padded_z[a_rows, a_cols] + padded_z[b_rows, b_cols] - 2 * smooth > 0
+        strength = np.maximum(strength, np.where(convex, cfg.convex_crease_weight, 1.0) * angle)
+    near_jump = cv2.dilate(jumps.astype(np.uint8), np.ones((2 * s + 1, 2 * s + 1), np.uint8)) > 0
+    strength[near_jump] = 0.0
+    return np.clip(strength, 0.0, 1.0)
+
+
+def color_edges(rgb: np.ndarray, contrast: float) -> np.ndarray:
+    """(H, W) in [0, 1]: largest per-channel Sobel gradient magnitude over `contrast`."""
+    blurred = cv2.GaussianBlur(rgb, (0, 0), COLOR_BLUR_PX).astype(np.float32)
+    gx = cv2.Sobel(blurred, cv2.CV_32F, 1, 0, ksize=3) / 8
+    gy = cv2.Sobel(blurred, cv2.CV_32F, 0, 1, ksize=3) / 8
+    return np.clip(np.sqrt(gx**2 + gy**2).max(axis=2) / contrast, 0.0, 1.0)
+
+
+def edge_map(frame: Frame, cfg: GeometricConfig) -> np.ndarray:
+    """The combined edge strength (H, W) float32 in [0, 1]; all-missing depth leaves colour edges only."""
+    edges = cfg.color_edge_weight * color_edges(frame.rgb, cfg.color_contrast)
+    depth = inpaint_missing_depth(frame.depth_m)
+    if np.isfinite(depth).all():
+        # Edge-preserving smoothing: sensor noise is averaged out within a surface, steps
+        # larger than `depth_jump_m` are kept sharp.
+        depth = cv2.bilateralFilter(depth, -1, cfg.depth_jump_m, cfg.normal_smoothing_px)
+        discontinuity = depth_discontinuity(depth, cfg.depth_jump_m, cfg.depth_jump_span_px)
+        edges = np.maximum(edges, discontinuity)
+        edges = np.maximum(edges, crease_strength(depth, frame.intrinsics, discontinuity >= 1.0, cfg))
+    return edges.astype(np.float32)
+
+
+def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: np.ndarray) -> np.ndarray:
+    """Labels (H, W) int32 1..n: components of `edges < threshold` of at least `min_area_px`.
+
+    Every other pixel (edge pixels and smaller components) joins a region by OpenCV's
+    marker watershed on the colour image (`rgb` (H, W, 3) uint8): flooding from the
+    regions in order of colour difference, so that an edge band joins the side it looks
+    like (a brick's steep side face joins the brick, not the floor).
+    """
+    interior = (edges < threshold).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(interior, connectivity=4)
+    small = stats[:, cv2.CC_STAT_AREA] < min_area_px
+    small[0] = True  # label 0: the pixels at or above the threshold
+    if small.all():  # no region large enough: the whole image is one region
+        return np.ones(edges.shape, dtype=np.int32)
+    compact = np.cumsum(~small).astype(np.int32)
+    compact[small] = 0
+    markers = compact[labels]
+    cv2.watershed(np.ascontiguousarray(rgb[:, :, ::-1]), markers)
+    lines = markers <= 0  # watershed lines between regions: nearest region
+    if lines.any():
+        _, nearest = cv2.distanceTransformWithLabels(lines.astype(np.uint8), cv2.DIST_L2, 3,
+                                                     labelType=cv2.DIST_LABEL_PIXEL)
+        lut = np.zeros(nearest.max() + 1, dtype=np.int32)
+        lut[nearest[~lines]] = markers[~lines]
+        markers = lut[nearest]
+    return markers
+
+
+def boundary_quality(labels: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Per label (n + 1,) the mean of the 3x3-max edge strength along its outline; 0 with no outline."""
+    n = int(labels.max())
+    outline = np.zeros(labels.shape, dtype=bool)
+    differs_x = labels[:, 1:] != labels[:, :-1]
+    differs_y = labels[1:, :] != labels[:-1, :]
+    outline[:, 1:] |= differs_x
+    outline[:, :-1] |= differs_x
+    outline[1:, :] |= differs_y
+    outline[:-1, :] |= differs_y
+    strength = cv2.dilate(edges, np.ones((3, 3), np.uint8))
+    total = np.bincount(labels[outline], weights=strength[outline], minlength=n + 1)
+    count = np.bincount(labels[outline], minlength=n + 1)
+    return np.where(count > 0, total / np.maximum(count, 1), 0.0)
+
+
+def overlap_counts(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n_a + 1, n_b + 1) pixel counts of each pair of labels of two label images."""
+    n_b = int(b.max()) + 1
+    counts = np.bincount((a.astype(np.int64) * n_b + b).ravel(), minlength=(int(a.max()) + 1) * n_b)
+    return counts.reshape(-1, n_b)
+
+
+def outline_distance(labels: np.ndarray) -> np.ndarray:
+    """(H, W) float32 distance in pixels of each pixel to the nearest region outline."""
+    outline = cv2.morphologyEx(labels.astype(np.float32), cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)) > 0
+    return cv2.distanceTransform((~outline).astype(np.uint8), cv2.DIST_L2, 3)
+
+
+def interior_point(mask: np.ndarray, distance: np.ndarray) -> list[float]:
+    """(x, y) pixel of `mask` (H, W) farthest from any region outline."""
+    y, x = np.unravel_index(np.argmax(np.where(mask, distance, -1.0)), mask.shape)
+    return [float(x), float(y)]
+
+
+@dataclass(frozen=True)
+class Candidate:
+    level: int
+    label: int
+    area: int
+    predicted_iou: float
+    stability_score: float
+
+
+def stability_scores(levels: list[np.ndarray]) -> list[np.ndarray]:
+    """Per level, per label: IoU with the region of the next higher (last level: lower) threshold holding most of it."""
+    scores = []
+    for k, labels in enumerate(levels):
+        other = levels[k + 1] if k + 1 < len(levels) else levels[k - 1] if k > 0 else labels
+        counts = overlap_counts(labels, other)
+        best = counts.argmax(axis=1)
+        intersection = counts[np.arange(len(best)), best]
+        union = counts.sum(axis=1) + counts.sum(axis=0)[best] - intersection
+        scores.append(intersection / np.maximum(union, 1))
+    return scores
+
+
+def non_max_suppression(candidates: list[Candidate], levels: list[np.ndarray], iou_threshold: float) -> list[Candidate]:
+    """Greedy mask-IoU NMS in order of predicted_iou (exact IoU from label co-occurrence)."""
+    order = sorted(candidates, key=lambda c: -c.predicted_iou)
+    overlaps = {(i, j): overlap_counts(levels[i], levels[j]) for i in range(len(levels)) for j in range(len(levels))}
+    kept: list[Candidate] = []
+    for candidate in order:
+        duplicate = False
+        for other in kept:
+            if candidate.level == other.level:
+                continue  # regions of one level are disjoint
+            intersection = overlaps[(candidate.level, other.level)][candidate.label, other.label]
+            if intersection / (candidate.area + other.area - intersection) > iou_threshold:
+                duplicate = True
+                break
+        if not duplicate:
+            kept.append(candidate)
+    return kept
+
+
+class GeometricProposer:
+    """Weight-free RGB-D mask proposals with SAM's record schema (see the module docstring)."""
+
+    backend = BACKEND
+
+    def __init__(self, cfg: GeometricConfig) -> None:
+        self.cfg = cfg
+
+    def propose(self, frame: Frame) -> list[MaskRecord]:
+        cfg = self.cfg
+        h, w = frame.shape
+        edges = edge_map(frame, cfg)
+        smooth_rgb = cv2.GaussianBlur(frame.rgb, (0, 0), COLOR_BLUR_PX)
+        levels = [regions_below(edges, t, cfg.min_area_fraction * h * w, smooth_rgb) for t in sorted(cfg.thresholds)]
+        stabilities = stability_scores(levels)
+        min_area, max_area = cfg.min_area_fraction * h * w, cfg.max_area_fraction * h * w
+        candidates = []
+        for k, labels in enumerate(levels):
+            areas = np.bincount(labels.ravel())
+            quality = boundary_quality(labels, edges)
+            for label in np.nonzero((areas >= min_area) & (areas <= max_area))[0]:
+                if label == 0:
+                    continue
+                candidates.append(Candidate(k, int(label), int(areas[label]), float(quality[label]),
+                                            float(stabilities[k][label])))
+        kept = non_max_suppression(candidates, levels, cfg.nms_iou)
+        distances = {k: outline_distance(levels[k]) for k in {c.level for c in kept}}
+        records = []
+        for c in kept:
+            mask = levels[c.level] == c.label
+            records.append(make_record(mask, c.predicted_iou, c.stability_score,
+                                       [interior_point(mask, distances[c.level])], [0, 0, w, h], BACKEND))
+        return records

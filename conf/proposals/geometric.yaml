@@ -1,0 +1,13 @@
+# The weight-free RGB-D proposer (binpick/geometric.py documents every value).
+backend: geometric
+depth_jump_m: 0.008
+normal_smoothing_px: 2.0
+normal_step_px: 3
+crease_angle_deg: 45.0
+convex_crease_weight: 0.5
+color_edge_weight: 0.6
+color_contrast: 60.0
+thresholds: [0.15, 0.3, 0.45, 0.55, 0.7, 0.85]
+min_area_fraction: 0.0005
+max_area_fraction: 0.95
+nms_iou: 0.9
