@@ -51,3 +51,20 @@ stages:
       - data/proposals/${dataset.name}/${proposals}:
           persist: true
       - data/proposals/${dataset.name}/${proposals}_run.json
+
+  proposal_quality:
+    cmd: python stages/proposal_quality.py dataset=${dataset.name} dataset.root=${dataset.root} proposals=${proposals}
+    deps:
+      - stages/proposal_quality.py
+      - binpick/proposal_quality.py
+      - binpick/evaluation.py
+      - data/proposals/${dataset.name}/${proposals}
+      - ${dataset.root}
+    params:
+      - dataset
+      - proposals
+      - conf/proposals/${proposals}.yaml:
+    outs:
+      - reports/${dataset.name}/proposal_quality_${proposals}_instances.csv
+    metrics:
+      - reports/${dataset.name}/proposal_quality_${proposals}.json

@@ -2,16 +2,24 @@
 
 Per frame:
 1. An edge map `E` (H, W) in [0, 1], the largest of three cues:
-   - depth discontinuities: the depth step to a 4-neighbour, divided by `depth_jump_m`;
+   - depth discontinuities: the part of the depth step across a pixel that the surface
+     slopes on either side do not explain, divided by `depth_jump_m`. A steep but
+     continuous surface (a brick's side face seen at a grazing angle, whose depth changes
+     by several millimetres per pixel) is explained by its own slope and is no
+     discontinuity; an occlusion step, with a surface on either side that does not run
+     into the other, is one;
    - creases: the angle between surface normals a few pixels apart, divided by
      `crease_angle_deg`; a convex crease (a ridge towards the camera, such as a brick's
      top-to-side edge) counts `convex_crease_weight` of a concave one (a valley, such as
      where a brick meets the floor or another brick), since objects are convex;
    - colour edges: the Sobel gradient of the blurred image divided by `color_contrast`,
      times `color_edge_weight`.
-   Missing depth is filled by Navier-Stokes inpainting first (`binpick.depth`).
+   Missing depth is filled by Navier-Stokes inpainting first (`binpick.depth`), then
+   smoothed by a bilateral filter (steps above `depth_jump_m` stay sharp).
 2. A hierarchy: for each threshold `t` in `thresholds`, the regions are the 4-connected
-   components of `E < t`, and every remaining pixel joins its nearest region. Low
+   components of `E < t` of at least `min_region_px`, and every remaining pixel joins one
+   by a marker watershed on the (lightly blurred) colour image; the watershed's one-pixel
+   lines join their most similar-coloured neighbouring region. Low
    thresholds give object parts (faces, the floor seen through a hole), high ones whole
    objects and merges of touching objects, walls and floor.
 3. Every region of every level whose area lies within the configured fractions of the
@@ -30,7 +38,6 @@ The two confidence scores mean what SAM's mean:
   SAM's stability is the IoU of a mask binarised at two offsets of its threshold.
 """
 
-import math
 from dataclasses import dataclass, field
 
 import cv2
@@ -49,33 +56,50 @@ class GeometricConfig:
     backend: str = BACKEND
     depth_jump_m: float = 0.008  # depth step between neighbours that is a full discontinuity, metres
     depth_jump_span_px: int = 2  # widest pixel offset over which depth steps are measured
-    normal_smoothing_px: float = 2.0  # spatial sigma of the bilateral filter on depth, pixels
+    depth_slope_px: int = 2  # baseline of the surface slopes beside a step that may explain it, pixels
+    normal_smoothing_px: float = 3.0  # spatial sigma of the bilateral filter on depth, pixels
     normal_step_px: int = 3  # distance of the normals compared for creases, pixels
     crease_angle_deg: float = 45.0  # normal angle that is a full crease, degrees
     convex_crease_weight: float = 0.5  # weight of convex creases relative to concave ones
     color_edge_weight: float = 0.6  # weight of colour edges
     color_contrast: float = 60.0  # Sobel gradient (8-bit units) that is a full colour edge
     thresholds: list[float] = field(default_factory=lambda: [0.15, 0.3, 0.45, 0.55, 0.7, 0.85])
+    min_region_px: int = 15  # smallest region of the hierarchy (e.g. the floor seen through a brick's hole), pixels
     min_area_fraction: float = 0.0005  # smallest candidate, fraction of the image
     max_area_fraction: float = 0.95  # largest candidate, fraction of the image
     nms_iou: float = 0.9  # mask IoU above which the lower-quality of two candidates is dropped
 
 
-def depth_discontinuity(depth_m: np.ndarray, depth_jump_m: float, span_px: int) -> np.ndarray:
-    """(H, W) in [0, 1]: the largest depth difference across each pixel over `depth_jump_m`.
+def depth_discontinuity(depth_m: np.ndarray, depth_jump_m: float, span_px: int, slope_px: int) -> np.ndarray:
+    """(H, W) in [0, 1]: the depth step across each pixel that no adjacent slope explains, over `depth_jump_m`.
 
-    Differences are taken between the pixels k to either side, along rows and columns,
-    for k = 1..span_px, so that a step blurred over a few pixels (a sensor's missing
-    band at an object's outline, filled by inpainting) still reads as one.
+    Along rows and columns, for k = 1..span_px, the step is `z[+k] - z[-k]` (metres, the
+    pixels k to either side; offsets above 1 let a step blurred over a few pixels, such
+    as a sensor's missing band at an outline filled by inpainting, still read as one).
+    The slopes just outside it, `z[-k] - z[-k - slope_px]` and
+    `z[+k + slope_px] - z[+k]`, are scaled to the step's 2k pixels; a continuous surface,
+    planar or with a crease between the two sides, steps by an amount between the two.
+    The residual is how far the step lies outside that interval (0 inside it); the
+    largest residual over k and both directions is the discontinuity.
     """
-    padded = np.pad(depth_m, span_px, mode="edge")
     h, w = depth_m.shape
-    c = span_px
-    step = np.zeros_like(depth_m)
-    for k in range(1, span_px + 1):
-        step = np.maximum(step, np.abs(padded[c:c + h, c + k:c + k + w] - padded[c:c + h, c - k:c - k + w]))
-        step = np.maximum(step, np.abs(padded[c + k:c + k + h, c:c + w] - padded[c - k:c - k + h, c:c + w]))
-    return np.clip(step / depth_jump_m, 0.0, 1.0)
+    c = span_px + slope_px
+    padded = np.pad(depth_m, c, mode="edge")
+
+    def shifted(dy: int, dx: int) -> np.ndarray:
+        return padded[c + dy:c + dy + h, c + dx:c + dx + w]
+
+    residual = np.zeros_like(depth_m)
+    for dy, dx in ((0, 1), (1, 0)):
+        for k in range(1, span_px + 1):
+            before, after = shifted(-k * dy, -k * dx), shifted(k * dy, k * dx)
+            step = after - before
+            scale = 2 * k / slope_px
+            slope_before = (before - shifted(-(k + slope_px) * dy, -(k + slope_px) * dx)) * scale
+            slope_after = (shifted((k + slope_px) * dy, (k + slope_px) * dx) - after) * scale
+            low, high = np.minimum(slope_before, slope_after), np.maximum(slope_before, slope_after)
+            residual = np.maximum(residual, np.maximum(step - high, 0) + np.maximum(low - step, 0))
+    return np.clip(residual / depth_jump_m, 0.0, 1.0)
 
 
 def surface_normals(depth_m: np.ndarray, intrinsics: Intrinsics, step_px: int) -> np.ndarray:
@@ -90,17 +114,17 @@ def surface_normals(depth_m: np.ndarray, intrinsics: Intrinsics, step_px: int) -
     return normals / (np.linalg.norm(normals, axis=2, keepdims=True) + 1e-12)
 
 
-def crease_strength(depth_m: np.ndarray, intrinsics: Intrinsics, jumps: np.ndarray, cfg: GeometricConfig) -> np.ndarray:
+def crease_strength(depth_m: np.ndarray, intrinsics: Intrinsics, cfg: GeometricConfig) -> np.ndarray:
     """(H, W) in [0, 1]: normal angle across each pixel, convex creases down-weighted.
 
-    `depth_m` should be smoothed already (see `edge_map`). Pixels whose normal stencil straddles a depth discontinuity (`jumps` (H, W) bool)
-    get no crease: the discontinuity itself marks that boundary, thinly.
+    `depth_m` (H, W) metres should be smoothed already (see `edge_map`). Next to a depth
+    discontinuity the normals straddle the step and read as a crease too, which only
+    widens the edge band there.
     """
     s = cfg.normal_step_px
-    smooth = depth_m
-    normals = surface_normals(smooth, intrinsics, s)
+    normals = surface_normals(depth_m, intrinsics, s)
     padded_n = np.pad(normals, ((s, s), (s, s), (0, 0)), mode="edge")
-    padded_z = np.pad(smooth, s, mode="edge")
+    padded_z = np.pad(depth_m, s, mode="edge")
     strength = np.zeros(depth_m.shape, dtype=np.float32)
     for (a_rows, a_cols), (b_rows, b_cols) in (
         ((slice(s, -s), slice(0, -2 * s)), (slice(s, -s), slice(2 * s, None))),  # left / right
@@ -109,10 +133,8 @@ def crease_strength(depth_m: np.ndarray, intrinsics: Intrinsics, jumps: np.ndarr
         cos = np.clip(np.sum(padded_n[a_rows, a_cols] * padded_n[b_rows, b_cols], axis=2), -1.0, 1.0)
         angle = np.minimum(np.degrees(np.arccos(cos)) / cfg.crease_angle_deg, 1.0)
         # Convex (ridge towards the camera): the pixel is nearer than the mean of the two sides.
-        convex = padded_z[a_rows, a_cols] + padded_z[b_rows, b_cols] - 2 * smooth > 0
+        convex = padded_z[a_rows, a_cols] + padded_z[b_rows, b_cols] - 2 * depth_m > 0
         strength = np.maximum(strength, np.where(convex, cfg.convex_crease_weight, 1.0) * angle)
-    near_jump = cv2.dilate(jumps.astype(np.uint8), np.ones((2 * s + 1, 2 * s + 1), np.uint8)) > 0
-    strength[near_jump] = 0.0
     return np.clip(strength, 0.0, 1.0)
 
 
@@ -132,10 +154,44 @@ def edge_map(frame: Frame, cfg: GeometricConfig) -> np.ndarray:
         # Edge-preserving smoothing: sensor noise is averaged out within a surface, steps
         # larger than `depth_jump_m` are kept sharp.
         depth = cv2.bilateralFilter(depth, -1, cfg.depth_jump_m, cfg.normal_smoothing_px)
-        discontinuity = depth_discontinuity(depth, cfg.depth_jump_m, cfg.depth_jump_span_px)
-        edges = np.maximum(edges, discontinuity)
-        edges = np.maximum(edges, crease_strength(depth, frame.intrinsics, discontinuity >= 1.0, cfg))
+        edges = np.maximum(edges, depth_discontinuity(depth, cfg.depth_jump_m, cfg.depth_jump_span_px,
+                                                      cfg.depth_slope_px))
+        edges = np.maximum(edges, crease_strength(depth, frame.intrinsics, cfg))
     return edges.astype(np.float32)
+
+
+def join_most_similar_neighbour(markers: np.ndarray, rgb: np.ndarray) -> np.ndarray:
+    """Labels (H, W) int32 where watershed-line pixels (-1) join a 4-neighbour's region.
+
+    A line pixel takes the label of its labelled 4-neighbour of the most similar colour
+    (summed absolute 8-bit difference of `rgb` (H, W, 3) uint8), in two rounds. In the
+    first only the line pixels with no line neighbour more similar still join; in the
+    second the rest do, so that a pixel at a region's corner, whose labelled neighbours
+    all lie across the colour edge, joins through its neighbour on the line the region it
+    looks like. Line pixels with no labelled neighbour after that stay -1.
+    """
+    h, w = markers.shape
+    labels = markers.ravel().copy()
+    colour = rgb.reshape(-1, 3).astype(np.int32)
+    ys, xs = np.nonzero(markers < 0)
+    line = ys * w + xs
+    neighbour_y = ys[:, None] + np.array([0, 0, 1, -1])
+    neighbour_x = xs[:, None] + np.array([1, -1, 0, 0])
+    inside = (neighbour_y >= 0) & (neighbour_y < h) & (neighbour_x >= 0) & (neighbour_x < w)
+    neighbour = np.where(inside, neighbour_y * w + neighbour_x, line[:, None])  # (n, 4) flat indices
+    far = np.iinfo(np.int32).max
+    difference = np.where(inside, np.abs(colour[neighbour] - colour[line][:, None]).sum(axis=2), far)
+    rows = np.arange(len(line))
+    for patient in (True, False):
+        neighbour_label = labels[neighbour]
+        labelled_difference = np.where(neighbour_label > 0, difference, far)
+        best = labelled_difference.argmin(axis=1)
+        joining = (labels[line] < 0) & (labelled_difference[rows, best] < far)
+        if patient:
+            line_difference = np.where(neighbour_label < 0, difference, far).min(axis=1)
+            joining &= labelled_difference[rows, best] <= line_difference
+        labels[line[joining]] = neighbour_label[rows, best][joining]
+    return labels.reshape(h, w)
 
 
 def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: np.ndarray) -> np.ndarray:
@@ -144,7 +200,8 @@ def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: 
     Every other pixel (edge pixels and smaller components) joins a region by OpenCV's
     marker watershed on the colour image (`rgb` (H, W, 3) uint8): flooding from the
     regions in order of colour difference, so that an edge band joins the side it looks
-    like (a brick's steep side face joins the brick, not the floor).
+    like (a brick's steep side face joins the brick, not the floor). The watershed's
+    lines join a region by `join_most_similar_neighbour`, any left by their nearest region.
     """
     interior = (edges < threshold).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(interior, connectivity=4)
@@ -156,7 +213,8 @@ def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: 
     compact[small] = 0
     markers = compact[labels]
     cv2.watershed(np.ascontiguousarray(rgb[:, :, ::-1]), markers)
-    lines = markers <= 0  # watershed lines between regions: nearest region
+    markers = join_most_similar_neighbour(markers, rgb)
+    lines = markers <= 0  # lines with no labelled 4-neighbour: nearest region
     if lines.any():
         _, nearest = cv2.distanceTransformWithLabels(lines.astype(np.uint8), cv2.DIST_L2, 3,
                                                      labelType=cv2.DIST_LABEL_PIXEL)
@@ -255,7 +313,7 @@ class GeometricProposer:
         h, w = frame.shape
         edges = edge_map(frame, cfg)
         smooth_rgb = cv2.GaussianBlur(frame.rgb, (0, 0), COLOR_BLUR_PX)
-        levels = [regions_below(edges, t, cfg.min_area_fraction * h * w, smooth_rgb) for t in sorted(cfg.thresholds)]
+        levels = [regions_below(edges, t, cfg.min_region_px, smooth_rgb) for t in sorted(cfg.thresholds)]
         stabilities = stability_scores(levels)
         min_area, max_area = cfg.min_area_fraction * h * w, cfg.max_area_fraction * h * w
         candidates = []

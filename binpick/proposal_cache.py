@@ -1,7 +1,7 @@
 """Proposals cached once per frame: one JSON file of mask records per frame.
 
 A cache file holds the records together with two content hashes: of the frame (its
-pixels) and of the proposer configuration. A file is reused only when it parses, follows
+pixels) and of the proposer (its configuration and code, `binpick.proposals.proposer_identity`). A file is reused only when it parses, follows
 the record schema and both hashes match; otherwise it is recomputed. Files are written
 atomically (temporary file, then rename), so an interrupted run leaves either the old
 file or the new one, never half of one.
@@ -30,9 +30,9 @@ def frame_content_hash(frame: Frame) -> str:
     return digest.hexdigest()
 
 
-def config_hash(proposer_config: dict) -> str:
-    """SHA-256 of a proposer configuration (a JSON-serialisable dict), key order ignored."""
-    return hashlib.sha256(json.dumps(proposer_config, sort_keys=True).encode()).hexdigest()
+def config_hash(proposer_key: dict) -> str:
+    """SHA-256 of what identifies a proposer (a JSON-serialisable dict), key order ignored."""
+    return hashlib.sha256(json.dumps(proposer_key, sort_keys=True).encode()).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -72,12 +72,12 @@ def load_cached(path: Path, frame_hash: str, proposer_hash: str, image_size: tup
         raise CorruptCacheError(f"{path}: corrupt proposal cache ({type(exc).__name__}: {exc})") from None
 
 
-def write_cached(path: Path, frame_id: str, frame_hash: str, proposer_hash: str, proposer_config: dict,
+def write_cached(path: Path, frame_id: str, frame_hash: str, proposer_hash: str, proposer_key: dict,
                  records: list[MaskRecord], seconds: float) -> None:
     """Write a frame's proposals atomically."""
     data = {
         "format": CACHE_FORMAT, "frame_id": frame_id, "frame_hash": frame_hash,
-        "proposer_hash": proposer_hash, "proposer": proposer_config, "seconds": seconds, "records": records,
+        "proposer_hash": proposer_hash, "proposer": proposer_key, "seconds": seconds, "records": records,
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")

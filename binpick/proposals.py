@@ -1,5 +1,6 @@
 """Running a proposal backend over a dataset with the per-frame cache (the `masks` stage's logic)."""
 
+import hashlib
 import logging
 import time
 from collections.abc import Callable
@@ -26,26 +27,68 @@ Propose = Callable[[Frame], list[MaskRecord]]
 BACKENDS = ("geometric", "sam", "sam_prompted")
 
 
-def build_proposer(cfg: DictConfig) -> tuple[Propose, dict]:
-    """The `propose` function of the backend `cfg.backend` and its full, checked configuration.
-
-    The configuration is merged onto the backend's schema (unknown keys and wrong types
-    are rejected, naming the key); the returned dict is what the cache hashes. The SAM
-    backends import torch only when chosen.
-    """
-    backend = cfg.get("backend")
+def backend_schema(backend: str | None) -> type:
+    """The structured-config dataclass of a proposal backend."""
     if backend == "geometric":
+        from binpick.geometric import GeometricConfig
+
+        return GeometricConfig
+    if backend in ("sam", "sam_prompted"):
+        from binpick.sam_proposers import SamConfig, SamPromptedConfig
+
+        return SamConfig if backend == "sam" else SamPromptedConfig
+    raise ValueError(f"proposals.backend must be one of {list(BACKENDS)}, got {backend!r}")
+
+
+def proposer_config(cfg: DictConfig) -> dict:
+    """The full configuration of the backend `cfg.backend`, checked against its schema.
+
+    Unknown keys and wrong types are rejected, naming the key. This dict is what the
+    proposal cache hashes. (No model is loaded here.)
+    """
+    merged = OmegaConf.merge(OmegaConf.structured(backend_schema(cfg.get("backend"))), cfg)
+    return OmegaConf.to_container(merged)
+
+
+BACKEND_SOURCES = {  # library files whose code decides a backend's proposals
+    "geometric": ("geometric.py", "depth.py", "records.py"),
+    "sam": ("sam_proposers.py", "records.py"),
+    "sam_prompted": ("sam_proposers.py", "depth.py", "records.py"),
+}
+
+
+def proposer_identity(config: dict) -> dict:
+    """What decides a backend's output, as the proposal cache hashes it.
+
+    The checked configuration plus the SHA-256 of the backend's source files, so that a
+    code change invalidates the cache as a configuration change does.
+    """
+    package = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for name in BACKEND_SOURCES[config["backend"]]:
+        digest.update((package / name).read_bytes())
+    return {"config": config, "code_sha256": digest.hexdigest()}
+
+
+def build_proposer(cfg: DictConfig) -> tuple[Propose, dict]:
+    """The `propose` function of the backend `cfg.backend` and its checked configuration.
+
+    The SAM backends import torch and load the checkpoint only when chosen.
+    """
+    config = proposer_config(cfg)
+    if config["backend"] == "geometric":
         from binpick.geometric import GeometricConfig, GeometricProposer
 
-        checked = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(GeometricConfig), cfg))
-        return GeometricProposer(checked).propose, OmegaConf.to_container(OmegaConf.structured(checked))
-    if backend in ("sam", "sam_prompted"):
-        from binpick.sam_proposers import SamAutomaticProposer, SamConfig, SamPromptedConfig, SamPromptedProposer
+        return GeometricProposer(GeometricConfig(**config)).propose, config
+    from binpick.sam_proposers import SamAutomaticProposer, SamPromptedProposer
 
-        schema, proposer = (SamConfig, SamAutomaticProposer) if backend == "sam" else (SamPromptedConfig, SamPromptedProposer)
-        merged = OmegaConf.merge(OmegaConf.structured(schema), cfg)
-        return proposer.from_config(merged).propose, OmegaConf.to_container(merged)
-    raise ValueError(f"proposals.backend must be one of {list(BACKENDS)}, got {backend!r}")
+    proposer = SamAutomaticProposer if config["backend"] == "sam" else SamPromptedProposer
+    return proposer.from_config(OmegaConf.create(config)).propose, config
+
+
+def proposals_dir(dataset_name: str, backend: str) -> Path:
+    """Where the masks stage caches a dataset's proposals of one backend."""
+    return Path("data") / "proposals" / dataset_name / backend
 
 
 @dataclass
@@ -59,16 +102,17 @@ class ProposalRun:
 
 
 def propose_dataset(frames_ids: list[str], load_frame: Callable[[str], Frame], propose: Propose,
-                    proposer_config: dict, cache_dir: Path) -> ProposalRun:
+                    proposer_key: dict, cache_dir: Path) -> ProposalRun:
     """Proposals of every frame, computed only where the cache lacks them for this content and config.
 
-    A corrupt cache file is reported (logged and listed) and recomputed. Cache files of
+    `proposer_key` identifies the proposer (see `proposer_identity`); it is hashed and
+    stored with every frame's records. A corrupt cache file is reported (logged and listed) and recomputed. Cache files of
     frames that are no longer in the dataset are removed, so the folder holds exactly
     the dataset's frames.
     """
     cache_dir = Path(cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
-    proposer_hash = config_hash(proposer_config)
+    proposer_hash = config_hash(proposer_key)
     run = ProposalRun()
     for frame_id in tqdm(frames_ids, desc="proposals", unit="frame"):
         frame = load_frame(frame_id)
@@ -86,7 +130,7 @@ def propose_dataset(frames_ids: list[str], load_frame: Callable[[str], Frame], p
         start = time.perf_counter()
         records = propose(frame)
         seconds = time.perf_counter() - start
-        write_cached(path, frame_id, frame_hash, proposer_hash, proposer_config, records, seconds)
+        write_cached(path, frame_id, frame_hash, proposer_hash, proposer_key, records, seconds)
         run.computed.append(frame_id)
     wanted = {cache_path(cache_dir, f).name for f in frames_ids}
     for stale in sorted(cache_dir.glob("*.json")):

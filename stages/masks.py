@@ -11,20 +11,15 @@ and `.../run.json`, what this run computed, reused or found corrupt.
 import json
 import logging
 from dataclasses import asdict
-from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from binpick.config import DatasetConfig
 from binpick.datasets import open_dataset
-from binpick.proposals import build_proposer, propose_dataset
+from binpick.proposals import build_proposer, propose_dataset, proposals_dir, proposer_identity
 
 logger = logging.getLogger(__name__)
-
-
-def proposals_dir(dataset_name: str, backend: str) -> Path:
-    return Path("data") / "proposals" / dataset_name / backend
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
@@ -33,7 +28,7 @@ def main(cfg: DictConfig) -> None:
     dataset = open_dataset(dataset_cfg)
     propose, proposer_config = build_proposer(cfg.proposals)
     out_dir = proposals_dir(dataset_cfg.name, proposer_config["backend"])
-    run = propose_dataset(dataset.frame_ids, dataset.load, propose, proposer_config, out_dir)
+    run = propose_dataset(dataset.frame_ids, dataset.load, propose, proposer_identity(proposer_config), out_dir)
     (out_dir.parent / f"{proposer_config['backend']}_run.json").write_text(json.dumps(asdict(run), indent=1) + "\n")
 
 

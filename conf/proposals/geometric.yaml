@@ -1,13 +1,17 @@
-# The weight-free RGB-D proposer (binpick/geometric.py documents every value).
+# The weight-free RGB-D proposer (binpick/geometric.py documents every value; the values
+# are GeometricConfig's defaults, a test checks they agree).
 backend: geometric
 depth_jump_m: 0.008
-normal_smoothing_px: 2.0
+depth_jump_span_px: 2
+depth_slope_px: 2
+normal_smoothing_px: 3.0
 normal_step_px: 3
 crease_angle_deg: 45.0
 convex_crease_weight: 0.5
 color_edge_weight: 0.6
 color_contrast: 60.0
 thresholds: [0.15, 0.3, 0.45, 0.55, 0.7, 0.85]
+min_region_px: 15
 min_area_fraction: 0.0005
 max_area_fraction: 0.95
 nms_iou: 0.9

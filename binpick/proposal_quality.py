@@ -1,0 +1,73 @@
+"""Proposal quality of a backend (thesis Table 1): how well the best proposal fits each object.
+
+For each ground-truth instance, the proposal with the highest IoU against it and that
+proposal's precision, recall and F1; plus proposals per frame and proposer seconds per frame.
+"""
+
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from binpick.errors import DatasetError
+from binpick.evaluation import best_proposal_per_instance
+from binpick.frame import Frame
+from binpick.proposal_cache import cache_path, config_hash, frame_content_hash, load_cached
+
+MIN_VISIBLE_FRACTION = 0.5  # instances counted in the headline figure (visible share of the silhouette)
+
+
+def proposal_quality_tables(frame_ids: list[str], load_frame: Callable[[str], Frame], proposer_key: dict,
+                            cache_dir: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Per-instance and per-frame tables from the cached proposals of every frame.
+
+    `proposer_key` is what the masks stage hashed (`binpick.proposals.proposer_identity`).
+    Raises DatasetError naming the cache file when a frame's proposals are missing or were
+    made from other frame content or another proposer (run the masks stage).
+    Frames without ground truth appear in the per-frame table only.
+    """
+    proposer_hash = config_hash(proposer_key)
+    instance_rows, frame_rows = [], []
+    for frame_id in tqdm(frame_ids, desc="proposal quality", unit="frame"):
+        frame = load_frame(frame_id)
+        path = cache_path(cache_dir, frame_id)
+        cached = load_cached(path, frame_content_hash(frame), proposer_hash, frame.shape)
+        if cached is None:
+            raise DatasetError(path, "no proposals for this frame content and proposer configuration; run the masks stage")
+        frame_rows.append({"frame_id": frame_id, "proposals": len(cached.records), "seconds": cached.seconds,
+                           "has_ground_truth": frame.has_ground_truth})
+        for best in best_proposal_per_instance(cached.records, frame.instances or ()):
+            instance_rows.append({"frame_id": frame_id, "instance_id": best.instance_id,
+                                  "visible_fraction": best.visible_fraction, "proposal_index": best.proposal_index,
+                                  "iou": best.iou, "precision": best.precision, "recall": best.recall, "f1": best.f1})
+    columns = ["frame_id", "instance_id", "visible_fraction", "proposal_index", "iou", "precision", "recall", "f1"]
+    return pd.DataFrame(instance_rows, columns=columns), pd.DataFrame(frame_rows)
+
+
+def _means(rows: pd.DataFrame) -> dict:
+    return {f"mean_best_{m}": (float(rows[m].mean()) if len(rows) else None) for m in ("iou", "precision", "recall", "f1")}
+
+
+def summarize(instances: pd.DataFrame, frames: pd.DataFrame, min_visible: float = MIN_VISIBLE_FRACTION) -> dict:
+    """Headline figures: means over all instances and over those at least `min_visible` visible.
+
+    Instances of unknown visible fraction count as visible (captures give no fractions).
+    """
+    visible = instances[instances["visible_fraction"].isna() | (instances["visible_fraction"] >= min_visible)]
+    return {
+        "frames": int(len(frames)),
+        "frames_with_ground_truth": int(frames["has_ground_truth"].sum()) if len(frames) else 0,
+        "instances": int(len(instances)),
+        f"instances_visible_{min_visible:g}": int(len(visible)),
+        "all_instances": _means(instances),
+        f"visible_{min_visible:g}": _means(visible),
+        "proposals_per_frame": _stats(frames["proposals"]) if len(frames) else None,
+        "seconds_per_frame": _stats(frames["seconds"]) if len(frames) else None,
+    }
+
+
+def _stats(values: Iterable[float]) -> dict:
+    array = np.asarray(list(values), dtype=np.float64)
+    return {"mean": float(array.mean()), "min": float(array.min()), "max": float(array.max())}

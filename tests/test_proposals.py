@@ -1,0 +1,130 @@
+"""Proposal backends through the config (`build_proposer`), the geometric backend on hard frames,
+the proposal-quality table, and the masks and proposal_quality stages on any dataset."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+from omegaconf.errors import ConfigKeyError, ValidationError
+
+from binpick.errors import DatasetError
+from binpick.evaluation import best_proposal_per_instance
+from binpick.frame import Frame, Instance, Intrinsics
+from binpick.proposal_quality import proposal_quality_tables, summarize
+from binpick.proposals import build_proposer, propose_dataset, proposer_config, proposer_identity
+from binpick.records import decode_mask, validate_record
+
+PROJECT = Path(__file__).resolve().parents[1]
+H, W = 120, 160
+
+
+def bricks_frame(rgb_value: int | None = 120, depth: bool = True) -> Frame:
+    """A floor 1 m away with two raised blocks (4 cm), each a ground-truth instance."""
+    depth_m = np.full((H, W), 1.0, dtype=np.float32)
+    rgb = np.full((H, W, 3), 90, dtype=np.uint8)
+    masks = []
+    for y0, x0 in ((20, 20), (60, 90)):
+        mask = np.zeros((H, W), bool)
+        mask[y0:y0 + 30, x0:x0 + 50] = True
+        depth_m[mask] = 0.96
+        rgb[mask] = 200
+        masks.append(mask)
+    if rgb_value is None:
+        rgb[:] = 0
+    if not depth:
+        depth_m[:] = np.nan
+    instances = tuple(Instance(i + 1, m, 1.0) for i, m in enumerate(masks))
+    return Frame("bricks", rgb, depth_m, Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2), instances, Path("bricks"))
+
+
+def geometric():
+    return build_proposer(OmegaConf.load(PROJECT / "conf" / "proposals" / "geometric.yaml"))
+
+
+def test_geometric_recovers_isolated_objects_with_valid_records() -> None:
+    propose, config = geometric()
+    frame = bricks_frame()
+    records = propose(frame)
+    for record in records:
+        validate_record(record, frame.shape)
+        assert 0.0 <= record["predicted_iou"] <= 1.0 and 0.0 <= record["stability_score"] <= 1.0
+        assert record["backend"] == "geometric"
+    best = best_proposal_per_instance(records, frame.instances)
+    assert [round(b.iou, 2) for b in best] == [1.0, 1.0]
+    # A whole object bounded by a depth step has a high boundary quality.
+    assert min(records[b.proposal_index]["predicted_iou"] for b in best) > 0.5
+
+
+@pytest.mark.parametrize(("rgb_value", "depth"), [(None, True), (120, False), (None, False)])
+def test_geometric_on_black_image_and_missing_depth(rgb_value, depth) -> None:
+    propose, _ = geometric()
+    frame = bricks_frame(rgb_value, depth)
+    records = propose(frame)
+    for record in records:
+        validate_record(record, frame.shape)
+    if depth and rgb_value is None:  # depth alone still separates the blocks
+        assert max(b.iou for b in best_proposal_per_instance(records, frame.instances)) > 0.9
+    if not depth and rgb_value is not None:  # colour alone still separates the blocks
+        assert max(b.iou for b in best_proposal_per_instance(records, frame.instances)) > 0.9
+
+
+def test_unknown_backend_and_keys_are_rejected() -> None:
+    with pytest.raises(ValueError, match="proposals.backend must be one of"):
+        proposer_config(OmegaConf.create({"backend": "magic"}))
+    with pytest.raises(ConfigKeyError, match="colour"):
+        proposer_config(OmegaConf.create({"backend": "geometric", "colour": 1}))
+    with pytest.raises(ValidationError, match="nms_iou"):
+        proposer_config(OmegaConf.create({"backend": "geometric", "nms_iou": "high"}))
+
+
+def test_proposal_quality_table_from_the_cache(tmp_path: Path) -> None:
+    frame = bricks_frame()
+    propose, config = geometric()
+    propose_dataset([frame.frame_id], lambda _: frame, propose, proposer_identity(config), tmp_path)
+    instances, frames = proposal_quality_tables([frame.frame_id], lambda _: frame, proposer_identity(config), tmp_path)
+    assert list(instances["instance_id"]) == [1, 2] and instances["iou"].min() > 0.99
+    summary = summarize(instances, frames)
+    assert summary["visible_0.5"]["mean_best_iou"] > 0.99 and summary["proposals_per_frame"]["min"] >= 2
+    other = proposer_identity(dict(config, nms_iou=0.5))
+    with pytest.raises(DatasetError, match="run the masks stage"):
+        proposal_quality_tables([frame.frame_id], lambda _: frame, other, tmp_path)
+
+
+def test_masks_and_quality_stages_take_any_dataset(tiny_sileane: Path, tmp_path: Path) -> None:
+    overrides = ["dataset=sileane", f"dataset.root={tiny_sileane}"]
+    for stage in ("masks", "proposal_quality"):
+        result = subprocess.run([sys.executable, str(PROJECT / "stages" / f"{stage}.py"), *overrides],
+                                cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in (tmp_path / "data/proposals/sileane/geometric").iterdir()) == [
+        "brick_0_000.json", "brick_0_001.json"]
+    summary = json.loads((tmp_path / "reports/sileane/proposal_quality_geometric.json").read_text())
+    assert summary["frames"] == 2 and summary["instances"] == 4
+    rerun = subprocess.run([sys.executable, str(PROJECT / "stages" / "masks.py"), *overrides],
+                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert "0 computed, 2 reused" in rerun.stdout
+
+
+def test_proposer_identity_covers_config_and_code() -> None:
+    import hashlib
+
+    import binpick.geometric
+
+    config = proposer_config(OmegaConf.create({"backend": "geometric"}))
+    identity = proposer_identity(config)
+    assert identity["config"] == config
+    source = Path(binpick.geometric.__file__).read_bytes()
+    assert hashlib.sha256(source).hexdigest() != identity["code_sha256"]  # more than one file counts
+    assert proposer_identity(dict(config, nms_iou=0.5)) != identity
+
+
+def test_geometric_yaml_lists_the_schema_defaults() -> None:
+    from dataclasses import asdict
+
+    from binpick.geometric import GeometricConfig
+
+    assert dict(OmegaConf.to_container(OmegaConf.load(PROJECT / "conf/proposals/geometric.yaml"))) == asdict(GeometricConfig())
