@@ -68,3 +68,47 @@ stages:
       - reports/${dataset.name}/proposal_quality_${proposals}_instances.csv
     metrics:
       - reports/${dataset.name}/proposal_quality_${proposals}.json
+
+  features:
+    cmd: python stages/features.py dataset=${dataset.name} dataset.root=${dataset.root} proposals=${proposals}
+    deps:
+      - stages/features.py
+      - binpick/features.py
+      - binpick/depth.py
+      - binpick/evaluation.py
+      - data/proposals/${dataset.name}/${proposals}
+      - ${dataset.root}
+    params:
+      - dataset
+      - proposals
+      - conf/proposals/${proposals}.yaml:
+    outs:
+      - data/features/${dataset.name}/${proposals}.parquet
+
+  score:
+    # One stage per weight configuration: editing conf/weights/<name>.yaml reruns that one.
+    foreach:
+      - depth_only
+      - depth_var
+      - depth_var_area
+      - depth_var_area_shape
+      - depth_var_area_shape_border
+      - final
+    do:
+      cmd: >-
+        python stages/score.py weights=${item} dataset=${dataset.name} dataset.root=${dataset.root}
+        proposals=${proposals} hydra.run.dir=results/${dataset.name}/${proposals}/${item} hydra.output_subdir=null
+      deps:
+        - stages/score.py
+        - binpick/scoring.py
+        - data/features/${dataset.name}/${proposals}.parquet
+      params:
+        - conf/weights/${item}.yaml:
+        - conf/filter/sam_confidence.yaml:
+        - conf/area/range.yaml:
+        - conf/proposals/${proposals}.yaml:
+      outs:
+        - results/${dataset.name}/${proposals}/${item}/per_frame.csv
+        - results/${dataset.name}/${proposals}/${item}/ranked_candidates.csv
+      metrics:
+        - results/${dataset.name}/${proposals}/${item}/metrics.json

@@ -6,7 +6,7 @@ rejected by Hydra with a message naming the key.
 """
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
@@ -38,4 +38,51 @@ class Config:
     preview: PreviewConfig = field(default_factory=PreviewConfig)
 
 
+@dataclass
+class WeightsConfig:
+    """Weights of the per-mask terms (METHOD.md, "Weight configurations"); all required."""
+
+    depth: float = MISSING
+    var: float = MISSING
+    area: float = MISSING
+    shape: float = MISSING
+    border: float = MISSING
+    sam_iou: float = MISSING
+    sam_stability: float = MISSING
+
+
+@dataclass
+class FilterConfig:
+    """The pre-filter on the proposer's confidence: keep masks strictly above each threshold (null: no filter)."""
+
+    predicted_iou_above: Optional[float] = None
+    stability_score_above: Optional[float] = None
+
+
+@dataclass
+class AreaConfig:
+    """Which area penalty the score uses: "range" (2-5 %), "upper_limit" (> 15 %) or "gt_relative"."""
+
+    mode: str = "range"
+
+
+@dataclass
+class ScoreOutputConfig:
+    ranked_frame: Optional[str] = None  # frame of the ranked-candidates view; null = the first frame
+    top_k: int = 10  # candidates in the ranked view
+
+
+@dataclass
+class ScoreConfig:
+    """Primary config of `stages/score.py` (conf/score.yaml)."""
+
+    dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    proposals: Any = MISSING
+    weights: WeightsConfig = field(default_factory=WeightsConfig)
+    filter: FilterConfig = field(default_factory=FilterConfig)
+    area: AreaConfig = field(default_factory=AreaConfig)
+    output: ScoreOutputConfig = field(default_factory=ScoreOutputConfig)
+
+
 ConfigStore.instance().store(name="config_schema", node=Config)
+ConfigStore.instance().store(name="score_schema", node=ScoreConfig)

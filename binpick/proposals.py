@@ -91,6 +91,11 @@ def proposals_dir(dataset_name: str, backend: str) -> Path:
     return Path("data") / "proposals" / dataset_name / backend
 
 
+def features_path(dataset_name: str, backend: str) -> Path:
+    """Where the features stage writes the table of a dataset's proposals of one backend."""
+    return Path("data") / "features" / dataset_name / f"{backend}.parquet"
+
+
 @dataclass
 class ProposalRun:
     """What a run over a dataset did, frame ids per outcome."""

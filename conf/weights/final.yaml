@@ -1,0 +1,8 @@
+# The thesis's final configuration.
+depth: 30
+var: 0
+area: 5
+shape: 1.5
+border: 10
+sam_iou: 0.5
+sam_stability: 0.5
