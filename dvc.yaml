@@ -1,3 +1,6 @@
+vars:
+  - conf/report/default.yaml:configurations
+
 stages:
   synth:
     cmd: python stages/synth.py
@@ -87,13 +90,7 @@ stages:
 
   score:
     # One stage per weight configuration: editing conf/weights/<name>.yaml reruns that one.
-    foreach:
-      - depth_only
-      - depth_var
-      - depth_var_area
-      - depth_var_area_shape
-      - depth_var_area_shape_border
-      - final
+    foreach: ${configurations}  # conf/report/default.yaml
     do:
       cmd: >-
         python stages/score.py weights=${item} dataset=${dataset.name} dataset.root=${dataset.root}
@@ -112,3 +109,33 @@ stages:
         - results/${dataset.name}/${proposals}/${item}/ranked_candidates.csv
       metrics:
         - results/${dataset.name}/${proposals}/${item}/metrics.json
+
+  report:
+    cmd: python stages/report.py dataset=${dataset.name} dataset.root=${dataset.root} proposals=${proposals}
+    deps:
+      - stages/report.py
+      - binpick/report.py
+      - binpick/figures.py
+      - results/${dataset.name}/${proposals}
+      - reports/${dataset.name}/proposal_quality_${proposals}_instances.csv
+      - data/proposals/${dataset.name}/${proposals}
+      - ${dataset.root}
+    params:
+      - conf/report/default.yaml:
+    outs:
+      - reports/${dataset.name}/table11.md
+      - reports/${dataset.name}/table11.tex
+      - reports/${dataset.name}/table1.md
+      - reports/${dataset.name}/table1.tex
+      - reports/${dataset.name}/table1.csv
+      - reports/${dataset.name}/per_frame.csv
+      - reports/${dataset.name}/border_distance.csv
+      - reports/${dataset.name}/figures
+      - reports/${dataset.name}/README.md
+      - reports/${dataset.name}/report_summary.json
+    plots:
+      - reports/${dataset.name}/table11.csv:
+          template: bar_horizontal
+          x: f1
+          y: configuration
+          title: Mean F1 of the chosen mask per configuration

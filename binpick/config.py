@@ -29,6 +29,18 @@ class PreviewConfig:
 
 
 @dataclass
+class ReportConfig:
+    """The report stage (conf/report/default.yaml)."""
+
+    configurations: list[str] = MISSING  # weight configurations scored by the pipeline, in table order
+    overlay_configuration: str = "final"
+    overlay_frames: int = 6
+    ranked_configuration: str = "final"
+    bootstrap_resamples: int = 2000
+    seed: int = 0
+
+
+@dataclass
 class Config:
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
     # One of the backends' schemas (GeometricConfig, SamConfig, SamPromptedConfig), picked by
@@ -36,6 +48,7 @@ class Config:
     proposals: Any = MISSING
     synth: SynthConfig = field(default_factory=SynthConfig)
     preview: PreviewConfig = field(default_factory=PreviewConfig)
+    report: ReportConfig = field(default_factory=ReportConfig)
 
 
 @dataclass

@@ -5,6 +5,7 @@ defaults:
   - dataset: synthetic_bricks
   - synth: default
   - proposals: geometric
+  - report: default
   - override hydra/job_logging: stdout
   - _self_
 

@@ -51,11 +51,12 @@ def main(cfg: DictConfig) -> None:
         "dataset": dataset.name, "proposals": proposer["backend"],
         "weights": dict(zip(WEIGHT_NAMES, weights.tolist())), **score_summary(cands, weights),
     }
+    frame = output.ranked_frame or cands.frame_ids[0]
+    summary["ranked_frame"] = frame
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(summary, indent=1) + "\n")
     per_frame_table(cands, weights).to_csv(out_dir / "per_frame.csv", index=False)
-    frame = output.ranked_frame or cands.frame_ids[0]
     ranked_candidates(cands, frame, weights, output.top_k).to_csv(out_dir / "ranked_candidates.csv", index=False)
     logger.info("%s: best %s | topmost %s | %d frames evaluated, %d without candidate, %d without ground truth -> %s",
                 summary["weights_name"], summary["best"], summary["topmost"], summary["frames_evaluated"],

@@ -1,0 +1,96 @@
+"""Guard against metric regressions: compare a run's metrics with the committed baseline.
+
+Tracked (all higher-is-better): per weight configuration the best mask's mean IoU,
+precision, recall, F1 and pickable rate; the topmost mask's mean F1; the proposer's mean
+best IoU (thesis Table 1, instances at least half visible). A metric fails when it is
+worse than its baseline by more than `TOLERANCE` (absolute), or missing.
+
+    python -m binpick.regression check    # exit 1 and name every regressed metric
+    python -m binpick.regression update   # write the current metrics as the new baseline
+
+Run from the project root after `dvc repro`; the baseline is
+`baselines/<dataset>_<backend>.json` (committed).
+"""
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import yaml
+
+TOLERANCE = 0.01  # absolute: metrics are means in [0, 1] over 30 frames
+BEST_METRICS = ("iou", "precision", "recall", "f1", "pickable_rate")
+DEFAULT_DATASET, DEFAULT_BACKEND = "synthetic_bricks", "geometric"
+
+
+def tracked_metrics(project: Path, dataset: str, backend: str, configurations: list[str]) -> dict[str, float | None]:
+    """Flat `name -> value` of the tracked metrics of a finished run (None where a file or value is missing)."""
+    values: dict[str, float | None] = {}
+    for configuration in configurations:
+        path = project / "results" / dataset / backend / configuration / "metrics.json"
+        metrics = json.loads(path.read_text()) if path.is_file() else {}
+        for m in BEST_METRICS:
+            values[f"{configuration}/best.{m}"] = metrics.get("best", {}).get(m)
+        values[f"{configuration}/topmost.f1"] = metrics.get("topmost", {}).get("f1")
+    quality = project / "reports" / dataset / f"proposal_quality_{backend}.json"
+    summary = json.loads(quality.read_text()) if quality.is_file() else {}
+    values["proposal_quality/visible_0.5.mean_best_iou"] = summary.get("visible_0.5", {}).get("mean_best_iou")
+    return values
+
+
+def regressions(current: dict[str, float | None], baseline: dict[str, float | None], tolerance: float) -> list[str]:
+    """One line per tracked baseline metric that is missing now or worse by more than `tolerance`."""
+    lines = []
+    for name, base in sorted(baseline.items()):
+        now = current.get(name)
+        if base is None:
+            continue
+        if now is None or (isinstance(now, float) and math.isnan(now)):
+            lines.append(f"{name}: missing (baseline {base:.4f})")
+        elif now < base - tolerance:
+            lines.append(f"{name}: {now:.4f}, worse than the baseline {base:.4f} by {base - now:.4f} "
+                         f"(tolerance {tolerance})")
+    return lines
+
+
+def baseline_path(project: Path, dataset: str, backend: str) -> Path:
+    return project / "baselines" / f"{dataset}_{backend}.json"
+
+
+def configurations(project: Path) -> list[str]:
+    """The weight configurations the pipeline scores (conf/report/default.yaml)."""
+    return yaml.safe_load((project / "conf" / "report" / "default.yaml").read_text())["configurations"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("action", choices=["check", "update"])
+    parser.add_argument("--project", type=Path, default=Path("."), help="project root (default: here)")
+    parser.add_argument("--tolerance", type=float, default=TOLERANCE)
+    args = parser.parse_args(argv)
+    current = tracked_metrics(args.project, DEFAULT_DATASET, DEFAULT_BACKEND, configurations(args.project))
+    path = baseline_path(args.project, DEFAULT_DATASET, DEFAULT_BACKEND)
+    if args.action == "update":
+        absent = [k for k, v in current.items() if v is None]
+        if absent:
+            print(f"cannot update {path}: metrics missing ({', '.join(absent)}); run `dvc repro` first", file=sys.stderr)
+            return 2
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(current, indent=1, sort_keys=True) + "\n")
+        print(f"wrote {len(current)} baseline metrics to {path}")
+        return 0
+    if not path.is_file():
+        print(f"no baseline at {path}: run `python -m binpick.regression update`", file=sys.stderr)
+        return 2
+    failures = regressions(current, json.loads(path.read_text()), args.tolerance)
+    if failures:
+        print(f"{len(failures)} metric(s) regressed against {path}:\n  " + "\n  ".join(failures), file=sys.stderr)
+        return 1
+    print(f"all {len(current)} tracked metrics within {args.tolerance} of the baseline {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

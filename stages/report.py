@@ -1,0 +1,114 @@
+"""Stage `report`: the thesis's tables and figures for the configured dataset, in `reports/<dataset>/`.
+
+    python stages/report.py
+    python stages/report.py dataset=sileane dataset.root=/path/to/sileane/brick
+
+Reads the score stages' results (`results/<dataset>/<backend>/<configuration>/`), the
+proposal-quality tables and the cached proposals; writes Table 11 and Table 1 (Markdown,
+CSV, LaTeX, 95 % bootstrap intervals), the per-frame table, the figures and `README.md`,
+which shows it all. A configuration whose results are missing is marked, the rest renders.
+"""
+
+import json
+import logging
+from pathlib import Path
+
+import hydra
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf
+
+from binpick.config import DatasetConfig, ReportConfig
+from binpick.datasets import open_dataset
+from binpick.figures import (
+    border_distance_figure,
+    border_distance_summary,
+    metrics_figure,
+    overlay_montage,
+    ranked_candidates_figure,
+)
+from binpick.proposal_cache import config_hash
+from binpick.proposal_quality import MIN_VISIBLE_FRACTION
+from binpick.proposals import proposals_dir, proposer_config, proposer_identity
+from binpick.report import (
+    TABLE1_METRICS,
+    TABLE11_METRICS,
+    display_table,
+    overlay_panels,
+    read_configuration,
+    report_page,
+    table1,
+    table11,
+    write_table,
+)
+
+logger = logging.getLogger(__name__)
+
+
+def save(figure: plt.Figure, path: Path, dpi: int = 110) -> None:
+    figure.savefig(path, dpi=dpi)
+    plt.close(figure)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+def main(cfg: DictConfig) -> None:
+    dataset_cfg: DatasetConfig = OmegaConf.to_object(cfg.dataset)
+    report: ReportConfig = OmegaConf.to_object(cfg.report)
+    proposer = proposer_config(cfg.proposals)
+    backend = proposer["backend"]
+    results_dir = Path("results") / dataset_cfg.name / backend
+    out = Path("reports") / dataset_cfg.name
+    figures = out / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+
+    results = {name: read_configuration(results_dir, name) for name in report.configurations}
+    missing = [name for name, r in results.items() if r.metrics is None]
+    if missing:
+        logger.warning("results missing for configuration(s) %s in %s: marked in the report", missing, results_dir)
+    t11 = table11(list(results.values()), report.bootstrap_resamples, report.seed)
+    t11.to_csv(out / "table11.csv", index=False)
+    write_table(display_table(t11, "configuration", TABLE11_METRICS, ["frames_evaluated", "frames_no_candidate"]),
+                out / "table11", "Best mask per weight configuration and the topmost mask (95 % bootstrap intervals)")
+
+    instances_csv = out / f"proposal_quality_{backend}_instances.csv"
+    instances = pd.read_csv(instances_csv) if instances_csv.is_file() else pd.DataFrame(
+        columns=["frame_id", "visible_fraction", *TABLE1_METRICS])
+    t1 = table1(instances, MIN_VISIBLE_FRACTION, report.bootstrap_resamples, report.seed)
+    t1.to_csv(out / "table1.csv", index=False)
+    write_table(display_table(t1, "instances", TABLE1_METRICS, ["count"]), out / "table1",
+                f"Proposal quality of the {backend} proposer: best proposal per ground-truth object")
+
+    present = {name: r for name, r in results.items() if r.metrics is not None}
+    per_frame = pd.concat([r.per_frame.assign(configuration=name) for name, r in present.items()], ignore_index=True) \
+        if present else pd.DataFrame()
+    per_frame.to_csv(out / "per_frame.csv", index=False)
+
+    save(metrics_figure(t11), figures / "metrics.png")
+    distances = {name: r.per_frame["best_edge_dist_px"].dropna().to_numpy() if "best_edge_dist_px" in r.per_frame
+                 else np.array([]) for name, r in present.items()}
+    save(border_distance_figure(distances), figures / "border_distance.png")
+    border = border_distance_summary(distances)
+    border.to_csv(out / "border_distance.csv", index=False)
+    overlay_name, ranked_name = report.overlay_configuration, report.ranked_configuration
+    if overlay_name in present:
+        dataset = open_dataset(dataset_cfg)
+        panels = overlay_panels(dataset, present, overlay_name, report.overlay_frames,
+                                proposals_dir(dataset_cfg.name, backend), config_hash(proposer_identity(proposer)))
+        save(overlay_montage(panels, f"best mask ({overlay_name}) vs topmost mask"), figures / "overlays.png", dpi=90)
+    ranked_path = results_dir / ranked_name / "ranked_candidates.csv"
+    if ranked_path.is_file() and ranked_name in present:
+        ranked = pd.read_csv(ranked_path)
+        frame_id = present[ranked_name].metrics.get("ranked_frame") or present[ranked_name].per_frame["frame_id"].iloc[0]
+        save(ranked_candidates_figure(ranked, ranked_name, frame_id), figures / "ranked_candidates.png")
+
+    page = report_page(dataset_cfg.name, backend, out, missing, border, overlay_name, ranked_name)
+    (out / "README.md").write_text(page)
+    (out / "report_summary.json").write_text(json.dumps({"configurations": report.configurations,
+                                                         "missing": missing}, indent=1) + "\n")
+    logger.info("report for %s / %s written to %s (%d configurations, %d missing)",
+                dataset_cfg.name, backend, out, len(report.configurations), len(missing))
+
+
+if __name__ == "__main__":
+    main()
