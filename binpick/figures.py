@@ -297,8 +297,9 @@ def overlay_montage(panels: Sequence[OverlayPanel], title: str, ncols: int = 3) 
         ax.set_title(f"{panel.frame_id}{suffix}\nbest IoU {_fmt(panel.best_iou)} | topmost IoU {_fmt(panel.topmost_iou)}",
                      fontsize=9.5)
     handles, labels = _overlay_legend_handles()
-    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=9, frameon=False, handlelength=2.6,
-               handleheight=1.3)
+    # One legend row across a wide grid; stacked entries when the grid is one or two frames wide.
+    fig.legend(handles, labels, loc="outside lower center", ncol=3 if min(ncols, len(panels)) >= 3 else 1,
+               fontsize=9, frameon=False, handlelength=2.6, handleheight=1.3)
     fig.suptitle(title)
     return fig
 

@@ -1,6 +1,7 @@
 """The regression guard: the default pipeline rerun on a clean copy of the project must not
 be worse than the committed baseline; a planted regression must fail, naming the metric."""
 
+import json
 import os
 import shutil
 import subprocess
@@ -57,9 +58,13 @@ def test_a_planted_regression_fails_naming_the_metric(clean_copy: Path) -> None:
     weights.write_text(weights.read_text().replace("area: 5", "area: 0"))
     repro = run([str(BIN / "dvc"), "repro"], clean_copy)
     assert repro.returncode == 0, repro.stderr[-3000:]
-    assert "Running stage 'score@final'" in repro.stdout
+    assert "Running stage 'score@final'" in repro.stdout and "Running stage 'report'" in repro.stdout
     assert "Running stage 'masks'" not in repro.stdout
     assert "Running stage 'score@depth_only'" not in repro.stdout
     check = run([sys.executable, "-m", "binpick.regression", "check"], clean_copy)
     assert check.returncode == 1
     assert "final/best.f1:" in check.stderr and "worse than the baseline" in check.stderr
+    table = (clean_copy / "reports" / "synthetic_bricks" / "table11.csv").read_text()
+    baseline_f1 = json.loads((PROJECT / "baselines" / "synthetic_bricks_geometric.json").read_text())["final/best.f1"]
+    final_row = next(line for line in table.splitlines() if line.startswith("final,"))
+    assert f"{baseline_f1:.6f}"[:6] not in final_row  # the report shows the changed result
