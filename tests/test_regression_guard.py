@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from binpick.regression import TOLERANCE, regressions
@@ -64,7 +65,7 @@ def test_a_planted_regression_fails_naming_the_metric(clean_copy: Path) -> None:
     check = run([sys.executable, "-m", "binpick.regression", "check"], clean_copy)
     assert check.returncode == 1
     assert "final/best.f1:" in check.stderr and "worse than the baseline" in check.stderr
-    table = (clean_copy / "reports" / "synthetic_bricks" / "table11.csv").read_text()
-    baseline_f1 = json.loads((PROJECT / "baselines" / "synthetic_bricks_geometric.json").read_text())["final/best.f1"]
-    final_row = next(line for line in table.splitlines() if line.startswith("final,"))
-    assert f"{baseline_f1:.6f}"[:6] not in final_row  # the report shows the changed result
+    table = pd.read_csv(clean_copy / "reports" / "synthetic_bricks" / "table11.csv").set_index("configuration")
+    baseline = json.loads((PROJECT / "baselines" / "synthetic_bricks_geometric.json").read_text())
+    assert table.loc["final", "f1"] < baseline["final/best.f1"] - 0.01  # the report shows the change
+    assert table.loc["depth_only", "f1"] == pytest.approx(baseline["depth_only/best.f1"])
