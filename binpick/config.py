@@ -53,7 +53,7 @@ class Config:
 
 @dataclass
 class WeightsConfig:
-    """Weights of the per-mask terms (METHOD.md, "Weight configurations"); all required."""
+    """Weights of the per-mask terms (the thesis's weight configurations); all required."""
 
     depth: float = MISSING
     var: float = MISSING

@@ -1,4 +1,4 @@
-"""Mask metrics against ground truth (METHOD.md, "Evaluation protocol").
+"""Mask metrics against ground truth (the thesis's evaluation protocol).
 
 IoU, precision `TP/(TP+FP)`, recall `TP/(TP+FN)` and F1 of a predicted mask against a
 ground-truth instance, computed on COCO RLEs with pycocotools.

@@ -1,6 +1,6 @@
 """Per-mask terms of every cached proposal and their match to ground truth (the `features` stage).
 
-One row per proposal (METHOD.md, "Per-mask terms"; lower is better for every score):
+One row per proposal (the thesis's per-mask terms; lower is better for every score):
 
 - `depth_score`: median of the valid depth (finite, > 0) on the mask, metres; `depth_std_m`
   the standard deviation of the same values; `var_score = min(depth_std_m / 0.02, 1)`.

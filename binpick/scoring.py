@@ -2,7 +2,7 @@
 
 `score = w.depth*depth_score + w.var*var_score + w.area*area_score + w.shape*shape_score
 + w.border*border_penalty + w.sam_iou*sam_iou_score + w.sam_stability*sam_stability_score`
-(METHOD.md); the *best mask* of a frame is its candidate with the lowest score, the
+(the thesis); the *best mask* of a frame is its candidate with the lowest score, the
 *topmost mask* its candidate with the lowest median depth. Ties go to the lower mask id.
 
 Candidates are the rows of the features table that pass the confidence filter and have a

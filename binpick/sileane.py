@@ -1,4 +1,4 @@
-"""The Siléane dataset format: reading and writing scenes (see METHOD.md, "Data formats").
+"""The Siléane dataset format: reading and writing scenes.
 
 Two layouts are read:
 - a dataset folder (one object, e.g. `brick/`): `rgb/`, `depth/`, optional `depth_gt/`,

@@ -10,7 +10,7 @@ each brick's full (unoccluded) silhouette comes from rendering it alone in a sec
 physics client, in a crop window of the same camera so that its pixels are sampled
 exactly like the scene's.
 
-Camera conventions (METHOD.md, "Data formats"): the camera frame is x right, y down,
+Camera conventions (the Siléane format): the camera frame is x right, y down,
 z forward; `p_world = R_cam p_cam + location`. pybullet's OpenGL camera looks along -z
 with y up: it is our camera frame turned half a turn about x. Pixel (u, v) is sampled at
 its integer coordinates (`Intrinsics.project` of a point gives its exact position).

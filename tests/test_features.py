@@ -1,4 +1,4 @@
-"""The features table: every per-mask term against METHOD.md's formula on hand-made frames, the
+"""The features table: every per-mask term against the thesis's formula on hand-made frames, the
 inpainting fallback, the evaluation columns, the frame metadata, the Parquet file and the stage."""
 
 import json
