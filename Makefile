@@ -20,5 +20,9 @@ repro: $(BIN)/.installed
 test: $(BIN)/.installed
 	$(BIN)/python -m pytest
 
+# The README's benchmark figures (after `make repro`, which writes the data they read).
 bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/synth_speed.py
+	$(BIN)/python benchmarks/proposals_geometric.py
+	$(BIN)/python benchmarks/features_speed.py
+	$(BIN)/python benchmarks/scorer_speed.py

@@ -16,7 +16,7 @@ from binpick.evaluation import best_proposal_per_instance
 from binpick.frame import Frame, Instance, Intrinsics
 from binpick.proposal_quality import proposal_quality_tables, summarize
 from binpick.proposals import build_proposer, propose_dataset, proposer_config, proposer_identity
-from binpick.records import decode_mask, validate_record
+from binpick.records import validate_record
 
 PROJECT = Path(__file__).resolve().parents[1]
 H, W = 120, 160
