@@ -1,5 +1,7 @@
 """Opening the configured dataset, whatever its format (the `dataset` config group)."""
 
+import numpy as np
+
 from binpick.capture import CaptureDataset
 from binpick.config import DatasetConfig
 from binpick.sileane import SileaneDataset
@@ -15,3 +17,11 @@ def open_dataset(cfg: DatasetConfig) -> SileaneDataset | CaptureDataset:
     if cfg.format not in LOADERS:
         raise ValueError(f"dataset '{cfg.name}': unknown format '{cfg.format}', expected one of {sorted(LOADERS)}")
     return LOADERS[cfg.format](cfg.root)
+
+
+def spread_frame_ids(frame_ids: list[str], n: int) -> list[str]:
+    """At most `n` of `frame_ids`, evenly spaced over the list, first and last included."""
+    if not frame_ids or n < 1:
+        return []
+    picks = np.unique(np.linspace(0, len(frame_ids) - 1, min(n, len(frame_ids))).round().astype(int))
+    return [frame_ids[i] for i in picks]

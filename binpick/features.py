@@ -47,8 +47,9 @@ from binpick.depth import inpaint_missing_depth
 from binpick.errors import DatasetError
 from binpick.evaluation import instance_rles, pair_metrics
 from binpick.frame import Frame, Instance
-from binpick.proposal_cache import CorruptCacheError, cache_path, config_hash, frame_content_hash, load_cached
+from binpick.proposal_cache import config_hash, load_frame_proposals
 from binpick.records import MaskRecord
+from binpick.scoring import PICKABLE_VISIBLE_FRACTION
 
 logger = logging.getLogger(__name__)
 
@@ -56,7 +57,6 @@ DEPTH_STD_NORMALISER_M = 0.02  # var_score: "standard deviation normalised by 2 
 IDEAL_AREA_RANGE = (0.02, 0.05)  # area_score_range: the ideal area, 2 %-5 % of the image (thesis code)
 AREA_UPPER_LIMIT = 0.15  # area_score_upper_limit: penalise only above a limit "around 15 %"
 COMPACTNESS_EPSILON = 1e-6  # Polsby-Popper: C = 4*pi*|M| / (P^2 + 1e-6)
-WHOLE_VISIBLE_FRACTION = 0.95  # metadata `instances_visible_95`: instances at least this visible
 
 METADATA_KEY = b"binpick"
 
@@ -252,20 +252,9 @@ def frame_entry(frame: Frame, proposals: int, zero_area_skipped: int) -> dict:
     the proposal-quality summary; a frame without ground truth has 0 instances.
     """
     instances = frame.instances or ()
-    whole = [i for i in instances if i.visible_fraction is None or i.visible_fraction >= WHOLE_VISIBLE_FRACTION]
+    whole = [i for i in instances if i.visible_fraction is None or i.visible_fraction >= PICKABLE_VISIBLE_FRACTION]
     return {"frame_id": frame.frame_id, "has_ground_truth": frame.has_ground_truth, "proposals": proposals,
             "zero_area_skipped": zero_area_skipped, "instances": len(instances), "instances_visible_95": len(whole)}
-
-
-def load_proposals(path: Path, frame: Frame, proposer_hash: str) -> list[MaskRecord]:
-    """A frame's cached records; DatasetError naming the file when missing, stale or corrupt."""
-    try:
-        cached = load_cached(path, frame_content_hash(frame), proposer_hash, frame.shape)
-    except CorruptCacheError as exc:
-        raise DatasetError(path, f"corrupt proposal cache ({exc}); run the masks stage") from None
-    if cached is None:
-        raise DatasetError(path, "no proposals for this frame content and proposer configuration; run the masks stage")
-    return cached.records
 
 
 def features_table(frame_ids: list[str], load_frame: Callable[[str], Frame], proposer_key: dict,
@@ -283,7 +272,7 @@ def features_table(frame_ids: list[str], load_frame: Callable[[str], Frame], pro
     tables, entries, inpainted_frames = [], [], []
     for frame_id in tqdm(frame_ids, desc="features", unit="frame"):
         frame = load_frame(frame_id)
-        records = load_proposals(cache_path(cache_dir, frame_id), frame, proposer_hash)
+        records = load_frame_proposals(cache_dir, frame, proposer_hash).records
         rows, zero_area = frame_features(frame, records, a_gt)
         if zero_area:
             logger.info("frame %s: %d mask(s) of zero area skipped", frame_id, zero_area)

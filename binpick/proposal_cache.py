@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from binpick.errors import DatasetError
 from binpick.frame import Frame
 from binpick.records import MaskRecord, validate_record
 
@@ -83,3 +84,19 @@ def write_cached(path: Path, frame_id: str, frame_hash: str, proposer_hash: str,
     temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     temporary.write_text(json.dumps(data))
     os.replace(temporary, path)
+
+
+def load_frame_proposals(cache_dir: Path, frame: Frame, proposer_hash: str) -> CachedProposals:
+    """A frame's cached proposals for stages after the masks stage.
+
+    Raises DatasetError naming the cache file when it is missing, stale (other frame
+    content or proposer) or corrupt: the masks stage has to run first.
+    """
+    path = cache_path(cache_dir, frame.frame_id)
+    try:
+        cached = load_cached(path, frame_content_hash(frame), proposer_hash, frame.shape)
+    except CorruptCacheError as exc:
+        raise DatasetError(path, f"corrupt proposal cache ({exc}); run the masks stage") from None
+    if cached is None:
+        raise DatasetError(path, "no proposals for this frame content and proposer configuration; run the masks stage")
+    return cached

@@ -11,10 +11,9 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from binpick.errors import DatasetError
 from binpick.evaluation import best_proposal_per_instance
 from binpick.frame import Frame
-from binpick.proposal_cache import cache_path, config_hash, frame_content_hash, load_cached
+from binpick.proposal_cache import config_hash, load_frame_proposals
 
 MIN_VISIBLE_FRACTION = 0.5  # instances counted in the headline figure (visible share of the silhouette)
 
@@ -24,18 +23,15 @@ def proposal_quality_tables(frame_ids: list[str], load_frame: Callable[[str], Fr
     """Per-instance and per-frame tables from the cached proposals of every frame.
 
     `proposer_key` is what the masks stage hashed (`binpick.proposals.proposer_identity`).
-    Raises DatasetError naming the cache file when a frame's proposals are missing or were
-    made from other frame content or another proposer (run the masks stage).
+    Raises DatasetError naming the cache file when a frame's proposals are missing, corrupt,
+    or were made from other frame content or another proposer (run the masks stage).
     Frames without ground truth appear in the per-frame table only.
     """
     proposer_hash = config_hash(proposer_key)
     instance_rows, frame_rows = [], []
     for frame_id in tqdm(frame_ids, desc="proposal quality", unit="frame"):
         frame = load_frame(frame_id)
-        path = cache_path(cache_dir, frame_id)
-        cached = load_cached(path, frame_content_hash(frame), proposer_hash, frame.shape)
-        if cached is None:
-            raise DatasetError(path, "no proposals for this frame content and proposer configuration; run the masks stage")
+        cached = load_frame_proposals(cache_dir, frame, proposer_hash)
         frame_rows.append({"frame_id": frame_id, "proposals": len(cached.records), "seconds": cached.seconds,
                            "has_ground_truth": frame.has_ground_truth})
         for best in best_proposal_per_instance(cached.records, frame.instances or ()):

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from binpick.datasets import spread_frame_ids
 from binpick.figures import OverlayPanel
 from binpick.proposal_cache import cache_path, frame_content_hash, load_cached
 from binpick.records import decode_mask
@@ -150,10 +151,9 @@ def overlay_panels(dataset, results: dict[str, "ConfigurationResult"], configura
                    proposer_hash: str) -> list[OverlayPanel]:
     """Best (of `configuration`) and topmost masks of `n_frames` frames spread over the dataset."""
     per_frame = results[configuration].per_frame.set_index("frame_id")
-    picks = np.unique(np.linspace(0, len(dataset) - 1, min(n_frames, len(dataset))).round().astype(int))
     panels = []
-    for index in picks:
-        frame = dataset.load(dataset.frame_ids[index])
+    for frame_id in spread_frame_ids(dataset.frame_ids, n_frames):
+        frame = dataset.load(frame_id)
         cached = load_cached(cache_path(cache_dir, frame.frame_id), frame_content_hash(frame), proposer_hash, frame.shape)
         row = per_frame.loc[frame.frame_id]
         chosen = {}

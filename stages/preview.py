@@ -8,12 +8,11 @@ import logging
 from pathlib import Path
 
 import hydra
-import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from binpick.config import DatasetConfig, PreviewConfig
-from binpick.datasets import open_dataset
+from binpick.datasets import open_dataset, spread_frame_ids
 from binpick.preview import dataset_summary, preview_figure
 
 logger = logging.getLogger(__name__)
@@ -29,8 +28,7 @@ def main(cfg: DictConfig) -> None:
     summary = dataset_summary(tqdm(dataset, total=len(dataset), desc="frames", unit="frame"))
     summary["root"] = dataset_cfg.root
     (out_dir / "dataset_summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    picks = np.unique(np.linspace(0, len(dataset) - 1, min(preview.n_frames, len(dataset))).round().astype(int))
-    frames = [dataset.load(dataset.frame_ids[i]) for i in picks]
+    frames = [dataset.load(frame_id) for frame_id in spread_frame_ids(dataset.frame_ids, preview.n_frames)]
     figure = preview_figure(frames, f"dataset '{dataset_cfg.name}' ({len(dataset)} frames)")
     figure.savefig(out_dir / "dataset_preview.png", dpi=80)
     logger.info("read %d frames of %s: %s; wrote %s", len(dataset), dataset_cfg.root, summary, out_dir)

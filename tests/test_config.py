@@ -89,3 +89,11 @@ def test_preview_stage_reports_a_broken_dataset_clearly(tiny_sileane: Path, tmp_
     )
     assert result.returncode != 0
     assert "brick_0_001.PNG: not a readable PNG" in result.stderr
+
+
+def test_spread_frame_ids_includes_first_and_last() -> None:
+    from binpick.datasets import spread_frame_ids
+
+    ids = [f"f{i}" for i in range(30)]
+    assert spread_frame_ids(ids, 4) == ["f0", "f10", "f19", "f29"]
+    assert spread_frame_ids(ids[:2], 6) == ["f0", "f1"] and spread_frame_ids([], 3) == []

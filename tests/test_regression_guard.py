@@ -35,8 +35,7 @@ def run(command: list[str], cwd: Path) -> subprocess.CompletedProcess:
 def clean_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The project's tracked and unignored files, without any generated output, and `dvc repro` run in it."""
     listing = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=PROJECT, capture_output=True, text=True)
-    if listing.returncode != 0:
-        pytest.skip(f"the regression guard copies the project with git, which failed here: {listing.stderr.strip()}")
+    assert listing.returncode == 0, f"the regression guard copies the project's git files: {listing.stderr.strip()}"
     copy = tmp_path_factory.mktemp("clean") / "project"
     for name in listing.stdout.splitlines():
         if (PROJECT / name).is_file():
