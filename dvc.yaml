@@ -1,33 +1,43 @@
-vars:
-  - conf/report/default.yaml:configurations
-
+# The pipeline. Every stage reads its configuration from params.yaml (the composition of
+# conf/config.yaml: DVC's Hydra integration writes it on `dvc exp run`, the `config` stage
+# on `dvc repro` after an edit of conf/) and tracks the keys it reads as params. Code
+# dependencies are the package folders a stage imports (a test checks them); every
+# command runs through stages/py, the project's interpreter.
 stages:
+  config:
+    cmd: stages/py stages/config.py
+    deps:
+      - stages/config.py
+      - binpick/core
+      - conf
+    outs:
+      - data/conf_composed.yaml:
+          persist: true  # what conf/ composed to last time: how the stage tells an edit of conf/ from `-S`
+
   synth:
-    cmd: python stages/synth.py
+    cmd: stages/py stages/synth.py
     deps:
       - stages/synth.py
-      - binpick/synth.py
-      - binpick/sileane.py
-      - binpick/mesh.py
-      - binpick/images.py
+      - binpick/core
+      - binpick/data
+      - binpick/synth
     params:
-      - conf/synth/default.yaml:
+      - dataset
+      - synth
     outs:
       - data/synthetic_bricks
 
   preview:
-    cmd: python stages/preview.py dataset=${dataset.name} dataset.root=${dataset.root}
+    cmd: stages/py stages/preview.py
     deps:
       - stages/preview.py
-      - binpick/preview.py
-      - binpick/datasets.py
-      - binpick/sileane.py
-      - binpick/capture.py
-      - binpick/images.py
+      - binpick/core
+      - binpick/data
+      - binpick/report
       - ${dataset.root}
     params:
       - dataset
-      - conf/dataset/${dataset.name}.yaml:
+      - preview
     outs:
       - reports/${dataset.name}/dataset_preview.png
     metrics:
@@ -35,93 +45,97 @@ stages:
 
   masks:
     # persist: the per-frame cache survives reruns; frames whose content and proposer
-    # configuration hash match are not recomputed (binpick/proposal_cache.py).
-    cmd: python stages/masks.py dataset=${dataset.name} dataset.root=${dataset.root} proposals=${proposals}
+    # configuration hash match are not recomputed (binpick/proposals/cache.py).
+    cmd: stages/py stages/masks.py
     deps:
       - stages/masks.py
-      - binpick/proposals.py
-      - binpick/proposal_cache.py
-      - binpick/records.py
-      - binpick/geometric.py
-      - binpick/sam_proposers.py
-      - binpick/depth.py
+      - binpick/core
+      - binpick/data
+      - binpick/proposals
       - ${dataset.root}
+      - models  # checkpoints (proposals.checkpoint must lie in it)
     params:
       - dataset
       - proposals
-      - conf/proposals/${proposals}.yaml:
     outs:
-      - data/proposals/${dataset.name}/${proposals}:
+      - data/proposals/${dataset.name}/${proposals.backend}:
           persist: true
-      - data/proposals/${dataset.name}/${proposals}_run.json
 
   proposal_quality:
-    cmd: python stages/proposal_quality.py dataset=${dataset.name} dataset.root=${dataset.root} proposals=${proposals}
+    cmd: stages/py stages/proposal_quality.py
     deps:
       - stages/proposal_quality.py
-      - binpick/proposal_quality.py
-      - binpick/evaluation.py
-      - data/proposals/${dataset.name}/${proposals}
+      - binpick/core
+      - binpick/data
+      - binpick/proposals
+      - data/proposals/${dataset.name}/${proposals.backend}
       - ${dataset.root}
     params:
       - dataset
       - proposals
-      - conf/proposals/${proposals}.yaml:
     outs:
-      - reports/${dataset.name}/proposal_quality_${proposals}_instances.csv
+      - reports/${dataset.name}/proposal_quality_${proposals.backend}_instances.csv
     metrics:
-      - reports/${dataset.name}/proposal_quality_${proposals}.json
+      - reports/${dataset.name}/proposal_quality_${proposals.backend}.json
 
   features:
-    cmd: python stages/features.py dataset=${dataset.name} dataset.root=${dataset.root} proposals=${proposals}
+    cmd: stages/py stages/features.py
     deps:
       - stages/features.py
-      - binpick/features.py
-      - binpick/depth.py
-      - binpick/evaluation.py
-      - data/proposals/${dataset.name}/${proposals}
+      - binpick/core
+      - binpick/data
+      - binpick/proposals
+      - binpick/scoring
+      - data/proposals/${dataset.name}/${proposals.backend}
       - ${dataset.root}
     params:
       - dataset
       - proposals
-      - conf/proposals/${proposals}.yaml:
     outs:
-      - data/features/${dataset.name}/${proposals}.parquet
+      - data/features/${dataset.name}/${proposals.backend}.parquet
 
   score:
-    # One stage per weight configuration: editing conf/weights/<name>.yaml reruns that one.
-    foreach: ${configurations}  # conf/report/default.yaml
+    # One stage per weight configuration (`configurations` of params.yaml): editing one
+    # configuration reruns its stage and the report.
+    foreach: ${configurations}
     do:
-      cmd: >-
-        python stages/score.py weights=${item} dataset=${dataset.name} dataset.root=${dataset.root}
-        proposals=${proposals} hydra.run.dir=results/${dataset.name}/${proposals}/${item} hydra.output_subdir=null
+      cmd: stages/py stages/score.py --configuration ${key}
       deps:
         - stages/score.py
-        - binpick/scoring.py
-        - data/features/${dataset.name}/${proposals}.parquet
+        - binpick/core
+        - binpick/proposals
+        - binpick/scoring
+        - data/features/${dataset.name}/${proposals.backend}.parquet
       params:
-        - conf/weights/${item}.yaml:
-        - conf/filter/sam_confidence.yaml:
-        - conf/area/range.yaml:
-        - conf/proposals/${proposals}.yaml:
+        - dataset
+        - proposals
+        - filter
+        - area
+        - output
+        - configurations.${key}
       outs:
-        - results/${dataset.name}/${proposals}/${item}/per_frame.csv
-        - results/${dataset.name}/${proposals}/${item}/ranked_candidates.csv
+        - results/${dataset.name}/${proposals.backend}/${key}/per_frame.csv
+        - results/${dataset.name}/${proposals.backend}/${key}/ranked_candidates.csv
       metrics:
-        - results/${dataset.name}/${proposals}/${item}/metrics.json
+        - results/${dataset.name}/${proposals.backend}/${key}/metrics.json
 
   report:
-    cmd: python stages/report.py dataset=${dataset.name} dataset.root=${dataset.root} proposals=${proposals}
+    cmd: stages/py stages/report.py
     deps:
       - stages/report.py
-      - binpick/report.py
-      - binpick/figures.py
-      - results/${dataset.name}/${proposals}
-      - reports/${dataset.name}/proposal_quality_${proposals}_instances.csv
-      - data/proposals/${dataset.name}/${proposals}
+      - binpick/core
+      - binpick/data
+      - binpick/proposals
+      - binpick/report
+      - results/${dataset.name}/${proposals.backend}
+      - reports/${dataset.name}/proposal_quality_${proposals.backend}_instances.csv
+      - data/proposals/${dataset.name}/${proposals.backend}
       - ${dataset.root}
     params:
-      - conf/report/default.yaml:
+      - dataset
+      - proposals
+      - report
+      - configurations
     outs:
       - reports/${dataset.name}/table11.md
       - reports/${dataset.name}/table11.tex

@@ -1,10 +1,121 @@
-# The dataset the DVC pipeline runs on; dvc.yaml passes these to every stage as the Hydra
-# overrides `dataset=<name> dataset.root=<root>` (options: conf/dataset/*.yaml).
-# Run the pipeline on your own data without editing a file:
-#   dvc exp run --temp -S dataset.name=sileane -S dataset.root=/path/to/sileane/brick
-#   dvc exp run --temp -S dataset.name=capture -S dataset.root=/path/to/captures
 dataset:
   name: synthetic_bricks
+  format: sileane
   root: data/synthetic_bricks
-# The proposal backend of the `masks` stage (conf/proposals/<name>.yaml holds its settings).
-proposals: geometric
+synth:
+  seed: 0
+  n_scenes: 30
+  width: 640
+  height: 480
+  focal_px: 1000.0
+  camera_location_m:
+  - 0.0
+  - -0.11
+  - 1.0
+  camera_tilt_deg: 3.0
+  clip_m:
+  - 0.75
+  - 1.1
+  min_bricks: 4
+  max_bricks: 12
+  brick_size_m:
+  - 0.1
+  - 0.05
+  - 0.035
+  n_holes: 3
+  hole_radius_m: 0.011
+  bin_inner_size_m:
+  - 0.5
+  - 0.4
+  bin_wall_height_m: 0.1
+  noise_sigma_m: 0.0005
+  noise_sigma_quadratic_per_m: 0.001
+  edge_jump_m: 0.01
+  dropout_blobs: 6
+proposals:
+  backend: geometric
+  depth_jump_m: 0.008
+  depth_jump_span_px: 2
+  depth_slope_px: 2
+  normal_smoothing_px: 3.0
+  normal_step_px: 3
+  crease_angle_deg: 45.0
+  convex_crease_weight: 0.5
+  color_edge_weight: 0.6
+  color_contrast: 60.0
+  thresholds:
+  - 0.15
+  - 0.3
+  - 0.45
+  - 0.55
+  - 0.7
+  - 0.85
+  min_region_px: 15
+  min_area_fraction: 0.0005
+  max_area_fraction: 0.95
+  nms_iou: 0.9
+filter:
+  predicted_iou_above: 0.8
+  stability_score_above: 0.9
+area:
+  mode: range
+configurations:
+  depth_only:
+    depth: 30
+    var: 0
+    area: 0
+    shape: 0
+    border: 0
+    sam_iou: 0
+    sam_stability: 0
+  depth_var:
+    depth: 30
+    var: 0.5
+    area: 0
+    shape: 0
+    border: 0
+    sam_iou: 1
+    sam_stability: 1
+  depth_var_area:
+    depth: 30
+    var: 0.5
+    area: 5
+    shape: 0
+    border: 0
+    sam_iou: 1
+    sam_stability: 1
+  depth_var_area_shape:
+    depth: 30
+    var: 0.5
+    area: 5
+    shape: 1.5
+    border: 0
+    sam_iou: 1
+    sam_stability: 1
+  depth_var_area_shape_border:
+    depth: 30
+    var: 0.5
+    area: 5
+    shape: 1.5
+    border: 6
+    sam_iou: 1
+    sam_stability: 1
+  final:
+    depth: 30
+    var: 0
+    area: 5
+    shape: 1.5
+    border: 10
+    sam_iou: 0.5
+    sam_stability: 0.5
+report:
+  overlay_configuration: final
+  overlay_frames: 6
+  ranked_configuration: final
+  bootstrap_resamples: 2000
+  seed: 0
+preview:
+  n_frames: 4
+output:
+  ranked_frame: null
+  top_k: 10

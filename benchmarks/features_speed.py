@@ -1,4 +1,4 @@
-"""Speed of `binpick.features.frame_features` at the thesis's scale: 400 proposals per frame.
+"""Speed of `binpick.scoring.features.frame_features` at the thesis's scale: 400 proposals per frame.
 
 For every frame of a Siléane dataset (default: the embedded synthetic bricks, 640x480): the
 geometric proposer's masks, padded with random boxes and discs (or cut) to exactly 400
@@ -18,11 +18,11 @@ import numpy as np
 from omegaconf import OmegaConf
 from tqdm import tqdm
 
-from binpick.features import frame_features, gt_mean_area_fraction
-from binpick.frame import Frame
-from binpick.proposals import build_proposer
-from binpick.records import MaskRecord, make_record
-from binpick.sileane import SileaneDataset
+from binpick.scoring.features import frame_features, gt_mean_area_fraction
+from binpick.core.frame import Frame
+from binpick.proposals.runner import build_proposer
+from binpick.proposals.records import MaskRecord, make_record
+from binpick.data.sileane import SileaneDataset
 
 PROJECT = Path(__file__).resolve().parent.parent
 PROPOSALS_PER_FRAME = 400

@@ -17,9 +17,9 @@ import numpy as np
 from omegaconf import OmegaConf
 from tqdm import tqdm
 
-from binpick.evaluation import best_proposal_per_instance
-from binpick.proposals import build_proposer
-from binpick.sileane import SileaneDataset
+from binpick.proposals.quality import best_proposal_per_instance
+from binpick.proposals.runner import build_proposer
+from binpick.data.sileane import SileaneDataset
 
 PROJECT = Path(__file__).resolve().parent.parent
 

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from binpick.config import AreaConfig, FilterConfig
-from binpick.features import read_features
-from binpick.proposals import features_path
-from binpick.scoring import candidates, many_weights_f1
+from binpick.core.config import AreaConfig, FilterConfig
+from binpick.scoring.features import read_features
+from binpick.proposals.runner import features_path
+from binpick.scoring.scorer import candidates, many_weights_f1
 
 PROJECT = Path(__file__).resolve().parent.parent
 N_VECTORS = 100_000

@@ -12,8 +12,8 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from binpick.config import Config  # registers the config schema
-from binpick.synth import generate_dataset
+from binpick.core.config import Config  # registers the config schema
+from binpick.synth.generator import generate_dataset
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 

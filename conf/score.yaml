@@ -1,14 +1,12 @@
-# Primary config of stages/score.py: scoring and evaluation of one weight configuration.
+# Primary config of a manual stages/score.py run: the pipeline's config plus the one
+# weight configuration to score (`weights`). Results go to Hydra's output folders, not to
+# the DVC pipeline's results/ (see the README: "Sweeps").
 #   python stages/score.py weights=final
 #   python stages/score.py -m weights=depth_only,final filter=none,sam_confidence
 #   python stages/score.py weights=final weights.border=8
 defaults:
-  - score_schema
-  - dataset: synthetic_bricks
-  - proposals: geometric
+  - config
   - weights: final
-  - filter: sam_confidence
-  - area: range
   - override hydra/job_logging: stdout
   - _self_
 

@@ -1,36 +1,36 @@
 """Stage `masks`: mask proposals of every frame, computed once per frame and cached.
 
-    python stages/masks.py                                   # geometric proposer, default data
-    python stages/masks.py proposals=sam proposals.checkpoint=/path/sam_vit_b_01ec64.pth
+    python stages/masks.py                                  # params.yaml
+    python stages/masks.py proposals=sam proposals.checkpoint=models/sam_vit_b_01ec64.pth
     python stages/masks.py dataset=sileane dataset.root=/path/to/sileane/brick
 
-Writes `data/proposals/<dataset>/<backend>/<frame>.json` (see binpick/proposal_cache.py)
-and `.../run.json`, what this run computed, reused or found corrupt.
+Writes `data/proposals/<dataset>/<backend>/<frame>.json` (binpick/proposals/cache.py); what
+the run computed, reused or found corrupt, and the proposer's seconds per computed frame,
+go to `logs/masks/<dataset>/<backend>.json`, outside the DVC output.
 """
 
 import json
 import logging
 from dataclasses import asdict
 
-import hydra
-from omegaconf import DictConfig, OmegaConf
-
-from binpick.config import DatasetConfig
-from binpick.datasets import open_dataset
-from binpick.proposals import build_proposer, propose_dataset, proposals_dir, proposer_identity
+from binpick.core.compose import run_stage
+from binpick.core.config import Config
+from binpick.core.paths import log_path, proposals_dir
+from binpick.data.datasets import open_dataset
+from binpick.proposals.runner import build_proposer, propose_dataset, proposer_identity
 
 logger = logging.getLogger(__name__)
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
-def main(cfg: DictConfig) -> None:
-    dataset_cfg: DatasetConfig = OmegaConf.to_object(cfg.dataset)
-    dataset = open_dataset(dataset_cfg)
-    propose, proposer_config = build_proposer(cfg.proposals)
-    out_dir = proposals_dir(dataset_cfg.name, proposer_config["backend"])
-    run = propose_dataset(dataset.frame_ids, dataset.load, propose, proposer_identity(proposer_config), out_dir)
-    (out_dir.parent / f"{proposer_config['backend']}_run.json").write_text(json.dumps(asdict(run), indent=1) + "\n")
+def main(config: Config) -> None:
+    dataset = open_dataset(config.dataset)
+    backend = config.proposals.backend
+    run = propose_dataset(dataset.frame_ids, dataset.load, build_proposer(config.proposals),
+                          proposer_identity(config.proposals), proposals_dir(config.dataset.name, backend))
+    log = log_path("masks", config.dataset.name, backend)
+    log.parent.mkdir(parents=True, exist_ok=True)
+    log.write_text(json.dumps(asdict(run), indent=1) + "\n")
 
 
 if __name__ == "__main__":
-    main()
+    run_stage(main, __file__)

@@ -1,6 +1,6 @@
 """Stage `proposal_quality`: thesis Table 1 for the configured dataset and proposal backend.
 
-    python stages/proposal_quality.py                      # default data, geometric proposer
+    python stages/proposal_quality.py                      # params.yaml
     python stages/proposal_quality.py proposals=sam proposals.checkpoint=...
 
 Reads the cache of the masks stage and writes `reports/<dataset>/proposal_quality_<backend>.json`
@@ -9,34 +9,29 @@ Reads the cache of the masks stage and writes `reports/<dataset>/proposal_qualit
 
 import json
 import logging
-from pathlib import Path
 
-import hydra
-from omegaconf import DictConfig, OmegaConf
-
-from binpick.config import DatasetConfig
-from binpick.datasets import open_dataset
-from binpick.proposal_quality import proposal_quality_tables, summarize
-from binpick.proposals import proposals_dir, proposer_config, proposer_identity
+from binpick.core.compose import run_stage
+from binpick.core.config import Config
+from binpick.core.paths import proposal_quality_paths, proposals_dir
+from binpick.data.datasets import open_dataset
+from binpick.proposals.quality import proposal_quality_tables, summarize
+from binpick.proposals.runner import proposer_identity
 
 logger = logging.getLogger(__name__)
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
-def main(cfg: DictConfig) -> None:
-    dataset_cfg: DatasetConfig = OmegaConf.to_object(cfg.dataset)
-    dataset = open_dataset(dataset_cfg)
-    config = proposer_config(cfg.proposals)
-    backend = config["backend"]
-    instances, frames = proposal_quality_tables(dataset.frame_ids, dataset.load, proposer_identity(config),
-                                                proposals_dir(dataset_cfg.name, backend))
-    out_dir = Path("reports") / dataset_cfg.name
-    out_dir.mkdir(parents=True, exist_ok=True)
+def main(config: Config) -> None:
+    dataset = open_dataset(config.dataset)
+    backend = config.proposals.backend
+    instances, frames = proposal_quality_tables(dataset.frame_ids, dataset.load, proposer_identity(config.proposals),
+                                                proposals_dir(config.dataset.name, backend))
+    summary_path, instances_path = proposal_quality_paths(config.dataset.name, backend)
+    summary_path.parent.mkdir(parents=True, exist_ok=True)
     summary = summarize(instances, frames)
-    (out_dir / f"proposal_quality_{backend}.json").write_text(json.dumps(summary, indent=1) + "\n")
-    instances.to_csv(out_dir / f"proposal_quality_{backend}_instances.csv", index=False)
-    logger.info("proposal quality of %s on %s: %s", backend, dataset_cfg.name, json.dumps(summary))
+    summary_path.write_text(json.dumps(summary, indent=1) + "\n")
+    instances.to_csv(instances_path, index=False)
+    logger.info("proposal quality of %s on %s: %s", backend, config.dataset.name, json.dumps(summary))
 
 
 if __name__ == "__main__":
-    main()
+    run_stage(main, __file__)

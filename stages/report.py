@@ -13,25 +13,25 @@ import json
 import logging
 from pathlib import Path
 
-import hydra
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-from omegaconf import DictConfig, OmegaConf
 
-from binpick.config import DatasetConfig, ReportConfig
-from binpick.datasets import open_dataset
-from binpick.figures import (
+from binpick.core.compose import run_stage
+from binpick.core.config import Config
+from binpick.core.paths import proposal_quality_paths, proposals_dir, reports_dir, results_dir
+from binpick.data.datasets import open_dataset
+from binpick.proposals.cache import config_hash
+from binpick.proposals.quality import MIN_VISIBLE_FRACTION
+from binpick.proposals.runner import proposer_identity
+from binpick.report.figures import (
     border_distance_figure,
     border_distance_summary,
     metrics_figure,
     overlay_montage,
     ranked_candidates_figure,
 )
-from binpick.proposal_cache import config_hash
-from binpick.proposal_quality import MIN_VISIBLE_FRACTION
-from binpick.proposals import proposals_dir, proposer_config, proposer_identity
-from binpick.report import (
+from binpick.report.tables import (
     TABLE1_METRICS,
     TABLE11_METRICS,
     display_table,
@@ -51,27 +51,23 @@ def save(figure: plt.Figure, path: Path, dpi: int = 110) -> None:
     plt.close(figure)
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
-def main(cfg: DictConfig) -> None:
-    dataset_cfg: DatasetConfig = OmegaConf.to_object(cfg.dataset)
-    report: ReportConfig = OmegaConf.to_object(cfg.report)
-    proposer = proposer_config(cfg.proposals)
-    backend = proposer["backend"]
-    results_dir = Path("results") / dataset_cfg.name / backend
-    out = Path("reports") / dataset_cfg.name
+def main(config: Config) -> None:
+    dataset_cfg, report, backend = config.dataset, config.report, config.proposals.backend
+    names = list(config.configurations)
+    out = reports_dir(dataset_cfg.name)
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
 
-    results = {name: read_configuration(results_dir, name) for name in report.configurations}
+    results = {name: read_configuration(results_dir(dataset_cfg.name, backend, name), name) for name in names}
     missing = [name for name, r in results.items() if r.metrics is None]
     if missing:
-        logger.warning("results missing for configuration(s) %s in %s: marked in the report", missing, results_dir)
+        logger.warning("results missing for configuration(s) %s: marked in the report", missing)
     t11 = table11(list(results.values()), report.bootstrap_resamples, report.seed)
     t11.to_csv(out / "table11.csv", index=False)
     write_table(display_table(t11, "configuration", TABLE11_METRICS, ["frames_evaluated", "frames_no_candidate"]),
                 out / "table11", "Best mask per weight configuration and the topmost mask (95 % bootstrap intervals)")
 
-    instances_csv = out / f"proposal_quality_{backend}_instances.csv"
+    instances_csv = proposal_quality_paths(dataset_cfg.name, backend)[1]
     instances = pd.read_csv(instances_csv) if instances_csv.is_file() else pd.DataFrame(
         columns=["frame_id", "visible_fraction", *TABLE1_METRICS])
     t1 = table1(instances, MIN_VISIBLE_FRACTION, report.bootstrap_resamples, report.seed)
@@ -94,9 +90,9 @@ def main(cfg: DictConfig) -> None:
     if overlay_name in present:
         dataset = open_dataset(dataset_cfg)
         panels = overlay_panels(dataset, present, overlay_name, report.overlay_frames,
-                                proposals_dir(dataset_cfg.name, backend), config_hash(proposer_identity(proposer)))
+                                proposals_dir(dataset_cfg.name, backend), config_hash(proposer_identity(config.proposals)))
         save(overlay_montage(panels, f"best mask ({overlay_name}) vs topmost mask"), figures / "overlays.png", dpi=90)
-    ranked_path = results_dir / ranked_name / "ranked_candidates.csv"
+    ranked_path = results_dir(dataset_cfg.name, backend, ranked_name) / "ranked_candidates.csv"
     if ranked_path.is_file() and ranked_name in present:
         ranked = pd.read_csv(ranked_path)
         frame_id = present[ranked_name].metrics.get("ranked_frame") or present[ranked_name].per_frame["frame_id"].iloc[0]
@@ -104,11 +100,11 @@ def main(cfg: DictConfig) -> None:
 
     page = report_page(dataset_cfg.name, backend, out, missing, border, overlay_name, ranked_name)
     (out / "README.md").write_text(page)
-    (out / "report_summary.json").write_text(json.dumps({"configurations": report.configurations,
+    (out / "report_summary.json").write_text(json.dumps({"configurations": names,
                                                          "missing": missing}, indent=1) + "\n")
     logger.info("report for %s / %s written to %s (%d configurations, %d missing)",
-                dataset_cfg.name, backend, out, len(report.configurations), len(missing))
+                dataset_cfg.name, backend, out, len(names), len(missing))
 
 
 if __name__ == "__main__":
-    main()
+    run_stage(main, __file__)

@@ -1,67 +1,88 @@
 """Stage `score`: score every candidate with one weight configuration, pick the best and the
 topmost mask per frame, and evaluate both against ground truth.
 
+As DVC runs it, one configuration of the pipeline (`configurations.<name>` of params.yaml),
+written to `results/<dataset>/<backend>/<name>/`:
+
+    python stages/score.py --configuration final
+
+By hand, a Hydra app on conf/score.yaml (the pipeline's config plus `weights`), written to
+Hydra's output folder (each sweep job its own, with its overrides in `.hydra/`):
+
     python stages/score.py weights=final
     python stages/score.py -m weights=depth_only,final filter=none,sam_confidence
     python stages/score.py weights=final weights.border=8 area=upper_limit
 
-Reads `data/features/<dataset>/<backend>.parquet` (the features stage) and writes, into
-Hydra's output folder (each sweep job its own), `metrics.json`, `per_frame.csv` and
-`ranked_candidates.csv` (the top candidates of one frame with each weighted term).
+Reads `data/features/<dataset>/<backend>.parquet` (the features stage) and writes
+`metrics.json` (metrics only), `per_frame.csv` and `ranked_candidates.csv` (the top
+candidates of one frame with each weighted term).
 """
 
 import json
 import logging
+import sys
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from binpick.config import AreaConfig, DatasetConfig, FilterConfig, ScoreOutputConfig, WeightsConfig
-from binpick.errors import DatasetError
-from binpick.features import read_features
-from binpick.proposal_cache import config_hash
-from binpick.proposals import features_path, proposer_config, proposer_identity
-from binpick.scoring import WEIGHT_NAMES, candidates, per_frame_table, ranked_candidates, score_summary, weight_vector
+from binpick.core.compose import configure_logging, load_params, to_config
+from binpick.core.config import Config, WeightsConfig
+from binpick.core.errors import DatasetError
+from binpick.core.paths import features_path, results_dir
+from binpick.proposals.cache import config_hash
+from binpick.proposals.runner import proposer_identity
+from binpick.scoring.features import read_features
+from binpick.scoring.scorer import candidates, per_frame_table, ranked_candidates, score_summary, weight_vector
 
 logger = logging.getLogger(__name__)
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="score")
-def main(cfg: DictConfig) -> None:
-    dataset: DatasetConfig = OmegaConf.to_object(cfg.dataset)
-    weights_cfg: WeightsConfig = OmegaConf.to_object(cfg.weights)
-    filter_cfg: FilterConfig = OmegaConf.to_object(cfg.filter)
-    area: AreaConfig = OmegaConf.to_object(cfg.area)
-    output: ScoreOutputConfig = OmegaConf.to_object(cfg.output)
+def score(config: Config, weights_cfg: WeightsConfig, name: str, out_dir: Path) -> None:
+    """Score the features table of `config`'s dataset and proposer with `weights_cfg`; write into `out_dir`."""
     weights = weight_vector(weights_cfg)
-    proposer = proposer_config(cfg.proposals)
-    path = features_path(dataset.name, proposer["backend"])
+    path = features_path(config.dataset.name, config.proposals.backend)
     table, metadata = read_features(path)
-    expected = config_hash(proposer_identity(proposer))
+    expected = config_hash(proposer_identity(config.proposals))
     if metadata["proposer_hash"] != expected:
         raise DatasetError(path, f"made by another proposer configuration (hash {metadata['proposer_hash'][:12]}) than "
                                  f"the config says (hash {expected[:12]}); rerun the masks and features stages "
                                  f"(dvc repro) or select the proposals config the table was made with")
-    cands = candidates(table, metadata["frames"], filter_cfg, area)
-    choices = HydraConfig.get().runtime.choices
-    summary = {
-        "weights_name": choices.get("weights"), "filter": choices.get("filter"), "area_mode": area.mode,
-        "dataset": dataset.name, "proposals": proposer["backend"],
-        "weights": dict(zip(WEIGHT_NAMES, weights.tolist())), **score_summary(cands, weights),
-    }
-    frame = output.ranked_frame or cands.frame_ids[0]
-    summary["ranked_frame"] = frame
-    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    cands = candidates(table, metadata["frames"], config.filter, config.area)
+    summary = score_summary(cands, weights)
+    frame = config.output.ranked_frame or (cands.frame_ids[0] if cands.frame_ids else None)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(summary, indent=1) + "\n")
     per_frame_table(cands, weights).to_csv(out_dir / "per_frame.csv", index=False)
-    ranked_candidates(cands, frame, weights, output.top_k).to_csv(out_dir / "ranked_candidates.csv", index=False)
+    ranked_candidates(cands, frame, weights, config.output.top_k).to_csv(out_dir / "ranked_candidates.csv", index=False)
     logger.info("%s: best %s | topmost %s | %d frames evaluated, %d without candidate, %d without ground truth -> %s",
-                summary["weights_name"], summary["best"], summary["topmost"], summary["frames_evaluated"],
+                name, summary["best"], summary["topmost"], summary["frames_evaluated"],
                 summary["frames_no_candidate"], summary["frames_without_ground_truth"], out_dir)
 
 
+@hydra.main(version_base="1.3", config_path="../conf", config_name="score")
+def main(cfg: DictConfig) -> None:
+    config = to_config(cfg)
+    if config.weights is None:
+        raise ValueError("no weights selected: give weights=<name> (conf/weights/)")
+    score(config, config.weights, HydraConfig.get().runtime.choices.get("weights", "weights"),
+          Path(HydraConfig.get().runtime.output_dir))
+
+
+def pipeline_configuration(name: str) -> None:
+    """The DVC stage: configuration `name` of params.yaml into its results folder."""
+    configure_logging()
+    config = load_params()
+    if name not in config.configurations:
+        raise ValueError(f"params.yaml: no weight configuration {name!r} in configurations "
+                         f"({', '.join(config.configurations)})")
+    score(config, config.configurations[name], name,
+          results_dir(config.dataset.name, config.proposals.backend, name))
+
+
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:2] == ["--configuration"] and len(sys.argv) == 3:
+        pipeline_configuration(sys.argv[2])
+    else:
+        main()

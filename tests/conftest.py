@@ -5,11 +5,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from binpick.capture import CaptureIntrinsics, write_intrinsics_json
-from binpick.frame import Intrinsics
-from binpick.images import write_png
-from binpick.mesh import Pose
-from binpick.sileane import GroundTruthObject, SileaneCamera, SileaneScene, write_camera_params, write_scene
+from binpick.data.capture import CaptureIntrinsics, write_intrinsics_json
+from binpick.core.frame import Intrinsics
+from binpick.data.images import write_png
+from binpick.data.mesh import Pose
+from binpick.data.sileane import GroundTruthObject, SileaneCamera, SileaneScene, write_camera_params, write_scene
 
 SHARED_REAL_FRAME = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "sileane_real_clutter"
 TINY_W, TINY_H = 32, 24

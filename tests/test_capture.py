@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from binpick.capture import CaptureDataset
-from binpick.errors import DatasetError
-from binpick.images import write_png
-from binpick.realsense import main as realsense_main
+from binpick.data.capture import CaptureDataset
+from binpick.core.errors import DatasetError
+from binpick.data.images import write_png
+from binpick.data.realsense import main as realsense_main
 from tests.conftest import TINY_H, TINY_W
 from tests.test_sileane import assert_error
 

@@ -12,9 +12,9 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 from omegaconf.errors import MissingMandatoryValue
 
-from binpick.config import Config, DatasetConfig
-from binpick.datasets import open_dataset
-from binpick.sileane import SileaneDataset
+from binpick.core.config import Config, DatasetConfig
+from binpick.data.datasets import open_dataset
+from binpick.data.sileane import SileaneDataset
 
 PROJECT = Path(__file__).resolve().parents[1]
 CONF = PROJECT / "conf"
@@ -92,7 +92,7 @@ def test_preview_stage_reports_a_broken_dataset_clearly(tiny_sileane: Path, tmp_
 
 
 def test_spread_frame_ids_includes_first_and_last() -> None:
-    from binpick.datasets import spread_frame_ids
+    from binpick.data.datasets import spread_frame_ids
 
     ids = [f"f{i}" for i in range(30)]
     assert spread_frame_ids(ids, 4) == ["f0", "f10", "f19", "f29"]

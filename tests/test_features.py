@@ -11,9 +11,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import binpick.features as features
-from binpick.errors import DatasetError
-from binpick.features import (
+import binpick.scoring.features as features
+from binpick.core.errors import DatasetError
+from binpick.scoring.features import (
     COLUMNS,
     area_score_gt_relative,
     area_score_range,
@@ -30,9 +30,9 @@ from binpick.features import (
     var_score,
     write_features,
 )
-from binpick.frame import Frame, Instance, Intrinsics
-from binpick.proposal_cache import cache_path, config_hash, frame_content_hash, write_cached
-from binpick.records import decode_mask, make_record
+from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.proposals.cache import cache_path, config_hash, frame_content_hash, write_cached
+from binpick.proposals.records import decode_mask, make_record
 
 PROJECT = Path(__file__).resolve().parents[1]
 H, W = 60, 80
@@ -129,7 +129,7 @@ def test_sam_terms_are_one_minus_the_confidences() -> None:
 
 @pytest.fixture
 def inpaint_calls(monkeypatch: pytest.MonkeyPatch) -> list[int]:
-    """Counts the calls of the inpainting inside binpick.features."""
+    """Counts the calls of the inpainting inside binpick.scoring.features."""
     calls: list[int] = []
     inpaint = features.inpaint_missing_depth
 

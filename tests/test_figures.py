@@ -12,7 +12,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import PathPatch
 
-from binpick import figures as F
+from binpick.report import figures as F
 
 
 @pytest.fixture(autouse=True)

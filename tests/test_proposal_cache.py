@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from binpick.frame import Frame, Intrinsics
-from binpick.proposal_cache import cache_path, config_hash, frame_content_hash, load_cached
-from binpick.proposals import propose_dataset
-from binpick.records import MaskRecord, make_record
+from binpick.core.frame import Frame, Intrinsics
+from binpick.proposals.cache import cache_path, config_hash, frame_content_hash, load_cached
+from binpick.proposals.runner import propose_dataset
+from binpick.proposals.records import MaskRecord, make_record
 
 H, W = 24, 32
 

@@ -11,12 +11,12 @@ import pytest
 from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, ValidationError
 
-from binpick.errors import DatasetError
-from binpick.evaluation import best_proposal_per_instance
-from binpick.frame import Frame, Instance, Intrinsics
-from binpick.proposal_quality import proposal_quality_tables, summarize
-from binpick.proposals import build_proposer, propose_dataset, proposer_config, proposer_identity
-from binpick.records import validate_record
+from binpick.core.errors import DatasetError
+from binpick.proposals.quality import best_proposal_per_instance
+from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.proposals.quality import proposal_quality_tables, summarize
+from binpick.proposals.runner import build_proposer, propose_dataset, proposer_config, proposer_identity
+from binpick.proposals.records import validate_record
 
 PROJECT = Path(__file__).resolve().parents[1]
 H, W = 120, 160
@@ -112,12 +112,12 @@ def test_masks_and_quality_stages_take_any_dataset(tiny_sileane: Path, tmp_path:
 def test_proposer_identity_covers_config_and_code() -> None:
     import hashlib
 
-    import binpick.geometric
+    import binpick.proposals.geometric
 
     config = proposer_config(OmegaConf.create({"backend": "geometric"}))
     identity = proposer_identity(config)
     assert identity["config"] == config
-    source = Path(binpick.geometric.__file__).read_bytes()
+    source = Path(binpick.proposals.geometric.__file__).read_bytes()
     assert hashlib.sha256(source).hexdigest() != identity["code_sha256"]  # more than one file counts
     assert proposer_identity(dict(config, nms_iou=0.5)) != identity
 
@@ -125,6 +125,6 @@ def test_proposer_identity_covers_config_and_code() -> None:
 def test_geometric_yaml_lists_the_schema_defaults() -> None:
     from dataclasses import asdict
 
-    from binpick.geometric import GeometricConfig
+    from binpick.proposals.geometric import GeometricConfig
 
     assert dict(OmegaConf.to_container(OmegaConf.load(PROJECT / "conf/proposals/geometric.yaml"))) == asdict(GeometricConfig())

@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from binpick.regression import TOLERANCE, regressions
+from binpick.report.regression import TOLERANCE, regressions
 
 PROJECT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -48,7 +48,7 @@ def clean_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_default_pipeline_is_not_worse_than_the_baseline(clean_copy: Path) -> None:
-    result = run([sys.executable, "-m", "binpick.regression", "check"], clean_copy)
+    result = run([sys.executable, "-m", "binpick.report.regression", "check"], clean_copy)
     assert result.returncode == 0, result.stderr
     assert "within 0.01 of the baseline" in result.stdout
 
@@ -61,7 +61,7 @@ def test_a_planted_regression_fails_naming_the_metric(clean_copy: Path) -> None:
     assert "Running stage 'score@final'" in repro.stdout and "Running stage 'report'" in repro.stdout
     assert "Running stage 'masks'" not in repro.stdout
     assert "Running stage 'score@depth_only'" not in repro.stdout
-    check = run([sys.executable, "-m", "binpick.regression", "check"], clean_copy)
+    check = run([sys.executable, "-m", "binpick.report.regression", "check"], clean_copy)
     assert check.returncode == 1
     assert "final/best.f1:" in check.stderr and "worse than the baseline" in check.stderr
     table = pd.read_csv(clean_copy / "reports" / "synthetic_bricks" / "table11.csv").set_index("configuration")

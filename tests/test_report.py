@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from binpick.report import ConfigurationResult, bootstrap_mean, display_table, table1, table11, TABLE11_METRICS
+from binpick.report.tables import ConfigurationResult, bootstrap_mean, display_table, table1, table11, TABLE11_METRICS
 
 PROJECT = Path(__file__).resolve().parents[1]
 

@@ -10,9 +10,9 @@ import torch
 from omegaconf import OmegaConf
 from segment_anything import SamAutomaticMaskGenerator, sam_model_registry
 
-from binpick.frame import Frame, Intrinsics
-from binpick.records import decode_mask, validate_record
-from binpick.sam_proposers import (
+from binpick.core.frame import Frame, Intrinsics
+from binpick.proposals.records import decode_mask, validate_record
+from binpick.proposals.sam import (
     SAM_CHECKPOINT_URL,
     DepthPromptConfig,
     MaskFilterConfig,

@@ -10,8 +10,8 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 from omegaconf.errors import MissingMandatoryValue
 
-from binpick.config import AreaConfig, FilterConfig, WeightsConfig
-from binpick.scoring import (
+from binpick.core.config import AreaConfig, FilterConfig, WeightsConfig
+from binpick.scoring.scorer import (
     WEIGHT_NAMES,
     best_rows,
     candidates,

@@ -7,10 +7,10 @@ import cv2
 import numpy as np
 import pytest
 
-from binpick.errors import DatasetError
-from binpick.images import write_png
-from binpick.mesh import Pose
-from binpick.sileane import (
+from binpick.core.errors import DatasetError
+from binpick.data.images import write_png
+from binpick.data.mesh import Pose
+from binpick.data.sileane import (
     GroundTruthObject,
     SileaneDataset,
     decode_depth,

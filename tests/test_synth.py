@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from binpick.frame import Frame
-from binpick.mesh import TriangleMesh, read_ply
-from binpick.sileane import GroundTruthObject, SileaneDataset
-from binpick.synth import WALL_THICKNESS_M, SynthConfig, brick_mesh, generate_dataset
+from binpick.core.frame import Frame
+from binpick.data.mesh import TriangleMesh, read_ply
+from binpick.data.sileane import GroundTruthObject, SileaneDataset
+from binpick.synth.generator import WALL_THICKNESS_M, SynthConfig, brick_mesh, generate_dataset
 
 CONFIG = SynthConfig(n_scenes=3)
 DEFAULT_YAML = Path(__file__).resolve().parents[1] / "conf" / "synth" / "default.yaml"

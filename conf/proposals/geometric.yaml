@@ -1,5 +1,5 @@
-# The weight-free RGB-D proposer (binpick/geometric.py documents every value; the values
-# are GeometricConfig's defaults, a test checks they agree).
+# The weight-free RGB-D proposer (binpick/proposals/geometric.py documents the method,
+# binpick/core/config.py GeometricConfig every value's meaning and range).
 backend: geometric
 depth_jump_m: 0.008
 depth_jump_span_px: 2

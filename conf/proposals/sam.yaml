@@ -11,7 +11,7 @@
 # (e.g. to 0.8 / 0.9, or 0 / 0 to keep everything) to let the pre-filter decide.
 backend: sam
 model_type: vit_b  # vit_b, vit_l, vit_h (or default = vit_h)
-checkpoint: ???  # path to the .pth of model_type, relative to the project root or absolute
+checkpoint: null  # the .pth of model_type; in the DVC pipeline a file under models/ (tracked as a dependency)
 device: auto  # auto = cuda when available, else cpu
 generator:  # SamAutomaticMaskGenerator's parameters, SAM's defaults
   points_per_side: 32  # a 32 x 32 grid of point prompts

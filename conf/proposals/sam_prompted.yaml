@@ -8,7 +8,7 @@
 # (vit_b: sam_vit_b_01ec64.pth, vit_l: sam_vit_l_0b3195.pth, vit_h: sam_vit_h_4b8939.pth).
 backend: sam_prompted
 model_type: vit_b  # vit_b, vit_l, vit_h (or default = vit_h)
-checkpoint: ???  # path to the .pth of model_type, relative to the project root or absolute
+checkpoint: null  # the .pth of model_type; in the DVC pipeline a file under models/ (tracked as a dependency)
 device: auto  # auto = cuda when available, else cpu
 prompts_per_batch: 64  # prompts decoded together (memory vs speed)
 prompts:

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from binpick.config import AreaConfig, FilterConfig, WeightsConfig
+from binpick.core.config import AreaConfig, FilterConfig, WeightsConfig
+from binpick.core.evaluation import PICKABLE_MIN_IOU, PICKABLE_VISIBLE_FRACTION
 
 WEIGHT_NAMES = ("depth", "var", "area", "shape", "border", "sam_iou", "sam_stability")
 TERM_COLUMNS = {
@@ -26,8 +27,6 @@ TERM_COLUMNS = {
 }
 AREA_COLUMNS = {"range": "area_score_range", "upper_limit": "area_score_upper_limit",
                 "gt_relative": "area_score_gt_relative"}
-PICKABLE_VISIBLE_FRACTION = 0.95  # nothing lies on the object: a robot can take it first
-PICKABLE_MIN_IOU = 0.5  # the chosen mask must be that object, not a part or a merge of it
 METRICS = ("iou", "precision", "recall", "f1")
 
 

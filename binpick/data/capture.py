@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from binpick.errors import DatasetError
-from binpick.frame import Frame, Instance, Intrinsics
-from binpick.images import find_by_stem, png_stems, read_depth_png, read_rgb, read_single_channel
+from binpick.core.errors import DatasetError
+from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.data.images import find_by_stem, png_stems, read_depth_png, read_rgb, read_single_channel
 
 INTRINSICS_FILE = "intrinsics.json"
 INTRINSICS_KEYS = ("width", "height", "fx", "fy", "cx", "cy", "depth_scale")

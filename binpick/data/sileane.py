@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from binpick.errors import DatasetError
-from binpick.frame import Frame, Instance, Intrinsics
-from binpick.images import find_by_stem, png_stems, read_depth_png, read_rgb, read_single_channel, write_png
-from binpick.mesh import Pose, quaternion_wxyz_to_matrix
+from binpick.core.errors import DatasetError
+from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.data.images import find_by_stem, png_stems, read_depth_png, read_rgb, read_single_channel, write_png
+from binpick.data.mesh import Pose, quaternion_wxyz_to_matrix
 
 DEPTH_MAX_CODE = 65535  # 16-bit code of "no depth" (white)
 CAMERA_PARAMS_FILE = "camera_params.txt"

@@ -6,7 +6,7 @@
   the depth map (see `depth_regions`), one image embedding per frame and a few hundred
   prompts at most, then the same confidence filters and box NMS as the generator.
 
-Both return records of the shared schema (`binpick.records`). A SAM checkpoint is never
+Both return records of the shared schema (`binpick.proposals.records`). A SAM checkpoint is never
 downloaded: `load_sam` reads the file named by `proposals.checkpoint` and fails with one
 `SamCheckpointError` that says what is wrong and where the official checkpoints are.
 """
@@ -14,13 +14,12 @@ downloaded: `load_sam` reads the file named by `proposals.checkpoint` and fails 
 import logging
 import pickle
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
-from omegaconf import MISSING, DictConfig, OmegaConf
 from segment_anything import SamAutomaticMaskGenerator, SamPredictor, sam_model_registry
 from segment_anything.modeling import Sam
 from segment_anything.utils.amg import (
@@ -33,9 +32,10 @@ from segment_anything.utils.amg import (
 )
 from torchvision.ops import batched_nms
 
-from binpick.depth import inpaint_missing_depth
-from binpick.frame import Frame
-from binpick.records import MaskRecord, make_record
+from binpick.core.config import DepthPromptConfig, MaskFilterConfig, SamConfig, SamGeneratorConfig, SamPromptedConfig
+from binpick.core.depth import inpaint_missing_depth
+from binpick.core.frame import Frame
+from binpick.proposals.records import MaskRecord, make_record
 
 logger = logging.getLogger(__name__)
 
@@ -50,88 +50,6 @@ ENCODER_DIM_MODEL_TYPES = {768: "vit_b", 1024: "vit_l", 1280: "vit_h"}  # rows o
 ENCODER_DIM_KEY = "image_encoder.patch_embed.proj.weight"
 
 
-# --- configuration -------------------------------------------------------------------
-
-
-@dataclass
-class SamGeneratorConfig:
-    """Every `SamAutomaticMaskGenerator` parameter but model/point_grids/output_mode, SAM's defaults."""
-
-    points_per_side: int = 32  # grid of points_per_side**2 point prompts
-    points_per_batch: int = 64  # prompts decoded together (memory vs speed)
-    pred_iou_thresh: float = 0.88  # keep masks with predicted_iou > this (0 disables)
-    stability_score_thresh: float = 0.95  # keep masks with stability_score >= this (0 disables)
-    stability_score_offset: float = 1.0  # logit offset of the stability score
-    box_nms_thresh: float = 0.7  # box IoU above which duplicates are suppressed
-    crop_n_layers: int = 0  # >0: run again on 2**i x 2**i crops per layer i
-    crop_nms_thresh: float = 0.7  # box IoU of the NMS between crops
-    crop_overlap_ratio: float = 512 / 1500  # overlap of first-layer crops, share of the image side
-    crop_n_points_downscale_factor: int = 1  # points_per_side divided by this**i in layer i
-    min_mask_region_area: int = 0  # px; >0 removes islands/holes smaller than this
-
-
-@dataclass
-class SamConfig:
-    """The `sam` backend (conf/proposals/sam.yaml)."""
-
-    backend: str = "sam"
-    model_type: str = "vit_b"  # a key of segment_anything.sam_model_registry
-    checkpoint: str = MISSING  # path of the official .pth for model_type
-    device: str = "auto"  # "auto" = cuda when available, else cpu; or any torch device
-    generator: SamGeneratorConfig = field(default_factory=SamGeneratorConfig)
-
-
-@dataclass
-class DepthPromptConfig:
-    """How `depth_regions` turns a depth map into prompt regions (defaults tuned on a real
-    1296x1024 Siléane frame, fx 4507 px, depth about 0.85 m)."""
-
-    # A pixel is a depth discontinuity when a pixel within jump_window_px of it (square
-    # window) is nearer by more than depth_jump_rel * its depth. A plane tilted by more than
-    # atan(depth_jump_rel * fx / jump_window_px) from the image plane is marked too
-    # (82 deg at fx 4507 px; 45 deg at fx 600 px, where a window of 1 px suits better).
-    depth_jump_rel: float = 0.005
-    jump_window_px: int = 3
-    slab_thickness_m: float = 0.02  # metres; depth slabs a region is split into, from its nearest point
-    min_region_area_px: int = 100  # px; smaller regions and slab clusters get no prompt
-    max_prompts: int = 256  # per frame; each region gives 2 (box, point), the largest regions first
-
-
-@dataclass
-class MaskFilterConfig:
-    """SAM's own mask filters, as `SamAutomaticMaskGenerator` applies them."""
-
-    pred_iou_thresh: float = 0.88  # keep masks with predicted_iou > this (0 disables)
-    stability_score_thresh: float = 0.95  # keep masks with stability_score >= this (0 disables)
-    stability_score_offset: float = 1.0  # logit offset of the stability score
-    box_nms_thresh: float = 0.7  # box IoU above which duplicates are suppressed
-
-
-@dataclass
-class SamPromptedConfig:
-    """The `sam_prompted` backend (conf/proposals/sam_prompted.yaml)."""
-
-    backend: str = "sam_prompted"
-    model_type: str = "vit_b"
-    checkpoint: str = MISSING
-    device: str = "auto"
-    prompts_per_batch: int = 64  # prompts decoded together (memory vs speed)
-    prompts: DepthPromptConfig = field(default_factory=DepthPromptConfig)
-    mask_filter: MaskFilterConfig = field(default_factory=MaskFilterConfig)
-
-
-def _as_schema(cfg: object, schema: type) -> DictConfig:
-    """`cfg` (a dataclass instance or a composed DictConfig) merged onto `schema`.
-
-    OmegaConf rejects unknown keys and wrongly typed values here, naming the key.
-    """
-    return OmegaConf.merge(OmegaConf.structured(schema), cfg)
-
-
-def _checkpoint_value(node: DictConfig) -> str | None:
-    return None if OmegaConf.is_missing(node, "checkpoint") else node.checkpoint
-
-
 # --- loading a SAM model --------------------------------------------------------------
 
 
@@ -142,7 +60,7 @@ class SamCheckpointError(RuntimeError):
 def _checkpoint_error(problem: str, checkpoint: str | None, model_type: str) -> SamCheckpointError:
     example = OFFICIAL_CHECKPOINTS.get(model_type, OFFICIAL_CHECKPOINTS["vit_b"])
     example_type = model_type if model_type in OFFICIAL_CHECKPOINTS else "vit_b"
-    where = "unset" if checkpoint in (None, "", MISSING) else repr(str(Path(checkpoint).expanduser().absolute()))
+    where = "unset" if checkpoint in (None, "") else repr(str(Path(checkpoint).expanduser().absolute()))
     return SamCheckpointError(
         f"SAM checkpoint problem: {problem} (config key proposals.checkpoint = {where}, "
         f"proposals.model_type = {model_type!r}). SAM's official checkpoints are published at "
@@ -197,7 +115,7 @@ def load_sam(model_type: str, checkpoint: str | None, device: str = "auto") -> S
     if model_type not in sam_model_registry:
         raise _checkpoint_error(f"unknown model_type {model_type!r} (config key proposals.model_type); "
                                 f"valid ones are {sorted(sam_model_registry)}", checkpoint, model_type)
-    if checkpoint in (None, "", MISSING):
+    if checkpoint in (None, ""):
         raise _checkpoint_error("no checkpoint is set", checkpoint, model_type)
     path = Path(checkpoint).expanduser()
     if not path.is_file():
@@ -236,10 +154,8 @@ class SamAutomaticProposer:
         self.generator = SamAutomaticMaskGenerator(model, **asdict(generator), output_mode="coco_rle")
 
     @classmethod
-    def from_config(cls, cfg: SamConfig | DictConfig) -> "SamAutomaticProposer":
-        node = _as_schema(cfg, SamConfig)
-        model = load_sam(node.model_type, _checkpoint_value(node), node.device)
-        return cls(model, OmegaConf.to_object(node.generator))
+    def from_config(cls, cfg: SamConfig) -> "SamAutomaticProposer":
+        return cls(load_sam(cfg.model_type, cfg.checkpoint, cfg.device), cfg.generator)
 
     def propose(self, frame: Frame) -> list[MaskRecord]:
         """Records of the frame's RGB image (H, W, 3) uint8; masks of size (H, W)."""
@@ -351,7 +267,7 @@ def _prompt_components(depth_m: np.ndarray, cfg: DepthPromptConfig) -> list[_Com
 def depth_regions(depth_m: np.ndarray, cfg: DepthPromptConfig) -> DepthRegions:
     """The regions of a depth map (H, W) metres (NaN = missing) that SAM is prompted with.
 
-    1. Missing depth is filled (`binpick.depth.inpaint_missing_depth`); a map with no depth at all gives
+    1. Missing depth is filled (`binpick.core.depth.inpaint_missing_depth`); a map with no depth at all gives
        no region (the frame gets no prompt, hence no record).
     2. Discontinuities: pixels behind a relative depth step larger than `depth_jump_rel`
        within `jump_window_px` (`depth_discontinuities`).
@@ -398,11 +314,9 @@ class SamPromptedProposer:
         self.prompts_per_batch = prompts_per_batch
 
     @classmethod
-    def from_config(cls, cfg: SamPromptedConfig | DictConfig) -> "SamPromptedProposer":
-        node = _as_schema(cfg, SamPromptedConfig)
-        model = load_sam(node.model_type, _checkpoint_value(node), node.device)
-        return cls(model, OmegaConf.to_object(node.prompts), OmegaConf.to_object(node.mask_filter),
-                   node.prompts_per_batch)
+    def from_config(cls, cfg: SamPromptedConfig) -> "SamPromptedProposer":
+        return cls(load_sam(cfg.model_type, cfg.checkpoint, cfg.device), cfg.prompts, cfg.mask_filter,
+                   cfg.prompts_per_batch)
 
     def propose(self, frame: Frame) -> list[MaskRecord]:
         """Records of the frame (RGB (H, W, 3) uint8, depth (H, W) metres); masks of size (H, W)."""

@@ -6,7 +6,7 @@ the sensor's units (millimetres on a D435i; `depth_scale` records metres per uni
 the intrinsics of the aligned stream. Read the result with `dataset=capture
 dataset.root=OUT`.
 
-    python -m binpick.realsense --out data/captures --frames 20
+    python -m binpick.data.realsense --out data/captures --frames 20
 
 Needs the optional extra (`.venv/bin/pip install -e '.[realsense]'`) and a connected camera.
 """
@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from binpick.capture import INTRINSICS_FILE, CaptureIntrinsics, write_intrinsics_json
-from binpick.frame import Intrinsics
-from binpick.images import write_png
+from binpick.data.capture import INTRINSICS_FILE, CaptureIntrinsics, write_intrinsics_json
+from binpick.core.frame import Intrinsics
+from binpick.data.images import write_png
 
 logger = logging.getLogger(__name__)
 

@@ -14,7 +14,7 @@ Per frame:
      where a brick meets the floor or another brick), since objects are convex;
    - colour edges: the Sobel gradient of the blurred image divided by `color_contrast`,
      times `color_edge_weight`.
-   Missing depth is filled by Navier-Stokes inpainting first (`binpick.depth`), then
+   Missing depth is filled by Navier-Stokes inpainting first (`binpick.core.depth`), then
    smoothed by a bilateral filter (steps above `depth_jump_m` stay sharp).
 2. A hierarchy: for each threshold `t` in `thresholds`, the regions are the 4-connected
    components of `E < t` of at least `min_region_px`, and every remaining pixel joins one
@@ -38,36 +38,18 @@ The two confidence scores mean what SAM's mean:
   SAM's stability is the IoU of a mask binarised at two offsets of its threshold.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from binpick.depth import inpaint_missing_depth
-from binpick.frame import Frame, Intrinsics
-from binpick.records import MaskRecord, make_record
+from binpick.core.depth import inpaint_missing_depth
+from binpick.core.config import GeometricConfig
+from binpick.core.frame import Frame, Intrinsics
+from binpick.proposals.records import MaskRecord, make_record
 
 BACKEND = "geometric"
 COLOR_BLUR_PX = 1.5  # Gaussian sigma before colour gradients, pixels
-
-
-@dataclass
-class GeometricConfig:
-    backend: str = BACKEND
-    depth_jump_m: float = 0.008  # depth step between neighbours that is a full discontinuity, metres
-    depth_jump_span_px: int = 2  # widest pixel offset over which depth steps are measured
-    depth_slope_px: int = 2  # baseline of the surface slopes beside a step that may explain it, pixels
-    normal_smoothing_px: float = 3.0  # spatial sigma of the bilateral filter on depth, pixels
-    normal_step_px: int = 3  # distance of the normals compared for creases, pixels
-    crease_angle_deg: float = 45.0  # normal angle that is a full crease, degrees
-    convex_crease_weight: float = 0.5  # weight of convex creases relative to concave ones
-    color_edge_weight: float = 0.6  # weight of colour edges
-    color_contrast: float = 60.0  # Sobel gradient (8-bit units) that is a full colour edge
-    thresholds: list[float] = field(default_factory=lambda: [0.15, 0.3, 0.45, 0.55, 0.7, 0.85])
-    min_region_px: int = 15  # smallest region of the hierarchy (e.g. the floor seen through a brick's hole), pixels
-    min_area_fraction: float = 0.0005  # smallest candidate, fraction of the image
-    max_area_fraction: float = 0.95  # largest candidate, fraction of the image
-    nms_iou: float = 0.9  # mask IoU above which the lower-quality of two candidates is dropped
 
 
 def depth_discontinuity(depth_m: np.ndarray, depth_jump_m: float, span_px: int, slope_px: int) -> np.ndarray:

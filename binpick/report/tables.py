@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from binpick.datasets import spread_frame_ids
-from binpick.figures import OverlayPanel
-from binpick.proposal_cache import cache_path, frame_content_hash, load_cached
-from binpick.records import decode_mask
+from binpick.data.datasets import spread_frame_ids
+from binpick.report.figures import OverlayPanel
+from binpick.proposals.cache import cache_path, frame_content_hash, load_cached
+from binpick.proposals.records import decode_mask
 
 TABLE11_METRICS = ("iou", "precision", "recall", "f1", "pickable_rate")
 TABLE1_METRICS = ("iou", "precision", "recall", "f1")
@@ -49,9 +49,10 @@ class ConfigurationResult:
     per_frame: pd.DataFrame | None
 
 
-def read_configuration(results_dir: Path, name: str) -> ConfigurationResult:
-    """The metrics and per-frame table of `results_dir/name`; missing or unreadable files give None."""
-    folder = Path(results_dir) / name
+def read_configuration(folder: Path, name: str) -> ConfigurationResult:
+    """The metrics and per-frame table of configuration `name` in its results `folder`; missing or
+    unreadable files give None."""
+    folder = Path(folder)
     try:
         metrics = json.loads((folder / "metrics.json").read_text())
     except (FileNotFoundError, json.JSONDecodeError):

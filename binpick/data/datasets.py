@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from binpick.capture import CaptureDataset
-from binpick.config import DatasetConfig
-from binpick.sileane import SileaneDataset
+from binpick.data.capture import CaptureDataset
+from binpick.core.config import DatasetConfig
+from binpick.data.sileane import SileaneDataset
 
 LOADERS = {"sileane": SileaneDataset, "capture": CaptureDataset}
 

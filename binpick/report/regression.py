@@ -5,8 +5,8 @@ precision, recall, F1 and pickable rate; the topmost mask's mean F1; the propose
 best IoU (thesis Table 1, instances at least half visible). A metric fails when it is
 worse than its baseline by more than `TOLERANCE` (absolute), or missing.
 
-    python -m binpick.regression check    # exit 1 and name every regressed metric
-    python -m binpick.regression update   # write the current metrics as the new baseline
+    python -m binpick.report.regression check    # exit 1 and name every regressed metric
+    python -m binpick.report.regression update   # write the current metrics as the new baseline
 
 Run from the project root after `dvc repro`; the baseline is
 `baselines/<dataset>_<backend>.json` (committed).
@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {len(current)} baseline metrics to {path}")
         return 0
     if not path.is_file():
-        print(f"no baseline at {path}: run `python -m binpick.regression update`", file=sys.stderr)
+        print(f"no baseline at {path}: run `python -m binpick.report.regression update`", file=sys.stderr)
         return 2
     failures = regressions(current, json.loads(path.read_text()), args.tolerance)
     if failures:

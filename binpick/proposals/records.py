@@ -17,7 +17,9 @@ import cv2
 import numpy as np
 from pycocotools import mask as mask_utils
 
-BACKENDS = ("geometric", "sam", "sam_prompted")
+from binpick.core.config import PROPOSAL_BACKENDS
+from binpick.core.rle import encode_mask
+
 
 
 class MaskRecord(TypedDict):
@@ -32,13 +34,6 @@ class MaskRecord(TypedDict):
 
 
 RECORD_KEYS = tuple(MaskRecord.__annotations__)
-
-
-def encode_mask(mask: np.ndarray) -> dict:
-    """COCO RLE of a boolean mask (H, W), with `counts` as str (JSON-ready)."""
-    rle = mask_utils.encode(np.asfortranarray(mask.astype(np.uint8)))
-    rle["counts"] = rle["counts"].decode("ascii")
-    return rle
 
 
 def decode_mask(record: MaskRecord) -> np.ndarray:
@@ -82,7 +77,7 @@ def validate_record(record: dict, image_size: tuple[int, int]) -> None:
         raise ValueError("segmentation is not a COCO RLE with string counts")
     if list(segmentation.get("size", [])) != list(image_size):
         raise ValueError(f"segmentation size {segmentation.get('size')} is not the frame's {list(image_size)}")
-    if record["backend"] not in BACKENDS:
+    if record["backend"] not in PROPOSAL_BACKENDS:
         raise ValueError(f"unknown backend {record['backend']!r}")
     for key in ("predicted_iou", "stability_score"):
         if not isinstance(record[key], (int, float)) or not np.isfinite(record[key]):

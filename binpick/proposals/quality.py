@@ -1,21 +1,52 @@
 """Proposal quality of a backend (thesis Table 1): how well the best proposal fits each object.
 
 For each ground-truth instance, the proposal with the highest IoU against it and that
-proposal's precision, recall and F1; plus proposals per frame and proposer seconds per frame.
+proposal's precision, recall and F1; plus proposals per frame. (The proposer's seconds per
+frame are a timing, logged by the masks stage outside every DVC output.)
 """
 
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from binpick.evaluation import best_proposal_per_instance
-from binpick.frame import Frame
-from binpick.proposal_cache import config_hash, load_frame_proposals
+from binpick.core.evaluation import instance_rles, pair_metrics
+from binpick.core.frame import Frame, Instance
+from binpick.proposals.cache import config_hash, load_frame_proposals
+from binpick.proposals.records import MaskRecord
 
 MIN_VISIBLE_FRACTION = 0.5  # instances counted in the headline figure (visible share of the silhouette)
+
+
+@dataclass(frozen=True)
+class BestProposal:
+    """For one ground-truth instance: the proposal with the highest IoU and its metrics."""
+
+    instance_id: int
+    visible_fraction: float | None
+    proposal_index: int  # -1 when the frame has no proposal
+    iou: float
+    precision: float
+    recall: float
+    f1: float
+
+
+def best_proposal_per_instance(records: list[MaskRecord], instances: tuple[Instance, ...]) -> list[BestProposal]:
+    """Proposal quality (thesis Table 1): per ground-truth instance, the best IoU any proposal reaches."""
+    metrics = pair_metrics([r["segmentation"] for r in records], np.array([r["area"] for r in records]),
+                           instance_rles(instances), np.array([i.mask.sum() for i in instances]))
+    best = []
+    for g, instance in enumerate(instances):
+        if len(records) == 0:
+            best.append(BestProposal(instance.instance_id, instance.visible_fraction, -1, 0.0, 0.0, 0.0, 0.0))
+            continue
+        i = int(np.argmax(metrics.iou[:, g]))
+        best.append(BestProposal(instance.instance_id, instance.visible_fraction, i, float(metrics.iou[i, g]),
+                                 float(metrics.precision[i, g]), float(metrics.recall[i, g]), float(metrics.f1[i, g])))
+    return best
 
 
 def proposal_quality_tables(frame_ids: list[str], load_frame: Callable[[str], Frame], proposer_key: dict,
@@ -32,7 +63,7 @@ def proposal_quality_tables(frame_ids: list[str], load_frame: Callable[[str], Fr
     for frame_id in tqdm(frame_ids, desc="proposal quality", unit="frame"):
         frame = load_frame(frame_id)
         cached = load_frame_proposals(cache_dir, frame, proposer_hash)
-        frame_rows.append({"frame_id": frame_id, "proposals": len(cached.records), "seconds": cached.seconds,
+        frame_rows.append({"frame_id": frame_id, "proposals": len(cached.records),
                            "has_ground_truth": frame.has_ground_truth})
         for best in best_proposal_per_instance(cached.records, frame.instances or ()):
             instance_rows.append({"frame_id": frame_id, "instance_id": best.instance_id,
@@ -60,7 +91,6 @@ def summarize(instances: pd.DataFrame, frames: pd.DataFrame, min_visible: float 
         "all_instances": _means(instances),
         f"visible_{min_visible:g}": _means(visible),
         "proposals_per_frame": _stats(frames["proposals"]) if len(frames) else None,
-        "seconds_per_frame": _stats(frames["seconds"]) if len(frames) else None,
     }
 
 

@@ -4,14 +4,14 @@ import hashlib
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from binpick.frame import Frame
-from binpick.proposal_cache import (
+from binpick.core.config import GeometricConfig, ProposalsConfig, SamConfig
+from binpick.core.frame import Frame
+from binpick.proposals.cache import (
     CorruptCacheError,
     cache_path,
     config_hash,
@@ -19,81 +19,45 @@ from binpick.proposal_cache import (
     load_cached,
     write_cached,
 )
-from binpick.records import MaskRecord
+from binpick.proposals.records import MaskRecord
 
 logger = logging.getLogger(__name__)
 
 Propose = Callable[[Frame], list[MaskRecord]]
-BACKENDS = ("geometric", "sam", "sam_prompted")
 
-
-def backend_schema(backend: str | None) -> type:
-    """The structured-config dataclass of a proposal backend."""
-    if backend == "geometric":
-        from binpick.geometric import GeometricConfig
-
-        return GeometricConfig
-    if backend in ("sam", "sam_prompted"):
-        from binpick.sam_proposers import SamConfig, SamPromptedConfig
-
-        return SamConfig if backend == "sam" else SamPromptedConfig
-    raise ValueError(f"proposals.backend must be one of {list(BACKENDS)}, got {backend!r}")
-
-
-def proposer_config(cfg: DictConfig) -> dict:
-    """The full configuration of the backend `cfg.backend`, checked against its schema.
-
-    Unknown keys and wrong types are rejected, naming the key. This dict is what the
-    proposal cache hashes. (No model is loaded here.)
-    """
-    merged = OmegaConf.merge(OmegaConf.structured(backend_schema(cfg.get("backend"))), cfg)
-    return OmegaConf.to_container(merged)
-
-
-BACKEND_SOURCES = {  # library files whose code decides a backend's proposals
-    "geometric": ("geometric.py", "depth.py", "records.py"),
-    "sam": ("sam_proposers.py", "records.py"),
-    "sam_prompted": ("sam_proposers.py", "depth.py", "records.py"),
+BACKEND_SOURCES = {  # library files whose code decides a backend's proposals, relative to binpick/
+    "geometric": ("proposals/geometric.py", "core/depth.py", "proposals/records.py"),
+    "sam": ("proposals/sam.py", "proposals/records.py"),
+    "sam_prompted": ("proposals/sam.py", "core/depth.py", "proposals/records.py"),
 }
 
 
-def proposer_identity(config: dict) -> dict:
+def proposer_identity(config: ProposalsConfig) -> dict:
     """What decides a backend's output, as the proposal cache hashes it.
 
     The checked configuration plus the SHA-256 of the backend's source files, so that a
     code change invalidates the cache as a configuration change does.
     """
-    package = Path(__file__).resolve().parent
+    package = Path(__file__).resolve().parents[1]
     digest = hashlib.sha256()
-    for name in BACKEND_SOURCES[config["backend"]]:
+    for name in BACKEND_SOURCES[config.backend]:
         digest.update((package / name).read_bytes())
-    return {"config": config, "code_sha256": digest.hexdigest()}
+    return {"config": asdict(config), "code_sha256": digest.hexdigest()}
 
 
-def build_proposer(cfg: DictConfig) -> tuple[Propose, dict]:
-    """The `propose` function of the backend `cfg.backend` and its checked configuration.
+def build_proposer(config: ProposalsConfig) -> Propose:
+    """The `propose` function of the configured backend.
 
     The SAM backends import torch and load the checkpoint only when chosen.
     """
-    config = proposer_config(cfg)
-    if config["backend"] == "geometric":
-        from binpick.geometric import GeometricConfig, GeometricProposer
+    if isinstance(config, GeometricConfig):
+        from binpick.proposals.geometric import GeometricProposer
 
-        return GeometricProposer(GeometricConfig(**config)).propose, config
-    from binpick.sam_proposers import SamAutomaticProposer, SamPromptedProposer
+        return GeometricProposer(config).propose
+    from binpick.proposals.sam import SamAutomaticProposer, SamPromptedProposer
 
-    proposer = SamAutomaticProposer if config["backend"] == "sam" else SamPromptedProposer
-    return proposer.from_config(OmegaConf.create(config)).propose, config
-
-
-def proposals_dir(dataset_name: str, backend: str) -> Path:
-    """Where the masks stage caches a dataset's proposals of one backend."""
-    return Path("data") / "proposals" / dataset_name / backend
-
-
-def features_path(dataset_name: str, backend: str) -> Path:
-    """Where the features stage writes the table of a dataset's proposals of one backend."""
-    return Path("data") / "features" / dataset_name / f"{backend}.parquet"
+    proposer = SamAutomaticProposer if isinstance(config, SamConfig) else SamPromptedProposer
+    return proposer.from_config(config).propose
 
 
 @dataclass
@@ -104,6 +68,7 @@ class ProposalRun:
     reused: list[str] = field(default_factory=list)
     corrupt_recomputed: list[str] = field(default_factory=list)
     removed_stale: list[str] = field(default_factory=list)
+    seconds: dict[str, float] = field(default_factory=dict)  # proposer wall time per computed frame
 
 
 def propose_dataset(frames_ids: list[str], load_frame: Callable[[str], Frame], propose: Propose,
@@ -134,8 +99,8 @@ def propose_dataset(frames_ids: list[str], load_frame: Callable[[str], Frame], p
             continue
         start = time.perf_counter()
         records = propose(frame)
-        seconds = time.perf_counter() - start
-        write_cached(path, frame_id, frame_hash, proposer_hash, proposer_key, records, seconds)
+        run.seconds[frame_id] = time.perf_counter() - start
+        write_cached(path, frame_id, frame_hash, proposer_hash, proposer_key, records)
         run.computed.append(frame_id)
     wanted = {cache_path(cache_dir, f).name for f in frames_ids}
     for stale in sorted(cache_dir.glob("*.json")):

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from binpick.errors import DatasetError
-from binpick.frame import Frame
-from binpick.records import MaskRecord, validate_record
+from binpick.core.errors import DatasetError
+from binpick.core.frame import Frame
+from binpick.proposals.records import MaskRecord, validate_record
 
-CACHE_FORMAT = 1
+CACHE_FORMAT = 2  # 2: no proposer seconds in the file
 
 
 def frame_content_hash(frame: Frame) -> str:
@@ -39,7 +39,6 @@ def config_hash(proposer_key: dict) -> str:
 @dataclass(frozen=True)
 class CachedProposals:
     records: list[MaskRecord]
-    seconds: float  # proposer wall time when the file was computed
 
 
 class CorruptCacheError(ValueError):
@@ -68,17 +67,18 @@ def load_cached(path: Path, frame_hash: str, proposer_hash: str, image_size: tup
             raise ValueError("records is not a list")
         for record in records:
             validate_record(record, image_size)
-        return CachedProposals(records, float(data["seconds"]))
+        return CachedProposals(records)
     except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, AttributeError, ValueError) as exc:
         raise CorruptCacheError(f"{path}: corrupt proposal cache ({type(exc).__name__}: {exc})") from None
 
 
 def write_cached(path: Path, frame_id: str, frame_hash: str, proposer_hash: str, proposer_key: dict,
-                 records: list[MaskRecord], seconds: float) -> None:
-    """Write a frame's proposals atomically."""
+                 records: list[MaskRecord]) -> None:
+    """Write a frame's proposals atomically. The file holds no timing, so that the same
+    frame and proposer always give the same bytes."""
     data = {
         "format": CACHE_FORMAT, "frame_id": frame_id, "frame_hash": frame_hash,
-        "proposer_hash": proposer_hash, "proposer": proposer_key, "seconds": seconds, "records": records,
+        "proposer_hash": proposer_hash, "proposer": proposer_key, "records": records,
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from binpick.errors import DatasetError
+from binpick.core.errors import DatasetError
 
 
 @dataclass(frozen=True)

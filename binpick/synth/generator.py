@@ -19,7 +19,7 @@ its integer coordinates (`Intrinsics.project` of a point gives its exact positio
 import logging
 import shutil
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -27,9 +27,10 @@ import numpy as np
 import pybullet as p
 from tqdm import tqdm
 
-from binpick.frame import Intrinsics
-from binpick.mesh import Pose, TriangleMesh, quaternion_wxyz_to_matrix, write_ply
-from binpick.sileane import (
+from binpick.core.config import SynthConfig
+from binpick.core.frame import Intrinsics
+from binpick.data.mesh import Pose, TriangleMesh, quaternion_wxyz_to_matrix, write_ply
+from binpick.data.sileane import (
     CAMERA_PARAMS_FILE,
     GroundTruthObject,
     SileaneCamera,
@@ -63,31 +64,6 @@ RGB_NOISE_SIGMA = 2.0  # Gaussian image noise, 8-bit levels
 FAR_AWAY_M = 100.0  # the silhouette client's brick waits here, out of every view
 RENDER_NEAR_M, RENDER_FAR_M = 0.1, 5.0  # z-buffer range; the tiny renderer's shadow pass reuses it ...
 LIGHT_DISTANCE_M = 3.5  # ... and casts correct shadows only with the light this far inside it
-
-
-@dataclass
-class SynthConfig:
-    """Parameters of the synthetic bricks dataset (conf/synth/default.yaml lists them all)."""
-
-    seed: int = 0
-    n_scenes: int = 30
-    width: int = 640  # image size in pixels
-    height: int = 480
-    focal_px: float = 1000.0  # fx = fy; the principal point is the image centre
-    camera_location_m: list[float] = field(default_factory=lambda: [0.0, -0.11, 1.0])  # world frame
-    camera_tilt_deg: float = 3.0  # rotation of the down-looking camera about the world x axis
-    clip_m: list[float] = field(default_factory=lambda: [0.75, 1.1])  # depth PNG clip range; depth_gt is NaN outside
-    min_bricks: int = 4  # bricks per scene, drawn uniformly in [min_bricks, max_bricks]
-    max_bricks: int = 12
-    brick_size_m: list[float] = field(default_factory=lambda: [0.10, 0.05, 0.035])  # x, y, z (holes along z)
-    n_holes: int = 3  # through-holes in a row along the brick's x axis
-    hole_radius_m: float = 0.011
-    bin_inner_size_m: list[float] = field(default_factory=lambda: [0.5, 0.4])  # x, y
-    bin_wall_height_m: float = 0.1  # above the bin floor
-    noise_sigma_m: float = 0.0005  # depth noise standard deviation a + b z^2 (z in metres) ...
-    noise_sigma_quadratic_per_m: float = 0.001  # ... with a = noise_sigma_m, b = this
-    edge_jump_m: float = 0.01  # depth steps larger than this between neighbours lose depth
-    dropout_blobs: int = 6  # at most this many random holes in the depth map per scene
 
 
 # ---------------------------------------------------------------- brick mesh

@@ -9,8 +9,11 @@ from dataclasses import dataclass
 import numpy as np
 from pycocotools import mask as mask_utils
 
-from binpick.frame import Instance
-from binpick.records import MaskRecord, encode_mask
+from binpick.core.frame import Instance
+from binpick.core.rle import encode_mask
+
+PICKABLE_VISIBLE_FRACTION = 0.95  # pickable: nothing lies on the object, a robot can take it first
+PICKABLE_MIN_IOU = 0.5  # pickable: the chosen mask is that object, not a part or a merge of it
 
 
 @dataclass(frozen=True)
@@ -45,31 +48,3 @@ def pair_metrics(predicted: list[dict], predicted_area_px: np.ndarray, ground_tr
 
 def instance_rles(instances: tuple[Instance, ...]) -> list[dict]:
     return [encode_mask(instance.mask) for instance in instances]
-
-
-@dataclass(frozen=True)
-class BestProposal:
-    """For one ground-truth instance: the proposal with the highest IoU and its metrics."""
-
-    instance_id: int
-    visible_fraction: float | None
-    proposal_index: int  # -1 when the frame has no proposal
-    iou: float
-    precision: float
-    recall: float
-    f1: float
-
-
-def best_proposal_per_instance(records: list[MaskRecord], instances: tuple[Instance, ...]) -> list[BestProposal]:
-    """Proposal quality (thesis Table 1): per ground-truth instance, the best IoU any proposal reaches."""
-    metrics = pair_metrics([r["segmentation"] for r in records], np.array([r["area"] for r in records]),
-                           instance_rles(instances), np.array([i.mask.sum() for i in instances]))
-    best = []
-    for g, instance in enumerate(instances):
-        if len(records) == 0:
-            best.append(BestProposal(instance.instance_id, instance.visible_fraction, -1, 0.0, 0.0, 0.0, 0.0))
-            continue
-        i = int(np.argmax(metrics.iou[:, g]))
-        best.append(BestProposal(instance.instance_id, instance.visible_fraction, i, float(metrics.iou[i, g]),
-                                 float(metrics.precision[i, g]), float(metrics.recall[i, g]), float(metrics.f1[i, g])))
-    return best

@@ -8,7 +8,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from binpick.frame import Frame
+from binpick.core.frame import Frame
 
 
 def instance_id_image(frame: Frame) -> np.ndarray:

@@ -5,7 +5,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from binpick.errors import DatasetError
+from binpick.core.errors import DatasetError
 
 PNG_SUFFIX = ".png"
 

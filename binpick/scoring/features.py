@@ -5,7 +5,7 @@ One row per proposal (the thesis's per-mask terms; lower is better for every sco
 - `depth_score`: median of the valid depth (finite, > 0) on the mask, metres; `depth_std_m`
   the standard deviation of the same values; `var_score = min(depth_std_m / 0.02, 1)`.
   A mask with no valid depth pixel takes its values from the frame's depth map filled by
-  Navier-Stokes inpainting (`binpick.depth.inpaint_missing_depth`, computed at most once
+  Navier-Stokes inpainting (`binpick.core.depth.inpaint_missing_depth`, computed at most once
   per frame and only when a mask needs it; `depth_inpainted` is True for such a mask).
   When the frame has no depth at all the filled map is all NaN too, and such a mask's
   `depth_score`, `depth_std_m` and `var_score` are NaN (the scorer treats it as no candidate).
@@ -43,13 +43,13 @@ import pyarrow.parquet as pq
 from pycocotools import mask as mask_utils
 from tqdm import tqdm
 
-from binpick.depth import inpaint_missing_depth
-from binpick.errors import DatasetError
-from binpick.evaluation import instance_rles, pair_metrics
-from binpick.frame import Frame, Instance
-from binpick.proposal_cache import config_hash, load_frame_proposals
-from binpick.records import MaskRecord
-from binpick.scoring import PICKABLE_VISIBLE_FRACTION
+from binpick.core.depth import inpaint_missing_depth
+from binpick.core.errors import DatasetError
+from binpick.core.evaluation import instance_rles, pair_metrics
+from binpick.core.frame import Frame, Instance
+from binpick.proposals.cache import config_hash, load_frame_proposals
+from binpick.proposals.records import MaskRecord
+from binpick.core.evaluation import PICKABLE_VISIBLE_FRACTION
 
 logger = logging.getLogger(__name__)
 

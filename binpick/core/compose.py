@@ -1,0 +1,159 @@
+"""Composing `conf/` into the pipeline's configuration, and reading it back checked.
+
+`conf/config.yaml` composes the whole pipeline. DVC's Hydra integration (`hydra.enabled`
+in `.dvc/config`) writes that composition to `params.yaml` on every `dvc exp run`, with
+the `-S` overrides applied; the `config` stage writes it on `dvc repro` when `conf/`
+changed (`refresh_params`). Every DVC stage reads `params.yaml` (`load_params`), so what
+a stage ran with is exactly what DVC tracks as its params. Run by hand with Hydra
+overrides, a stage composes `conf/` itself (`stage_config`).
+
+Paths are relative to the project root, the working directory of every stage.
+"""
+
+import logging
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from hydra import compose, initialize_config_dir
+from omegaconf import DictConfig, OmegaConf
+
+from binpick.core.config import PROPOSAL_SCHEMAS, Config, ConfigValueError, ProposalsConfig
+from binpick.core.paths import MODELS
+
+logger = logging.getLogger(__name__)
+
+CONF_DIR = Path("conf")
+PARAMS_FILE = Path("params.yaml")
+
+
+def compose_conf(overrides: Sequence[str] = (), config_name: str = "config", conf_dir: Path = CONF_DIR) -> DictConfig:
+    """`conf_dir/<config_name>.yaml` composed with Hydra `overrides` and resolved, as DVC composes it."""
+    with initialize_config_dir(str(Path(conf_dir).resolve()), version_base=None):
+        cfg = compose(config_name=config_name, overrides=list(overrides))
+    OmegaConf.resolve(cfg)
+    return cfg
+
+
+def params_text(cfg: DictConfig) -> str:
+    """The text of `params.yaml` for a composed config, byte for byte as DVC writes it."""
+    return OmegaConf.to_yaml(cfg)
+
+
+def proposals_config(node: DictConfig | dict) -> ProposalsConfig:
+    """The `proposals` node checked against the schema its `backend` names."""
+    backend = node.get("backend")
+    if backend not in PROPOSAL_SCHEMAS:
+        raise ConfigValueError(f"config value proposals.backend: must be one of {list(PROPOSAL_SCHEMAS)}, "
+                               f"got {backend!r}")
+    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(PROPOSAL_SCHEMAS[backend]), node))
+
+
+def to_config(cfg: DictConfig | dict) -> Config:
+    """A composed config checked against the schema (`binpick.core.config`): types, keys and ranges."""
+    cfg = OmegaConf.create(cfg) if isinstance(cfg, dict) else cfg
+    proposals = proposals_config(cfg.proposals)
+    config: Config = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(Config), cfg))
+    config.proposals = proposals
+    return config
+
+
+def load_params(path: Path = PARAMS_FILE) -> Config:
+    """The pipeline's configuration as DVC tracks it: `params.yaml`, checked."""
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"{path}: no pipeline configuration; run `dvc repro` or `dvc exp run` from the "
+                                f"project root (they compose it from conf/)")
+    config = to_config(OmegaConf.load(path))
+    checkpoint = getattr(config.proposals, "checkpoint", None)
+    if checkpoint is not None and MODELS.resolve() not in Path(checkpoint).absolute().parents:
+        raise ConfigValueError(f"config value proposals.checkpoint: {checkpoint} lies outside {MODELS}/, the folder "
+                               f"DVC tracks for the masks stage: copy or link the file into {MODELS}/ "
+                               f"(models/README.md)")
+    return config
+
+
+def stage_config(overrides: Sequence[str], conf_dir: Path = CONF_DIR) -> Config:
+    """A stage script's configuration: `params.yaml` when run without arguments (as DVC runs
+    it), else `conf_dir/config.yaml` composed with the given Hydra overrides (a run by hand)."""
+    return to_config(compose_conf(overrides, conf_dir=conf_dir)) if overrides else load_params()
+
+
+def configure_logging() -> None:
+    """Stage logs to stdout, one line per record with time, logger and level."""
+    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
+
+
+def run_stage(main: Callable[[Config], None], script: str) -> None:
+    """Run a stage script's `main` on its configuration (`stage_config` of its command-line
+    arguments, `conf/` beside the script's `stages/` folder), logging to stdout."""
+    configure_logging()
+    main(stage_config(sys.argv[1:], Path(script).resolve().parents[1] / CONF_DIR))
+
+
+CONF_COMPOSED = Path("data") / "conf_composed.yaml"  # what conf/ composed to at the last refresh (config stage output)
+INTERPOLATED_KEYS = ("dataset.name", "dataset.root", "proposals.backend")  # dvc.yaml uses them, and the configuration names
+
+
+def merge_conf_edit(before: Any, after: Any, params: Any) -> Any:
+    """Three-way merge: `params` with the changes that an edit of conf/ made (`before` -> `after`).
+
+    Where `params` still holds `before`'s value, it takes `after`'s (keys added or removed
+    by the edit too); where it differs, it was set on purpose (`dvc exp run -S`) and is kept.
+    Nested mappings are merged key by key, in `after`'s key order.
+    """
+    if params == before:
+        return after
+    if not (isinstance(before, dict) and isinstance(after, dict) and isinstance(params, dict)):
+        return params
+    merged = {}
+    for key in [*after, *(k for k in params if k not in after)]:
+        if key not in after and params.get(key) == before.get(key):
+            continue  # removed by the edit and not set on purpose
+        merged[key] = merge_conf_edit(before.get(key, MISSING_VALUE), after.get(key, MISSING_VALUE),
+                                      params.get(key, MISSING_VALUE))
+    return {k: v for k, v in merged.items() if v is not MISSING_VALUE}
+
+
+MISSING_VALUE = object()  # a key absent from one side of `merge_conf_edit`
+
+
+def changed_keys(old: Any, new: Any, prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two nested mappings."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        return [k for key in sorted(set(old) | set(new), key=str)
+                for k in changed_keys(old.get(key, MISSING_VALUE), new.get(key, MISSING_VALUE), f"{prefix}{key}.")]
+    return [] if old == new else [prefix.rstrip(".")]
+
+
+def refresh_params(params_path: Path = PARAMS_FILE, composed_path: Path = CONF_COMPOSED) -> list[str]:
+    """Carry an edit of conf/ into params.yaml; check the result; return the keys that changed.
+
+    `composed_path` holds what conf/ composed to the last time; without it (a fresh clone)
+    params.yaml is taken as it is. Raises `ConfigValueError` when the result is not a valid
+    configuration, and `ParamsRecomposed` when a key that dvc.yaml interpolates changed
+    (DVC resolved dvc.yaml before this stage ran: `dvc repro` has to start again).
+    """
+    after = OmegaConf.to_container(compose_conf())
+    params = OmegaConf.to_container(OmegaConf.load(params_path)) if Path(params_path).is_file() else after
+    before = OmegaConf.to_container(OmegaConf.load(composed_path)) if Path(composed_path).is_file() else params
+    merged = merge_conf_edit(before, after, params)
+    to_config(merged)
+    changed = changed_keys(params, merged)
+    text = params_text(OmegaConf.create(merged))
+    if not Path(params_path).is_file() or Path(params_path).read_text() != text:
+        Path(params_path).write_text(text)
+    Path(composed_path).parent.mkdir(parents=True, exist_ok=True)
+    Path(composed_path).write_text(params_text(OmegaConf.create(after)))
+    logger.info("params.yaml %s", f"updated from conf/: {', '.join(changed)}" if changed else "is current with conf/")
+    stale = [k for k in INTERPOLATED_KEYS if k in changed]
+    if list(params.get("configurations", {})) != list(merged["configurations"]):
+        stale.append("the list of configurations")
+    if stale:
+        raise ParamsRecomposed(f"params.yaml: {', '.join(stale)} changed, and dvc.yaml's stage names and paths "
+                               f"use them: run `dvc repro` again")
+    return changed
+
+
+class ParamsRecomposed(RuntimeError):
+    """params.yaml changed a value that dvc.yaml interpolates; the running `dvc repro` is stale."""

@@ -1,0 +1,319 @@
+"""The configuration schema: one dataclass per config group of `conf/`, and the whole pipeline's.
+
+The values live in one place, the YAML files of `conf/` (so that DVC sees every one of
+them in `params.yaml`); these dataclasses hold no defaults, only types, units and ranges.
+`binpick.core.compose` merges a composed config onto them: an unknown key, a missing
+value or a value of the wrong type is rejected by OmegaConf naming the key, and a value
+out of range by the dataclass's `__post_init__`, naming the key and the range.
+"""
+
+import math
+import re
+from dataclasses import dataclass
+from typing import Any, Optional
+
+from omegaconf import MISSING
+
+SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # dataset and configuration names become folder names
+PROPOSAL_BACKENDS = ("geometric", "sam", "sam_prompted")
+AREA_MODES = ("range", "upper_limit", "gt_relative")
+
+
+class ConfigValueError(ValueError):
+    """A configuration value is out of its range; the message names the key."""
+
+
+def require(ok: bool, key: str, problem: str) -> None:
+    if not ok:
+        raise ConfigValueError(f"config value {key}: {problem}")
+
+
+def require_safe_name(value: str, key: str) -> None:
+    require(bool(SAFE_NAME.fullmatch(value)) and ".." not in value, key,
+            f"{value!r} is not a safe name (letters, digits, '_', '-', '.'; it names output folders)")
+
+
+def require_positive(values: dict[str, float], group: str) -> None:
+    for name, value in values.items():
+        require(math.isfinite(value) and value > 0, f"{group}.{name}", f"must be finite and > 0, got {value}")
+
+
+def require_fraction(value: float, key: str, low_open: bool = False) -> None:
+    ok = math.isfinite(value) and (0 < value if low_open else 0 <= value) and value <= 1
+    require(ok, key, f"must be in {'(' if low_open else '['}0, 1], got {value}")
+
+
+@dataclass
+class DatasetConfig:
+    """Which frames to read: `format` picks the loader, `root` the folder."""
+
+    name: str = MISSING  # the conf/dataset option; names the output folders
+    format: str = MISSING  # "sileane" or "capture"
+    root: str = MISSING  # dataset folder, relative to the project root or absolute
+
+    def __post_init__(self) -> None:
+        require_safe_name(self.name, "dataset.name")
+
+
+@dataclass
+class SynthConfig:
+    """The synthetic bricks generator (conf/synth/default.yaml). World frame z up, metres."""
+
+    seed: int = MISSING
+    n_scenes: int = MISSING
+    width: int = MISSING  # image size, pixels
+    height: int = MISSING
+    focal_px: float = MISSING  # fx = fy; the principal point is the image centre
+    camera_location_m: list[float] = MISSING  # world frame
+    camera_tilt_deg: float = MISSING  # rotation of the down-looking camera about the world x axis
+    clip_m: list[float] = MISSING  # depth PNG clip range (clip_start, clip_end); depth_gt is NaN outside
+    min_bricks: int = MISSING  # bricks per scene, drawn uniformly in [min_bricks, max_bricks]
+    max_bricks: int = MISSING
+    brick_size_m: list[float] = MISSING  # x, y, z (holes along z)
+    n_holes: int = MISSING  # through-holes in a row along the brick's x axis
+    hole_radius_m: float = MISSING
+    bin_inner_size_m: list[float] = MISSING  # x, y
+    bin_wall_height_m: float = MISSING  # above the bin floor
+    noise_sigma_m: float = MISSING  # depth noise standard deviation a + b z^2 (z in metres) ...
+    noise_sigma_quadratic_per_m: float = MISSING  # ... with a = noise_sigma_m, b = this
+    edge_jump_m: float = MISSING  # depth steps larger than this between neighbours lose depth
+    dropout_blobs: int = MISSING  # at most this many random holes in the depth map per scene
+
+    def __post_init__(self) -> None:
+        require_positive({"n_scenes": self.n_scenes, "width": self.width, "height": self.height,
+                          "focal_px": self.focal_px, "hole_radius_m": self.hole_radius_m}, "synth")
+        require(1 <= self.min_bricks <= self.max_bricks, "synth.min_bricks",
+                f"need 1 <= min_bricks <= max_bricks, got {self.min_bricks}, {self.max_bricks}")
+        require(len(self.clip_m) == 2 and 0 < self.clip_m[0] < self.clip_m[1], "synth.clip_m",
+                f"need 0 < clip_start < clip_end, got {self.clip_m}")
+
+
+@dataclass
+class GeometricConfig:
+    """The weight-free RGB-D proposer (conf/proposals/geometric.yaml; binpick/proposals/geometric.py)."""
+
+    backend: str = MISSING  # "geometric"
+    depth_jump_m: float = MISSING  # depth step between neighbours that is a full discontinuity, metres
+    depth_jump_span_px: int = MISSING  # widest pixel offset over which depth steps are measured
+    depth_slope_px: int = MISSING  # baseline of the surface slopes beside a step that may explain it, pixels
+    normal_smoothing_px: float = MISSING  # spatial sigma of the bilateral filter on depth, pixels
+    normal_step_px: int = MISSING  # distance of the normals compared for creases, pixels
+    crease_angle_deg: float = MISSING  # normal angle that is a full crease, degrees
+    convex_crease_weight: float = MISSING  # weight of convex creases relative to concave ones
+    color_edge_weight: float = MISSING  # weight of colour edges
+    color_contrast: float = MISSING  # Sobel gradient (8-bit units) that is a full colour edge
+    thresholds: list[float] = MISSING  # edge-strength levels of the region hierarchy, each in (0, 1)
+    min_region_px: int = MISSING  # smallest region of the hierarchy (e.g. the floor seen through a hole), pixels
+    min_area_fraction: float = MISSING  # smallest candidate, fraction of the image
+    max_area_fraction: float = MISSING  # largest candidate, fraction of the image
+    nms_iou: float = MISSING  # mask IoU above which the lower-quality of two candidates is dropped
+
+    def __post_init__(self) -> None:
+        require(self.backend == "geometric", "proposals.backend", f"expected 'geometric', got {self.backend!r}")
+        require_positive({"depth_jump_m": self.depth_jump_m, "depth_jump_span_px": self.depth_jump_span_px,
+                          "depth_slope_px": self.depth_slope_px, "normal_smoothing_px": self.normal_smoothing_px,
+                          "normal_step_px": self.normal_step_px, "crease_angle_deg": self.crease_angle_deg,
+                          "color_contrast": self.color_contrast, "min_region_px": self.min_region_px}, "proposals")
+        require(len(self.thresholds) > 0 and all(0 < t < 1 for t in self.thresholds), "proposals.thresholds",
+                f"need at least one level, each in (0, 1), got {list(self.thresholds)}")
+        require_fraction(self.nms_iou, "proposals.nms_iou", low_open=True)
+        require_fraction(self.min_area_fraction, "proposals.min_area_fraction")
+        require_fraction(self.max_area_fraction, "proposals.max_area_fraction", low_open=True)
+        require(self.min_area_fraction < self.max_area_fraction, "proposals.min_area_fraction",
+                f"must be below max_area_fraction ({self.max_area_fraction}), got {self.min_area_fraction}")
+
+
+@dataclass
+class SamGeneratorConfig:
+    """Every `SamAutomaticMaskGenerator` parameter but model/point_grids/output_mode (conf/proposals/sam.yaml)."""
+
+    points_per_side: int = MISSING  # grid of points_per_side**2 point prompts
+    points_per_batch: int = MISSING  # prompts decoded together (memory vs speed)
+    pred_iou_thresh: float = MISSING  # keep masks with predicted_iou > this (0 disables)
+    stability_score_thresh: float = MISSING  # keep masks with stability_score >= this (0 disables)
+    stability_score_offset: float = MISSING  # logit offset of the stability score
+    box_nms_thresh: float = MISSING  # box IoU above which duplicates are suppressed
+    crop_n_layers: int = MISSING  # >0: run again on 2**i x 2**i crops per layer i
+    crop_nms_thresh: float = MISSING  # box IoU of the NMS between crops
+    crop_overlap_ratio: float = MISSING  # overlap of first-layer crops, share of the image side
+    crop_n_points_downscale_factor: int = MISSING  # points_per_side divided by this**i in layer i
+    min_mask_region_area: int = MISSING  # px; >0 removes islands/holes smaller than this
+
+    def __post_init__(self) -> None:
+        require_positive({"points_per_side": self.points_per_side, "points_per_batch": self.points_per_batch},
+                         "proposals.generator")
+        for key in ("box_nms_thresh", "crop_nms_thresh"):
+            require_fraction(getattr(self, key), f"proposals.generator.{key}", low_open=True)
+
+
+@dataclass
+class DepthPromptConfig:
+    """How `depth_regions` turns a depth map into prompt regions (conf/proposals/sam_prompted.yaml)."""
+
+    depth_jump_rel: float = MISSING  # a nearer pixel within jump_window_px by more than this * depth is a jump
+    jump_window_px: int = MISSING
+    slab_thickness_m: float = MISSING  # metres; depth slabs a region is split into, from its nearest point
+    min_region_area_px: int = MISSING  # px; smaller regions and slab clusters get no prompt
+    max_prompts: int = MISSING  # per frame; each region gives 2 (box, point), the largest regions first
+
+    def __post_init__(self) -> None:
+        require_positive({"depth_jump_rel": self.depth_jump_rel, "jump_window_px": self.jump_window_px,
+                          "slab_thickness_m": self.slab_thickness_m, "max_prompts": self.max_prompts},
+                         "proposals.prompts")
+
+
+@dataclass
+class MaskFilterConfig:
+    """SAM's own mask filters, as `SamAutomaticMaskGenerator` applies them."""
+
+    pred_iou_thresh: float = MISSING  # keep masks with predicted_iou > this (0 disables)
+    stability_score_thresh: float = MISSING  # keep masks with stability_score >= this (0 disables)
+    stability_score_offset: float = MISSING  # logit offset of the stability score
+    box_nms_thresh: float = MISSING  # box IoU above which duplicates are suppressed
+
+    def __post_init__(self) -> None:
+        require_fraction(self.box_nms_thresh, "proposals.mask_filter.box_nms_thresh", low_open=True)
+
+
+@dataclass
+class SamConfig:
+    """The `sam` backend (conf/proposals/sam.yaml)."""
+
+    backend: str = MISSING  # "sam"
+    model_type: str = MISSING  # a key of segment_anything.sam_model_registry
+    checkpoint: Optional[str] = MISSING  # path of the official .pth for model_type; under models/ in the pipeline
+    device: str = MISSING  # "auto" = cuda when available, else cpu; or any torch device
+    generator: SamGeneratorConfig = MISSING
+
+    def __post_init__(self) -> None:
+        require(self.backend == "sam", "proposals.backend", f"expected 'sam', got {self.backend!r}")
+
+
+@dataclass
+class SamPromptedConfig:
+    """The `sam_prompted` backend (conf/proposals/sam_prompted.yaml)."""
+
+    backend: str = MISSING  # "sam_prompted"
+    model_type: str = MISSING
+    checkpoint: Optional[str] = MISSING
+    device: str = MISSING
+    prompts_per_batch: int = MISSING  # prompts decoded together (memory vs speed)
+    prompts: DepthPromptConfig = MISSING
+    mask_filter: MaskFilterConfig = MISSING
+
+    def __post_init__(self) -> None:
+        require(self.backend == "sam_prompted", "proposals.backend", f"expected 'sam_prompted', got {self.backend!r}")
+        require_positive({"prompts_per_batch": self.prompts_per_batch}, "proposals")
+
+
+PROPOSAL_SCHEMAS: dict[str, type] = {"geometric": GeometricConfig, "sam": SamConfig, "sam_prompted": SamPromptedConfig}
+ProposalsConfig = GeometricConfig | SamConfig | SamPromptedConfig
+
+
+@dataclass
+class WeightsConfig:
+    """Weights of the per-mask terms (one of the thesis's weight configurations), each finite and >= 0."""
+
+    depth: float = MISSING
+    var: float = MISSING
+    area: float = MISSING
+    shape: float = MISSING
+    border: float = MISSING
+    sam_iou: float = MISSING
+    sam_stability: float = MISSING
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            require(math.isfinite(value) and value >= 0, f"weights.{name}", f"must be finite and >= 0, got {value}")
+
+
+@dataclass
+class FilterConfig:
+    """The pre-filter on the proposer's confidence: keep masks strictly above each threshold (null: no filter)."""
+
+    predicted_iou_above: Optional[float] = MISSING
+    stability_score_above: Optional[float] = MISSING
+
+    def __post_init__(self) -> None:
+        for name in ("predicted_iou_above", "stability_score_above"):
+            value = getattr(self, name)
+            if value is not None:
+                require(math.isfinite(value) and 0 <= value < 1, f"filter.{name}",
+                        f"must be null or in [0, 1) (a threshold of 1 or more keeps nothing), got {value}")
+
+
+@dataclass
+class AreaConfig:
+    """Which area penalty the score uses: "range" (2-5 %), "upper_limit" (> 15 %) or "gt_relative"."""
+
+    mode: str = MISSING
+
+    def __post_init__(self) -> None:
+        require(self.mode in AREA_MODES, "area.mode", f"must be one of {list(AREA_MODES)}, got {self.mode!r}")
+
+
+@dataclass
+class ScoreOutputConfig:
+    """What the score stage writes besides the metrics."""
+
+    ranked_frame: Optional[str] = MISSING  # frame of the ranked-candidates view; null = the first frame
+    top_k: int = MISSING  # candidates in the ranked view, >= 1
+
+    def __post_init__(self) -> None:
+        require(self.top_k >= 1, "output.top_k", f"must be >= 1, got {self.top_k}")
+
+
+@dataclass
+class PreviewConfig:
+    n_frames: int = MISSING  # frames shown in the dataset preview image, >= 1
+
+    def __post_init__(self) -> None:
+        require(self.n_frames >= 1, "preview.n_frames", f"must be >= 1, got {self.n_frames}")
+
+
+@dataclass
+class ReportConfig:
+    """The report stage (conf/report/default.yaml); configuration names are keys of `configurations`."""
+
+    overlay_configuration: str = MISSING  # whose best masks the overlay montage shows against the topmost
+    overlay_frames: int = MISSING  # frames in the montage, evenly spaced over the dataset
+    ranked_configuration: str = MISSING  # whose ranked candidates are drawn
+    bootstrap_resamples: int = MISSING  # resamples of the frames for the 95 % intervals
+    seed: int = MISSING
+
+    def __post_init__(self) -> None:
+        require(self.overlay_frames >= 1, "report.overlay_frames", f"must be >= 1, got {self.overlay_frames}")
+        require(self.bootstrap_resamples >= 1, "report.bootstrap_resamples",
+                f"must be >= 1, got {self.bootstrap_resamples}")
+
+
+@dataclass
+class Config:
+    """The whole pipeline's configuration (conf/config.yaml, composed into params.yaml).
+
+    `configurations` holds the weight configurations the pipeline scores, one score stage
+    each, in table order. `weights` is the single configuration of a manual
+    `stages/score.py` run (conf/score.yaml selects it); the pipeline leaves it null.
+    """
+
+    dataset: DatasetConfig = MISSING
+    synth: SynthConfig = MISSING
+    # One of PROPOSAL_SCHEMAS, chosen by its `backend` key: checked against that schema by
+    # `binpick.core.compose.to_config` (OmegaConf has no union of structured configs).
+    proposals: Any = MISSING
+    preview: PreviewConfig = MISSING
+    filter: FilterConfig = MISSING
+    area: AreaConfig = MISSING
+    output: ScoreOutputConfig = MISSING
+    configurations: dict[str, WeightsConfig] = MISSING
+    report: ReportConfig = MISSING
+    weights: Optional[WeightsConfig] = None
+
+    def __post_init__(self) -> None:
+        require(len(self.configurations) > 0, "configurations", "at least one weight configuration is needed")
+        for name in self.configurations:
+            require_safe_name(name, f"configurations.{name}")
+        for key in ("overlay_configuration", "ranked_configuration"):
+            value = getattr(self.report, key)
+            require(value in self.configurations, f"report.{key}",
+                    f"{value!r} is not one of the configurations {list(self.configurations)}")

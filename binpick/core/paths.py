@@ -1,0 +1,41 @@
+"""Every path the pipeline writes, relative to the project root; `dvc.yaml` names the same
+paths (a test checks that they agree)."""
+
+from pathlib import Path
+
+DATA = Path("data")
+RESULTS = Path("results")
+REPORTS = Path("reports")
+LOGS = Path("logs")  # timings and run summaries: git- and DVC-ignored, never a stage output
+MODELS = Path("models")  # checkpoints a user supplies; the masks stage depends on the folder
+
+
+def proposals_dir(dataset: str, backend: str) -> Path:
+    """The masks stage's per-frame proposal cache of a dataset and backend."""
+    return DATA / "proposals" / dataset / backend
+
+
+def features_path(dataset: str, backend: str) -> Path:
+    """The features stage's table of every proposal of a dataset and backend."""
+    return DATA / "features" / dataset / f"{backend}.parquet"
+
+
+def results_dir(dataset: str, backend: str, configuration: str) -> Path:
+    """The score stage's metrics, per-frame table and ranked candidates of one weight configuration."""
+    return RESULTS / dataset / backend / configuration
+
+
+def reports_dir(dataset: str) -> Path:
+    """The preview, proposal-quality and report stages' folder of a dataset."""
+    return REPORTS / dataset
+
+
+def proposal_quality_paths(dataset: str, backend: str) -> tuple[Path, Path]:
+    """(summary JSON, per-instance CSV) of the proposal-quality stage."""
+    folder = reports_dir(dataset)
+    return folder / f"proposal_quality_{backend}.json", folder / f"proposal_quality_{backend}_instances.csv"
+
+
+def log_path(stage: str, dataset: str, backend: str) -> Path:
+    """A stage's timing and run summary (JSON), outside every DVC output."""
+    return LOGS / stage / dataset / f"{backend}.json"

@@ -1,0 +1,1 @@
+"""Frame loaders (Siléane, captures), the RealSense capture script and image I/O."""

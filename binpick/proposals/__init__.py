@@ -1,0 +1,1 @@
+"""Mask proposals: the record schema, the backends, the per-frame cache and proposal quality."""

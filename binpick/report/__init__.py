@@ -1,0 +1,1 @@
+"""Tables, figures, the dataset preview and the regression guard."""

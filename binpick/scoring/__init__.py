@@ -1,0 +1,1 @@
+"""Per-mask features (the thesis's terms) and the scorer that picks the best mask per frame."""

@@ -1,0 +1,1 @@
+"""The synthetic bricks generator (pybullet); only the `synth` stage imports it."""

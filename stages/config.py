@@ -1,0 +1,20 @@
+"""Stage `config`: keep params.yaml, the configuration every other stage reads, composed from conf/.
+
+DVC's Hydra integration composes params.yaml on `dvc exp run`; this stage does it on
+`dvc repro` whenever `conf/` or the schema changed: every value that an edit of `conf/`
+changed is carried into params.yaml, values set by `dvc exp run -S` are kept
+(`binpick.core.compose.refresh_params`). DVC then reruns exactly the stages whose params
+changed.
+
+    python stages/config.py
+"""
+
+import logging
+
+from binpick.core.compose import configure_logging, refresh_params
+
+logger = logging.getLogger(__name__)
+
+if __name__ == "__main__":
+    configure_logging()
+    refresh_params()
