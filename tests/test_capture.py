@@ -11,7 +11,7 @@ from binpick.core.errors import DatasetError
 from binpick.data.images import write_png
 from binpick.data.realsense import main as realsense_main
 from tests.conftest import TINY_H, TINY_W
-from tests.test_sileane import assert_error
+from tests.test_sileane import assert_error, deny_reading
 
 
 def test_reads_what_the_test_wrote(tiny_capture: Path) -> None:
@@ -65,13 +65,69 @@ def test_corrupt_png(tiny_capture: Path) -> None:
         ({"width": 32, "height": 24, "fx": 40, "fy": 40, "cx": 15.5, "cy": 11.5}, "missing key(s): depth_scale"),
         ({"width": 32, "height": 24, "fx": "forty", "fy": 40, "cx": 15.5, "cy": 11.5, "depth_scale": 0.001},
          "value(s) of fx are not numbers"),
-        ({"width": 32, "height": 24, "fx": 40, "fy": 40, "cx": 15.5, "cy": 11.5, "depth_scale": 0}, "depth_scale must be positive"),
+        ({"width": 32, "height": 24, "fx": 40, "fy": 40, "cx": 15.5, "cy": 11.5, "depth_scale": 0},
+         "depth_scale must be a finite number > 0, got 0"),
         ([1, 2], "expected a JSON object"),
     ],
 )
 def test_bad_intrinsics(tiny_capture: Path, content, problem: str) -> None:
     (tiny_capture / "intrinsics.json").write_text(json.dumps(content))
     assert_error("intrinsics.json", problem, lambda: CaptureDataset(tiny_capture))
+
+
+GOOD_INTRINSICS = {"width": 32, "height": 24, "fx": 40.0, "fy": 40.0, "cx": 15.5, "cy": 11.5, "depth_scale": 0.001}
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "problem"),
+    [
+        ("fx", float("nan"), "fx must be a finite number > 0, got nan"),
+        ("fx", 0, "fx must be a finite number > 0, got 0"),
+        ("fy", -40.0, "fy must be a finite number > 0, got -40.0"),
+        ("fy", float("inf"), "fy must be a finite number > 0, got inf"),
+        ("cx", float("nan"), "cx must be a finite number, got nan"),
+        ("cy", float("-inf"), "cy must be a finite number, got -inf"),
+        ("width", 0, "width must be a positive integer, got 0"),
+        ("width", 32.5, "width must be a positive integer, got 32.5"),
+        ("height", -24, "height must be a positive integer, got -24"),
+        ("depth_scale", float("nan"), "depth_scale must be a finite number > 0, got nan"),
+        ("depth_scale", float("inf"), "depth_scale must be a finite number > 0, got inf"),
+        ("depth_scale", -0.001, "depth_scale must be a finite number > 0, got -0.001"),
+    ],
+)
+def test_intrinsics_value_out_of_range(tiny_capture: Path, key: str, value: float, problem: str) -> None:
+    (tiny_capture / "intrinsics.json").write_text(json.dumps(GOOD_INTRINSICS | {key: value}))  # NaN, Infinity literals
+    assert_error("intrinsics.json", problem, lambda: CaptureDataset(tiny_capture))
+
+
+def test_intrinsics_key_given_twice(tiny_capture: Path) -> None:
+    text = json.dumps(GOOD_INTRINSICS)
+    (tiny_capture / "intrinsics.json").write_text(text.replace('"fx": 40.0', '"fx": 40.0, "fx": 400.0'))
+    assert_error("intrinsics.json", "key(s) given more than once in a JSON object: fx", lambda: CaptureDataset(tiny_capture))
+
+
+def test_frame_above_the_pixel_limit_is_refused_at_opening(tiny_capture: Path) -> None:
+    (tiny_capture / "intrinsics.json").write_text(json.dumps(GOOD_INTRINSICS | {"width": 4000, "height": 3000}))
+    assert_error("intrinsics.json", "image size 4000x3000 (12.0 megapixels) is above the limit of 4.0 megapixels",
+                 lambda: CaptureDataset(tiny_capture))
+
+
+def test_intrinsics_with_a_utf8_bom_are_read(tiny_capture: Path) -> None:
+    path = tiny_capture / "intrinsics.json"
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    assert CaptureDataset(tiny_capture).capture.intrinsics.width == TINY_W
+
+
+def test_intrinsics_not_utf8(tiny_capture: Path) -> None:
+    path = tiny_capture / "intrinsics.json"
+    path.write_bytes(json.dumps(GOOD_INTRINSICS | {"camera": "caf\xe9"}, ensure_ascii=False).encode("latin-1"))
+    offset = path.read_bytes().index(b"\xe9")
+    assert_error("intrinsics.json", f"not UTF-8 text (byte 0xe9 at offset {offset})", lambda: CaptureDataset(tiny_capture))
+
+
+def test_intrinsics_that_cannot_be_read(tiny_capture: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    deny_reading(monkeypatch, tiny_capture / "intrinsics.json")
+    assert_error("intrinsics.json", "no permission to read the file", lambda: CaptureDataset(tiny_capture))
 
 
 def test_intrinsics_not_json(tiny_capture: Path) -> None:

@@ -1,5 +1,6 @@
 """The Siléane loader on data the tests write, on the shared real frame, and on broken input."""
 
+import json
 import shutil
 from pathlib import Path
 
@@ -8,7 +9,7 @@ import numpy as np
 import pytest
 
 from binpick.core.errors import DatasetError
-from binpick.data.images import write_png
+from binpick.data.images import find_by_stem, write_png
 from binpick.data.mesh import Pose
 from binpick.data.sileane import (
     GroundTruthObject,
@@ -175,3 +176,147 @@ def test_folder_without_any_image(tmp_path: Path) -> None:
 
 def test_dataset_root_that_does_not_exist(tmp_path: Path) -> None:
     assert_error("nowhere", "does not exist", lambda: SileaneDataset(tmp_path / "nowhere"))
+
+
+# ---- camera values, text encodings and unreadable files ----
+
+def with_camera_value(root: Path, key: str, value: str) -> None:
+    """Replace the value of `key` in the dataset's camera_params.txt."""
+    path = root / "camera_params.txt"
+    lines = [f"{key}\t{value}" if line.split()[0] == key else line for line in path.read_text().splitlines()]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def deny_reading(monkeypatch: pytest.MonkeyPatch, denied: Path) -> None:
+    """Make opening `denied` raise PermissionError (chmod cannot, the tests run as root)."""
+    real_open = Path.open
+
+    def open_unless_denied(self: Path, *args, **kwargs):
+        if self == denied:
+            raise PermissionError(13, "Permission denied", str(self))
+        return real_open(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "open", open_unless_denied)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "problem"),
+    [
+        ("fu", "nan", "fu must be a finite number > 0, got nan"),
+        ("fu", "0", "fu must be a finite number > 0, got 0.0"),
+        ("fv", "-40", "fv must be a finite number > 0, got -40.0"),
+        ("fv", "inf", "fv must be a finite number > 0, got inf"),
+        ("cu", "nan", "cu must be a finite number, got nan"),
+        ("cv", "-inf", "cv must be a finite number, got -inf"),
+        ("width", "0", "width must be a positive integer, got 0.0"),
+        ("width", "32.5", "width must be a positive integer, got 32.5"),
+        ("height", "-24", "height must be a positive integer, got -24.0"),
+        ("height", "nan", "height must be a positive integer, got nan"),
+        ("clip_end", "nan", "clip_end must be a finite number, got nan"),
+        ("clip_start", "-0.1", "clip_start must be a finite number >= 0, got -0.1"),
+        ("clip_start", "nan", "clip_start must be a finite number >= 0, got nan"),
+        ("clip_start", "-inf", "clip_start must be a finite number >= 0, got -inf"),
+    ],
+)
+def test_camera_params_value_out_of_range(tiny_sileane: Path, key: str, value: str, problem: str) -> None:
+    with_camera_value(tiny_sileane, key, value)
+    assert_error("camera_params.txt", problem, lambda: SileaneDataset(tiny_sileane))
+
+
+def test_camera_params_key_given_twice(tiny_sileane: Path) -> None:
+    path = tiny_sileane / "camera_params.txt"
+    path.write_text(path.read_text() + "fu\t41\n")
+    assert_error("camera_params.txt", "line 11: 'fu' given twice (first on line 3)", lambda: SileaneDataset(tiny_sileane))
+
+
+def test_frame_above_the_pixel_limit_is_refused_at_opening(tiny_sileane: Path) -> None:
+    with_camera_value(tiny_sileane, "width", "4000")
+    with_camera_value(tiny_sileane, "height", "3000")
+    assert_error("camera_params.txt", "image size 4000x3000 (12.0 megapixels) is above the limit of 4.0 megapixels",
+                 lambda: SileaneDataset(tiny_sileane))
+
+
+def test_full_hd_frame_is_within_the_pixel_limit(tiny_sileane: Path) -> None:
+    with_camera_value(tiny_sileane, "width", "1920")
+    with_camera_value(tiny_sileane, "height", "1080")
+    intrinsics = SileaneDataset(tiny_sileane).camera.intrinsics
+    assert (intrinsics.width, intrinsics.height) == (1920, 1080)
+
+
+@pytest.mark.parametrize("name", ["camera_params.txt", "gt/brick_0_000.json"])
+def test_text_file_that_is_not_utf8(tiny_sileane: Path, name: str) -> None:
+    path = tiny_sileane / name
+    text = path.read_bytes()
+    path.write_bytes(text + b"\xff")
+    assert_error(name, f"not UTF-8 text (byte 0xff at offset {len(text)})", lambda: load_all(tiny_sileane))
+
+
+@pytest.mark.parametrize("name", ["camera_params.txt", "gt/brick_0_000.json"])
+def test_text_file_that_cannot_be_read(tiny_sileane: Path, name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    deny_reading(monkeypatch, tiny_sileane / name)
+    assert_error(name, "no permission to read the file", lambda: load_all(tiny_sileane))
+
+
+def test_text_files_with_a_utf8_bom_are_read(tiny_sileane: Path) -> None:
+    for name in ("camera_params.txt", "gt/brick_0_000.json"):
+        path = tiny_sileane / name
+        path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    frame = SileaneDataset(tiny_sileane).load("brick_0_000")
+    assert frame.intrinsics.width == TINY_W
+    assert {i.instance_id: i.visible_fraction for i in frame.instances} == {1: 1.0, 2: pytest.approx(0.7)}
+
+
+def test_gt_json_that_is_a_folder(tiny_sileane: Path) -> None:
+    path = tiny_sileane / "gt" / "brick_0_000.json"
+    path.unlink()
+    path.mkdir()
+    assert_error("gt/brick_0_000.json", "is a folder, expected a file", lambda: load_all(tiny_sileane))
+
+
+@pytest.mark.parametrize(
+    ("change", "problem"),
+    [
+        ({"occlusion_rate": 5.0}, "entry 0: occlusion_rate (the visible fraction) must be a finite number in [0, 1], got 5.0"),
+        ({"occlusion_rate": -0.5}, "entry 0: occlusion_rate (the visible fraction) must be a finite number in [0, 1], got -0.5"),
+        ({"occlusion_rate": float("nan")}, "entry 0: occlusion_rate (the visible fraction) must be a finite number in [0, 1], got nan"),
+        ({"occlusion_rate": "1"}, "entry 0: occlusion_rate (the visible fraction) must be a finite number in [0, 1], got '1'"),
+        ({"segmentation_id": 1.7}, "entry 0: segmentation_id must be an integer, got 1.7"),
+    ],
+)
+def test_gt_json_value_out_of_range(tiny_sileane: Path, change: dict, problem: str) -> None:
+    path = tiny_sileane / "gt" / "brick_0_000.json"
+    entries = json.loads(path.read_text())
+    entries[0].update(change)
+    path.write_text(json.dumps(entries))
+    assert_error("gt/brick_0_000.json", problem, lambda: load_all(tiny_sileane))
+
+
+def test_gt_json_segmentation_id_given_twice(tiny_sileane: Path) -> None:
+    path = tiny_sileane / "gt" / "brick_0_000.json"
+    entries = json.loads(path.read_text())
+    entries[2]["segmentation_id"] = 2  # ids 1, 2, 2: the second entry of id 2 used to win
+    path.write_text(json.dumps(entries))
+    assert_error("gt/brick_0_000.json", "segmentation_id(s) [2] appear in more than one entry", lambda: load_all(tiny_sileane))
+
+
+def test_gt_json_key_given_twice(tiny_sileane: Path) -> None:
+    path = tiny_sileane / "gt" / "brick_0_000.json"
+    path.write_text(path.read_text().replace('"occlusion_rate": 0.7', '"occlusion_rate": 0.7, "occlusion_rate": 0.2'))
+    assert_error("gt/brick_0_000.json", "key(s) given more than once in a JSON object: occlusion_rate",
+                 lambda: load_all(tiny_sileane))
+
+
+def test_scene_name_with_glob_characters_and_mixed_case_extension(tiny_sileane: Path) -> None:
+    for kind in ("rgb", "depth", "depth_gt", "segmentation"):
+        (tiny_sileane / kind / "brick_0_001.PNG").rename(tiny_sileane / kind / "scene[1].Png")
+    (tiny_sileane / "gt" / "brick_0_001.json").rename(tiny_sileane / "gt" / "scene[1].json")
+    dataset = SileaneDataset(tiny_sileane)
+    assert dataset.frame_ids == ["brick_0_000", "scene[1]"]
+    frame = dataset.load("scene[1]")
+    assert sorted(i.instance_id for i in frame.instances) == [1, 2]
+
+
+def test_stem_is_not_a_pattern(tmp_path: Path) -> None:
+    write_png(tmp_path / "scene1.png", np.zeros((2, 2), np.uint8))
+    assert find_by_stem(tmp_path, "scene?") is None and find_by_stem(tmp_path, "scene*") is None
+    assert find_by_stem(tmp_path, "scene1") == tmp_path / "scene1.png"

@@ -12,15 +12,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
 
 from binpick.core.frame import Frame
-from binpick.data.mesh import TriangleMesh, read_ply
+from binpick.data.mesh import TriangleMesh
 from binpick.data.sileane import GroundTruthObject, SileaneDataset
-from binpick.synth.generator import WALL_THICKNESS_M, SynthConfig, brick_mesh, generate_dataset
+from binpick.synth.generator import WALL_THICKNESS_M, brick_mesh, generate_dataset
+from tests.conftest import composed
 
-CONFIG = SynthConfig(n_scenes=3)
-DEFAULT_YAML = Path(__file__).resolve().parents[1] / "conf" / "synth" / "default.yaml"
+CONFIG = composed("synth.n_scenes=3").synth  # conf/synth/default.yaml with 3 scenes
 
 
 @pytest.fixture(scope="module")
@@ -32,9 +31,21 @@ def dataset(tmp_path_factory: pytest.TempPathFactory) -> SileaneDataset:
     return SileaneDataset(root)
 
 
+def read_written_ply(path: Path) -> TriangleMesh:
+    """The mesh of an ASCII PLY as `write_ply` writes it: header, `x y z` lines, `3 a b c` lines."""
+    lines = Path(path).read_text().splitlines()
+    end = lines.index("end_header")
+    counts = {parts[1]: int(parts[2]) for parts in map(str.split, lines[:end]) if parts[0] == "element"}
+    body = lines[end + 1 :]
+    vertices = np.array([line.split() for line in body[: counts["vertex"]]], dtype=np.float64)
+    faces = np.array([line.split() for line in body[counts["vertex"] : counts["vertex"] + counts["face"]]], dtype=np.int64)
+    assert (faces[:, 0] == 3).all()  # triangles only
+    return TriangleMesh(vertices, faces[:, 1:])
+
+
 @pytest.fixture(scope="module")
 def mesh(dataset: SileaneDataset) -> TriangleMesh:
-    return read_ply(dataset.root / "mesh.ply")
+    return read_written_ply(dataset.root / "mesh.ply")
 
 
 def frames_with_gt(dataset: SileaneDataset) -> list[tuple[Frame, dict[int, GroundTruthObject]]]:
@@ -78,10 +89,6 @@ def rasterize(uv: np.ndarray, faces: np.ndarray, shape: tuple[int, int], origin:
 
 def touches_border(mask: np.ndarray) -> bool:
     return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
-
-
-def test_default_yaml_lists_every_synth_field_with_its_default() -> None:
-    assert OmegaConf.to_container(OmegaConf.load(DEFAULT_YAML)) == dataclasses.asdict(SynthConfig())
 
 
 def test_brick_mesh_is_closed_outward_and_holed() -> None:
@@ -200,7 +207,7 @@ def digest(root: Path) -> dict[str, str]:
 
 
 def test_same_seed_gives_identical_files_and_another_seed_differs(tmp_path: Path) -> None:
-    config = SynthConfig(n_scenes=2, seed=7)
+    config = dataclasses.replace(CONFIG, n_scenes=2, seed=7)
     first, second, other = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     generate_dataset(config, first)
     generate_dataset(config, second)
@@ -217,6 +224,6 @@ def test_a_folder_with_other_content_is_not_deleted(tmp_path: Path) -> None:
     assert (tmp_path / "notes.txt").exists()
 
 
-def test_inverted_brick_range_is_refused(tmp_path: Path) -> None:
-    with pytest.raises(ValueError, match="min_bricks"):
-        generate_dataset(dataclasses.replace(CONFIG, min_bricks=5, max_bricks=4), tmp_path / "out")
+def test_inverted_brick_range_is_refused() -> None:
+    with pytest.raises(ValueError, match="synth.min_bricks"):
+        dataclasses.replace(CONFIG, min_bricks=5, max_bricks=4)

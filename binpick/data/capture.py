@@ -17,10 +17,13 @@ import numpy as np
 
 from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.data.checks import checked_intrinsics, require_positive
 from binpick.data.images import find_by_stem, png_stems, read_depth_png, read_rgb, read_single_channel
+from binpick.data.textfiles import read_json
 
 INTRINSICS_FILE = "intrinsics.json"
-INTRINSICS_KEYS = ("width", "height", "fx", "fy", "cx", "cy", "depth_scale")
+PINHOLE_KEYS = ("width", "height", "fx", "fy", "cx", "cy")  # in the order of checked_intrinsics
+INTRINSICS_KEYS = (*PINHOLE_KEYS, "depth_scale")
 
 
 @dataclass(frozen=True)
@@ -30,13 +33,15 @@ class CaptureIntrinsics:
 
 
 def read_intrinsics_json(path: Path) -> CaptureIntrinsics:
+    """Parse `intrinsics.json` (see the module docstring for its keys).
+
+    Raises DatasetError naming the file (and the key) when it cannot be read, is not a JSON
+    object with each key once, or a value is out of range: width/height positive integers
+    (pixels, at most MAX_FRAME_PIXELS in all), fx/fy finite and > 0, cx/cy finite,
+    depth_scale finite and > 0 (metres per unit).
+    """
     path = Path(path)
-    if not path.is_file():
-        raise DatasetError(path, "file not found")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise DatasetError(path, f"not valid JSON ({exc})") from None
+    data = read_json(path)
     if not isinstance(data, dict):
         raise DatasetError(path, "expected a JSON object with keys " + ", ".join(INTRINSICS_KEYS))
     missing = [k for k in INTRINSICS_KEYS if k not in data]
@@ -45,11 +50,8 @@ def read_intrinsics_json(path: Path) -> CaptureIntrinsics:
     bad = [k for k in INTRINSICS_KEYS if not isinstance(data[k], (int, float)) or isinstance(data[k], bool)]
     if bad:
         raise DatasetError(path, f"value(s) of {', '.join(bad)} are not numbers")
-    if data["depth_scale"] <= 0:
-        raise DatasetError(path, f"depth_scale must be positive metres per unit, got {data['depth_scale']}")
-    intrinsics = Intrinsics(int(data["width"]), int(data["height"]), float(data["fx"]), float(data["fy"]),
-                            float(data["cx"]), float(data["cy"]))
-    return CaptureIntrinsics(intrinsics, float(data["depth_scale"]))
+    intrinsics = checked_intrinsics(path, data, PINHOLE_KEYS)
+    return CaptureIntrinsics(intrinsics, require_positive(path, "depth_scale", data["depth_scale"]))
 
 
 def write_intrinsics_json(path: Path, capture: CaptureIntrinsics) -> None:

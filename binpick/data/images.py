@@ -1,5 +1,6 @@
 """Reading and writing PNG images with checks that name the file on failure."""
 
+import itertools
 from pathlib import Path
 
 import cv2
@@ -8,6 +9,7 @@ import numpy as np
 from binpick.core.errors import DatasetError
 
 PNG_SUFFIX = ".png"
+PNG_SUFFIX_CASES = tuple("." + "".join(letters) for letters in itertools.product(*zip("PNG", "png")))  # .PNG ... .png
 
 
 def read_png(path: Path, expected_dtype: type | tuple[type, ...] | None = None) -> np.ndarray:
@@ -62,12 +64,11 @@ def write_png(path: Path, image: np.ndarray) -> None:
 
 
 def find_by_stem(folder: Path, stem: str) -> Path | None:
-    """The PNG in `folder` named `stem` with any case of the .png extension, or None."""
-    for candidate in (folder / f"{stem}.PNG", folder / f"{stem}.png"):
-        if candidate.is_file():
-            return candidate
-    matches = [p for p in folder.glob(f"{stem}.*") if p.suffix.lower() == PNG_SUFFIX]
-    return matches[0] if matches else None
+    """The file `folder/STEM.png` with any case of the extension, or None.
+
+    The stem is taken literally: `[`, `*` or `?` in it are characters, not a pattern.
+    """
+    return next((path for path in (folder / (stem + suffix) for suffix in PNG_SUFFIX_CASES) if path.is_file()), None)
 
 
 def png_stems(folder: Path) -> list[str]:

@@ -1,11 +1,9 @@
-"""Triangle meshes and rigid poses, with ASCII PLY input/output (the Siléane `mesh.ply`)."""
+"""Triangle meshes and rigid poses, with ASCII PLY output (the Siléane `mesh.ply`)."""
 
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from binpick.core.errors import DatasetError
 
 
 @dataclass(frozen=True)
@@ -55,30 +53,3 @@ def write_ply(path: Path, mesh: TriangleMesh) -> None:
     vertex_lines = "\n".join(f"{x:.6f} {y:.6f} {z:.6f}" for x, y, z in mesh.vertices)
     face_lines = "\n".join(f"3 {a} {b} {c}" for a, b, c in mesh.faces)
     path.write_text(header + vertex_lines + "\n" + face_lines + "\n")
-
-
-def read_ply(path: Path) -> TriangleMesh:
-    """Read an ASCII PLY mesh (x y z first vertex properties; faces triangulated as fans)."""
-    path = Path(path)
-    if not path.is_file():
-        raise DatasetError(path, "file not found")
-    lines = path.read_text().splitlines()
-    if not lines or lines[0].strip() != "ply" or not any(l.startswith("format ascii") for l in lines[:3]):
-        raise DatasetError(path, "not an ASCII PLY file")
-    counts: dict[str, int] = {}
-    try:
-        end = next(i for i, line in enumerate(lines) if line.strip() == "end_header")
-        for line in lines[:end]:
-            parts = line.split()
-            if parts[0] == "element":
-                counts[parts[1]] = int(parts[2])
-        n_vertices, n_faces = counts["vertex"], counts.get("face", 0)
-        body = lines[end + 1 :]
-        vertices = np.array([[float(v) for v in l.split()[:3]] for l in body[:n_vertices]])
-        faces = []
-        for line in body[n_vertices : n_vertices + n_faces]:
-            idx = [int(v) for v in line.split()]
-            faces += [(idx[1], idx[k], idx[k + 1]) for k in range(2, idx[0])]
-    except (StopIteration, KeyError, ValueError, IndexError) as exc:
-        raise DatasetError(path, f"malformed PLY ({exc!r})") from exc
-    return TriangleMesh(vertices.reshape(-1, 3), np.array(faces, dtype=np.int64).reshape(-1, 3))

@@ -10,6 +10,7 @@ PNG extensions are matched case-insensitively.
 """
 
 import json
+from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,12 +19,21 @@ import numpy as np
 
 from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.data.checks import (
+    checked_intrinsics,
+    require_finite,
+    require_fraction,
+    require_integer,
+    require_non_negative,
+)
 from binpick.data.images import find_by_stem, png_stems, read_depth_png, read_rgb, read_single_channel, write_png
 from binpick.data.mesh import Pose, quaternion_wxyz_to_matrix
+from binpick.data.textfiles import read_json, read_text
 
 DEPTH_MAX_CODE = 65535  # 16-bit code of "no depth" (white)
 CAMERA_PARAMS_FILE = "camera_params.txt"
-CAMERA_KEYS = ("width", "height", "fu", "fv", "cu", "cv", "clip_start", "clip_end", "location", "rotation")
+CAMERA_INTRINSICS_KEYS = ("width", "height", "fu", "fv", "cu", "cv")  # in the order of checked_intrinsics
+CAMERA_KEYS = (*CAMERA_INTRINSICS_KEYS, "clip_start", "clip_end", "location", "rotation")
 CAMERA_KEY_LENGTHS = {"location": 3, "rotation": 4}
 
 
@@ -47,16 +57,24 @@ class SileaneCamera:
 
 
 def read_camera_params(path: Path) -> SileaneCamera:
-    """Parse a tab- or space-separated `camera_params.txt` (`#` starts a comment line)."""
+    """Parse a tab- or space-separated `camera_params.txt` (`#` starts a comment line).
+
+    Raises DatasetError naming the file (and the key) when it cannot be read, a key is
+    missing, given twice or has the wrong number of values, or a value is out of range:
+    width/height positive integers (pixels, at most MAX_FRAME_PIXELS in all), fu/fv finite
+    and > 0, cu/cv finite, 0 <= clip_start < clip_end finite (metres).
+    """
     path = Path(path)
-    if not path.is_file():
-        raise DatasetError(path, "file not found")
     values: dict[str, list[float]] = {}
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
+    first_line: dict[str, int] = {}
+    for number, line in enumerate(read_text(path).splitlines(), start=1):
         parts = line.split()
         if not parts or parts[0].startswith("#"):
             continue
         key, raw = parts[0], parts[1:]
+        if key in first_line:
+            raise DatasetError(path, f"line {number}: '{key}' given twice (first on line {first_line[key]})")
+        first_line[key] = number
         try:
             values[key] = [float(v) for v in raw]
         except ValueError:
@@ -69,10 +87,12 @@ def read_camera_params(path: Path) -> SileaneCamera:
         if len(values[key]) != expected:
             raise DatasetError(path, f"'{key}' needs {expected} number(s), got {len(values[key])}")
     v = {k: values[k] if k in CAMERA_KEY_LENGTHS else values[k][0] for k in CAMERA_KEYS}
-    intrinsics = Intrinsics(int(v["width"]), int(v["height"]), v["fu"], v["fv"], v["cu"], v["cv"])
-    if v["clip_end"] <= v["clip_start"]:
-        raise DatasetError(path, f"clip_end ({v['clip_end']}) must exceed clip_start ({v['clip_start']})")
-    return SileaneCamera(intrinsics, v["clip_start"], v["clip_end"], np.array(v["location"]), np.array(v["rotation"]))
+    intrinsics = checked_intrinsics(path, v, CAMERA_INTRINSICS_KEYS)
+    clip_start = require_non_negative(path, "clip_start", v["clip_start"])
+    clip_end = require_finite(path, "clip_end", v["clip_end"])
+    if clip_end <= clip_start:
+        raise DatasetError(path, f"clip_end ({clip_end}) must exceed clip_start ({clip_start})")
+    return SileaneCamera(intrinsics, clip_start, clip_end, np.array(v["location"]), np.array(v["rotation"]))
 
 
 def write_camera_params(path: Path, camera: SileaneCamera) -> None:
@@ -119,24 +139,33 @@ class GroundTruthObject:
     visible_fraction: float  # the file's `occlusion_rate`: share of the silhouette that is visible
 
 
-def read_gt_json(path: Path) -> list[GroundTruthObject]:
-    path = Path(path)
+def gt_object(path: Path, index: int, entry: object) -> GroundTruthObject:
+    """Entry `index` of a gt json: `R` (3x3, row-major), `t` (3, metres), an integer
+    `segmentation_id` and `occlusion_rate`, the visible fraction, a finite number in [0, 1]."""
     try:
-        entries = json.loads(path.read_text())
-        if not isinstance(entries, list):
-            raise TypeError("top level is not a list")
-        return [
-            GroundTruthObject(
-                int(e["segmentation_id"]),
-                Pose(np.array(e["R"], dtype=np.float64).reshape(3, 3), np.array(e["t"], dtype=np.float64).reshape(3)),
-                float(e["occlusion_rate"]),
-            )
-            for e in entries
-        ]
-    except FileNotFoundError:
-        raise DatasetError(path, "file not found") from None
-    except (json.JSONDecodeError, TypeError, KeyError, ValueError) as exc:
-        raise DatasetError(path, f"malformed ground-truth json ({type(exc).__name__}: {exc})") from None
+        pose = Pose(np.array(entry["R"], dtype=np.float64).reshape(3, 3), np.array(entry["t"], dtype=np.float64).reshape(3))
+        segmentation_id, occlusion_rate = entry["segmentation_id"], entry["occlusion_rate"]
+    except (TypeError, KeyError, ValueError) as exc:
+        raise DatasetError(path, f"malformed ground-truth json, entry {index} ({type(exc).__name__}: {exc})") from None
+    return GroundTruthObject(
+        require_integer(path, f"entry {index}: segmentation_id", segmentation_id),
+        pose,
+        require_fraction(path, f"entry {index}: occlusion_rate (the visible fraction)", occlusion_rate),
+    )
+
+
+def read_gt_json(path: Path) -> list[GroundTruthObject]:
+    """The objects of a gt json, a list of entries as `gt_object` reads them, each
+    `segmentation_id` at most once; DatasetError naming the file otherwise."""
+    path = Path(path)
+    entries = read_json(path)
+    if not isinstance(entries, list):
+        raise DatasetError(path, "malformed ground-truth json: the top level is not a list")
+    objects = [gt_object(path, index, entry) for index, entry in enumerate(entries)]
+    repeated = sorted(i for i, n in Counter(o.segmentation_id for o in objects).items() if n > 1)
+    if repeated:
+        raise DatasetError(path, f"segmentation_id(s) {repeated} appear in more than one entry")
+    return objects
 
 
 def write_gt_json(path: Path, objects: list[GroundTruthObject]) -> None:

@@ -1,0 +1,73 @@
+"""Checks of the numbers read from dataset files, each failure a DatasetError naming the file and the key."""
+
+import math
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+from binpick.core.errors import DatasetError
+from binpick.core.frame import Intrinsics
+
+# Largest frame (width x height, pixels) a dataset may declare. The masks stage needs about
+# 1.4 kB of memory per pixel (16.4 GB RSS measured for one 4000x3000 = 12 MP frame), so 4 MP
+# is about 5.5 GB: well inside the 24 GB machine with room for the rest of the pipeline,
+# while the real frames (at most 1296x1024 = 1.3 MP, about 1.8 GB) and full HD
+# (1920x1080 = 2.1 MP, about 2.8 GB) pass with a margin.
+MAX_FRAME_PIXELS = 4_000_000
+
+
+def require_number(path: Path, key: str, value: object, expected: str, accept: Callable[[float], bool]) -> float:
+    """`value` as a float when it is a number (not a bool) that `accept`s; else DatasetError
+    "KEY must be EXPECTED, got VALUE"."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not accept(float(value)):
+        raise DatasetError(path, f"{key} must be {expected}, got {value!r}")
+    return float(value)
+
+
+def require_finite(path: Path, key: str, value: object) -> float:
+    return require_number(path, key, value, "a finite number", math.isfinite)
+
+
+def require_positive(path: Path, key: str, value: object) -> float:
+    return require_number(path, key, value, "a finite number > 0", lambda v: math.isfinite(v) and v > 0)
+
+
+def require_non_negative(path: Path, key: str, value: object) -> float:
+    return require_number(path, key, value, "a finite number >= 0", lambda v: math.isfinite(v) and v >= 0)
+
+
+def require_fraction(path: Path, key: str, value: object) -> float:
+    return require_number(path, key, value, "a finite number in [0, 1]", lambda v: 0 <= v <= 1)
+
+
+def require_integer(path: Path, key: str, value: object) -> int:
+    """An integral number (2 or 2.0, not 1.7) as an int."""
+    return int(require_number(path, key, value, "an integer", float.is_integer))
+
+
+def require_positive_integer(path: Path, key: str, value: object) -> int:
+    return int(require_number(path, key, value, "a positive integer", lambda v: v.is_integer() and v >= 1))
+
+
+def checked_intrinsics(path: Path, values: Mapping[str, object], keys: tuple[str, str, str, str, str, str]) -> Intrinsics:
+    """Intrinsics from the file's values of `keys`, named as in the file, in the order
+    (width, height, fx, fy, cx, cy): sizes positive integers (pixels) of at most
+    MAX_FRAME_PIXELS in all, focal lengths finite and > 0, principal point finite (pixels).
+    """
+    width_key, height_key, fx_key, fy_key, cx_key, cy_key = keys
+    width = require_positive_integer(path, width_key, values[width_key])
+    height = require_positive_integer(path, height_key, values[height_key])
+    if width * height > MAX_FRAME_PIXELS:
+        raise DatasetError(
+            path,
+            f"image size {width}x{height} ({width * height / 1e6:.1f} megapixels) is above the limit of "
+            f"{MAX_FRAME_PIXELS / 1e6:.1f} megapixels (MAX_FRAME_PIXELS in binpick/data/checks.py, "
+            "set by the memory the masks stage needs per pixel)",
+        )
+    return Intrinsics(
+        width,
+        height,
+        require_positive(path, fx_key, values[fx_key]),
+        require_positive(path, fy_key, values[fy_key]),
+        require_finite(path, cx_key, values[cx_key]),
+        require_finite(path, cy_key, values[cy_key]),
+    )
