@@ -39,3 +39,12 @@ def proposal_quality_paths(dataset: str, backend: str) -> tuple[Path, Path]:
 def log_path(stage: str, dataset: str, backend: str) -> Path:
     """A stage's timing and run summary (JSON), outside every DVC output."""
     return LOGS / stage / dataset / f"{backend}.json"
+
+
+def set_aside_proposals_dir(proposals: Path) -> Path:
+    """Where the masks stage keeps the cache files it takes out of a proposal cache folder
+    (`proposals_dir`), never deleting one: those of frames no longer in the dataset, made
+    from other frame content or another proposer, or corrupt. A sibling of the folder,
+    `data/proposals/<dataset>/<backend>.set_aside`: outside the DVC output, ignored by
+    git and DVC (`.gitignore`, `.dvcignore`)."""
+    return proposals.parent / f"{proposals.name}.set_aside"

@@ -3,23 +3,32 @@
 A cache file holds the records together with two content hashes: of the frame (its
 pixels) and of the proposer (its configuration and code, `binpick.proposals.proposer_identity`). A file is reused only when it parses, follows
 the record schema and both hashes match; otherwise it is recomputed. Files are written
-atomically (temporary file, then rename), so an interrupted run leaves either the old
-file or the new one, never half of one.
+atomically (`binpick.core.files.write_atomically`), so an interrupted run leaves either the
+old file or the new one, never half of one, and the same frame and proposer always give
+the same bytes.
+
+A cache file is never deleted: one that cannot be used is moved to the set-aside folder
+(`binpick.core.paths.set_aside_proposals_dir`) under a name keyed by its content, from
+where it is moved back when its frame content and proposer come back.
 """
 
 import hashlib
 import json
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from binpick.core.errors import DatasetError
+from binpick.core.files import write_atomically
 from binpick.core.frame import Frame
 from binpick.proposals.records import MaskRecord, validate_record
 
 CACHE_FORMAT = 2  # 2: no proposer seconds in the file
+NAME_HEX_DIGITS = 16  # of each SHA-256 in the name of a set-aside cache file
+SHA256_HEX = re.compile("[0-9a-f]{64}")
 
 
 def frame_content_hash(frame: Frame) -> str:
@@ -74,16 +83,50 @@ def load_cached(path: Path, frame_hash: str, proposer_hash: str, image_size: tup
 
 def write_cached(path: Path, frame_id: str, frame_hash: str, proposer_hash: str, proposer_key: dict,
                  records: list[MaskRecord]) -> None:
-    """Write a frame's proposals atomically. The file holds no timing, so that the same
-    frame and proposer always give the same bytes."""
+    """Write a frame's proposals atomically. The file holds nothing run-dependent (no timing)
+    and its keys are sorted, so that the same frame and proposer always give the same bytes.
+
+    Raises OSError naming `path` when the write fails (the temporary file is removed).
+    """
     data = {
         "format": CACHE_FORMAT, "frame_id": frame_id, "frame_hash": frame_hash,
         "proposer_hash": proposer_hash, "proposer": proposer_key, "records": records,
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    temporary.write_text(json.dumps(data))
-    os.replace(temporary, path)
+    write_atomically(path, json.dumps(data, sort_keys=True).encode())
+
+
+def set_aside_name(frame_id: str, frame_hash: str, proposer_hash: str) -> str:
+    """The name in the set-aside folder of a frame's cache file made from this frame content
+    and proposer: `<frame_id>.<frame hash>.<proposer hash>.json`, 16 hex digits of each."""
+    return f"{frame_id}.{frame_hash[:NAME_HEX_DIGITS]}.{proposer_hash[:NAME_HEX_DIGITS]}.json"
+
+
+def corrupt_set_aside_name(path: Path) -> str:
+    """The name in the set-aside folder of a corrupt cache file: `<frame_id>.corrupt-<16 hex
+    digits of the SHA-256 of its bytes>.json`, distinct for distinct bytes."""
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    return f"{path.stem}.corrupt-{digest[:NAME_HEX_DIGITS]}.json"
+
+
+def stated_set_aside_name(path: Path) -> str:
+    """The name in the set-aside folder of a cache file whose records are not checked: by the
+    frame and proposer hashes it states (`set_aside_name`), or `corrupt_set_aside_name` when
+    it states no two SHA-256 hex digests."""
+    try:
+        data = json.loads(path.read_bytes())
+        hashes = (data["frame_hash"], data["proposer_hash"])
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError):
+        return corrupt_set_aside_name(path)
+    if not all(isinstance(value, str) and SHA256_HEX.fullmatch(value) for value in hashes):
+        return corrupt_set_aside_name(path)
+    return set_aside_name(path.stem, *hashes)
+
+
+def set_aside(path: Path, set_aside_dir: Path, name: str) -> None:
+    """Move a cache file into the set-aside folder as `name`; a file there of that name (of
+    the same frame content and proposer, or the same bytes) is replaced."""
+    set_aside_dir.mkdir(parents=True, exist_ok=True)
+    os.replace(path, set_aside_dir / name)
 
 
 def load_frame_proposals(cache_dir: Path, frame: Frame, proposer_hash: str) -> CachedProposals:
