@@ -1,10 +1,9 @@
 # Set-up is two commands on a fresh clone: `make repro` and `make test`.
-# Each creates the virtual environment in .venv/ when it is missing or stale.
+# Each creates the virtual environment in .venv/ when it is missing or stale. dvc.yaml's
+# commands run through stages/py, which finds .venv/bin/python whether or not it is activated.
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
-# dvc.yaml's commands call `python`: the environment's, whether or not it is activated.
-export PATH := $(CURDIR)/$(BIN):$(PATH)
 
 .PHONY: repro test bench
 
@@ -26,3 +25,4 @@ bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/proposals_geometric.py
 	$(BIN)/python benchmarks/features_speed.py
 	$(BIN)/python benchmarks/scorer_speed.py
+	$(BIN)/python benchmarks/pipeline_speed.py

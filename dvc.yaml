@@ -127,6 +127,7 @@ stages:
       - binpick/data
       - binpick/proposals
       - binpick/report
+      - binpick/scoring
       - results/${dataset.name}/${proposals.backend}
       - reports/${dataset.name}/proposal_quality_${proposals.backend}_instances.csv
       - data/proposals/${dataset.name}/${proposals.backend}

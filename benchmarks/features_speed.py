@@ -15,11 +15,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from binpick.scoring.features import frame_features, gt_mean_area_fraction
 from binpick.core.frame import Frame
+from binpick.core.compose import load_params
 from binpick.proposals.runner import build_proposer
 from binpick.proposals.records import MaskRecord, make_record
 from binpick.data.sileane import SileaneDataset
@@ -51,7 +51,7 @@ def padded_proposals(frame: Frame, records: list[MaskRecord], rng: np.random.Gen
 
 def main() -> None:
     root = Path(sys.argv[1]) if len(sys.argv) > 1 else PROJECT / "data" / "synthetic_bricks"
-    propose, _ = build_proposer(OmegaConf.load(PROJECT / "conf" / "proposals" / "geometric.yaml"))
+    propose = build_proposer(load_params(PROJECT / "params.yaml").proposals)  # the pipeline's proposer
     dataset = SileaneDataset(root)
     a_gt = gt_mean_area_fraction(dataset)
     rng = np.random.default_rng(0)

@@ -14,10 +14,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from binpick.proposals.quality import best_proposal_per_instance
+from binpick.core.compose import load_params
 from binpick.proposals.runner import build_proposer
 from binpick.data.sileane import SileaneDataset
 
@@ -26,7 +26,7 @@ PROJECT = Path(__file__).resolve().parent.parent
 
 def main() -> None:
     root = Path(sys.argv[1]) if len(sys.argv) > 1 else PROJECT / "data" / "synthetic_bricks"
-    propose, _ = build_proposer(OmegaConf.load(PROJECT / "conf" / "proposals" / "geometric.yaml"))
+    propose = build_proposer(load_params(PROJECT / "params.yaml").proposals)  # the pipeline's proposer
     dataset = SileaneDataset(root)
     seconds, counts, best_ious = [], [], []
     for frame in tqdm(dataset, total=len(dataset), desc="frames", unit="frame"):

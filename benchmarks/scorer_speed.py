@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from binpick.core.config import AreaConfig, FilterConfig
+from binpick.core.compose import load_params
 from binpick.scoring.features import read_features
-from binpick.proposals.runner import features_path
+from binpick.core.paths import features_path
 from binpick.scoring.scorer import candidates, many_weights_f1
 
 PROJECT = Path(__file__).resolve().parent.parent
@@ -25,8 +25,9 @@ N_VECTORS = 100_000
 
 
 def main() -> None:
-    table, metadata = read_features(PROJECT / features_path("synthetic_bricks", "geometric"))
-    c = candidates(table, metadata["frames"], FilterConfig(0.8, 0.9), AreaConfig("range"))
+    config = load_params(PROJECT / "params.yaml")
+    table, metadata = read_features(PROJECT / features_path(config.dataset.name, config.proposals.backend))
+    c = candidates(table, metadata["frames"], config.filter, config.area)
     weights = np.random.default_rng(0).uniform(0, 30, (N_VECTORS, 7))
     start = time.perf_counter()
     f1 = many_weights_f1(c, weights)

@@ -1,4 +1,4 @@
-"""Time `generate_dataset` for the default synth config (conf/synth/default.yaml) into a temporary folder.
+"""Time `generate_dataset` for the pipeline's synth config (params.yaml, from conf/synth/default.yaml) into a temporary folder.
 
 Prints the total and per-scene wall time and the machine's CPU count. Run from the
 project root: `python benchmarks/synth_speed.py`.
@@ -9,22 +9,14 @@ import tempfile
 import time
 from pathlib import Path
 
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
-
-from binpick.core.config import Config  # registers the config schema
+from binpick.core.compose import load_params
 from binpick.synth.generator import generate_dataset
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
-
-
-def default_config() -> Config:
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return OmegaConf.to_object(compose(config_name="config"))  # type: ignore[return-value]
+PROJECT = Path(__file__).resolve().parent.parent
 
 
 def main() -> None:
-    synth = default_config().synth
+    synth = load_params(PROJECT / "params.yaml").synth
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         counts = generate_dataset(synth, Path(tmp) / "synthetic_bricks")

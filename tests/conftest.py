@@ -1,18 +1,68 @@
 """Shared fixtures: tiny datasets written by the tests themselves, and the shared real frame."""
 
+import os
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from binpick.data.capture import CaptureIntrinsics, write_intrinsics_json
+from binpick.core.compose import compose_conf, to_config
+from binpick.core.config import Config
 from binpick.core.frame import Intrinsics
+from binpick.data.capture import CaptureIntrinsics, write_intrinsics_json
 from binpick.data.images import write_png
 from binpick.data.mesh import Pose
 from binpick.data.sileane import GroundTruthObject, SileaneCamera, SileaneScene, write_camera_params, write_scene
 
-SHARED_REAL_FRAME = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "sileane_real_clutter"
+PROJECT = Path(__file__).resolve().parents[1]
+SHARED_REAL_FRAME = PROJECT.parent / "shared" / "fixtures" / "sileane_real_clutter"
 TINY_W, TINY_H = 32, 24
+
+
+BIN = Path(sys.executable).parent  # the environment's dvc and python
+
+
+def run(command: list[str], cwd: Path, venv_on_path: bool = True, timeout: int = 1200) -> subprocess.CompletedProcess:
+    """`command` in `cwd`; with `venv_on_path` False the environment is not on PATH (not activated)."""
+    path = f"{BIN}{os.pathsep}{os.environ['PATH']}" if venv_on_path else "/usr/bin:/bin"
+    env = {k: v for k, v in os.environ.items() if k != "VIRTUAL_ENV"} | {"PATH": path}
+    return subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def dvc(*args: str, cwd: Path, venv_on_path: bool = True) -> subprocess.CompletedProcess:
+    return run([str(BIN / "dvc"), *args], cwd, venv_on_path)
+
+
+@pytest.fixture(scope="session")
+def pipeline_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A fresh clone of the project: its git files (tracked and unignored) committed to a new git
+    repository, the environment linked as .venv, and `dvc repro` run with the environment not
+    activated. The committed dvc.lock is kept as `<copy>.committed_dvc.lock` beside it."""
+    listing = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=PROJECT, capture_output=True,
+                             text=True)
+    assert listing.returncode == 0, f"the pipeline tests copy the project's git files: {listing.stderr.strip()}"
+    copy = tmp_path_factory.mktemp("clone") / "project"
+    for name in listing.stdout.splitlines():
+        if (PROJECT / name).is_file():
+            (copy / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(PROJECT / name, copy / name)
+    shutil.copy2(copy / "dvc.lock", copy.parent / "committed_dvc.lock")
+    git = ["git", "-c", "user.name=test", "-c", "user.email=test@example.org"]
+    for command in (["git", "init", "-q"], ["git", "add", "-A"], [*git, "commit", "-qm", "clone"]):
+        assert subprocess.run(command, cwd=copy, capture_output=True).returncode == 0
+    (copy / ".venv").symlink_to(BIN.parent)
+    result = dvc("repro", cwd=copy, venv_on_path=False)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    return copy
+
+
+def composed(*overrides: str) -> Config:
+    """The project's conf/config.yaml composed with Hydra overrides and checked (the values
+    of every config group live there, not in the schema)."""
+    return to_config(compose_conf(overrides, conf_dir=PROJECT / "conf"))
 
 
 @pytest.fixture

@@ -1,4 +1,5 @@
-"""Every config composes against the schema; every stage takes any dataset through the same overrides."""
+"""Every config composes against the schema and its ranges; params.yaml is the composition of
+conf/; every stage takes any dataset through the same overrides."""
 
 import json
 import subprocess
@@ -6,54 +7,127 @@ import sys
 from pathlib import Path
 
 import pytest
-import yaml
-from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
-from omegaconf.errors import MissingMandatoryValue
+from omegaconf.errors import ConfigKeyError, MissingMandatoryValue, ValidationError
 
-from binpick.core.config import Config, DatasetConfig
+from binpick.core.compose import compose_conf, load_params, merge_conf_edit, params_text, to_config
+from binpick.core.config import PROPOSAL_SCHEMAS, ConfigValueError, DatasetConfig
 from binpick.data.datasets import open_dataset
 from binpick.data.sileane import SileaneDataset
+from tests.conftest import PROJECT, composed
 
-PROJECT = Path(__file__).resolve().parents[1]
 CONF = PROJECT / "conf"
-DATASET_OPTIONS = sorted(p.stem for p in (CONF / "dataset").glob("*.yaml"))
 
 
-def compose_config(overrides: list[str]) -> Config:
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return OmegaConf.to_object(compose(config_name="config", overrides=overrides))
+def options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
 
 
-@pytest.mark.parametrize("option", DATASET_OPTIONS)
+@pytest.mark.parametrize("option", options("dataset"))
 def test_every_dataset_option_composes(option: str, tmp_path: Path) -> None:
-    config = compose_config([f"dataset={option}", f"dataset.root={tmp_path}"])
+    config = composed(f"dataset={option}", f"dataset.root={tmp_path}")
     assert isinstance(config.dataset, DatasetConfig) and config.dataset.name == option
     assert config.dataset.format in ("sileane", "capture")
 
 
+@pytest.mark.parametrize("option", options("proposals"))
+def test_every_proposals_option_composes_into_its_schema(option: str) -> None:
+    config = composed(f"proposals={option}")
+    assert type(config.proposals) is PROPOSAL_SCHEMAS[option] and config.proposals.backend == option
+
+
+@pytest.mark.parametrize(("group", "option"), [(g, o) for g in ("filter", "area", "weights") for o in options(g)])
+def test_every_scoring_option_composes(group: str, option: str) -> None:
+    if group == "weights":
+        config = to_config(compose_conf([f"weights={option}"], "score", CONF))
+        assert config.weights == config.configurations[option]
+    else:
+        assert composed(f"{group}={option}") is not None
+
+
+def test_params_yaml_is_the_composition_of_conf_byte_for_byte() -> None:
+    """DVC's Hydra integration writes params.yaml exactly as `params_text(compose_conf())`."""
+    assert (PROJECT / "params.yaml").read_text() == params_text(compose_conf(conf_dir=CONF))
+
+
 def test_default_config_is_the_embedded_synthetic_dataset() -> None:
-    config = compose_config([])
+    config = load_params(PROJECT / "params.yaml")
     assert config.dataset.name == "synthetic_bricks" and config.dataset.root == "data/synthetic_bricks"
-
-
-def test_params_yaml_selects_an_existing_dataset_option() -> None:
-    params = yaml.safe_load((PROJECT / "params.yaml").read_text())
-    assert params["dataset"]["name"] in DATASET_OPTIONS
-    default = compose_config([f"dataset={params['dataset']['name']}"])
-    assert params["dataset"]["root"] == default.dataset.root
+    assert list(config.configurations) == ["depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
+                                           "depth_var_area_shape_border", "final"]
 
 
 def test_unknown_key_is_rejected_naming_it() -> None:
-    with pytest.raises(ConfigCompositionException) as info:
-        compose_config(["dataset.colour=red"])
-    assert "colour" in str(info.value.__cause__ or info.value)
+    with pytest.raises(ConfigKeyError, match="colour"):
+        composed("+dataset.colour=red")
+    with pytest.raises(ConfigKeyError, match="bogus"):
+        composed("+configurations.final.bogus=1")
+    with pytest.raises(ConfigKeyError, match="colour"):
+        composed("+proposals.colour=1")
+    with pytest.raises(ConfigKeyError, match="bogus"):
+        to_config(compose_conf(["+weights.bogus=1"], "score", CONF))  # a manual score run
+
+
+def test_wrong_type_is_rejected_naming_it() -> None:
+    with pytest.raises(ValidationError, match="nms_iou"):
+        composed("proposals.nms_iou=high")
 
 
 def test_root_must_be_given_for_user_datasets() -> None:
-    with pytest.raises(MissingMandatoryValue, match="dataset.root"):
-        compose_config(["dataset=sileane"])
+    with pytest.raises(MissingMandatoryValue, match="root"):
+        composed("dataset=sileane")
+
+
+@pytest.mark.parametrize(("override", "key"), [
+    ("dataset.name=../../../x", "dataset.name"),
+    ("dataset.name=a/b", "dataset.name"),
+    ("proposals.thresholds=[]", "proposals.thresholds"),
+    ("proposals.thresholds=[0.5,1.5]", "proposals.thresholds"),
+    ("proposals.nms_iou=-1", "proposals.nms_iou"),
+    ("output.top_k=-1", "output.top_k"),
+    ("preview.n_frames=0", "preview.n_frames"),
+    ("filter.predicted_iou_above=1.5", "filter.predicted_iou_above"),
+    ("filter.stability_score_above=nan", "filter.stability_score_above"),
+    ("configurations.final.border=-2", "weights.border"),
+    ("configurations.final.depth=inf", "weights.depth"),
+    ("area.mode=bigness", "area.mode"),
+    ("report.overlay_configuration=nonexistent", "report.overlay_configuration"),
+    ("report.bootstrap_resamples=0", "report.bootstrap_resamples"),
+    ("synth.n_scenes=0", "synth.n_scenes"),
+    ("proposals=sam", None),  # valid: checkpoint null is the SAM loader's own clear error
+])
+def test_out_of_range_values_are_refused_at_composition_naming_the_key(override: str, key: str | None) -> None:
+    if key is None:
+        assert composed(override).proposals.checkpoint is None
+        return
+    with pytest.raises(ConfigValueError, match=f"config value {key.replace('.', '[.]')}"):
+        composed(override)
+
+
+def test_unknown_backend_is_refused() -> None:
+    with pytest.raises((ConfigCompositionException, ConfigValueError)):
+        composed("proposals.backend=magic")
+
+
+def test_pipeline_checkpoint_must_lie_under_models(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    params = OmegaConf.merge(compose_conf(["proposals=sam"], conf_dir=CONF), {"proposals": {"checkpoint": "/x/sam.pth"}})
+    (tmp_path / "params.yaml").write_text(OmegaConf.to_yaml(params))
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ConfigValueError, match="outside models/"):
+        load_params(tmp_path / "params.yaml")
+    params.proposals.checkpoint = "models/sam_vit_b_01ec64.pth"
+    (tmp_path / "params.yaml").write_text(OmegaConf.to_yaml(params))
+    assert load_params(tmp_path / "params.yaml").proposals.checkpoint == "models/sam_vit_b_01ec64.pth"
+
+
+def test_conf_edit_is_merged_into_params_keeping_values_set_on_purpose() -> None:
+    before = {"filter": {"iou": 0.8, "stab": 0.9}, "weights": {"final": {"border": 10}}, "gone": 1}
+    after = {"filter": {"iou": 0.7, "stab": 0.9}, "weights": {"final": {"border": 10}, "new": {"border": 1}}}
+    params = {"filter": {"iou": 0.8, "stab": 0.5}, "weights": {"final": {"border": 8}}, "gone": 1}
+    assert merge_conf_edit(before, after, params) == {
+        "filter": {"iou": 0.7, "stab": 0.5}, "weights": {"final": {"border": 8}, "new": {"border": 1}}}
+    assert merge_conf_edit(before, after, before) == after
 
 
 def test_unknown_format_is_refused() -> None:
@@ -89,6 +163,7 @@ def test_preview_stage_reports_a_broken_dataset_clearly(tiny_sileane: Path, tmp_
     )
     assert result.returncode != 0
     assert "brick_0_001.PNG: not a readable PNG" in result.stderr
+    assert not (tmp_path / "reports" / "sileane" / "dataset_summary.json").exists()
 
 
 def test_spread_frame_ids_includes_first_and_last() -> None:

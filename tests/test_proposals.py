@@ -4,21 +4,20 @@ the proposal-quality table, and the masks and proposal_quality stages on any dat
 import json
 import subprocess
 import sys
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
-from omegaconf.errors import ConfigKeyError, ValidationError
 
 from binpick.core.errors import DatasetError
-from binpick.proposals.quality import best_proposal_per_instance
 from binpick.core.frame import Frame, Instance, Intrinsics
-from binpick.proposals.quality import proposal_quality_tables, summarize
-from binpick.proposals.runner import build_proposer, propose_dataset, proposer_config, proposer_identity
+from binpick.proposals.quality import best_proposal_per_instance, proposal_quality_tables, summarize
+from binpick.proposals.runner import build_proposer, propose_dataset, proposer_identity
 from binpick.proposals.records import validate_record
 
-PROJECT = Path(__file__).resolve().parents[1]
+from tests.conftest import PROJECT, composed
+
 H, W = 120, 160
 
 
@@ -42,7 +41,8 @@ def bricks_frame(rgb_value: int | None = 120, depth: bool = True) -> Frame:
 
 
 def geometric():
-    return build_proposer(OmegaConf.load(PROJECT / "conf" / "proposals" / "geometric.yaml"))
+    config = composed("proposals=geometric").proposals
+    return build_proposer(config), config
 
 
 def test_geometric_recovers_isolated_objects_with_valid_records() -> None:
@@ -72,15 +72,6 @@ def test_geometric_on_black_image_and_missing_depth(rgb_value, depth) -> None:
         assert max(b.iou for b in best_proposal_per_instance(records, frame.instances)) > 0.9
 
 
-def test_unknown_backend_and_keys_are_rejected() -> None:
-    with pytest.raises(ValueError, match="proposals.backend must be one of"):
-        proposer_config(OmegaConf.create({"backend": "magic"}))
-    with pytest.raises(ConfigKeyError, match="colour"):
-        proposer_config(OmegaConf.create({"backend": "geometric", "colour": 1}))
-    with pytest.raises(ValidationError, match="nms_iou"):
-        proposer_config(OmegaConf.create({"backend": "geometric", "nms_iou": "high"}))
-
-
 def test_proposal_quality_table_from_the_cache(tmp_path: Path) -> None:
     frame = bricks_frame()
     propose, config = geometric()
@@ -89,7 +80,7 @@ def test_proposal_quality_table_from_the_cache(tmp_path: Path) -> None:
     assert list(instances["instance_id"]) == [1, 2] and instances["iou"].min() > 0.99
     summary = summarize(instances, frames)
     assert summary["visible_0.5"]["mean_best_iou"] > 0.99 and summary["proposals_per_frame"]["min"] >= 2
-    other = proposer_identity(dict(config, nms_iou=0.5))
+    other = proposer_identity(replace(config, nms_iou=0.5))
     with pytest.raises(DatasetError, match="run the masks stage"):
         proposal_quality_tables([frame.frame_id], lambda _: frame, other, tmp_path)
 
@@ -114,17 +105,9 @@ def test_proposer_identity_covers_config_and_code() -> None:
 
     import binpick.proposals.geometric
 
-    config = proposer_config(OmegaConf.create({"backend": "geometric"}))
+    config = composed().proposals
     identity = proposer_identity(config)
-    assert identity["config"] == config
+    assert identity["config"] == asdict(config)
     source = Path(binpick.proposals.geometric.__file__).read_bytes()
     assert hashlib.sha256(source).hexdigest() != identity["code_sha256"]  # more than one file counts
-    assert proposer_identity(dict(config, nms_iou=0.5)) != identity
-
-
-def test_geometric_yaml_lists_the_schema_defaults() -> None:
-    from dataclasses import asdict
-
-    from binpick.proposals.geometric import GeometricConfig
-
-    assert dict(OmegaConf.to_container(OmegaConf.load(PROJECT / "conf/proposals/geometric.yaml"))) == asdict(GeometricConfig())
+    assert proposer_identity(replace(config, nms_iou=0.5)) != identity

@@ -1,10 +1,8 @@
-"""The regression guard: the default pipeline rerun on a clean copy of the project must not
-be worse than the committed baseline; a planted regression must fail, naming the metric."""
+"""The regression guard: the default pipeline on a fresh clone of the project must not be worse
+than the committed baseline; a planted regression fails, naming the metric; results that are
+out of date are refused, naming the stale stages."""
 
 import json
-import os
-import shutil
-import subprocess
 import sys
 from pathlib import Path
 
@@ -12,9 +10,14 @@ import pandas as pd
 import pytest
 
 from binpick.report.regression import TOLERANCE, regressions
+from tests.conftest import PROJECT, dvc, run
+from tests.test_pipeline import edited, ran_stages
 
-PROJECT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
+FINAL = "conf/weights/final.yaml"
+
+
+def check(copy: Path):
+    return run([sys.executable, "-m", "binpick.report.regression", "check"], copy)
 
 
 def test_regressions_name_the_metric_and_the_amount() -> None:
@@ -26,45 +29,32 @@ def test_regressions_name_the_metric_and_the_amount() -> None:
         "final/best.iou: missing (baseline 0.8000)"]
 
 
-def run(command: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ['PATH']}")
-    return subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=1200)
-
-
-@pytest.fixture(scope="module")
-def clean_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The project's tracked and unignored files, without any generated output, and `dvc repro` run in it."""
-    listing = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=PROJECT, capture_output=True, text=True)
-    assert listing.returncode == 0, f"the regression guard copies the project's git files: {listing.stderr.strip()}"
-    copy = tmp_path_factory.mktemp("clean") / "project"
-    for name in listing.stdout.splitlines():
-        if (PROJECT / name).is_file():
-            (copy / name).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(PROJECT / name, copy / name)
-    assert run([str(BIN / "dvc"), "config", "--local", "core.no_scm", "true"], copy).returncode == 0
-    result = run([str(BIN / "dvc"), "repro"], copy)
-    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    return copy
-
-
-def test_default_pipeline_is_not_worse_than_the_baseline(clean_copy: Path) -> None:
-    result = run([sys.executable, "-m", "binpick.report.regression", "check"], clean_copy)
+def test_default_pipeline_is_not_worse_than_the_baseline(pipeline_copy: Path) -> None:
+    result = check(pipeline_copy)
     assert result.returncode == 0, result.stderr
     assert "within 0.01 of the baseline" in result.stdout
 
 
-def test_a_planted_regression_fails_naming_the_metric(clean_copy: Path) -> None:
-    weights = clean_copy / "conf" / "weights" / "final.yaml"
-    weights.write_text(weights.read_text().replace("area: 5", "area: 0"))
-    repro = run([str(BIN / "dvc"), "repro"], clean_copy)
-    assert repro.returncode == 0, repro.stderr[-3000:]
-    assert "Running stage 'score@final'" in repro.stdout and "Running stage 'report'" in repro.stdout
-    assert "Running stage 'masks'" not in repro.stdout
-    assert "Running stage 'score@depth_only'" not in repro.stdout
-    check = run([sys.executable, "-m", "binpick.report.regression", "check"], clean_copy)
-    assert check.returncode == 1
-    assert "final/best.f1:" in check.stderr and "worse than the baseline" in check.stderr
-    table = pd.read_csv(clean_copy / "reports" / "synthetic_bricks" / "table11.csv").set_index("configuration")
-    baseline = json.loads((PROJECT / "baselines" / "synthetic_bricks_geometric.json").read_text())
-    assert table.loc["final", "f1"] < baseline["final/best.f1"] - 0.01  # the report shows the change
-    assert table.loc["depth_only", "f1"] == pytest.approx(baseline["depth_only/best.f1"])
+def test_stale_results_are_refused_naming_the_stale_stages(pipeline_copy: Path) -> None:
+    text = (pipeline_copy / FINAL).read_text()
+    with edited(pipeline_copy, FINAL, text.replace("area: 5", "area: 0")):
+        result = check(pipeline_copy)
+        assert result.returncode == 2
+        assert "stale stage(s): config" in result.stderr and "run `dvc repro` first" in result.stderr
+
+
+def test_a_planted_regression_fails_naming_the_metric(pipeline_copy: Path) -> None:
+    text = (pipeline_copy / FINAL).read_text()
+    with edited(pipeline_copy, FINAL, text.replace("area: 5", "area: 0")):
+        repro = dvc("repro", cwd=pipeline_copy)
+        assert repro.returncode == 0, repro.stderr[-3000:]
+        assert ran_stages(repro.stdout) == {"config", "score@final", "report"}
+        result = check(pipeline_copy)
+        assert result.returncode == 1
+        assert "final/best.f1:" in result.stderr and "worse than the baseline" in result.stderr
+        table = pd.read_csv(pipeline_copy / "reports" / "synthetic_bricks" / "table11.csv").set_index("configuration")
+        baseline = json.loads((PROJECT / "baselines" / "synthetic_bricks_geometric.json").read_text())
+        assert table.loc["final", "f1"] < baseline["final/best.f1"] - 0.01  # the report shows the change
+        assert table.loc["depth_only", "f1"] == pytest.approx(baseline["depth_only/best.f1"])
+    assert dvc("repro", cwd=pipeline_copy).returncode == 0  # back to the committed results
+    assert check(pipeline_copy).returncode == 0

@@ -7,27 +7,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
 from segment_anything import SamAutomaticMaskGenerator, sam_model_registry
 
 from binpick.core.frame import Frame, Intrinsics
 from binpick.proposals.records import decode_mask, validate_record
+from binpick.core.config import SamConfig
 from binpick.proposals.sam import (
     SAM_CHECKPOINT_URL,
-    DepthPromptConfig,
-    MaskFilterConfig,
     SamAutomaticProposer,
     SamCheckpointError,
-    SamConfig,
-    SamGeneratorConfig,
-    SamPromptedConfig,
     SamPromptedProposer,
     depth_regions,
     load_sam,
 )
+from tests.conftest import composed
 from tests.tiny_sam import build_tiny_sam
 
-CONF = Path(__file__).resolve().parents[1] / "conf" / "proposals"
+SAM = composed("proposals=sam").proposals  # conf/proposals/sam.yaml, checked
+SAM_PROMPTED = composed("proposals=sam_prompted").proposals
 H, W = 96, 128
 FLOOR_M = 1.0  # depth of the floor at x = 0; it recedes 2.5 cm across the image
 BOXES = {  # name -> (row_start, row_stop, col_start, col_stop, top depth in metres)
@@ -35,10 +32,10 @@ BOXES = {  # name -> (row_start, row_stop, col_start, col_stop, top depth in met
     "b": (52, 86, 56, 98, 0.85),
     "c": (14, 36, 90, 120, 0.95),
 }
-NO_THRESHOLDS = MaskFilterConfig(pred_iou_thresh=0.0, stability_score_thresh=0.0)
+NO_THRESHOLDS = replace(SAM_PROMPTED.mask_filter, pred_iou_thresh=0.0, stability_score_thresh=0.0)
 KEEP_ALL = replace(NO_THRESHOLDS, box_nms_thresh=1.0)  # no IoU exceeds 1: NMS keeps every mask
-NOTHING_SURVIVES = MaskFilterConfig(pred_iou_thresh=1.01, stability_score_thresh=1.01)  # stability <= 1
-PROMPTS = DepthPromptConfig(min_region_area_px=50)
+NOTHING_SURVIVES = replace(SAM_PROMPTED.mask_filter, pred_iou_thresh=1.01, stability_score_thresh=1.01)  # stability <= 1
+PROMPTS = replace(SAM_PROMPTED.prompts, min_region_area_px=50)
 
 
 def scene_frame(rgb: np.ndarray | None = None, depth_m: np.ndarray | None = None) -> Frame:
@@ -94,7 +91,7 @@ def count_calls(module: torch.nn.Module, calls: list[int], batch_size) -> torch.
 
 def test_sam_backend_gives_schema_valid_records(tiny_sam) -> None:
     frame = scene_frame()
-    generator = SamGeneratorConfig(points_per_side=8, pred_iou_thresh=0.0, stability_score_thresh=0.0)
+    generator = replace(SAM.generator, points_per_side=8, pred_iou_thresh=0.0, stability_score_thresh=0.0)
     records = SamAutomaticProposer(tiny_sam, generator).propose(frame)
     assert records
     assert_valid_records(records, frame, "sam")
@@ -102,7 +99,7 @@ def test_sam_backend_gives_schema_valid_records(tiny_sam) -> None:
 
 
 def test_sam_backend_with_unreachable_thresholds_gives_no_record(tiny_sam) -> None:
-    generator = SamGeneratorConfig(points_per_side=8, pred_iou_thresh=1.01, stability_score_thresh=1.01)
+    generator = replace(SAM.generator, points_per_side=8, pred_iou_thresh=1.01, stability_score_thresh=1.01)
     assert SamAutomaticProposer(tiny_sam, generator).propose(scene_frame()) == []
 
 
@@ -165,7 +162,7 @@ def test_regions_are_largest_first_and_capped() -> None:
 
 def test_black_image_does_not_crash(tiny_sam) -> None:
     frame = scene_frame(rgb=np.zeros((H, W, 3), dtype=np.uint8))
-    generator = SamGeneratorConfig(points_per_side=4, pred_iou_thresh=0.0, stability_score_thresh=0.0)
+    generator = replace(SAM.generator, points_per_side=4, pred_iou_thresh=0.0, stability_score_thresh=0.0)
     assert_valid_records(SamAutomaticProposer(tiny_sam, generator).propose(frame), frame, "sam")
     assert_valid_records(SamPromptedProposer(tiny_sam, PROMPTS, NO_THRESHOLDS).propose(frame), frame,
                          "sam_prompted")
@@ -180,16 +177,10 @@ def test_frame_without_any_depth_gives_no_prompt_and_no_record(tiny_sam) -> None
 # --- configuration ---------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("name", "schema"), [("sam", SamConfig), ("sam_prompted", SamPromptedConfig)])
-def test_yaml_lists_the_schema_defaults(name: str, schema: type) -> None:
-    yaml_node = OmegaConf.load(CONF / f"{name}.yaml")
-    assert OmegaConf.to_container(yaml_node) == OmegaConf.to_container(OmegaConf.structured(schema))
-
-
 def test_generator_config_covers_every_generator_parameter() -> None:
     parameters = inspect.signature(SamAutomaticMaskGenerator.__init__).parameters
     expected = {k: p.default for k, p in parameters.items() if k not in ("self", "model", "point_grids", "output_mode")}
-    assert asdict(SamGeneratorConfig()) == expected
+    assert asdict(SAM.generator) == expected  # conf/proposals/sam.yaml: SAM's own defaults
 
 
 # --- checkpoint errors -----------------------------------------------------------------
@@ -201,18 +192,18 @@ def assert_checkpoint_message(error: pytest.ExceptionInfo, *parts: str) -> None:
         assert part in message, f"{part!r} not in {message!r}"
 
 
-@pytest.mark.parametrize("checkpoint", [None, "", "???"])
+@pytest.mark.parametrize("checkpoint", [None, ""])
 def test_missing_checkpoint_value(checkpoint: str | None) -> None:
     with pytest.raises(SamCheckpointError) as error:
         load_sam("vit_b", checkpoint, "cpu")
     assert_checkpoint_message(error, "no checkpoint is set")
 
 
-@pytest.mark.parametrize("schema", [SamConfig, SamPromptedConfig])
-def test_missing_checkpoint_in_config(schema: type) -> None:
-    proposer = SamAutomaticProposer if schema is SamConfig else SamPromptedProposer
+@pytest.mark.parametrize("config", [SAM, SAM_PROMPTED])
+def test_missing_checkpoint_in_config(config) -> None:
+    proposer = SamAutomaticProposer if isinstance(config, SamConfig) else SamPromptedProposer
     with pytest.raises(SamCheckpointError) as error:
-        proposer.from_config(OmegaConf.structured(schema))
+        proposer.from_config(config)
     assert_checkpoint_message(error, "no checkpoint is set")
 
 
@@ -260,9 +251,8 @@ def test_matching_checkpoint_loads_through_from_config(tmp_path: Path, tiny_sam,
     path = tmp_path / "tiny.pth"
     torch.save(tiny_sam.state_dict(), path)
     monkeypatch.setitem(sam_model_registry, "tiny", lambda checkpoint=None: build_tiny_sam(seed=1))
-    cfg = OmegaConf.merge(OmegaConf.load(CONF / "sam_prompted.yaml"),
-                          {"model_type": "tiny", "checkpoint": str(path), "device": "cpu"})
-    proposer = SamPromptedProposer.from_config(cfg)
+    proposer = SamPromptedProposer.from_config(replace(SAM_PROMPTED, model_type="tiny", checkpoint=str(path),
+                                                       device="cpu"))
     loaded = proposer.predictor.model.state_dict()
     assert all(torch.equal(value, loaded[key]) for key, value in tiny_sam.state_dict().items())
     assert not proposer.predictor.model.training

@@ -1,5 +1,6 @@
-"""The score stage end to end on a dataset the test writes: masks -> features -> score,
-sweeps into separate folders, inline overrides, and a features table from another proposer."""
+"""The score stage end to end on a dataset the test writes: masks -> features -> score, by hand
+(Hydra app: sweeps into separate folders, inline overrides) and as the DVC stage runs it
+(params.yaml), and a features table from another proposer."""
 
 import json
 import subprocess
@@ -8,6 +9,10 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+import yaml
+from omegaconf import OmegaConf
+
+from binpick.core.compose import compose_conf
 
 PROJECT = Path(__file__).resolve().parents[1]
 
@@ -47,16 +52,23 @@ def test_sweep_writes_each_combination_to_its_own_folder(workdir) -> None:
     assert result.returncode == 0, result.stderr[-2000:]
     folders = sorted(p.parent.name for p in (work / "sweep").glob("*/metrics.json"))
     assert len(folders) == 4
-    combos = {(m["weights_name"], m["filter"]) for m in
-              (json.loads(p.read_text()) for p in (work / "sweep").glob("*/metrics.json"))}
-    assert combos == {(w, f) for w in ("depth_only", "final") for f in ("none", "sam_confidence")}
+    combos = {tuple(sorted(yaml.safe_load(p.read_text()))) for p in (work / "sweep").glob("*/.hydra/overrides.yaml")}
+    assert {tuple(o for o in c if not o.startswith("dataset")) for c in combos} == {
+        (f"filter={f}", f"weights={w}") for w in ("depth_only", "final") for f in ("none", "sam_confidence")}
+    metrics = [json.loads(p.read_text()) for p in (work / "sweep").glob("*/metrics.json")]
+    assert all(set(m) >= {"best", "topmost", "frames_evaluated"} and "weights" not in m for m in metrics)
+    assert len({m["best"]["f1"] for m in metrics}) > 1
 
 
 def test_inline_weight_override_is_used(workdir) -> None:
     work, data = workdir
-    result = stage("score", *data, "weights=final", "weights.border=8", "hydra.run.dir=out/border8", cwd=work)
-    assert result.returncode == 0, result.stderr[-2000:]
-    assert json.loads((work / "out/border8/metrics.json").read_text())["weights"]["border"] == 8
+    for border in (8, 10):
+        result = stage("score", *data, "weights=final", f"weights.border={border}", f"hydra.run.dir=out/border{border}",
+                       cwd=work)
+        assert result.returncode == 0, result.stderr[-2000:]
+        assert yaml.safe_load((work / f"out/border{border}/.hydra/config.yaml").read_text())["weights"]["border"] == border
+        frames = pd.read_csv(work / f"out/border{border}/per_frame.csv")
+        assert (frames["best_border_weighted"] == border * frames["best_border_term"]).all()
 
 
 def test_features_from_another_proposer_configuration_are_refused(workdir) -> None:
@@ -69,4 +81,16 @@ def test_features_from_another_proposer_configuration_are_refused(workdir) -> No
 def test_negative_weight_is_refused(workdir) -> None:
     work, data = workdir
     result = stage("score", *data, "weights.area=-5", "hydra.run.dir=out/neg", cwd=work)
-    assert result.returncode != 0 and "weights.area=-5.0" in result.stderr
+    assert result.returncode != 0 and "config value weights.area: must be finite and >= 0, got -5.0" in result.stderr
+
+
+def test_the_dvc_stage_scores_a_configuration_of_params_yaml(workdir) -> None:
+    work, data = workdir
+    params = OmegaConf.merge(compose_conf(data, conf_dir=PROJECT / "conf"), {"configurations": {"final": {"border": 4}}})
+    (work / "params.yaml").write_text(OmegaConf.to_yaml(params))
+    result = stage("score", "--configuration", "final", cwd=work)
+    assert result.returncode == 0, result.stderr[-2000:]
+    frames = pd.read_csv(work / "results/synthetic_bricks/geometric/final/per_frame.csv")
+    assert (frames["best_border_weighted"] == 4 * frames["best_border_term"]).all()
+    missing = stage("score", "--configuration", "tuned", cwd=work)
+    assert missing.returncode != 0 and "no weight configuration 'tuned'" in missing.stderr

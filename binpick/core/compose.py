@@ -16,7 +16,6 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
 from binpick.core.config import PROPOSAL_SCHEMAS, Config, ConfigValueError, ProposalsConfig
@@ -30,6 +29,8 @@ PARAMS_FILE = Path("params.yaml")
 
 def compose_conf(overrides: Sequence[str] = (), config_name: str = "config", conf_dir: Path = CONF_DIR) -> DictConfig:
     """`conf_dir/<config_name>.yaml` composed with Hydra `overrides` and resolved, as DVC composes it."""
+    from hydra import compose, initialize_config_dir  # only stages that compose pay for importing Hydra
+
     with initialize_config_dir(str(Path(conf_dir).resolve()), version_base=None):
         cfg = compose(config_name=config_name, overrides=list(overrides))
     OmegaConf.resolve(cfg)
@@ -81,7 +82,8 @@ def stage_config(overrides: Sequence[str], conf_dir: Path = CONF_DIR) -> Config:
 
 def configure_logging() -> None:
     """Stage logs to stdout, one line per record with time, logger and level."""
-    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
+    logging.basicConfig(level=logging.INFO, stream=sys.stdout,
+                        format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
 
 
 def run_stage(main: Callable[[Config], None], script: str) -> None:

@@ -9,12 +9,14 @@ worse than its baseline by more than `TOLERANCE` (absolute), or missing.
     python -m binpick.report.regression update   # write the current metrics as the new baseline
 
 Run from the project root after `dvc repro`; the baseline is
-`baselines/<dataset>_<backend>.json` (committed).
+`baselines/<dataset>_<backend>.json` (committed). Both refuse to compare results that are
+out of date: when `dvc status` names a stale stage, they fail naming it.
 """
 
 import argparse
 import json
 import math
+import subprocess
 import sys
 from pathlib import Path
 
@@ -60,8 +62,17 @@ def baseline_path(project: Path, dataset: str, backend: str) -> Path:
 
 
 def configurations(project: Path) -> list[str]:
-    """The weight configurations the pipeline scores (conf/report/default.yaml)."""
-    return yaml.safe_load((project / "conf" / "report" / "default.yaml").read_text())["configurations"]
+    """The weight configurations the pipeline scores (`configurations` of params.yaml)."""
+    return list(yaml.safe_load((project / "params.yaml").read_text())["configurations"])
+
+
+def stale_stages(project: Path) -> list[str]:
+    """The stages `dvc status` says are out of date (changed dependencies, params or outputs)."""
+    result = subprocess.run([sys.executable, "-m", "dvc", "status", "--json"], cwd=project,
+                            capture_output=True, text=True)
+    if result.returncode != 0:
+        raise RuntimeError(f"dvc status failed in {project}: {result.stderr.strip()}")
+    return sorted(json.loads(result.stdout or "{}"))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -70,6 +81,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--project", type=Path, default=Path("."), help="project root (default: here)")
     parser.add_argument("--tolerance", type=float, default=TOLERANCE)
     args = parser.parse_args(argv)
+    stale = stale_stages(args.project)
+    if stale:
+        print(f"results are out of date, stale stage(s): {', '.join(stale)}; run `dvc repro` first", file=sys.stderr)
+        return 2
     current = tracked_metrics(args.project, DEFAULT_DATASET, DEFAULT_BACKEND, configurations(args.project))
     path = baseline_path(args.project, DEFAULT_DATASET, DEFAULT_BACKEND)
     if args.action == "update":

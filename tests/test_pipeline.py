@@ -1,0 +1,234 @@
+"""`dvc repro` tells the truth, on a fresh clone of the project (`pipeline_copy`):
+
+- a fresh clone's `dvc repro` writes the committed dvc.lock byte for byte and leaves git clean;
+- each stage's code dependencies are the package folders it imports;
+- editing any library module or config file makes exactly the stages that read it stale;
+- a weight edit reruns only its score stage and the report;
+- the commands run with the project's interpreter without an activated environment;
+- a checkpoint is a dependency of the masks stage and reaches it through `dvc exp run -S`;
+- sweeps run as DVC experiments and show in `dvc exp show`.
+"""
+
+import json
+import subprocess
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tests.conftest import PROJECT, dvc, run
+
+RESTORED = ("params.yaml", "dvc.lock", "data/conf_composed.yaml")  # what the config stage rewrites
+
+
+def stage_names(copy: Path) -> list[str]:
+    """Every stage of the pipeline, foreach stages expanded (`dvc stage list`)."""
+    listing = dvc("stage", "list", "--names-only", cwd=copy)
+    assert listing.returncode == 0, listing.stderr
+    return listing.stdout.split()
+
+
+def stale(copy: Path) -> set[str]:
+    status = dvc("status", "--json", cwd=copy)
+    assert status.returncode == 0, status.stderr
+    return set(json.loads(status.stdout or "{}"))
+
+
+@contextmanager
+def edited(copy: Path, relative: str, text: str) -> Iterator[Path]:
+    """`relative` holds `text` inside the block; it and what the config stage rewrites are restored after."""
+    keep = {name: (copy / name).read_bytes() for name in (relative, *RESTORED)}
+    (copy / relative).write_text(text)
+    try:
+        yield copy / relative
+    finally:
+        for name, data in keep.items():
+            (copy / name).write_bytes(data)
+
+
+def ran_stages(output: str) -> set[str]:
+    return {line.split("'")[1] for line in output.splitlines() if line.startswith("Running stage '")}
+
+
+def imported_packages(stage_script: Path) -> set[str]:
+    """The binpick subpackages that importing a stage script loads."""
+    code = ("import importlib.util, sys; spec = importlib.util.spec_from_file_location('stage', sys.argv[1]); "
+            "spec.loader.exec_module(importlib.util.module_from_spec(spec)); "
+            "print(' '.join(sorted({m.split('.')[1] for m in sys.modules if m.startswith('binpick.')})))")
+    result = subprocess.run([sys.executable, "-c", code, str(stage_script)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    return set(result.stdout.split())
+
+
+STAGE_SCRIPTS = {"config": "config", "synth": "synth", "preview": "preview", "masks": "masks",
+                 "proposal_quality": "proposal_quality", "features": "features", "score": "score", "report": "report"}
+
+
+def script_of(stage: str) -> str:
+    return STAGE_SCRIPTS[stage.split("@")[0]]
+
+
+@pytest.fixture(scope="module")
+def packages_read() -> dict[str, set[str]]:
+    """Stage script -> the binpick subpackages it imports."""
+    return {name: imported_packages(PROJECT / "stages" / f"{name}.py") for name in set(STAGE_SCRIPTS.values())}
+
+
+def test_a_fresh_clone_reproduces_the_committed_lock_and_leaves_git_clean(pipeline_copy: Path) -> None:
+    assert (pipeline_copy / "dvc.lock").read_bytes() == (pipeline_copy.parent / "committed_dvc.lock").read_bytes()
+    assert stale(pipeline_copy) == set()
+    git = subprocess.run(["git", "status", "--porcelain"], cwd=pipeline_copy, capture_output=True, text=True)
+    assert git.stdout == ""
+
+
+def test_dvc_yaml_outputs_are_the_paths_the_library_writes() -> None:
+    """Output paths are defined once in binpick/core/paths.py; dvc.yaml names the same ones."""
+    from dvc.repo import Repo
+
+    from binpick.core.compose import load_params
+    from binpick.core.paths import features_path, proposal_quality_paths, proposals_dir, reports_dir, results_dir
+
+    config = load_params(PROJECT / "params.yaml")
+    name, backend = config.dataset.name, config.proposals.backend
+    with Repo(str(PROJECT)) as repo:
+        outs = {str(out.fs_path.relative_to(PROJECT)) if hasattr(out.fs_path, "relative_to")
+                else str(Path(out.fs_path).relative_to(PROJECT)) for stage in repo.index.stages for out in stage.outs}
+    library = {proposals_dir(name, backend), features_path(name, backend), *proposal_quality_paths(name, backend),
+               reports_dir(name) / "dataset_summary.json", reports_dir(name) / "README.md"}
+    library |= {results_dir(name, backend, c) / f for c in config.configurations
+                for f in ("metrics.json", "per_frame.csv", "ranked_candidates.csv")}
+    assert {str(p) for p in library} <= outs
+
+
+def test_stage_code_dependencies_are_the_package_folders_it_imports(packages_read: dict[str, set[str]]) -> None:
+    stages = yaml.safe_load((PROJECT / "dvc.yaml").read_text())["stages"]
+    for name, stage in stages.items():
+        deps = stage.get("do", stage)["deps"]
+        folders = {d.split("/")[1] for d in deps if d.startswith("binpick/")}
+        assert folders == packages_read[script_of(name)], name
+        assert f"stages/{script_of(name)}.py" in deps, name
+    assert "pybullet" not in " ".join(stages["masks"]["deps"])
+    assert {name for name, packages in packages_read.items() if "synth" in packages} == {"synth"}
+
+
+def test_editing_a_library_module_makes_exactly_its_importers_stale(pipeline_copy: Path,
+                                                                    packages_read: dict[str, set[str]]) -> None:
+    stages = stage_names(pipeline_copy)
+    modules = sorted((pipeline_copy / "binpick").rglob("*.py"))
+    assert len(modules) > 20
+    for module in modules:
+        relative = str(module.relative_to(pipeline_copy))
+        package = module.relative_to(pipeline_copy / "binpick").parts[0]
+        if package == "__init__.py":
+            continue  # the empty top-level package marker: no stage's dependency folder holds it
+        expected = {s for s in stages if package in packages_read[script_of(s)]}
+        with edited(pipeline_copy, relative, module.read_text() + "\n# edited\n"):
+            assert stale(pipeline_copy) == expected, relative
+
+
+ALL_SCORES = {f"score@{c}" for c in ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
+                                     "depth_var_area_shape_border", "final")}
+FRAME_READERS = {"synth", "preview", "masks", "proposal_quality", "features", "report"} | ALL_SCORES
+CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the changed value)
+    "conf/config.yaml": ("n_frames: 4", "n_frames: 3", {"preview"}),
+    "conf/score.yaml": ("outputs/score", "outputs/scores", set()),  # manual score runs only
+    "conf/dataset/synthetic_bricks.yaml": ("format: sileane", "format: capture", FRAME_READERS),
+    "conf/dataset/sileane.yaml": ("format: sileane", "format: capture", set()),
+    "conf/dataset/capture.yaml": ("format: capture", "format: sileane", set()),
+    "conf/synth/default.yaml": ("n_scenes: 30", "n_scenes: 29", {"synth"}),
+    "conf/proposals/geometric.yaml": ("nms_iou: 0.9", "nms_iou: 0.8",
+                                      {"masks", "proposal_quality", "features", "report"} | ALL_SCORES),
+    "conf/proposals/sam.yaml": ("points_per_side: 32", "points_per_side: 16", set()),
+    "conf/proposals/sam_prompted.yaml": ("max_prompts: 256", "max_prompts: 128", set()),
+    "conf/filter/sam_confidence.yaml": ("predicted_iou_above: 0.8", "predicted_iou_above: 0.7", ALL_SCORES),
+    "conf/filter/none.yaml": ("stability_score_above: null", "stability_score_above: 0.5", set()),
+    "conf/area/range.yaml": ("mode: range", "mode: upper_limit", ALL_SCORES),
+    "conf/area/upper_limit.yaml": ("mode: upper_limit", "mode: range", set()),
+    "conf/area/gt_relative.yaml": ("mode: gt_relative", "mode: range", set()),
+    "conf/report/default.yaml": ("overlay_frames: 6", "overlay_frames: 4", {"report"}),
+    **{f"conf/weights/{c}.yaml": ("depth: 30", "depth: 31", {f"score@{c}", "report"})
+       for c in ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
+                 "depth_var_area_shape_border", "final")},
+}
+
+
+def test_every_config_file_has_an_edit_case() -> None:
+    assert set(CONF_EDITS) == {str(p.relative_to(PROJECT)) for p in (PROJECT / "conf").rglob("*.yaml")}
+
+
+@pytest.mark.parametrize("relative", sorted(CONF_EDITS))
+def test_editing_a_config_file_makes_exactly_its_readers_stale(pipeline_copy: Path, relative: str) -> None:
+    old, new, readers = CONF_EDITS[relative]
+    text = (pipeline_copy / relative).read_text()
+    assert old in text
+    with edited(pipeline_copy, relative, text.replace(old, new)):
+        assert stale(pipeline_copy) == {"config"}  # before it runs, only the composition knows
+        result = dvc("repro", "--single-item", "config", cwd=pipeline_copy)
+        assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+        assert stale(pipeline_copy) == readers
+
+
+def test_a_weight_edit_reruns_only_its_score_stage_and_the_report(pipeline_copy: Path) -> None:
+    relative = "conf/weights/depth_var.yaml"
+    text = (pipeline_copy / relative).read_text()
+    outputs = sorted(p for p in (pipeline_copy / "results").rglob("*") if p.is_file())
+    keep = {p: p.read_bytes() for p in outputs}
+    with edited(pipeline_copy, relative, text.replace("border: 0", "border: 3")):
+        repro = dvc("repro", cwd=pipeline_copy)
+        assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
+        assert ran_stages(repro.stdout) == {"config", "score@depth_var", "report"}
+        changed = {p.relative_to(pipeline_copy).parts[3] for p, data in keep.items() if p.read_bytes() != data}
+        assert changed == {"depth_var"}
+    assert dvc("repro", cwd=pipeline_copy).returncode == 0  # back to the committed results
+    assert stale(pipeline_copy) == set()
+
+
+def test_dvc_commands_run_without_an_activated_environment(tmp_path: Path) -> None:
+    """stages/py runs the project's .venv; without one (and no binpick on PATH) it says what to do in one line."""
+    (tmp_path / "stages").mkdir()
+    launcher = tmp_path / "stages" / "py"
+    launcher.write_bytes((PROJECT / "stages" / "py").read_bytes())
+    launcher.chmod(0o755)
+    result = run([str(launcher), "-c", "print(1)"], tmp_path, venv_on_path=False)
+    assert result.returncode == 1 and result.stdout == ""
+    assert result.stderr.count("\n") == 1 and "make test" in result.stderr
+    (tmp_path / ".venv").symlink_to(Path(sys.executable).parents[1])
+    result = run([str(launcher), "-c", "import binpick, hydra; print('ok')"], tmp_path, venv_on_path=False)
+    assert result.returncode == 0 and result.stdout == "ok\n"
+
+
+def test_a_checkpoint_is_a_tracked_dependency_that_reaches_the_masks_stage(pipeline_copy: Path) -> None:
+    checkpoint = pipeline_copy / "models" / "sam_vit_b_01ec64.pth"
+    checkpoint.write_bytes(b"not a checkpoint")
+    try:
+        assert stale(pipeline_copy) == {"masks"}
+        result = dvc("exp", "run", "--temp", "-S", "proposals=sam",
+                     "-S", "proposals.checkpoint=models/sam_vit_b_01ec64.pth", cwd=pipeline_copy)
+        assert result.returncode != 0
+        assert "Running stage 'masks'" in result.stdout
+        assert "sam_vit_b_01ec64.pth" in result.stdout + result.stderr
+        assert "https://github.com/facebookresearch/segment-anything#model-checkpoints" in result.stdout + result.stderr
+    finally:
+        checkpoint.unlink()
+    assert stale(pipeline_copy) == set()
+
+
+def test_a_sweep_runs_as_dvc_experiments_shown_with_their_metrics(pipeline_copy: Path) -> None:
+    for border in (2, 20):
+        result = dvc("exp", "run", "--temp", "-n", f"border-{border}", "-S", f"configurations.final.border={border}",
+                     cwd=pipeline_copy)
+        assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+        assert ran_stages(result.stdout) == {"score@final", "report"}
+    shown = dvc("exp", "show", "--json", cwd=pipeline_copy)
+    assert shown.returncode == 0, shown.stderr
+    experiments = {e["name"]: e for row in json.loads(shown.stdout) for e in row.get("experiments") or []}
+    assert {"border-2", "border-20"} <= set(experiments)
+    diff = dvc("metrics", "diff", "HEAD", "border-20", "--json", cwd=pipeline_copy)
+    assert diff.returncode == 0, diff.stderr
+    final = json.loads(diff.stdout)["results/synthetic_bricks/geometric/final/metrics.json"]
+    assert "best.f1" in final and final["best.f1"]["old"] != final["best.f1"]["new"]
+    assert not any("weights" in key or "filter" in key for key in final)  # metrics files hold metrics only
+    assert stale(pipeline_copy) == set()  # --temp: the workspace is untouched
