@@ -9,12 +9,13 @@ changed.
     python stages/config.py
 """
 
-import logging
-
 from binpick.core.compose import configure_logging, refresh_params
 
-logger = logging.getLogger(__name__)
 
-if __name__ == "__main__":
+def main() -> None:
     configure_logging()
     refresh_params()
+
+
+if __name__ == "__main__":
+    main()

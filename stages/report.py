@@ -29,11 +29,12 @@ from binpick.report.figures import (
     border_distance_summary,
     metrics_figure,
     overlay_montage,
+    percent_text,
     ranked_candidates_figure,
 )
 from binpick.report.tables import (
-    TABLE1_METRICS,
-    TABLE11_METRICS,
+    CONFIDENCE,
+    TABLE11_COUNTS,
     display_table,
     overlay_panels,
     read_configuration,
@@ -42,12 +43,14 @@ from binpick.report.tables import (
     table11,
     write_table,
 )
+from binpick.scoring.scorer import METRICS, SUMMARY_METRICS
 
 logger = logging.getLogger(__name__)
 
 
 def save(figure: plt.Figure, path: Path, dpi: int = 110) -> None:
-    figure.savefig(path, dpi=dpi)
+    """Write a figure as PNG; fast zlib compression (level 1): a weight edit redraws every figure."""
+    figure.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 1})
     plt.close(figure)
 
 
@@ -64,15 +67,16 @@ def main(config: Config) -> None:
         logger.warning("results missing for configuration(s) %s: marked in the report", missing)
     t11 = table11(list(results.values()), report.bootstrap_resamples, report.seed)
     t11.to_csv(out / "table11.csv", index=False)
-    write_table(display_table(t11, "configuration", TABLE11_METRICS, ["frames_evaluated", "frames_no_candidate"]),
-                out / "table11", "Best mask per weight configuration and the topmost mask (95 % bootstrap intervals)")
+    write_table(display_table(t11, "configuration", SUMMARY_METRICS, list(TABLE11_COUNTS)), out / "table11",
+                f"Best mask per weight configuration and the topmost mask ({percent_text(CONFIDENCE)} bootstrap "
+                f"intervals)")
 
     instances_csv = proposal_quality_paths(dataset_cfg.name, backend)[1]
     instances = pd.read_csv(instances_csv) if instances_csv.is_file() else pd.DataFrame(
-        columns=["frame_id", "visible_fraction", *TABLE1_METRICS])
+        columns=["frame_id", "visible_fraction", *METRICS])
     t1 = table1(instances, MIN_VISIBLE_FRACTION, report.bootstrap_resamples, report.seed)
     t1.to_csv(out / "table1.csv", index=False)
-    write_table(display_table(t1, "instances", TABLE1_METRICS, ["count"]), out / "table1",
+    write_table(display_table(t1, "instances", METRICS, ["count"]), out / "table1",
                 f"Proposal quality of the {backend} proposer: best proposal per ground-truth object")
 
     present = {name: r for name, r in results.items() if r.metrics is not None}
@@ -80,7 +84,7 @@ def main(config: Config) -> None:
         if present else pd.DataFrame()
     per_frame.to_csv(out / "per_frame.csv", index=False)
 
-    save(metrics_figure(t11), figures / "metrics.png")
+    save(metrics_figure(t11, CONFIDENCE), figures / "metrics.png")
     distances = {name: r.per_frame["best_edge_dist_px"].dropna().to_numpy() if "best_edge_dist_px" in r.per_frame
                  else np.array([]) for name, r in present.items()}
     save(border_distance_figure(distances), figures / "border_distance.png")
@@ -95,7 +99,8 @@ def main(config: Config) -> None:
     ranked_path = results_dir(dataset_cfg.name, backend, ranked_name) / "ranked_candidates.csv"
     if ranked_path.is_file() and ranked_name in present:
         ranked = pd.read_csv(ranked_path)
-        frame_id = present[ranked_name].metrics.get("ranked_frame") or present[ranked_name].per_frame["frame_id"].iloc[0]
+        first_frame = next(iter(present[ranked_name].per_frame["frame_id"]), None)  # None: a dataset without frames
+        frame_id = present[ranked_name].metrics.get("ranked_frame") or first_frame
         save(ranked_candidates_figure(ranked, ranked_name, frame_id), figures / "ranked_candidates.png")
 
     page = report_page(dataset_cfg.name, backend, out, missing, border, overlay_name, ranked_name)

@@ -23,6 +23,7 @@ from binpick.scoring.features import (
     contour_perimeter_px,
     edge_distance_px,
     features_table,
+    frame_entry,
     frame_features,
     read_features,
     sam_penalty,
@@ -33,6 +34,8 @@ from binpick.scoring.features import (
 from binpick.core.frame import Frame, Instance, Intrinsics
 from binpick.proposals.cache import cache_path, config_hash, frame_content_hash, write_cached
 from binpick.proposals.records import decode_mask, make_record
+from binpick.proposals.runner import proposer_identity
+from tests.conftest import composed
 
 PROJECT = Path(__file__).resolve().parents[1]
 H, W = 60, 80
@@ -54,7 +57,7 @@ def make_frame(depth_m: np.ndarray | None = None, instances: tuple[Instance, ...
                frame_id: str = "f") -> Frame:
     depth = np.full((H, W), 1.0, dtype=np.float32) if depth_m is None else depth_m.astype(np.float32)
     return Frame(frame_id, np.zeros((H, W, 3), np.uint8), depth, Intrinsics(W, H, 100.0, 100.0, W / 2, H / 2),
-                 instances, Path(frame_id))
+                 instances)
 
 
 def test_depth_score_and_var_score_on_valid_pixels_only() -> None:
@@ -195,7 +198,7 @@ def test_a_bbox_that_cuts_its_mask_is_rejected() -> None:
 
 def cache(tmp_path: Path, frame: Frame, records: list[dict]) -> None:
     write_cached(cache_path(tmp_path, frame.frame_id), frame.frame_id, frame_content_hash(frame),
-                 config_hash(PROPOSER_KEY), PROPOSER_KEY, records, 0.1)
+                 config_hash(PROPOSER_KEY), PROPOSER_KEY, records)
 
 
 def test_table_over_frames_with_metadata_for_frames_without_rows(tmp_path: Path) -> None:
@@ -212,11 +215,11 @@ def test_table_over_frames_with_metadata_for_frames_without_rows(tmp_path: Path)
     np.testing.assert_allclose(table["area_score_gt_relative"].iloc[0], abs(0.01 - 0.255) / 0.255)
     assert metadata["frames"] == [
         {"frame_id": "a", "has_ground_truth": True, "proposals": 3, "zero_area_skipped": 1, "instances": 2,
-         "instances_visible_95": 1},
+         "instances_visible_95": 1, "instances_visibility_unknown": 0},
         {"frame_id": "b", "has_ground_truth": False, "proposals": 0, "zero_area_skipped": 0, "instances": 0,
-         "instances_visible_95": 0},
+         "instances_visible_95": 0, "instances_visibility_unknown": 0},
         {"frame_id": "c", "has_ground_truth": True, "proposals": 1, "zero_area_skipped": 0, "instances": 0,
-         "instances_visible_95": 0}]
+         "instances_visible_95": 0, "instances_visibility_unknown": 0}]
     assert metadata["proposer_hash"] == config_hash(PROPOSER_KEY) and metadata["proposer"] == PROPOSER_KEY["config"]
     assert table.loc[2, "gt_instance_id"] == -1 and table.loc[2, "iou"] == 0.0  # ground truth without instance
     with pytest.raises(DatasetError, match="run the masks stage") as error:
@@ -225,6 +228,18 @@ def test_table_over_frames_with_metadata_for_frames_without_rows(tmp_path: Path)
     cache_path(tmp_path, "b").write_text("{trunc")
     with pytest.raises(DatasetError, match="corrupt proposal cache"):
         features_table(["b"], frames.__getitem__, PROPOSER_KEY, tmp_path)
+
+
+def test_instances_of_unknown_visibility_are_counted_not_taken_as_whole() -> None:
+    captured = make_frame(instances=(Instance(1, box(0, 6, 0, 8), None), Instance(2, box(10, 20, 0, 8), None)))
+    entry = frame_entry(captured, proposals=4, zero_area_skipped=0)
+    assert entry["instances"] == 2 and entry["instances_visibility_unknown"] == 2
+    assert entry["instances_visible_95"] is None  # undefined, not 2
+    mixed = make_frame(instances=(Instance(1, box(0, 6, 0, 8), 1.0), Instance(2, box(10, 20, 0, 8), None)))
+    assert frame_entry(mixed, 4, 0)["instances_visible_95"] is None
+    assert frame_entry(mixed, 4, 0)["instances_visibility_unknown"] == 1
+    known = make_frame(instances=(Instance(1, box(0, 6, 0, 8), 1.0), Instance(2, box(10, 20, 0, 8), 0.94)))
+    assert frame_entry(known, 4, 0)["instances_visible_95"] == 1
 
 
 def test_without_ground_truth_the_relative_area_is_nan(tmp_path: Path) -> None:
@@ -269,9 +284,11 @@ def test_features_stage_on_any_dataset(tiny_sileane: Path, tmp_path: Path) -> No
     assert [f["frame_id"] for f in metadata["frames"]] == ["brick_0_000", "brick_0_001"]
     assert [f["proposals"] for f in metadata["frames"]] == [len(c["records"]) for c in cached]
     assert len(table) == sum(f["proposals"] - f["zero_area_skipped"] for f in metadata["frames"]) > 0
-    assert metadata["proposer_hash"] == cached[0]["proposer_hash"] and metadata["proposer"]["backend"] == "geometric"
+    expected = config_hash(proposer_identity(composed(*overrides).proposals))  # the configuration's, not a file's
+    assert metadata["proposer_hash"] == expected and [c["proposer_hash"] for c in cached] == [expected] * 2
+    assert metadata["proposer"] == vars(composed(*overrides).proposals)
     assert metadata["dataset"] == {"name": "sileane", "root": str(tiny_sileane)}
     assert metadata["gt_mean_area_fraction"] == pytest.approx((72 + 104) / 2 / (32 * 24))
     assert table["has_ground_truth"].all() and table["iou"].between(0, 1).all()
-    assert set(table["gt_instance_id"]) <= {-1, 1, 2}
-    assert "features: 2 frames" in result.stdout
+    assert {1, 2} <= set(table["gt_instance_id"]) <= {-1, 1, 2}  # both objects matched by some proposal
+    assert "features: 2 frames" in result.stdout + result.stderr

@@ -13,6 +13,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import PathPatch
 
 from binpick.report import figures as F
+from binpick.report.tables import CONFIDENCE
+from binpick.scoring.scorer import SUMMARY_METRICS
 
 
 @pytest.fixture(autouse=True)
@@ -32,6 +34,16 @@ def _png_bytes(fig: Figure) -> int:
     return buf.getbuffer().nbytes
 
 
+def _png_shows_something(fig: Figure) -> bool:
+    """The figure saves as a PNG of its size whose pixels are not all one colour."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=40)
+    buf.seek(0)
+    pixels = plt.imread(buf)
+    width, height = fig.get_size_inches() * 40
+    return pixels.shape[:2] == (round(height), round(width)) and bool((pixels != pixels[0, 0]).any())
+
+
 def _legend_labels(fig: Figure) -> list[str]:
     legends = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
     return [t.get_text() for legend in legends for t in legend.get_texts()]
@@ -46,12 +58,12 @@ def _metrics_table() -> pd.DataFrame:
     rows = []
     for i, name in enumerate(configs):
         row = {"configuration": name, "missing": False}
-        for j, m in enumerate(F.METRICS):
+        for j, m in enumerate(SUMMARY_METRICS):
             v = 0.3 + 0.08 * i + 0.01 * j
             row[m], row[f"{m}_low"], row[f"{m}_high"] = v, v - 0.05, v + 0.05
         rows.append(row)
     table = pd.DataFrame(rows)
-    for m in F.METRICS:  # depth_var: zero evaluated frames, every metric undefined
+    for m in SUMMARY_METRICS:  # depth_var: zero evaluated frames, every metric undefined
         table.loc[1, [m, f"{m}_low", f"{m}_high"]] = np.nan
     table.loc[3, "missing"] = True  # depth_var_area_shape: results file missing
     table.loc[5, "pickable_rate"] = np.nan  # final: one metric undefined
@@ -61,7 +73,7 @@ def _metrics_table() -> pd.DataFrame:
 
 def test_metrics_figure_draws_one_bar_per_defined_value_and_labels_the_gaps():
     table = _metrics_table()
-    fig = F.metrics_figure(table)
+    fig = F.metrics_figure(table, CONFIDENCE)
     bars = [p for p in fig.axes[0].patches if p.get_gid() == F.METRIC_BAR_GID]
     # 7 configurations x 5 metrics, minus the all-NaN row (5), the missing row (5), one NaN metric.
     assert len(bars) == 7 * 5 - 5 - 5 - 1
@@ -79,25 +91,25 @@ def test_metrics_figure_draws_one_bar_per_defined_value_and_labels_the_gaps():
 
 def test_metrics_figure_bars_match_the_values():
     table = _metrics_table().iloc[[0]]
-    fig = F.metrics_figure(table)
+    fig = F.metrics_figure(table, CONFIDENCE)
     bars = [p for p in fig.axes[0].patches if p.get_gid() == F.METRIC_BAR_GID]
-    assert sorted(b.get_width() for b in bars) == pytest.approx(sorted(table.loc[0, list(F.METRICS)]))
+    assert sorted(b.get_width() for b in bars) == pytest.approx(sorted(table.loc[0, list(SUMMARY_METRICS)]))
     # distinct hatches, so that the series survive greyscale printing
-    assert len({b.get_hatch() for b in bars}) == len(F.METRICS)
+    assert len({b.get_hatch() for b in bars}) == len(SUMMARY_METRICS)
 
 
 def test_metrics_figure_all_undefined_and_no_missing_column():
     table = pd.DataFrame({"configuration": ["a", "b"], "iou": [np.nan, np.nan]})
-    fig = F.metrics_figure(table)
+    fig = F.metrics_figure(table, CONFIDENCE)
     assert not [p for p in fig.axes[0].patches if p.get_gid() == F.METRIC_BAR_GID]
-    assert sum(t.endswith(": undefined") for t in _texts(fig)) == 2 * len(F.METRICS)
+    assert sum(t.endswith(": undefined") for t in _texts(fig)) == 2 * len(SUMMARY_METRICS)
     assert set(F.METRIC_LABELS.values()) <= set(_legend_labels(fig))
-    _png_bytes(fig)
+    assert _png_shows_something(fig)
 
 
 def test_metrics_figure_rejects_a_table_without_configurations():
     with pytest.raises(ValueError, match="configuration"):
-        F.metrics_figure(pd.DataFrame({"iou": [0.5]}))
+        F.metrics_figure(pd.DataFrame({"iou": [0.5]}), CONFIDENCE)
 
 
 # --- overlay_montage ------------------------------------------------------------------
@@ -176,10 +188,29 @@ def test_mask_path_keeps_holes_and_handles_empty_and_single_pixel():
     assert F.mask_path(_square(5, 5, 2, 3, 2, 3)) is not None
 
 
+def test_the_figure_outlines_are_the_outlines_of_the_shape_score():
+    """One outline definition: the overlay paths and the perimeter of the compactness both
+    come from `binpick.scoring.features.mask_outlines`."""
+    from binpick.scoring.features import contour_perimeter_px, mask_outlines
+
+    mask = _square(30, 30, 2, 28, 2, 28) & ~_square(30, 30, 6, 24, 6, 24)  # a frame ...
+    mask |= _square(30, 30, 10, 20, 10, 20) & ~_square(30, 30, 13, 17, 13, 17)  # ... with a ring in its hole
+    outlines = mask_outlines(mask.astype(np.uint8))
+    assert sorted(depth for _, depth in outlines) == [0, 1, 2, 3]
+    path = F.mask_path(mask)
+    polygons = path.to_polygons(closed_only=False)
+    assert len(polygons) == len(outlines)
+    for polygon, (points, depth) in zip(polygons, outlines):
+        ordered = points if (F._signed_area(points.astype(float)) > 0) == (depth % 2 == 1) else points[::-1]
+        np.testing.assert_array_equal(polygon[:-1], ordered)  # the path closes each outline
+    # the perimeter of the shape score is the length of the outer outline (holes and islands left out)
+    assert contour_perimeter_px(mask.astype(np.uint8)) == pytest.approx(4 * 25 * 1.0)
+
+
 def test_overlay_montage_empty_list_renders():
     fig = F.overlay_montage([], "nothing")
     assert "no frames to show" in _texts(fig)
-    _png_bytes(fig)
+    assert _png_shows_something(fig)
 
 
 # --- ranked_candidates_figure ---------------------------------------------------------
@@ -224,7 +255,23 @@ def test_ranked_candidates_figure_segments_labels_and_relative_depth():
 def test_ranked_candidates_figure_empty_frame():
     fig = F.ranked_candidates_figure(_ranked().iloc[0:0], "final", "f")
     assert "no candidate in this frame" in _texts(fig)
-    _png_bytes(fig)
+    assert not [p for p in fig.axes[0].patches if p.get_gid() == F.TERM_BAR_GID]
+    assert _png_shows_something(fig)
+
+
+def test_ranked_candidates_figure_of_a_dataset_without_frames():
+    fig = F.ranked_candidates_figure(_ranked().iloc[0:0], "final", None)
+    assert "no frame in this dataset" in _texts(fig) and "None" not in fig.axes[0].get_title()
+
+
+def test_the_depth_spread_term_is_called_what_it_is():
+    """var_score is a standard deviation of depth, not a variance."""
+    assert "standard deviation" in F.TERM_LABELS["var"]
+    ranked = _ranked().assign(var_weighted=0.5)
+    texts = _texts(F.ranked_candidates_figure(ranked, "final", "f")) + _legend_labels(
+        F.ranked_candidates_figure(_ranked(), "final", "f"))
+    assert any(F.TERM_LABELS["var"] in t for t in texts)
+    assert not [t for t in texts if "variance" in t.lower()]
 
 
 # --- border distance ------------------------------------------------------------------
@@ -265,4 +312,5 @@ def test_border_distance_figure_boxes_points_medians_and_empty_row():
 def test_border_distance_figure_all_empty():
     fig = F.border_distance_figure({"a": np.array([]), "b": np.array([np.nan])})
     assert _texts(fig).count("no frames") == 2
-    _png_bytes(fig)
+    assert not fig.axes[0].collections  # no frame dots
+    assert _png_shows_something(fig)

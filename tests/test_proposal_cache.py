@@ -30,7 +30,7 @@ CONFIG = {"backend": "geometric", "k": 1}
 def make_frame(frame_id: str, value: int) -> Frame:
     rgb = np.full((H, W, 3), value, dtype=np.uint8)
     depth = np.full((H, W), 1.0, dtype=np.float32)
-    return Frame(frame_id, rgb, depth, Intrinsics(W, H, 40.0, 40.0, 15.5, 11.5), None, Path(frame_id))
+    return Frame(frame_id, rgb, depth, Intrinsics(W, H, 40.0, 40.0, 15.5, 11.5), None)
 
 
 class CountingProposer:

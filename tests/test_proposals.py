@@ -37,7 +37,7 @@ def bricks_frame(rgb_value: int | None = 120, depth: bool = True) -> Frame:
     if not depth:
         depth_m[:] = np.nan
     instances = tuple(Instance(i + 1, m, 1.0) for i, m in enumerate(masks))
-    return Frame("bricks", rgb, depth_m, Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2), instances, Path("bricks"))
+    return Frame("bricks", rgb, depth_m, Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2), instances)
 
 
 def geometric():
@@ -66,10 +66,10 @@ def test_geometric_on_black_image_and_missing_depth(rgb_value, depth) -> None:
     records = propose(frame)
     for record in records:
         validate_record(record, frame.shape)
-    if depth and rgb_value is None:  # depth alone still separates the blocks
-        assert max(b.iou for b in best_proposal_per_instance(records, frame.instances)) > 0.9
-    if not depth and rgb_value is not None:  # colour alone still separates the blocks
-        assert max(b.iou for b in best_proposal_per_instance(records, frame.instances)) > 0.9
+    if depth or rgb_value is not None:  # depth alone, or colour alone, still separates the blocks
+        assert min(b.iou for b in best_proposal_per_instance(records, frame.instances)) > 0.9
+    else:  # a black image without depth has no edge: one region, the whole image, above max_area_fraction
+        assert records == []
 
 
 def test_proposal_quality_table_from_the_cache(tmp_path: Path) -> None:
@@ -100,14 +100,17 @@ def test_masks_and_quality_stages_take_any_dataset(tiny_sileane: Path, tmp_path:
     assert "0 computed, 2 reused" in rerun.stdout
 
 
-def test_proposer_identity_covers_config_and_code() -> None:
-    import hashlib
-
-    import binpick.proposals.geometric
-
-    config = composed().proposals
-    identity = proposer_identity(config)
-    assert identity["config"] == asdict(config)
-    source = Path(binpick.proposals.geometric.__file__).read_bytes()
-    assert hashlib.sha256(source).hexdigest() != identity["code_sha256"]  # more than one file counts
-    assert proposer_identity(replace(config, nms_iou=0.5)) != identity
+def test_proposer_identity_covers_config_and_code(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A change of the configuration or of any source file the backend runs changes its identity."""
+    geometric_config, sam_config = composed().proposals, composed("proposals=sam").proposals
+    identity, sam_identity = proposer_identity(geometric_config), proposer_identity(sam_config)
+    assert identity["config"] == asdict(geometric_config)
+    assert proposer_identity(replace(geometric_config, nms_iou=0.5)) != identity
+    real_read = Path.read_bytes
+    for edited, changes_geometric, changes_sam in (("core/depth.py", True, False), ("proposals/records.py", True, True),
+                                                   ("proposals/geometric.py", True, False),
+                                                   ("proposals/sam.py", False, True)):
+        monkeypatch.setattr(Path, "read_bytes", lambda self, e=edited: real_read(self) + (
+            b"# edited" if self.as_posix().endswith(f"binpick/{e}") else b""))
+        assert (proposer_identity(geometric_config) != identity) == changes_geometric, edited
+        assert (proposer_identity(sam_config) != sam_identity) == changes_sam, edited

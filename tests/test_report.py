@@ -5,11 +5,40 @@ import subprocess
 import sys
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import pytest
 
-from binpick.report.tables import ConfigurationResult, bootstrap_mean, display_table, table1, table11, TABLE11_METRICS
+from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.report.figures import (
+    METRIC_BAR_GID,
+    border_distance_figure,
+    border_distance_summary,
+    metrics_figure,
+    ranked_candidates_figure,
+)
+from binpick.report.tables import (
+    CONFIDENCE,
+    ConfigurationResult,
+    bootstrap_mean,
+    display_table,
+    read_configuration,
+    report_page,
+    table1,
+    table11,
+    write_table,
+)
+from binpick.scoring.features import empty_table, read_features, write_features
+from binpick.scoring.scorer import (
+    SUMMARY_METRICS,
+    candidates,
+    per_frame_table,
+    ranked_candidates,
+    score_summary,
+    weight_vector,
+)
+from tests.conftest import composed
 
 PROJECT = Path(__file__).resolve().parents[1]
 
@@ -35,8 +64,8 @@ def per_frame(best_f1: list[float], has_gt: list[bool]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def metrics(evaluated: int) -> dict:
-    return {"frames_evaluated": evaluated, "frames_no_candidate": 0}
+def metrics(evaluated: int, pickability_unknown: int = 0) -> dict:
+    return {"frames_evaluated": evaluated, "frames_pickability_unknown": pickability_unknown, "frames_no_candidate": 0}
 
 
 def test_table11_marks_a_missing_configuration_and_keeps_the_rest() -> None:
@@ -46,7 +75,7 @@ def test_table11_marks_a_missing_configuration_and_keeps_the_rest() -> None:
     assert table["configuration"].tolist() == ["depth_only", "final", "topmost mask"]
     assert table["missing"].tolist() == [True, False, False]
     assert table.loc[1, "f1"] == pytest.approx(0.9) and table.loc[2, "f1"] == pytest.approx(0.45)
-    shown = display_table(table, "configuration", TABLE11_METRICS, ["frames_evaluated"])
+    shown = display_table(table, "configuration", SUMMARY_METRICS, ["frames_evaluated"])
     assert shown.loc[0, "f1"] == "missing" and shown.loc[1, "f1"].startswith("0.900 [")
 
 
@@ -54,7 +83,7 @@ def test_zero_evaluated_frames_give_undefined_intervals_not_zero() -> None:
     results = [ConfigurationResult("final", metrics(0), per_frame([0.0, 0.0], [False, False]))]
     table = table11(results, 500, 0)
     assert np.isnan(table.loc[0, "f1"]) and np.isnan(table.loc[0, "f1_low"])
-    shown = display_table(table, "configuration", TABLE11_METRICS, ["frames_evaluated"])
+    shown = display_table(table, "configuration", SUMMARY_METRICS, ["frames_evaluated"])
     assert shown.loc[0, "f1"] == "undefined" and shown.loc[0, "frames_evaluated"] == 0
 
 
@@ -66,30 +95,115 @@ def test_empty_per_frame_table_renders_undefined() -> None:
                   0.5, 100, 0)["iou"].isna().all()
 
 
+def test_table11_counts_the_frames_of_unknown_pickability_next_to_the_evaluated_ones() -> None:
+    frames = per_frame([0.9, 0.8, 1.0], [True] * 3).assign(best_pickable=np.nan, topmost_pickable=np.nan)
+    table = table11([ConfigurationResult("final", metrics(3, pickability_unknown=3), frames)], 200, 0)
+    assert table["frames_pickability_unknown"].tolist() == [3, 3]
+    assert table["pickable_rate"].isna().all() and table.loc[0, "f1"] == pytest.approx(0.9)
+    counts = ["frames_evaluated", "frames_pickability_unknown", "frames_no_candidate"]
+    assert list(table.columns[-4:]) == [*counts, "missing"]
+    shown = display_table(table, "configuration", SUMMARY_METRICS, counts)
+    assert shown["pickable_rate"].tolist() == ["undefined"] * 2
+    assert shown["frames_pickability_unknown"].tolist() == [3, 3]
+
+
+def test_the_report_of_a_dataset_without_any_candidate_says_undefined(tmp_path: Path) -> None:
+    config = composed("filter=none")
+    frames = [{"frame_id": f"f{i}", "has_ground_truth": True, "instances_visibility_unknown": 0} for i in range(3)]
+    c = candidates(empty_table(), frames, config.filter, config.area)
+    w = weight_vector(config.configurations["final"])
+    folder = tmp_path / "results" / "final"
+    folder.mkdir(parents=True)
+    (folder / "metrics.json").write_text(json.dumps(score_summary(c, w)))
+    per_frame_table(c, w).to_csv(folder / "per_frame.csv", index=False)
+    result = read_configuration(folder, "final")
+    assert result.metrics is not None and len(result.per_frame) == 3  # present, not "missing"
+    table = table11([result], 100, 0)
+    metric_names = ["iou", "precision", "recall", "f1", "pickable_rate"]
+    assert table[metric_names].isna().all().all() and not table["missing"].any()
+    assert table["frames_evaluated"].tolist() == [0, 0] and table["frames_no_candidate"].tolist() == [3, 3]
+    counts = ["frames_evaluated", "frames_pickability_unknown", "frames_no_candidate"]
+    shown = display_table(table, "configuration", tuple(metric_names), counts)
+    assert (shown[metric_names] == "undefined").all().all()
+    out = tmp_path / "report"
+    out.mkdir()
+    write_table(shown, out / "table11", "Table 11")
+    write_table(display_table(table1(pd.DataFrame(columns=["frame_id", "visible_fraction", "iou", "precision",
+                                                           "recall", "f1"]), 0.5, 100, 0),
+                              "instances", ("iou", "precision", "recall", "f1"), ["count"]), out / "table1", "Table 1")
+    border = border_distance_summary({"final": result.per_frame["best_edge_dist_px"].to_numpy()})
+    page = report_page("tiny", "geometric", out, [], border, "final", "final")
+    assert page.count("| undefined") >= len(metric_names) + 4 and "0.000 [" not in page
+    assert border["frames"].tolist() == [0] and np.isnan(border.loc[0, "median_px"])
+    bars = [p for p in metrics_figure(table, CONFIDENCE).axes[0].patches if p.get_gid() == METRIC_BAR_GID]
+    assert bars == []  # undefined metrics draw no (zero) bar
+    ranked = ranked_candidates_figure(ranked_candidates(c, "f0", w, 10), "final", "f0")
+    assert "no candidate in this frame" in [t.get_text() for t in ranked.axes[0].texts]
+    distance = border_distance_figure({"final": result.per_frame["best_edge_dist_px"].to_numpy()})
+    assert "no frames" in [t.get_text() for t in distance.axes[0].texts]
+    plt.close("all")
+
+
+def test_the_page_states_the_thresholds_the_code_uses(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import binpick.report.tables as tables
+
+    monkeypatch.setattr(tables, "PICKABLE_VISIBLE_FRACTION", 0.9)
+    monkeypatch.setattr(tables, "PICKABLE_MIN_IOU", 0.6)
+    monkeypatch.setattr(tables, "BORDER_TOUCH_PX", 7.0)
+    monkeypatch.setattr(tables, "CONFIDENCE", 0.9)
+    for name in ("table11", "table1"):
+        (tmp_path / f"{name}.md").write_text("|table|\n")
+    page = report_page("tiny", "geometric", tmp_path, [], pd.DataFrame(), "final", "final")
+    assert "at least 90 % visible (IoU >= 0.6 with it)" in page and "within 7 px of the image border" in page
+    assert "90 % bootstrap intervals" in page and "95" not in page
+
+
+def test_dataset_summary_counts_visible_instances_with_the_pickability_threshold(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import binpick.report.preview as preview
+
+    instances = tuple(Instance(i, np.ones((2, 2), bool), v) for i, v in enumerate((0.5, 0.92, 0.97, None), start=1))
+    frame = Frame("f", np.zeros((2, 2, 3), np.uint8), np.ones((2, 2), np.float32),
+                  Intrinsics(2, 2, 1.0, 1.0, 1.0, 1.0), instances)
+    assert preview.dataset_summary([frame])["instances_visible_at_least_95_percent"] == 1
+    monkeypatch.setattr(preview, "PICKABLE_VISIBLE_FRACTION", 0.9)
+    assert preview.dataset_summary([frame])["instances_visible_at_least_95_percent"] == 2
+
+
 def stage(name: str, *overrides: str, cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(PROJECT / "stages" / f"{name}.py"), *overrides],
                           cwd=cwd, capture_output=True, text=True, timeout=300)
 
 
-def test_report_stage_end_to_end_with_a_missing_configuration(tmp_path: Path) -> None:
+def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_candidates(tmp_path: Path) -> None:
     data = ["dataset=synthetic_bricks", f"dataset.root={tmp_path / 'bricks'}"]
     for name, extra in (("synth", ["synth.n_scenes=2"]), ("masks", []), ("proposal_quality", []), ("features", [])):
         result = stage(name, *data, *extra, cwd=tmp_path)
         assert result.returncode == 0, result.stderr[-2000:]
-    for weights in ("depth_only", "final"):
+    features = tmp_path / "data" / "features" / "synthetic_bricks" / "geometric.parquet"
+    for weights in ("depth_only", "final", "depth_var"):
+        if weights == "depth_var":  # as if no frame had any depth: no mask is a candidate
+            table, metadata = read_features(features)
+            write_features(features, table.assign(depth_score=np.nan), metadata)
         result = stage("score", *data, f"weights={weights}",
                        f"hydra.run.dir=results/synthetic_bricks/geometric/{weights}", cwd=tmp_path)
         assert result.returncode == 0, result.stderr[-2000:]
-    result = stage("report", *data, "report.configurations=[depth_only,depth_var,final]", "report.overlay_frames=2",
-                   "report.bootstrap_resamples=200", cwd=tmp_path)
+    result = stage("report", *data, "report.overlay_frames=2", "report.bootstrap_resamples=200", cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
     out = tmp_path / "reports" / "synthetic_bricks"
     page = (out / "README.md").read_text()
-    assert "**Missing results** for configuration(s) `depth_var`" in page
+    unscored = ["depth_var_area", "depth_var_area_shape", "depth_var_area_shape_border"]
+    assert f"**Missing results** for configuration(s) {', '.join(f'`{m}`' for m in unscored)}" in page
     for figure in ("metrics.png", "overlays.png", "ranked_candidates.png", "border_distance.png"):
         assert f"](figures/{figure})" in page and (out / "figures" / figure).stat().st_size > 10_000
-    table = pd.read_csv(out / "table11.csv")
-    assert table["configuration"].tolist() == ["depth_only", "depth_var", "final", "topmost mask"]
-    assert table["missing"].tolist() == [False, True, False, False]
+    table = pd.read_csv(out / "table11.csv").set_index("configuration")
+    assert table.index.tolist() == ["depth_only", "depth_var", *unscored, "final", "topmost mask"]
+    assert table["missing"].tolist() == [False, False, True, True, True, False, False]
+    assert table.loc[["depth_only", "final"], "frames_evaluated"].tolist() == [2, 2]
+    nothing = table.loc["depth_var"]  # no candidate in any frame: undefined, not zero
+    assert nothing[["iou", "f1", "pickable_rate"]].isna().all() and nothing["frames_no_candidate"] == 2
+    assert nothing["frames_evaluated"] == 0
+    shown = (out / "table11.md").read_text().splitlines()
+    assert [line for line in shown if line.startswith("| depth_var ")][0].count("undefined") == 5
     assert "\\begin{tabular}" in (out / "table11.tex").read_text()
-    assert json.loads((out / "report_summary.json").read_text())["missing"] == ["depth_var"]
+    assert json.loads((out / "report_summary.json").read_text())["missing"] == unscored

@@ -56,8 +56,7 @@ def scene_frame(rgb: np.ndarray | None = None, depth_m: np.ndarray | None = None
         depth_m[68:71, 76:79] = np.nan
         depth_m[88:94, 4:10] = np.nan
     return Frame(frame_id="scene", rgb=rgb, depth_m=depth_m.astype(np.float32),
-                 intrinsics=Intrinsics(W, H, 120.0, 120.0, W / 2 - 0.5, H / 2 - 0.5), instances=None,
-                 source=Path("synthetic"))
+                 intrinsics=Intrinsics(W, H, 120.0, 120.0, W / 2 - 0.5, H / 2 - 0.5), instances=None)
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> float:

@@ -1,17 +1,16 @@
 """Scoring, the best and topmost masks, their evaluation, and the score configs."""
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 from omegaconf.errors import MissingMandatoryValue
 
-from binpick.core.config import AreaConfig, FilterConfig, WeightsConfig
+from binpick.core.compose import compose_conf, to_config
+from binpick.core.config import AREA_MODES, AreaConfig, ConfigValueError, FilterConfig, WeightsConfig
+from binpick.scoring.features import empty_table
 from binpick.scoring.scorer import (
+    AREA_COLUMNS,
     WEIGHT_NAMES,
     best_rows,
     candidates,
@@ -24,10 +23,12 @@ from binpick.scoring.scorer import (
     weight_vector,
 )
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
-WEIGHT_OPTIONS = sorted(p.stem for p in (CONF / "weights").glob("*.yaml"))
-NO_FILTER = FilterConfig(None, None)
-SAM_FILTER = FilterConfig(0.8, 0.9)
+from tests.conftest import PROJECT, composed
+
+NO_FILTER = composed("filter=none").filter
+SAM_FILTER = composed("filter=sam_confidence").filter
+THESIS_CONFIGURATIONS = ["depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
+                         "depth_var_area_shape_border", "final"]
 
 
 def row(frame_id: str, mask_id: int, depth: float, area: float = 0.0, border: float = 0.0, iou: float = 0.5,
@@ -52,8 +53,14 @@ def table() -> tuple[pd.DataFrame, list[dict]]:
         row("f2", 0, 0.92, predicted_iou=0.5),
         row("f3", 0, 0.93, iou=np.nan, visible=np.nan), row("f3", 1, 0.90, iou=np.nan, visible=np.nan),
     ]
-    frames = [{"frame_id": f, "has_ground_truth": f != "f3"} for f in ("f0", "f1", "f2", "f3")]
+    frames = [frame(f, f != "f3") for f in ("f0", "f1", "f2", "f3")]
     return pd.DataFrame(rows), frames
+
+
+def frame(frame_id: str, has_ground_truth: bool, visibility_unknown: int = 0) -> dict:
+    """A frame's entry of the features metadata (`binpick.scoring.features.frame_entry`)."""
+    return {"frame_id": frame_id, "has_ground_truth": has_ground_truth,
+            "instances_visibility_unknown": visibility_unknown}
 
 
 def weights(**values: float) -> np.ndarray:
@@ -110,12 +117,9 @@ def test_many_weights_agree_with_one_at_a_time(table) -> None:
     np.testing.assert_allclose(many_weights_f1(c, many, chunk=7), expected)
 
 
-@pytest.mark.parametrize("bad", [float("nan"), -1.0, float("inf")])
-def test_nan_or_negative_weights_are_refused(bad: float) -> None:
-    values = {n: 1.0 for n in WEIGHT_NAMES}
-    values["border"] = bad
-    with pytest.raises(ValueError, match="weights.border"):
-        weight_vector(WeightsConfig(**values))
+def test_weight_vector_follows_weight_names() -> None:
+    final = composed().configurations["final"]
+    assert weight_vector(final).tolist() == [float(getattr(final, n)) for n in WEIGHT_NAMES]
 
 
 def test_gt_relative_area_without_ground_truth_is_refused(table) -> None:
@@ -123,49 +127,29 @@ def test_gt_relative_area_without_ground_truth_is_refused(table) -> None:
     frame_rows = frame_rows.assign(area_score_gt_relative=np.nan)
     with pytest.raises(ValueError, match="gt_relative needs a dataset with ground truth"):
         candidates(frame_rows, frames, NO_FILTER, AreaConfig("gt_relative"))
-    with pytest.raises(ValueError, match="area.mode must be one of"):
-        candidates(frame_rows, frames, NO_FILTER, AreaConfig("bigness"))
 
 
-def compose_score(overrides: list[str]):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose(config_name="score", overrides=overrides)
+def test_every_area_mode_of_the_schema_has_its_column_and_no_other_mode_exists() -> None:
+    assert set(AREA_COLUMNS) == set(AREA_MODES)
+    with pytest.raises(ConfigValueError, match="area.mode"):
+        AreaConfig("bigness")
 
 
-@pytest.mark.parametrize("option", WEIGHT_OPTIONS)
-def test_every_weight_configuration_composes(option: str) -> None:
-    cfg = compose_score([f"weights={option}"])
-    vector = weight_vector(OmegaConf.to_object(cfg.weights))
-    assert vector[WEIGHT_NAMES.index("depth")] == 30
+def test_the_six_thesis_configurations_are_there_with_depth_weight_30() -> None:
+    configurations = composed().configurations
+    assert list(configurations) == THESIS_CONFIGURATIONS
+    assert [weight_vector(w)[WEIGHT_NAMES.index("depth")] for w in configurations.values()] == [30] * 6
+    assert vars(configurations["final"]) == {"depth": 30, "var": 0, "area": 5, "shape": 1.5, "border": 10,
+                                             "sam_iou": 0.5, "sam_stability": 0.5}
 
 
-def test_the_six_thesis_configurations_are_there() -> None:
-    assert WEIGHT_OPTIONS == sorted(["depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
-                                     "depth_var_area_shape_border", "final"])
-    final = OmegaConf.load(CONF / "weights" / "final.yaml")
-    assert dict(final) == {"depth": 30, "var": 0, "area": 5, "shape": 1.5, "border": 10, "sam_iou": 0.5,
-                           "sam_stability": 0.5}
+def test_inline_weight_override_of_the_score_config() -> None:
+    config = to_config(compose_conf(["weights=final", "weights.border=8"], "score", PROJECT / "conf"))
+    assert config.weights.border == 8 and config.configurations["final"].border == 10
 
 
-@pytest.mark.parametrize("option", ["range", "upper_limit", "gt_relative"])
-def test_every_area_mode_and_filter_composes(option: str) -> None:
-    for filter_option in ("none", "sam_confidence"):
-        cfg = compose_score([f"area={option}", f"filter={filter_option}"])
-        assert OmegaConf.to_object(cfg.area).mode == option
-
-
-def test_inline_weight_override() -> None:
-    assert compose_score(["weights=final", "weights.border=8"]).weights.border == 8
-
-
-def test_unknown_weight_key_is_rejected_naming_it() -> None:
-    with pytest.raises(ConfigCompositionException) as info:
-        compose_score(["weights.bordr=8"])
-    assert "bordr" in str(info.value.__cause__ or info.value)
-
-
-def test_missing_weight_is_rejected_naming_it(tmp_path: Path) -> None:
-    partial = OmegaConf.load(CONF / "weights" / "final.yaml")
+def test_missing_weight_is_rejected_naming_it() -> None:
+    partial = OmegaConf.load(PROJECT / "conf" / "weights" / "final.yaml")
     del partial["border"]
     with pytest.raises(MissingMandatoryValue, match="border"):
         OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(WeightsConfig), partial))
@@ -180,3 +164,81 @@ def test_a_mask_matching_no_object_is_not_pickable(table) -> None:
     assert c.mask_id[top[1]] == 1  # the wall is nearest in f1
     summary = score_summary(c, weights(depth=30))
     assert summary["topmost"]["pickable_rate"] == pytest.approx(0.0)  # f0 picks a part, f1 the wall
+
+
+def no_candidate_case(case: str, table) -> tuple[pd.DataFrame, list[dict], FilterConfig]:
+    """Datasets of which no frame has a candidate: depth all missing, a filter that keeps
+    nothing, a 1x1 frame (its one proposal has no depth), and no frame at all."""
+    frame_rows, frames = table
+    if case == "no depth":
+        return frame_rows.assign(depth_score=np.nan), frames, NO_FILTER
+    if case == "filter keeps nothing":
+        return frame_rows, frames, FilterConfig(0.99, 0.99)
+    if case == "1x1 frame":
+        return frame_rows.iloc[:1].assign(frame_id="tiny", depth_score=np.nan), [frame("tiny", True)], NO_FILTER
+    return empty_table(), [], NO_FILTER
+
+
+@pytest.mark.parametrize("case", ["no depth", "filter keeps nothing", "1x1 frame", "no frames"])
+def test_no_candidate_in_any_frame_gives_undefined_metrics(case: str, table) -> None:
+    frame_rows, frames, filter_cfg = no_candidate_case(case, table)
+    c = candidates(frame_rows, frames, filter_cfg, AreaConfig("range"))
+    w = weights(depth=30, area=5)
+    summary = score_summary(c, w)
+    usual = score_summary(candidates(*table, NO_FILTER, AreaConfig("range")), w)
+    assert summary.keys() == usual.keys()
+    assert summary["best"] == summary["topmost"] == dict.fromkeys(usual["best"])  # every metric None, never 0
+    assert summary["frames"] == summary["frames_no_candidate"] == len(frames)
+    assert summary["frames_evaluated"] == summary["candidates"] == summary["frames_pickability_unknown"] == 0
+    assert summary["candidates_per_frame_mean"] == (0.0 if frames else None)
+    per_frame = per_frame_table(c, w)
+    usual_columns = per_frame_table(candidates(*table, NO_FILTER, AreaConfig("range")), w).columns
+    assert list(per_frame.columns) == list(usual_columns)
+    assert per_frame["frame_id"].tolist() == [f["frame_id"] for f in frames]
+    assert (per_frame["candidates"] == 0).all() and per_frame["best_mask_id"].isna().all()
+    assert per_frame[["best_iou", "topmost_f1", "best_pickable"]].isna().all().all()
+
+
+def test_ranked_view_without_frame_or_without_candidates_is_empty_with_the_usual_columns(table) -> None:
+    c = candidates(*table, SAM_FILTER, AreaConfig("range"))
+    w = weights(depth=30, area=5)
+    usual = ranked_candidates(c, "f0", w, 3)
+    for frame_id in (None, "f2"):  # f2: nothing passes the filter
+        ranked = ranked_candidates(c, frame_id, w, 3)
+        assert len(ranked) == 0 and list(ranked.columns) == list(usual.columns)
+    nothing = candidates(empty_table(), [], NO_FILTER, AreaConfig("range"))
+    assert list(ranked_candidates(nothing, None, w, 3).columns) == list(usual.columns)
+    with pytest.raises(ValueError, match="'f9' is not in the features table"):
+        ranked_candidates(c, "f9", w, 3)
+
+
+def like_a_capture(table, frame_ids: tuple[str, ...]) -> tuple[pd.DataFrame, list[dict]]:
+    """The table with the ground truth of `frame_ids` lacking visible fractions (as captures do), and a
+    wall in f1 (matching no object, nearest, too big for the area term)."""
+    frame_rows, frames = table
+    wall = row("f1", 1, 0.80, area=1.0, iou=0.0, visible=np.nan) | {"gt_instance_id": -1}
+    frame_rows = pd.concat([frame_rows, pd.DataFrame([wall])], ignore_index=True)
+    unknown = frame_rows["frame_id"].isin(frame_ids)
+    frame_rows.loc[unknown, "gt_visible_fraction"] = np.nan
+    frames = [frame(f["frame_id"], f["has_ground_truth"], 1 if f["frame_id"] in frame_ids else 0) for f in frames]
+    return frame_rows, frames
+
+
+def test_pickability_is_undefined_where_the_ground_truth_has_no_visible_fractions(table) -> None:
+    c = candidates(*like_a_capture(table, ("f1",)), SAM_FILTER, AreaConfig("range"))
+    w = weights(depth=30, area=5)
+    per_frame = per_frame_table(c, w).set_index("frame_id")
+    assert per_frame.loc["f1", "best_mask_id"] == 0 and per_frame.loc["f1", "topmost_mask_id"] == 1  # object, wall
+    assert np.isnan(per_frame.loc["f1", "best_pickable"]) and np.isnan(per_frame.loc["f1", "topmost_pickable"])
+    assert per_frame.loc["f0", "best_pickable"] == 1.0 and per_frame.loc["f0", "topmost_pickable"] == 0.0
+    summary = score_summary(c, w)
+    assert summary["frames_evaluated"] == 2 and summary["frames_pickability_unknown"] == 1
+    assert summary["best"]["pickable_rate"] == 1.0 and summary["topmost"]["pickable_rate"] == 0.0  # f0 only
+    assert summary["best"]["iou"] == pytest.approx((0.95 + 0.8) / 2)  # the other metrics still count f1
+
+
+def test_without_any_visible_fraction_every_pickable_rate_is_undefined(table) -> None:
+    c = candidates(*like_a_capture(table, ("f0", "f1", "f2", "f3")), SAM_FILTER, AreaConfig("range"))
+    summary = score_summary(c, weights(depth=30))
+    assert summary["best"]["pickable_rate"] is None and summary["topmost"]["pickable_rate"] is None
+    assert summary["frames_pickability_unknown"] == summary["frames_evaluated"] == 2

@@ -320,3 +320,17 @@ def test_stem_is_not_a_pattern(tmp_path: Path) -> None:
     write_png(tmp_path / "scene1.png", np.zeros((2, 2), np.uint8))
     assert find_by_stem(tmp_path, "scene?") is None and find_by_stem(tmp_path, "scene*") is None
     assert find_by_stem(tmp_path, "scene1") == tmp_path / "scene1.png"
+
+
+def test_png_that_cannot_be_read(tiny_sileane: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    denied = tiny_sileane / "depth" / "brick_0_000.PNG"
+    real_fromfile = np.fromfile
+
+    def fromfile_unless_denied(file, *args, **kwargs):
+        if Path(file) == denied:
+            raise PermissionError(13, "Permission denied", str(file))
+        return real_fromfile(file, *args, **kwargs)
+
+    monkeypatch.setattr(np, "fromfile", fromfile_unless_denied)
+    with pytest.raises(DatasetError, match=r"brick_0_000.PNG: cannot be read \(Permission denied\)"):
+        SileaneDataset(tiny_sileane).load("brick_0_000")

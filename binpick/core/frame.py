@@ -1,7 +1,6 @@
 """The one frame type that every stage consumes, whatever the data source."""
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -58,7 +57,6 @@ class Frame:
     depth_m: np.ndarray  # (H, W) float32 metres, NaN = no depth
     intrinsics: Intrinsics
     instances: tuple[Instance, ...] | None
-    source: Path  # file or folder the frame was read from
     depth_gt_m: np.ndarray | None = None  # (H, W) float32 metres, ideal depth when the source has it
 
     @property

@@ -107,4 +107,4 @@ class CaptureDataset:
             if ids_image.shape != rgb.shape[:2]:
                 raise DatasetError(mask_path, f"mask image is {ids_image.shape[1]}x{ids_image.shape[0]}, color is {rgb.shape[1]}x{rgb.shape[0]}")
             instances = tuple(Instance(int(i), ids_image == i, None) for i in np.unique(ids_image) if i != 0)
-        return Frame(frame_id, rgb, depth_m, k, instances, color_path)
+        return Frame(frame_id, rgb, depth_m, k, instances)

@@ -21,7 +21,10 @@ def read_png(path: Path, expected_dtype: type | tuple[type, ...] | None = None) 
     path = Path(path)
     if not path.is_file():
         raise DatasetError(path, "file not found")
-    data = np.fromfile(path, dtype=np.uint8)
+    try:
+        data = np.fromfile(path, dtype=np.uint8)
+    except OSError as exc:
+        raise DatasetError(path, f"cannot be read ({exc.strerror or type(exc).__name__})") from None
     image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
     if image is None:
         raise DatasetError(path, "not a readable PNG image (corrupt, truncated or empty file)")

@@ -278,7 +278,7 @@ class SileaneDataset:
             gt_path = self.root / "gt.json" if self.flat else self.root / "gt" / f"{frame_id}.json"
             objects = read_gt_json(gt_path) if gt_path.exists() else None
             instances = instances_from_segmentation(segmentation, objects, seg_path, gt_path if objects is not None else None)
-        return Frame(frame_id, rgb, depth_m, intrinsics, instances, rgb_path.parent if self.flat else rgb_path, depth_gt_m)
+        return Frame(frame_id, rgb, depth_m, intrinsics, instances, depth_gt_m)
 
     def _read_depth(self, path: Path, rgb_path: Path, shape: tuple[int, int]) -> np.ndarray:
         codes = read_depth_png(path)

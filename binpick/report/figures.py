@@ -6,7 +6,7 @@ the PNGs go. The figures are meant to survive greyscale printing: every series h
 colour from the Okabe-Ito colour-blind-safe palette *and* a hatch, line style or marker of
 its own.
 
-- `metrics_figure`: thesis Table 11 as grouped bars with 95 % bootstrap intervals.
+- `metrics_figure`: thesis Table 11 as grouped bars with bootstrap intervals.
 - `overlay_montage`: thesis figures 18-21, best and topmost mask over the RGB image.
 - `ranked_candidates_figure`: thesis figures 14-15, why the top candidates of one frame
   rank as they do (each term's weighted contribution).
@@ -20,7 +20,6 @@ from dataclasses import dataclass
 import matplotlib
 
 matplotlib.use("Agg")
-import cv2
 import matplotlib.patheffects as path_effects
 import matplotlib.pyplot as plt
 import numpy as np
@@ -29,6 +28,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, PathPatch
 from matplotlib.path import Path as MplPath
+
+from binpick.scoring.features import mask_outlines
+from binpick.scoring.scorer import SUMMARY_METRICS, WEIGHT_NAMES
 
 # Okabe-Ito, the colour-blind-safe palette (black left out: it is used for text and outlines).
 OKABE_ITO = {
@@ -41,9 +43,8 @@ OKABE_ITO = {
     "reddish_purple": "#CC79A7",
 }
 
-METRICS: tuple[str, ...] = ("iou", "precision", "recall", "f1", "pickable_rate")
 METRIC_LABELS = {"iou": "IoU", "precision": "precision", "recall": "recall", "f1": "F1", "pickable_rate": "pickable rate"}
-METRIC_STYLE = {  # colour, hatch
+METRIC_STYLE = {  # colour, hatch; keys: binpick.scoring.scorer.SUMMARY_METRICS
     "iou": (OKABE_ITO["blue"], ""),
     "precision": (OKABE_ITO["orange"], "///"),
     "recall": (OKABE_ITO["bluish_green"], "\\\\\\"),
@@ -51,10 +52,9 @@ METRIC_STYLE = {  # colour, hatch
     "pickable_rate": (OKABE_ITO["reddish_purple"], "..."),
 }
 
-TERMS: tuple[str, ...] = ("depth", "var", "area", "shape", "border", "sam_iou", "sam_stability")
-TERM_LABELS = {
+TERM_LABELS = {  # keys: binpick.scoring.scorer.WEIGHT_NAMES
     "depth": "depth (relative to the nearest candidate)",
-    "var": "depth variance",
+    "var": "depth spread (standard deviation)",
     "area": "area",
     "shape": "shape (compactness)",
     "border": "border",
@@ -94,48 +94,31 @@ def _fmt(x: object, spec: str = ".2f") -> str:
     return format(float(x), spec) if _finite(x) else "n/a"  # type: ignore[arg-type]
 
 
+def percent_text(fraction: float) -> str:
+    """A fraction as the report writes a percentage: 0.95 -> '95 %', 0.025 -> '2.5 %'."""
+    return f"{round(fraction * 100, 6):g} %"
+
+
 # --------------------------------------------------------------------------------------
 # 1. metrics per configuration
 # --------------------------------------------------------------------------------------
 
 
-def metrics_figure(table: pd.DataFrame) -> Figure:
-    """Grouped horizontal bars of the mean metrics per configuration, with 95 % bootstrap CIs.
+def _numeric_column(table: pd.DataFrame, name: str) -> np.ndarray:
+    """(len(table),) float64 of a column; all NaN when the column is absent."""
+    if name not in table.columns:
+        return np.full(len(table), np.nan)
+    return pd.to_numeric(table[name], errors="coerce").to_numpy(dtype=np.float64)
 
-    `table`: one row per configuration, in display order (top to bottom), with columns
-    `configuration` (str), for every metric m in `METRICS` (iou, precision, recall, f1,
-    pickable_rate) the mean `m` and the interval bounds `m_low`, `m_high` (floats in
-    [0, 1], NaN when undefined), and `missing` (bool, the configuration's results file
-    was missing; optional, False when absent). A metric column that is absent counts as
-    undefined.
 
-    A NaN metric draws no bar but the word "undefined" in its place (never a zero bar);
-    a missing configuration draws an empty group labelled "missing". NaN interval bounds
-    draw the bar without an error bar. Each bar carries `gid == METRIC_BAR_GID`.
-    """
-    if "configuration" not in table.columns:
-        raise ValueError("metrics table needs a 'configuration' column")
-    n_conf = len(table)
-    n_met = len(METRICS)
-    group = 0.82
-    h = group / n_met
-    fig, ax = plt.subplots(figsize=(9.5, 1.4 + 0.95 * max(n_conf, 1)))
-    if "missing" in table.columns:
-        missing = np.array([bool(v) if pd.notna(v) else False for v in table["missing"]], dtype=bool)
-    else:
-        missing = np.zeros(n_conf, dtype=bool)
-    if n_conf == 0:
-        ax.text(0.5, 0.5, "no configuration to show", ha="center", va="center", transform=ax.transAxes)
-
-    def column(name: str) -> np.ndarray:
-        if name not in table.columns:
-            return np.full(n_conf, np.nan)
-        return pd.to_numeric(table[name], errors="coerce").to_numpy(dtype=np.float64)
-
-    for j, metric in enumerate(METRICS):
+def _draw_metric_bars(ax: plt.Axes, table: pd.DataFrame, missing: np.ndarray, group: float) -> None:
+    """One bar per defined metric of each configuration (row `i` centred on y = i), with its
+    interval as an error bar and its value written beside it; "undefined" in place of a NaN."""
+    h = group / len(SUMMARY_METRICS)
+    for j, metric in enumerate(SUMMARY_METRICS):
         colour, hatch = METRIC_STYLE[metric]
-        value, low, high = column(metric), column(f"{metric}_low"), column(f"{metric}_high")
-        y = np.arange(n_conf) - group / 2 + h * (j + 0.5)
+        value, low, high = (_numeric_column(table, f"{metric}{s}") for s in ("", "_low", "_high"))
+        y = np.arange(len(table)) - group / 2 + h * (j + 0.5)
         defined = np.isfinite(value) & ~missing
         bars = ax.barh(y[defined], value[defined], height=h * 0.92, color=colour, hatch=hatch,
                        edgecolor="black", linewidth=0.6, label=METRIC_LABELS[metric])
@@ -152,10 +135,47 @@ def metrics_figure(table: pd.DataFrame) -> Figure:
         for k in np.nonzero(~np.isfinite(value) & ~missing)[0]:
             ax.text(0.01, y[k], f"{METRIC_LABELS[metric]}: undefined", va="center", ha="left",
                     fontsize=7, style="italic", color="0.25")
+
+
+def _metrics_legend(fig: Figure, ax: plt.Axes, confidence: float) -> None:
+    """The figure's legend: the metrics' encodings (also when no bar is drawn) and the interval."""
+    handles, labels = ax.get_legend_handles_labels()
+    if not handles:  # nothing defined at all: still explain the encoding
+        handles = [Patch(facecolor=METRIC_STYLE[m][0], hatch=METRIC_STYLE[m][1], edgecolor="black")
+                   for m in SUMMARY_METRICS]
+        labels = [METRIC_LABELS[m] for m in SUMMARY_METRICS]
+    handles.append(Line2D([], [], color="black", marker="|", markersize=8, linewidth=1.0))
+    labels.append(f"{percent_text(confidence)} bootstrap CI")
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8.5, frameon=False, handlelength=2.2,
+               handleheight=1.2)
+
+
+def metrics_figure(table: pd.DataFrame, confidence: float) -> Figure:
+    """Grouped horizontal bars of the mean metrics per configuration, with bootstrap CIs.
+
+    `table`: one row per configuration, in display order (top to bottom), with columns
+    `configuration` (str), for every metric m in `SUMMARY_METRICS` (iou, precision, recall,
+    f1, pickable_rate) the mean `m` and the interval bounds `m_low`, `m_high` (floats in
+    [0, 1], NaN when undefined), and `missing` (bool, the configuration's results file
+    was missing; optional, False when absent). A metric column that is absent counts as
+    undefined. `confidence`: the intervals' level (0.95 for 95 %), for the legend.
+
+    A NaN metric draws no bar but the word "undefined" in its place (never a zero bar);
+    a missing configuration draws an empty group labelled "missing". NaN interval bounds
+    draw the bar without an error bar. Each bar carries `gid == METRIC_BAR_GID`.
+    """
+    if "configuration" not in table.columns:
+        raise ValueError("metrics table needs a 'configuration' column")
+    n_conf, group = len(table), 0.82
+    fig, ax = plt.subplots(figsize=(9.5, 1.4 + 0.95 * max(n_conf, 1)))
+    missing = (table["missing"].fillna(False).astype(bool).to_numpy() if "missing" in table.columns
+               else np.zeros(n_conf, dtype=bool))
+    if n_conf == 0:
+        ax.text(0.5, 0.5, "no configuration to show", ha="center", va="center", transform=ax.transAxes)
+    _draw_metric_bars(ax, table, missing, group)
     for i in np.nonzero(missing)[0]:
         ax.axhspan(i - group / 2, i + group / 2, facecolor="0.93", edgecolor="0.5", hatch="", linestyle=":", zorder=0)
         ax.text(0.5, i, "missing (no results file)", ha="center", va="center", fontsize=10, style="italic", color="0.2")
-
     ax.set_yticks(np.arange(n_conf))
     ax.set_yticklabels([str(c) for c in table["configuration"]])
     ax.set_ylim(max(n_conf, 1) - 0.5, -0.5)  # first configuration on top
@@ -165,15 +185,8 @@ def metrics_figure(table: pd.DataFrame) -> Figure:
     ax.set_ylabel("weight configuration")
     ax.grid(axis="x", color="0.85", linewidth=0.6)
     ax.set_axisbelow(True)
-    handles, labels = ax.get_legend_handles_labels()
-    if not handles:  # nothing defined at all: still explain the encoding
-        handles = [Patch(facecolor=METRIC_STYLE[m][0], hatch=METRIC_STYLE[m][1], edgecolor="black") for m in METRICS]
-        labels = [METRIC_LABELS[m] for m in METRICS]
-    handles.append(Line2D([], [], color="black", marker="|", markersize=8, linewidth=1.0))
-    labels.append("95 % bootstrap CI")
-    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8.5, frameon=False, handlelength=2.2,
-               handleheight=1.2)
-    ax.set_title("Mean metrics of the chosen mask per configuration (95 % bootstrap CIs)")
+    _metrics_legend(fig, ax, confidence)
+    ax.set_title(f"Mean metrics of the chosen mask per configuration ({percent_text(confidence)} bootstrap CIs)")
     fig.tight_layout(rect=(0, 0.4 / fig.get_figheight(), 1, 1))
     return fig
 
@@ -210,21 +223,21 @@ def _signed_area(pts: np.ndarray) -> float:
 def mask_path(mask: np.ndarray) -> MplPath | None:
     """A compound matplotlib path of a (H, W) bool mask's outlines (holes included), in pixels.
 
+    The outlines are `binpick.scoring.features.mask_outlines` (those of the shape score).
     Vertices are (x, y) pixel centres, the image convention of `imshow`. None for an empty mask.
     """
     m = np.ascontiguousarray(np.asarray(mask, dtype=bool), dtype=np.uint8)
     if not m.any():
         return None
-    contours, hierarchy = cv2.findContours(m, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
     vertices, codes = [], []
-    for c, (_, _, _, parent) in zip(contours, hierarchy[0]):
-        pts = c.reshape(-1, 2).astype(np.float64)
+    for points, depth in mask_outlines(m):
+        pts = points.astype(np.float64)
         if len(pts) == 1:  # a single pixel: draw a tiny square around it
             x, y = pts[0]
             pts = np.array([[x - 0.5, y - 0.5], [x + 0.5, y - 0.5], [x + 0.5, y + 0.5], [x - 0.5, y + 0.5]])
-        # Outer outlines one way round, holes (a parent in RETR_CCOMP) the other, so that the
+        # Outer outlines (and islands in holes) one way round, holes the other, so that the
         # renderer's non-zero winding rule leaves the holes empty (hatches included).
-        if (_signed_area(pts) > 0) != (parent < 0):
+        if (_signed_area(pts) > 0) != (depth % 2 == 1):
             pts = pts[::-1]
         vertices.append(np.vstack([pts, pts[:1]]))
         codes.append([MplPath.MOVETO] + [MplPath.LINETO] * (len(pts) - 1) + [MplPath.CLOSEPOLY])
@@ -238,6 +251,43 @@ def _overlay_legend_handles() -> tuple[list, list[str]]:
                 path_effects=[path_effects.Stroke(linewidth=2.2, foreground="black"), path_effects.Normal()])
     return [best, top, gt], ["best mask (filled, solid outline)", "topmost mask (hatched, dashed outline)",
                              "ground-truth objects (thin outline)"]
+
+
+def _panel_note(panel: OverlayPanel) -> str:
+    """What a panel lacks ("no candidate", "no best mask", ...), '' when it has both masks."""
+    if panel.best is None and panel.topmost is None:
+        return "no candidate"
+    return "\n".join(note for note, lacking in (("no best mask", panel.best is None),
+                                                 ("no topmost mask", panel.topmost is None)) if lacking)
+
+
+def _draw_overlay_panel(ax: plt.Axes, panel: OverlayPanel) -> None:
+    """One frame of the montage: dimmed RGB, ground-truth outlines, best mask, topmost mask, note, title."""
+    gt_effects = [path_effects.Stroke(linewidth=2.0, foreground="black"), path_effects.Normal()]
+    rgb = np.asarray(panel.rgb)
+    ax.imshow((rgb.astype(np.float32) * 0.5).astype(np.uint8), interpolation="nearest")
+    for gt in panel.ground_truth:
+        path = mask_path(gt)
+        if path is not None:
+            ax.add_artist(PathPatch(path, facecolor="none", edgecolor="white", linewidth=0.9, path_effects=gt_effects,
+                                    zorder=3))  # add_artist: the image sets the limits, no per-vertex update
+    if panel.best is not None and panel.best.any():
+        fill = np.zeros((*panel.best.shape, 4), dtype=np.float32)
+        fill[panel.best] = (*matplotlib.colors.to_rgb(BEST_COLOUR), 0.42)
+        ax.imshow(fill, interpolation="nearest", zorder=2)
+        ax.add_artist(PathPatch(mask_path(panel.best), facecolor="none", edgecolor=BEST_COLOUR, linewidth=2.8, zorder=4))
+    if panel.topmost is not None and panel.topmost.any():
+        ax.add_artist(PathPatch(mask_path(panel.topmost), facecolor="none", edgecolor=TOPMOST_COLOUR, hatch="///",
+                                linewidth=2.0, linestyle=(0, (4, 3)), zorder=5))
+    note = _panel_note(panel)
+    if note:
+        ax.text(0.5, 0.5, note, ha="center", va="center", transform=ax.transAxes, fontsize=12, color="black",
+                bbox=dict(boxstyle="round", facecolor="white", edgecolor="black", alpha=0.9), zorder=6)
+    ax.set_xlim(-0.5, rgb.shape[1] - 0.5)
+    ax.set_ylim(rgb.shape[0] - 0.5, -0.5)
+    same = panel.best is not None and panel.topmost is not None and np.array_equal(panel.best, panel.topmost)
+    ax.set_title(f"{panel.frame_id}{' (best = topmost)' if same else ''}\n"
+                 f"best IoU {_fmt(panel.best_iou)} | topmost IoU {_fmt(panel.topmost_iou)}", fontsize=9.5)
 
 
 def overlay_montage(panels: Sequence[OverlayPanel], title: str, ncols: int = 3) -> Figure:
@@ -255,7 +305,6 @@ def overlay_montage(panels: Sequence[OverlayPanel], title: str, ncols: int = 3) 
     aspect = panels[0].rgb.shape[0] / panels[0].rgb.shape[1] if n else 0.75
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.3 * ncols, nrows * (4.1 * aspect + 0.55) + 0.8), squeeze=False,
                              layout="constrained")
-    gt_effects = [path_effects.Stroke(linewidth=2.0, foreground="black"), path_effects.Normal()]
     for ax in axes.ravel():
         ax.set_xticks([])
         ax.set_yticks([])
@@ -265,40 +314,10 @@ def overlay_montage(panels: Sequence[OverlayPanel], title: str, ncols: int = 3) 
         axes[0, 0].set_axis_off()
         axes[0, 0].text(0.5, 0.5, "no frames to show", ha="center", va="center", transform=axes[0, 0].transAxes)
     for ax, panel in zip(axes.ravel(), panels):
-        rgb = np.asarray(panel.rgb)
-        ax.imshow((rgb.astype(np.float32) * 0.5).astype(np.uint8), interpolation="nearest")
-        for gt in panel.ground_truth:
-            path = mask_path(gt)
-            if path is not None:
-                ax.add_patch(PathPatch(path, facecolor="none", edgecolor="white", linewidth=0.9, path_effects=gt_effects, zorder=3))
-        same = panel.best is not None and panel.topmost is not None and np.array_equal(panel.best, panel.topmost)
-        if panel.best is not None and panel.best.any():
-            fill = np.zeros((*panel.best.shape, 4), dtype=np.float32)
-            fill[panel.best] = (*matplotlib.colors.to_rgb(BEST_COLOUR), 0.42)
-            ax.imshow(fill, interpolation="nearest", zorder=2)
-            ax.add_patch(PathPatch(mask_path(panel.best), facecolor="none", edgecolor=BEST_COLOUR, linewidth=2.8, zorder=4))
-        if panel.topmost is not None and panel.topmost.any():
-            ax.add_patch(PathPatch(mask_path(panel.topmost), facecolor="none", edgecolor=TOPMOST_COLOUR, hatch="///",
-                                   linewidth=2.0, linestyle=(0, (4, 3)), zorder=5))
-        notes = []
-        if panel.best is None and panel.topmost is None:
-            notes.append("no candidate")
-        else:
-            if panel.best is None:
-                notes.append("no best mask")
-            if panel.topmost is None:
-                notes.append("no topmost mask")
-        if notes:
-            ax.text(0.5, 0.5, "\n".join(notes), ha="center", va="center", transform=ax.transAxes, fontsize=12,
-                    color="black", bbox=dict(boxstyle="round", facecolor="white", edgecolor="black", alpha=0.9), zorder=6)
-        ax.set_xlim(-0.5, rgb.shape[1] - 0.5)
-        ax.set_ylim(rgb.shape[0] - 0.5, -0.5)
-        suffix = " (best = topmost)" if same else ""
-        ax.set_title(f"{panel.frame_id}{suffix}\nbest IoU {_fmt(panel.best_iou)} | topmost IoU {_fmt(panel.topmost_iou)}",
-                     fontsize=9.5)
+        _draw_overlay_panel(ax, panel)
     handles, labels = _overlay_legend_handles()
     # One legend row across a wide grid; stacked entries when the grid is one or two frames wide.
-    fig.legend(handles, labels, loc="outside lower center", ncol=3 if min(ncols, len(panels)) >= 3 else 1,
+    fig.legend(handles, labels, loc="outside lower center", ncol=3 if min(ncols, n) >= 3 else 1,
                fontsize=9, frameon=False, handlelength=2.6, handleheight=1.3)
     fig.suptitle(title)
     return fig
@@ -309,14 +328,51 @@ def overlay_montage(panels: Sequence[OverlayPanel], title: str, ncols: int = 3) 
 # --------------------------------------------------------------------------------------
 
 
-def ranked_candidates_figure(ranked: pd.DataFrame, configuration: str, frame_id: str) -> Figure:
+def _draw_term_segments(ax: plt.Axes, values: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, list, list[str],
+                                                                                list[str]]:
+    """Stacked segments of each term's (n,) weighted values at y = 0..n-1, positive ones to the
+    right of zero, negative ones to the left. Returns the right and left ends of each bar, the
+    legend's handles and labels, and the terms left out because they are zero everywhere."""
+    n = len(values["depth"])
+    pos, neg = np.zeros(n), np.zeros(n)
+    handles, labels, zero = [], [], []
+    for term in WEIGHT_NAMES:
+        v = values[term]
+        if not np.any(np.abs(v) > 1e-12):
+            zero.append(term)
+            continue
+        colour, hatch = TERM_STYLE[term]
+        left = np.where(v >= 0, pos, neg + v)
+        bars = ax.barh(np.arange(n), np.abs(v), left=left, height=0.62, color=colour, hatch=hatch, edgecolor="black",
+                       linewidth=0.6)
+        for bar, value in zip(bars, v):
+            bar.set_gid(TERM_BAR_GID)
+            if value == 0:  # a zero-width bar would still draw its edge as a line
+                bar.set_visible(False)
+        handles.append(Patch(facecolor=colour, hatch=hatch, edgecolor="black", linewidth=0.6))
+        labels.append(TERM_LABELS[term])
+        pos, neg = pos + np.clip(v, 0, None), neg + np.clip(v, None, 0)
+    return pos, neg, handles, labels, zero
+
+
+def _note_figure(note: str, title: str) -> Figure:
+    """An empty ranked-candidates figure that says why it is empty."""
+    fig, ax = plt.subplots(figsize=(11.5, 3.6))
+    ax.text(0.5, 0.5, note, ha="center", va="center", transform=ax.transAxes, fontsize=12)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def ranked_candidates_figure(ranked: pd.DataFrame, configuration: str, frame_id: str | None) -> Figure:
     """Why the top-k candidates of one frame rank as they do: stacked bars of weighted terms.
 
-    `ranked`: one row per candidate with columns `rank` (1 = best), `mask_id`, the weighted
-    terms `<term>_weighted` for every term in `TERMS` (dimensionless penalties, weight *
-    term; a missing column counts as zero), `score` (their sum) and `iou`, `precision`,
-    `recall`, `f1` of the candidate against its matched ground-truth instance (NaN when the
-    frame has no ground truth).
+    `ranked`: the table of `binpick.scoring.scorer.ranked_candidates`, one row per candidate
+    with `rank` (1 = best), `mask_id`, the weighted terms `<term>_weighted` for every term of
+    `WEIGHT_NAMES` (dimensionless penalties, weight * term), `score` (their sum) and `iou`
+    (NaN when the frame has no ground truth). `frame_id` None: the dataset has no frame.
 
     One horizontal bar per candidate, rank 1 on top, labelled "#rank mask id, IoU x.xx".
     The depth term (30 * ~1 m) dwarfs the others, so its segment is drawn relative to the
@@ -325,55 +381,24 @@ def ranked_candidates_figure(ranked: pd.DataFrame, configuration: str, frame_id:
     end. Terms that are zero for every shown candidate are left out of the legend and named
     in a note. Each segment carries `gid == TERM_BAR_GID`.
     """
-    ranked = ranked.sort_values("rank", kind="stable").reset_index(drop=True) if "rank" in ranked.columns else ranked.reset_index(drop=True)
+    ranked = ranked.sort_values("rank", kind="stable").reset_index(drop=True)
     n = len(ranked)
-    fig, ax = plt.subplots(figsize=(11.5, 2.1 + 0.5 * max(n, 3)))
+    if frame_id is None:
+        return _note_figure("no frame in this dataset", f"Top candidates, configuration {configuration}")
     title = f"Top-{n} candidates of {frame_id}, configuration {configuration}"
     if n == 0:
-        ax.text(0.5, 0.5, "no candidate in this frame", ha="center", va="center", transform=ax.transAxes, fontsize=12)
-        ax.set_xticks([])
-        ax.set_yticks([])
-        ax.set_title(title)
-        fig.tight_layout()
-        return fig
-
-    def column(name: str) -> np.ndarray:
-        if name not in ranked.columns:
-            return np.zeros(n)
-        return np.nan_to_num(pd.to_numeric(ranked[name], errors="coerce").to_numpy(dtype=np.float64))
-
-    values = {t: column(f"{t}_weighted") for t in TERMS}
+        return _note_figure("no candidate in this frame", title)
+    fig, ax = plt.subplots(figsize=(11.5, 2.1 + 0.5 * max(n, 3)))
+    values = {t: ranked[f"{t}_weighted"].to_numpy(dtype=np.float64) for t in WEIGHT_NAMES}
     depth_min = float(values["depth"].min())
     values["depth"] = values["depth"] - depth_min
-    y = np.arange(n)
-    pos = np.zeros(n)
-    neg = np.zeros(n)
-    handles, labels, zero = [], [], []
-    for term in TERMS:
-        v = values[term]
-        if not np.any(np.abs(v) > 1e-12):
-            zero.append(term)
-            continue
-        colour, hatch = TERM_STYLE[term]
-        left = np.where(v >= 0, pos, neg + v)
-        bars = ax.barh(y, np.abs(v), left=left, height=0.62, color=colour, hatch=hatch, edgecolor="black", linewidth=0.6)
-        for bar, value in zip(bars, v):
-            bar.set_gid(TERM_BAR_GID)
-            if value == 0:  # a zero-width bar would still draw its edge as a line
-                bar.set_visible(False)
-        handles.append(Patch(facecolor=colour, hatch=hatch, edgecolor="black", linewidth=0.6))
-        labels.append(TERM_LABELS[term])
-        pos = pos + np.clip(v, 0, None)
-        neg = neg + np.clip(v, None, 0)
-    score = column("score") if "score" in ranked.columns else pos + neg + depth_min
+    pos, neg, handles, labels, zero = _draw_term_segments(ax, values)
     span = max(float(pos.max()), 1e-9)
-    for k in range(n):
-        ax.text(pos[k] + 0.01 * span, y[k], f"score {score[k]:.2f}", va="center", ha="left", fontsize=8)
-    iou = pd.to_numeric(ranked["iou"], errors="coerce") if "iou" in ranked.columns else pd.Series(np.nan, index=ranked.index)
-    ranks = ranked["rank"] if "rank" in ranked.columns else pd.Series(np.arange(1, n + 1))
-    masks = ranked["mask_id"] if "mask_id" in ranked.columns else pd.Series(["?"] * n)
-    ax.set_yticks(y)
-    ax.set_yticklabels([f"#{int(r)} mask {m}, IoU {_fmt(i)}" for r, m, i in zip(ranks, masks, iou)])
+    for k, score in enumerate(ranked["score"]):
+        ax.text(pos[k] + 0.01 * span, k, f"score {score:.2f}", va="center", ha="left", fontsize=8)
+    ax.set_yticks(np.arange(n))
+    ax.set_yticklabels([f"#{int(r)} mask {m}, IoU {_fmt(i)}" for r, m, i in zip(ranked["rank"], ranked["mask_id"],
+                                                                                 ranked["iou"])])
     ax.set_ylim(n - 0.5, -0.5)
     ax.set_xlim(min(float(neg.min()) * 1.05, 0), span * 1.15)
     ax.axvline(0, color="black", linewidth=0.8)

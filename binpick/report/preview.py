@@ -8,6 +8,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from binpick.core.evaluation import PICKABLE_VISIBLE_FRACTION
 from binpick.core.frame import Frame
 
 
@@ -46,8 +47,12 @@ def preview_figure(frames: list[Frame], title: str) -> plt.Figure:
 
 
 def dataset_summary(frames: Iterable[Frame]) -> dict:
-    """Counts over a dataset: frames, image size, missing depth, instances and visible fractions."""
-    sizes, missing, n_instances, visible = set(), [], [], []
+    """Counts over a dataset: frames, image size, missing depth, instances and visible fractions.
+
+    `instances_visible_at_least_95_percent` counts the instances of known visible fraction
+    at least PICKABLE_VISIBLE_FRACTION visible (None when no instance's fraction is known).
+    """
+    sizes, missing, n_instances, visible = set(), [], [], []  # visible: the known visible fractions
     n_frames = n_with_gt = 0
     for frame in frames:
         n_frames += 1
@@ -65,6 +70,7 @@ def dataset_summary(frames: Iterable[Frame]) -> dict:
         "instances_per_frame_mean": float(np.mean(n_instances)) if n_instances else None,
         "instances_per_frame_min": int(min(n_instances)) if n_instances else None,
         "instances_per_frame_max": int(max(n_instances)) if n_instances else None,
-        "instances_visible_at_least_95_percent": int(np.sum(np.array(visible) >= 0.95)) if visible else None,
+        "instances_visible_at_least_95_percent":
+            int(np.sum(np.array(visible) >= PICKABLE_VISIBLE_FRACTION)) if visible else None,
         "instances_total": int(np.sum(n_instances)) if n_instances else 0,
     }

@@ -4,7 +4,12 @@ Table 1 (proposal quality), with 95 % bootstrap confidence intervals over frames
 The thesis reported point averages of 30 frames; differences of 0.02 between its rows may
 be noise. Each interval here is the 2.5-97.5 percentile of the mean over `n_resamples`
 resamples of the evaluated frames (with replacement, seeded). With no evaluated frame a
-mean and its interval are undefined (NaN, printed as "undefined"), never zero.
+mean and its interval are undefined (NaN, printed as "undefined"), never zero; so is the
+pickable rate without a frame of known visibility.
+
+Table 11's columns: `configuration`, per metric of `SUMMARY_METRICS` the mean and its
+`_low`, `_high` bounds, the counts `TABLE11_COUNTS` of the metrics JSON, and `missing`.
+Table 1's metrics are `METRICS`.
 """
 
 import json
@@ -14,15 +19,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from binpick.core.evaluation import PICKABLE_MIN_IOU, PICKABLE_VISIBLE_FRACTION
 from binpick.data.datasets import spread_frame_ids
-from binpick.report.figures import OverlayPanel
 from binpick.proposals.cache import cache_path, frame_content_hash, load_cached
 from binpick.proposals.records import decode_mask
+from binpick.report.figures import BORDER_TOUCH_PX, OverlayPanel, percent_text
+from binpick.scoring.scorer import METRICS, SUMMARY_METRICS
 
-TABLE11_METRICS = ("iou", "precision", "recall", "f1", "pickable_rate")
-TABLE1_METRICS = ("iou", "precision", "recall", "f1")
+TABLE11_COUNTS = ("frames_evaluated", "frames_pickability_unknown", "frames_no_candidate")  # from the metrics JSON
 TOPMOST = "topmost mask"
-CONFIDENCE = 0.95
+CONFIDENCE = 0.95  # of the bootstrap intervals
 
 
 def bootstrap_mean(values: np.ndarray, n_resamples: int, seed: int) -> tuple[float, float, float]:
@@ -67,14 +73,16 @@ def read_configuration(folder: Path, name: str) -> ConfigurationResult:
 
 
 def _row(configuration: str, per_frame: pd.DataFrame, who: str, metrics: dict, n_resamples: int, seed: int) -> dict:
-    evaluated = per_frame[per_frame["has_ground_truth"] & per_frame[f"{who}_iou"].notna()] if len(per_frame) else per_frame
+    """Table 11's row of one choice (`who`: "best" or "topmost") from the score stage's per-frame
+    table (`binpick.scoring.scorer.per_frame_table`; a metric is NaN where a frame does not
+    define it, and is left out of its mean) and metrics JSON (the counts)."""
     row: dict = {"configuration": configuration, "missing": False}
-    for m in TABLE11_METRICS:
+    for m in SUMMARY_METRICS:
         column = f"{who}_pickable" if m == "pickable_rate" else f"{who}_{m}"
-        values = evaluated[column].to_numpy() if column in evaluated else np.array([])
+        values = per_frame[column].to_numpy(dtype=np.float64)
         row[m], row[f"{m}_low"], row[f"{m}_high"] = bootstrap_mean(values, n_resamples, seed)
-    row["frames_evaluated"] = int(metrics["frames_evaluated"])
-    row["frames_no_candidate"] = int(metrics["frames_no_candidate"])
+    for count in TABLE11_COUNTS:
+        row[count] = int(metrics[count])
     return row
 
 
@@ -92,8 +100,8 @@ def table11(results: list[ConfigurationResult], n_resamples: int, seed: int) -> 
         rows.append(_row(TOPMOST, present[0].per_frame, "topmost", present[0].metrics, n_resamples, seed))
     else:
         rows.append({"configuration": TOPMOST, "missing": True})
-    columns = ["configuration"] + [f"{m}{s}" for m in TABLE11_METRICS for s in ("", "_low", "_high")] + [
-        "frames_evaluated", "frames_no_candidate", "missing"]
+    columns = ["configuration", *(f"{m}{s}" for m in SUMMARY_METRICS for s in ("", "_low", "_high")),
+               *TABLE11_COUNTS, "missing"]
     return pd.DataFrame(rows).reindex(columns=columns)
 
 
@@ -105,7 +113,7 @@ def table1(instances: pd.DataFrame, min_visible: float, n_resamples: int, seed: 
                           (f"instances >= {min_visible:.0%} visible",
                            instances[instances["visible_fraction"].isna() | (instances["visible_fraction"] >= min_visible)])):
         row: dict = {"instances": label, "count": len(subset)}
-        for m in TABLE1_METRICS:
+        for m in METRICS:
             row[m], row[f"{m}_low"], row[f"{m}_high"] = _frame_bootstrap(subset, m, n_resamples, seed)
         rows.append(row)
     return pd.DataFrame(rows)
@@ -171,7 +179,8 @@ def overlay_panels(dataset, results: dict[str, "ConfigurationResult"], configura
 
 
 FIGURES = (
-    ("metrics.png", "Mean IoU, precision, recall, F1 and pickable rate per configuration, 95 % bootstrap intervals over frames."),
+    ("metrics.png", "Mean IoU, precision, recall, F1 and pickable rate per configuration, {confidence} bootstrap "
+                    "intervals over frames."),
     ("overlays.png", "Best mask of {overlay} against the topmost mask, ground-truth objects outlined (thesis figures 18-21)."),
     ("ranked_candidates.png", "The top candidates of one frame under {ranked}, each term's weighted contribution (thesis figures 14-15)."),
     ("border_distance.png", "Distance of the chosen best masks to the image border per configuration (thesis figure 16)."),
@@ -187,21 +196,25 @@ def report_page(dataset: str, backend: str, out: Path, missing: list[str], borde
         lines += [f"**Missing results** for configuration(s) {', '.join(f'`{m}`' for m in missing)}: "
                   "their rows are marked `missing`; run their score stages.", ""]
     lines += ["## Table 11: best mask per weight configuration, and the topmost mask", "",
-              "Means over the evaluated frames with 95 % bootstrap intervals over frames "
-              "(`undefined` where no frame could be evaluated). `pickable_rate`: share of frames whose "
-              "chosen mask is an object at least 95 % visible (IoU >= 0.5 with it).", "",
+              f"Means over the evaluated frames with {percent_text(CONFIDENCE)} bootstrap intervals over frames "
+              "(`undefined` where no frame could be evaluated). `pickable_rate`: share of frames whose chosen mask "
+              f"is an object at least {percent_text(PICKABLE_VISIBLE_FRACTION)} visible (IoU >= {PICKABLE_MIN_IOU:g} "
+              "with it); frames whose ground truth gives no visible fractions are left out of it and counted in "
+              "`frames_pickability_unknown`.", "",
               (out / "table11.md").read_text(), "",
               "## Table 1: proposal quality", "",
               "Per ground-truth object, the best IoU any proposal reaches (and that proposal's precision, "
               "recall, F1), averaged over objects; intervals from resampling frames.", "",
               (out / "table1.md").read_text(), "",
               "## Distance of the chosen mask to the image border", "",
-              "Frames whose chosen best mask lies within 5 px of the image border, and the median distance:", "",
+              f"Frames whose chosen best mask lies within {BORDER_TOUCH_PX:g} px of the image border, and the median "
+              "distance:", "",
               border.to_markdown(index=False, floatfmt=".3f") if len(border) else "(no results)", "",
               "## Figures", ""]
+    captions = {"overlay": f"`{overlay}`", "ranked": f"`{ranked}`", "confidence": percent_text(CONFIDENCE)}
     for name, caption in FIGURES:
         if (out / "figures" / name).is_file():
-            lines += [caption.format(overlay=f"`{overlay}`", ranked=f"`{ranked}`"), "", f"![{name}](figures/{name})", ""]
+            lines += [caption.format(**captions), "", f"![{name}](figures/{name})", ""]
     lines += ["Tables as CSV and LaTeX: `table11.csv`, `table11.tex`, `table1.csv`, `table1.tex`; "
               "per frame and configuration: `per_frame.csv`.", ""]
     return "\n".join(lines)

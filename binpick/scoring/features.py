@@ -31,7 +31,6 @@ without rows), the proposer and its hash, and `gt_mean_area_fraction` (None with
 import json
 import logging
 import math
-import os
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
@@ -46,6 +45,7 @@ from tqdm import tqdm
 from binpick.core.depth import inpaint_missing_depth
 from binpick.core.errors import DatasetError
 from binpick.core.evaluation import instance_rles, pair_metrics
+from binpick.core.files import write_atomically
 from binpick.core.frame import Frame, Instance
 from binpick.proposals.cache import config_hash, load_frame_proposals
 from binpick.proposals.records import MaskRecord
@@ -107,10 +107,29 @@ def area_score_gt_relative(area_norm: np.ndarray, gt_mean_area_fraction: float) 
     return np.abs(a - gt_mean_area_fraction) / gt_mean_area_fraction
 
 
+def mask_outlines(mask_u8: np.ndarray) -> list[tuple[np.ndarray, int]]:
+    """Every outline of a C-contiguous (h, w) uint8 mask (non-zero = inside), as (points, depth).
+
+    `points` (n, 2) int32: the (x, y) pixel centres of the outline's boundary pixels, in order
+    (`cv2.findContours`, every pixel kept); `depth` its nesting: 0 an outer outline, 1 a
+    hole in it, 2 an island inside that hole, and so on. The one outline definition of
+    the project: the shape score's perimeter and the report's overlay figures use it.
+    """
+    contours, hierarchy = cv2.findContours(mask_u8, cv2.RETR_TREE, cv2.CHAIN_APPROX_NONE)
+    parents = hierarchy[0][:, 3] if contours else np.zeros(0, dtype=np.int64)
+    outlines = []
+    for contour, parent in zip(contours, parents):
+        depth = 0
+        while parent >= 0:
+            depth, parent = depth + 1, parents[parent]
+        outlines.append((contour.reshape(-1, 2), depth))
+    return outlines
+
+
 def contour_perimeter_px(mask_u8: np.ndarray) -> float:
-    """Sum of `cv2.arcLength(c, True)` over the external contours of a C-contiguous (h, w) uint8 mask, pixels."""
-    contours, _ = cv2.findContours(mask_u8, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    return float(sum(cv2.arcLength(c, True) for c in contours))
+    """Sum of `cv2.arcLength(c, True)` over the outer outlines (`mask_outlines`, depth 0) of a
+    C-contiguous (h, w) uint8 mask, pixels; holes and islands in them are left out."""
+    return float(sum(cv2.arcLength(points, True) for points, depth in mask_outlines(mask_u8) if depth == 0))
 
 
 def compactness(area_px: np.ndarray, perimeter_px: np.ndarray) -> np.ndarray:
@@ -248,13 +267,18 @@ def gt_mean_area_fraction(frames: Iterable[Frame]) -> float:
 def frame_entry(frame: Frame, proposals: int, zero_area_skipped: int) -> dict:
     """A frame's entry in the metadata's `frames` (`proposals` counts every cached record).
 
-    Instances of unknown visible fraction count as whole (`instances_visible_95`), as in
-    the proposal-quality summary; a frame without ground truth has 0 instances.
+    `instances_visible_95`: instances at least PICKABLE_VISIBLE_FRACTION visible; None
+    (undefined) when an instance's visible fraction is unknown, never assumed. Those are
+    counted in `instances_visibility_unknown` (the scorer leaves such a frame out of the
+    pickable rate). A frame without ground truth has 0 instances.
     """
     instances = frame.instances or ()
-    whole = [i for i in instances if i.visible_fraction is None or i.visible_fraction >= PICKABLE_VISIBLE_FRACTION]
+    known = [i.visible_fraction for i in instances if i.visible_fraction is not None]
+    unknown = len(instances) - len(known)
+    whole = sum(v >= PICKABLE_VISIBLE_FRACTION for v in known)
     return {"frame_id": frame.frame_id, "has_ground_truth": frame.has_ground_truth, "proposals": proposals,
-            "zero_area_skipped": zero_area_skipped, "instances": len(instances), "instances_visible_95": len(whole)}
+            "zero_area_skipped": zero_area_skipped, "instances": len(instances),
+            "instances_visible_95": None if unknown else int(whole), "instances_visibility_unknown": unknown}
 
 
 def features_table(frame_ids: list[str], load_frame: Callable[[str], Frame], proposer_key: dict,
@@ -291,14 +315,13 @@ def features_table(frame_ids: list[str], load_frame: Callable[[str], Frame], pro
 
 
 def write_features(path: Path, table: pd.DataFrame, metadata: dict) -> None:
-    """Write the table as Parquet with `metadata` as JSON under the schema key `b"binpick"`, atomically."""
-    path = Path(path)
+    """Write the table as Parquet with `metadata` as JSON under the schema key `b"binpick"`,
+    atomically (`write_atomically`: raises OSError naming `path` when the write fails)."""
     arrow = pa.Table.from_pandas(table, preserve_index=False)
     arrow = arrow.replace_schema_metadata({**(arrow.schema.metadata or {}), METADATA_KEY: json.dumps(metadata).encode()})
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    pq.write_table(arrow, temporary)
-    os.replace(temporary, path)
+    parquet = pa.BufferOutputStream()
+    pq.write_table(arrow, parquet)
+    write_atomically(Path(path), parquet.getvalue().to_pybytes())
 
 
 def read_features(path: Path) -> tuple[pd.DataFrame, dict]:

@@ -9,9 +9,15 @@ Candidates are the rows of the features table that pass the confidence filter an
 depth (a mask with no depth even after inpainting is not a candidate: neither score
 nor topmost can rank it). Everything is vectorised over candidates and over many weight
 vectors at once, so that sweeping thousands of weight settings is cheap.
+
+A frame is *evaluated* when it has ground truth and at least one candidate. With no
+evaluated frame (no frame at all, or no candidate anywhere: depth all missing, a filter
+that keeps nothing) every mean is undefined, None in the metrics JSON, never 0. The
+pickable rate is undefined for a frame whose ground truth lacks visible fractions (a
+capture's masks say nothing about occlusion): such frames are counted
+(`frames_pickability_unknown`) and left out of the rate, never counted as not pickable.
 """
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,17 +32,15 @@ TERM_COLUMNS = {
     "border": "border_penalty", "sam_iou": "sam_iou_score", "sam_stability": "sam_stability_score",
 }
 AREA_COLUMNS = {"range": "area_score_range", "upper_limit": "area_score_upper_limit",
-                "gt_relative": "area_score_gt_relative"}
-METRICS = ("iou", "precision", "recall", "f1")
+                "gt_relative": "area_score_gt_relative"}  # one per mode of binpick.core.config.AREA_MODES
+METRICS = ("iou", "precision", "recall", "f1")  # of a mask against its matched ground-truth instance
+SUMMARY_METRICS = (*METRICS, "pickable_rate")  # the means of a choice (best or topmost) in the metrics JSON
+CHOICES = ("best", "topmost")
 
 
 def weight_vector(weights: WeightsConfig) -> np.ndarray:
-    """(7,) weights in WEIGHT_NAMES order; NaN, infinite or negative weights are refused."""
-    values = np.array([float(getattr(weights, name)) for name in WEIGHT_NAMES])
-    bad = [f"weights.{n}={v}" for n, v in zip(WEIGHT_NAMES, values) if not math.isfinite(v) or v < 0]
-    if bad:
-        raise ValueError(f"weights must be finite and >= 0: {', '.join(bad)}")
-    return values
+    """(7,) weights in WEIGHT_NAMES order (the schema has checked them: finite, >= 0)."""
+    return np.array([float(getattr(weights, name)) for name in WEIGHT_NAMES])
 
 
 @dataclass(frozen=True)
@@ -48,6 +52,7 @@ class Candidates:
 
     frame_ids: list[str]  # (F,)
     has_ground_truth: np.ndarray  # (F,) bool
+    visibility_known: np.ndarray  # (F,) bool: ground truth whose every instance has a visible fraction
     terms: np.ndarray  # (N, 7) float64, columns in WEIGHT_NAMES order
     frame_index: np.ndarray  # (N,) index into frame_ids
     mask_id: np.ndarray  # (N,) the mask's index in its frame's proposal list
@@ -63,38 +68,60 @@ class Candidates:
         with_candidate = set(self.candidate_frames.tolist())
         return [f for i, f in enumerate(self.frame_ids) if i not in with_candidate]
 
+    @property
+    def evaluated(self) -> np.ndarray:
+        """(F',) bool: which frames with candidates have ground truth (the evaluated frames)."""
+        return self.has_ground_truth[self.candidate_frames]
 
-def candidates(table: pd.DataFrame, frames: list[dict], filter_cfg: FilterConfig, area: AreaConfig) -> Candidates:
-    """Candidates from a features table and its frame list (`metadata["frames"]` of the table)."""
-    if area.mode not in AREA_COLUMNS:
-        raise ValueError(f"area.mode must be one of {list(AREA_COLUMNS)}, got {area.mode!r}")
+
+def candidate_rows(table: pd.DataFrame, frame_ids: list[str], filter_cfg: FilterConfig) -> pd.DataFrame:
+    """The rows of the features table that are candidates, in frame order then mask order, with
+    `_frame` the index of their frame in `frame_ids`."""
     keep = table["depth_score"].notna()
     if filter_cfg.predicted_iou_above is not None:
         keep &= table["predicted_iou"] > filter_cfg.predicted_iou_above
     if filter_cfg.stability_score_above is not None:
         keep &= table["stability_score"] > filter_cfg.stability_score_above
-    frame_ids = [f["frame_id"] for f in frames]
+    unknown = sorted(set(table["frame_id"]) - set(frame_ids))
+    if unknown:
+        raise ValueError(f"features table has rows of frames its metadata does not list: {unknown[:5]}")
     position = {f: i for i, f in enumerate(frame_ids)}
-    rows = table[keep].assign(_frame=lambda t: t["frame_id"].map(position))
-    rows = rows.sort_values(["_frame", "mask_id"], kind="stable")
+    rows = table[keep].assign(_frame=lambda t: t["frame_id"].map(position).astype(np.int64))
+    return rows.sort_values(["_frame", "mask_id"], kind="stable")
+
+
+def term_matrix(rows: pd.DataFrame, area: AreaConfig) -> np.ndarray:
+    """(N, 7) the candidates' terms in WEIGHT_NAMES order, the area term of `area.mode`; NaN is refused."""
     columns = [AREA_COLUMNS[area.mode] if c is None else c for c in TERM_COLUMNS.values()]
-    terms = rows[columns].to_numpy(dtype=np.float64)
-    if len(rows) and np.isnan(terms).any():
+    terms = rows[columns].to_numpy(dtype=np.float64).reshape(len(rows), len(columns))
+    if np.isnan(terms).any():
         bad = sorted({columns[j] for j in np.nonzero(np.isnan(terms).any(axis=0))[0]})
-        hint = " (area.mode=gt_relative needs a dataset with ground truth)" if AREA_COLUMNS["gt_relative"] in bad else ""
+        needs_gt = AREA_COLUMNS["gt_relative"] in bad
+        hint = " (area.mode=gt_relative needs a dataset with ground truth)" if needs_gt else ""
         raise ValueError(f"features table has NaN in {bad} for candidates{hint}")
-    frame_index = rows["_frame"].to_numpy()
+    return terms
+
+
+def candidates(table: pd.DataFrame, frames: list[dict], filter_cfg: FilterConfig, area: AreaConfig) -> Candidates:
+    """Candidates from a features table and its frame list (`metadata["frames"]` of the table,
+    entries of `binpick.scoring.features.frame_entry`). Any of them may be empty."""
+    frame_ids = [f["frame_id"] for f in frames]
+    rows = candidate_rows(table, frame_ids, filter_cfg)
+    frame_index = rows["_frame"].to_numpy(dtype=np.int64)
     candidate_frames, starts = np.unique(frame_index, return_index=True)
+    has_ground_truth = np.array([bool(f["has_ground_truth"]) for f in frames], dtype=bool)
     return Candidates(
         frame_ids=frame_ids,
-        has_ground_truth=np.array([bool(f["has_ground_truth"]) for f in frames]),
-        terms=terms,
+        has_ground_truth=has_ground_truth,
+        visibility_known=has_ground_truth & np.array([f["instances_visibility_unknown"] == 0 for f in frames],
+                                                     dtype=bool),
+        terms=term_matrix(rows, area),
         frame_index=frame_index,
-        mask_id=rows["mask_id"].to_numpy(),
+        mask_id=rows["mask_id"].to_numpy(dtype=np.int64),
         starts=starts,
         candidate_frames=candidate_frames,
         metrics={m: rows[m].to_numpy(dtype=np.float64) for m in METRICS},
-        gt_instance_id=rows["gt_instance_id"].to_numpy(),
+        gt_instance_id=rows["gt_instance_id"].to_numpy(dtype=np.int64),
         gt_visible_fraction=rows["gt_visible_fraction"].to_numpy(dtype=np.float64),
         edge_dist_px=rows["edge_dist_px"].to_numpy(dtype=np.float64),
     )
@@ -135,68 +162,88 @@ def pickable(c: Candidates, rows: np.ndarray) -> np.ndarray:
 
     Free: the matched instance is at least PICKABLE_VISIBLE_FRACTION visible (nothing lies
     on it) and the mask is that object (IoU >= PICKABLE_MIN_IOU). A mask matching no
-    instance (floor, wall) is not pickable. NaN where the matched instance's visible
-    fraction is unknown (data without visible fractions).
+    instance (floor, wall) is not pickable. NaN (undefined) where it cannot be told: the
+    frame has no ground truth, or its ground truth has an instance of unknown visible
+    fraction (data without visible fractions), whichever mask was chosen.
     """
     visible = c.gt_visible_fraction[rows]
     matched = c.gt_instance_id[rows] >= 0
     ok = matched & (visible >= PICKABLE_VISIBLE_FRACTION) & (c.metrics["iou"][rows] >= PICKABLE_MIN_IOU)
-    return np.where(matched & np.isnan(visible), np.nan, ok.astype(float))
+    unknown = ~c.visibility_known[c.frame_index[rows]] | (matched & np.isnan(visible))
+    return np.where(unknown, np.nan, ok.astype(float))
+
+
+def mean_or_none(values: np.ndarray) -> float | None:
+    """Mean of the defined (non-NaN) values of a 1-D array; None when there is none."""
+    defined = values[~np.isnan(values)]
+    return float(defined.mean()) if defined.size else None
 
 
 def mean_metrics(c: Candidates, rows: np.ndarray) -> dict:
-    """Means over evaluated frames (with ground truth and a candidate) of the chosen rows' metrics."""
-    evaluated = c.has_ground_truth[c.candidate_frames]
-    chosen = rows[evaluated]
-    result = {m: (float(c.metrics[m][chosen].mean()) if len(chosen) else None) for m in METRICS}
-    rate = pickable(c, chosen)
-    result["pickable_rate"] = float(np.nanmean(rate)) if len(chosen) and not np.isnan(rate).all() else None
+    """SUMMARY_METRICS -> mean over the evaluated frames of the chosen rows (`rows` (F',), one per
+    frame with candidates); None where no frame defines the metric."""
+    chosen = rows[c.evaluated]
+    result = {m: mean_or_none(c.metrics[m][chosen]) for m in METRICS}
+    result["pickable_rate"] = mean_or_none(pickable(c, chosen))
     return result
 
 
 def many_weights_f1(c: Candidates, weights: np.ndarray, chunk: int = 2048) -> np.ndarray:
-    """Mean best-mask F1 over evaluated frames for each of K weight vectors (K, 7) -> (K,)."""
-    evaluated = c.has_ground_truth[c.candidate_frames]
+    """Mean best-mask F1 over evaluated frames for each of K weight vectors (K, 7) -> (K,), NaN without one.
+
+    Used by benchmarks/scorer_speed.py, the documented measure of the scorer's speed."""
     f1 = c.metrics["f1"]
     out = np.empty(len(weights))
     for start in range(0, len(weights), chunk):
-        rows = best_rows(c, weights[start:start + chunk])[evaluated]
+        rows = best_rows(c, weights[start:start + chunk])[c.evaluated]
         out[start:start + chunk] = f1[rows].mean(axis=0) if len(rows) else np.nan
     return out
 
 
+def per_frame_columns() -> list[str]:
+    """The columns of `per_frame_table`, in order."""
+    terms = [f"best_{name}_{kind}" for name in WEIGHT_NAMES for kind in ("term", "weighted")]
+    evaluation = [f"{who}_{m}" for who in CHOICES for m in (*METRICS, "pickable")]
+    return ["frame_id", "has_ground_truth", "candidates", "best_mask_id", "topmost_mask_id", *terms,
+            "best_score", "best_edge_dist_px", *evaluation]
+
+
 def per_frame_table(c: Candidates, weights: np.ndarray) -> pd.DataFrame:
-    """One row per frame: chosen mask ids, every weighted term and the total of the best mask, metrics of both.
+    """One row per frame (F rows, dataset order, columns `per_frame_columns()`): chosen mask ids,
+    every term and weighted term (dimensionless) and the total score of the best mask, its
+    distance to the image border (pixels), and the metrics of both choices.
 
-    Frames without candidates have empty choices; frames without ground truth have no metrics.
+    Frames without candidates have empty choices (NaN, mask ids <NA>); frames without ground
+    truth have no metrics; pickable is NaN where it is undefined (see `pickable`).
     """
-    best, top = best_rows(c, weights), topmost_rows(c)
-    records = []
-    for i, frame_id in enumerate(c.frame_ids):
-        row: dict = {"frame_id": frame_id, "has_ground_truth": bool(c.has_ground_truth[i]),
-                     "candidates": int((c.frame_index == i).sum())}
-        where = np.nonzero(c.candidate_frames == i)[0]
-        if len(where):
-            b, t = best[where[0]], top[where[0]]
-            row["best_mask_id"], row["topmost_mask_id"] = int(c.mask_id[b]), int(c.mask_id[t])
-            for name, value, w in zip(WEIGHT_NAMES, c.terms[b], weights):
-                row[f"best_{name}_term"] = float(value)
-                row[f"best_{name}_weighted"] = float(w * value)
-            row["best_score"] = float(c.terms[b] @ weights)
-            row["best_edge_dist_px"] = float(c.edge_dist_px[b])
-            for who, r in (("best", b), ("topmost", t)):
-                for m in METRICS:
-                    row[f"{who}_{m}"] = float(c.metrics[m][r]) if c.has_ground_truth[i] else np.nan
-                row[f"{who}_pickable"] = float(pickable(c, np.array([r]))[0]) if c.has_ground_truth[i] else np.nan
-        records.append(row)
-    return pd.DataFrame(records)
+    table = pd.DataFrame({"frame_id": pd.Series(c.frame_ids, dtype=object), "has_ground_truth": c.has_ground_truth,
+                          "candidates": np.bincount(c.frame_index, minlength=len(c.frame_ids))})
+    table = table.reindex(columns=per_frame_columns()).astype({"best_mask_id": "Int64", "topmost_mask_id": "Int64"})
+    at = c.candidate_frames
+    chosen = {"best": best_rows(c, weights), "topmost": topmost_rows(c)}
+    for who, rows in chosen.items():
+        table.loc[at, f"{who}_mask_id"] = c.mask_id[rows]
+        for m in METRICS:
+            table.loc[at, f"{who}_{m}"] = np.where(c.evaluated, c.metrics[m][rows], np.nan)
+        table.loc[at, f"{who}_pickable"] = pickable(c, rows)
+    best = chosen["best"]
+    for j, name in enumerate(WEIGHT_NAMES):
+        table.loc[at, f"best_{name}_term"] = c.terms[best, j]
+        table.loc[at, f"best_{name}_weighted"] = c.terms[best, j] * weights[j]
+    table.loc[at, "best_score"] = c.terms[best] @ weights
+    table.loc[at, "best_edge_dist_px"] = c.edge_dist_px[best]
+    return table
 
 
-def ranked_candidates(c: Candidates, frame_id: str, weights: np.ndarray, k: int) -> pd.DataFrame:
-    """The top-k candidates of one frame by score, each weighted term as a column (why a mask won)."""
-    if frame_id not in c.frame_ids:
+def ranked_candidates(c: Candidates, frame_id: str | None, weights: np.ndarray, k: int) -> pd.DataFrame:
+    """The top-k candidates of one frame by score, each weighted term as a column (why a mask won).
+
+    Columns `rank` (1 = best), `mask_id`, `<name>_weighted` per WEIGHT_NAMES, `score`, METRICS.
+    No row when `frame_id` is None (a dataset without frames) or the frame has no candidate.
+    """
+    if frame_id is not None and frame_id not in c.frame_ids:
         raise ValueError(f"frame {frame_id!r} is not in the features table")
-    rows = np.nonzero(c.frame_index == c.frame_ids.index(frame_id))[0]
+    rows = np.zeros(0, dtype=np.int64) if frame_id is None else np.nonzero(c.frame_index == c.frame_ids.index(frame_id))[0]
     scores = c.terms[rows] @ weights
     order = rows[np.lexsort((c.mask_id[rows], scores))][:k]
     table = pd.DataFrame({"rank": np.arange(1, len(order) + 1), "mask_id": c.mask_id[order]})
@@ -209,15 +256,21 @@ def ranked_candidates(c: Candidates, frame_id: str, weights: np.ndarray, k: int)
 
 
 def score_summary(c: Candidates, weights: np.ndarray) -> dict:
-    """The metrics JSON of one configuration: means of best and topmost, and the frame counts."""
-    evaluated = int(c.has_ground_truth[c.candidate_frames].sum())
+    """The metrics JSON of one configuration: means of best and topmost (`mean_metrics`), and the counts.
+
+    `frames_evaluated`: frames with ground truth and a candidate (the means' frames);
+    `frames_pickability_unknown`: those of them whose pickability is undefined (left out of
+    `pickable_rate`); `candidates_per_frame_mean` is None without frames.
+    """
+    pickability_unknown = c.evaluated & ~c.visibility_known[c.candidate_frames]
     return {
         "best": mean_metrics(c, best_rows(c, weights)),
         "topmost": mean_metrics(c, topmost_rows(c)),
         "frames": len(c.frame_ids),
-        "frames_evaluated": evaluated,
+        "frames_evaluated": int(c.evaluated.sum()),
+        "frames_pickability_unknown": int(pickability_unknown.sum()),
         "frames_without_ground_truth": int((~c.has_ground_truth).sum()),
         "frames_no_candidate": len(c.frames_no_candidate),
         "candidates": int(len(c.mask_id)),
-        "candidates_per_frame_mean": float(len(c.mask_id) / len(c.frame_ids)) if c.frame_ids else 0.0,
+        "candidates_per_frame_mean": float(len(c.mask_id) / len(c.frame_ids)) if c.frame_ids else None,
     }

@@ -568,8 +568,6 @@ def generate_dataset(config: SynthConfig, out_dir: Path) -> dict[str, int]:
     holding anything else is refused. Returns the number of bricks per scene name.
     """
     out_dir = Path(out_dir)
-    if not 0 < config.min_bricks <= config.max_bricks:
-        raise ValueError(f"need 0 < min_bricks <= max_bricks, got {config.min_bricks}, {config.max_bricks}")
     _clear_dataset_folder(out_dir)
     mesh = brick_mesh(config.brick_size_m, config.n_holes, config.hole_radius_m)
     camera = dataset_camera(config)

@@ -1,0 +1,43 @@
+"""The shape of the library and the stage scripts: short functions, and no helper that only tests use."""
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+PROJECT = Path(__file__).resolve().parents[1]
+MODULES = sorted([*(PROJECT / "binpick").glob("*/[!_]*.py"), *(PROJECT / "stages").glob("*.py")])
+MAX_FUNCTION_LINES = 60
+# Used only by a benchmark, which is the documented way to measure it (README, "Performance").
+BENCHMARK_ONLY = {"many_weights_f1": "benchmarks/scorer_speed.py"}
+
+
+def functions(path: Path) -> list[ast.FunctionDef]:
+    return [node for node in ast.walk(ast.parse(path.read_text()))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))]
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PROJECT)))
+def test_no_function_is_longer_than_60_lines(path: Path) -> None:
+    assert functions(path), f"{path} defines no function: is the module list right?"
+    long = [f"{f.name} ({f.end_lineno - f.lineno + 1} lines)" for f in functions(path)
+            if f.end_lineno - f.lineno + 1 > MAX_FUNCTION_LINES]
+    assert not long, f"{path.relative_to(PROJECT)}: split {', '.join(long)} into named helpers"
+
+
+def test_every_top_level_helper_is_used_by_the_code_not_only_by_tests() -> None:
+    sources = {p: p.read_text() for folder in ("binpick", "stages") for p in (PROJECT / folder).rglob("*.py")}
+    unused = {}
+    for path in MODULES:
+        tree = ast.parse(sources[path])
+        names = [n.name for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef)) and n.name != "main"]
+        for name in names:
+            pattern = re.compile(rf"\b{name}\b")
+            uses = sum(len(pattern.findall(text)) for text in sources.values()) - 1  # less its definition
+            if uses == 0 and name not in BENCHMARK_ONLY:
+                unused[name] = str(path.relative_to(PROJECT))
+    assert len(MODULES) > 30, "is the module list right?"
+    assert not unused, f"helpers used by no code (only by tests, or not at all): {unused}"
+    for name, benchmark in BENCHMARK_ONLY.items():
+        assert re.search(rf"\b{name}\b", (PROJECT / benchmark).read_text()), f"{benchmark} no longer uses {name}"
