@@ -11,7 +11,7 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, MissingMandatoryValue, ValidationError
 
-from binpick.core.compose import compose_conf, load_params, merge_conf_edit, params_text, to_config
+from binpick.core.compose import compose_conf, load_params, merge_conf_edit, params_text, refresh_params, to_config
 from binpick.core.config import PROPOSAL_SCHEMAS, ConfigValueError, DatasetConfig
 from binpick.data.datasets import open_dataset
 from binpick.data.sileane import SileaneDataset
@@ -128,6 +128,23 @@ def test_conf_edit_is_merged_into_params_keeping_values_set_on_purpose() -> None
     assert merge_conf_edit(before, after, params) == {
         "filter": {"iou": 0.7, "stab": 0.5}, "weights": {"final": {"border": 8}, "new": {"border": 1}}}
     assert merge_conf_edit(before, after, before) == after
+
+
+@pytest.mark.parametrize("composed_before", [True, False])
+def test_refresh_keeps_experiment_overrides_and_carries_conf_edits(composed_before: bool, tmp_path: Path,
+                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """params.yaml as `dvc exp run -S filter=none` wrote it survives the config stage, with and
+    without a record of what conf/ composed to before (a fresh clone has none)."""
+    monkeypatch.chdir(PROJECT)
+    params, composed_path = tmp_path / "params.yaml", tmp_path / "conf_composed.yaml"
+    old_conf = ["report.seed=1"] if composed_before else []  # conf/ had another seed when params.yaml was composed
+    params.write_text(params_text(compose_conf(["filter=none", *old_conf])))
+    if composed_before:
+        composed_path.write_text(params_text(compose_conf(old_conf)))
+    changed = refresh_params(params, composed_path)
+    assert load_params(params).filter.predicted_iou_above is None
+    assert changed == (["report.seed"] if composed_before else [])
+    assert composed_path.read_text() == params_text(compose_conf())
 
 
 def test_unknown_format_is_refused() -> None:

@@ -95,6 +95,11 @@ def run_stage(main: Callable[[Config], None], script: str) -> None:
 
 CONF_COMPOSED = Path("data") / "conf_composed.yaml"  # what conf/ composed to at the last refresh (config stage output)
 INTERPOLATED_KEYS = ("dataset.name", "dataset.root", "proposals.backend")  # dvc.yaml uses them, and the configuration names
+MISSING_VALUE = object()  # a key absent from one side of `merge_conf_edit`
+
+
+class ParamsRecomposed(RuntimeError):
+    """params.yaml changed a value that dvc.yaml interpolates; the running `dvc repro` is stale."""
 
 
 def merge_conf_edit(before: Any, after: Any, params: Any) -> Any:
@@ -117,9 +122,6 @@ def merge_conf_edit(before: Any, after: Any, params: Any) -> Any:
     return {k: v for k, v in merged.items() if v is not MISSING_VALUE}
 
 
-MISSING_VALUE = object()  # a key absent from one side of `merge_conf_edit`
-
-
 def changed_keys(old: Any, new: Any, prefix: str = "") -> list[str]:
     """Dotted keys whose values differ between two nested mappings."""
     if isinstance(old, dict) and isinstance(new, dict):
@@ -132,13 +134,13 @@ def refresh_params(params_path: Path = PARAMS_FILE, composed_path: Path = CONF_C
     """Carry an edit of conf/ into params.yaml; check the result; return the keys that changed.
 
     `composed_path` holds what conf/ composed to the last time; without it (a fresh clone)
-    params.yaml is taken as it is. Raises `ConfigValueError` when the result is not a valid
+    conf/ is taken as unchanged since params.yaml was composed, and params.yaml as it is. Raises `ConfigValueError` when the result is not a valid
     configuration, and `ParamsRecomposed` when a key that dvc.yaml interpolates changed
     (DVC resolved dvc.yaml before this stage ran: `dvc repro` has to start again).
     """
     after = OmegaConf.to_container(compose_conf())
     params = OmegaConf.to_container(OmegaConf.load(params_path)) if Path(params_path).is_file() else after
-    before = OmegaConf.to_container(OmegaConf.load(composed_path)) if Path(composed_path).is_file() else params
+    before = OmegaConf.to_container(OmegaConf.load(composed_path)) if Path(composed_path).is_file() else after
     merged = merge_conf_edit(before, after, params)
     to_config(merged)
     changed = changed_keys(params, merged)
@@ -155,7 +157,3 @@ def refresh_params(params_path: Path = PARAMS_FILE, composed_path: Path = CONF_C
         raise ParamsRecomposed(f"params.yaml: {', '.join(stale)} changed, and dvc.yaml's stage names and paths "
                                f"use them: run `dvc repro` again")
     return changed
-
-
-class ParamsRecomposed(RuntimeError):
-    """params.yaml changed a value that dvc.yaml interpolates; the running `dvc repro` is stale."""
