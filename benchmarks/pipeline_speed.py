@@ -2,17 +2,20 @@
 
     python benchmarks/pipeline_speed.py      # after `make repro`, from the project root
 
-1. Weight edit: `conf/weights/final.yaml` border 10 -> 9, then `dvc repro` (target <= 5 s);
-   the stages it ran are printed. The file is restored and `dvc repro` brings the
-   committed results back.
+1. Weight edit: the border weight of `conf/weights/final.yaml` set to a value not used
+   before (else DVC's run cache restores the results without running anything), then
+   `dvc repro` (target <= 5 s); the stages it ran are printed. The file is restored and
+   `dvc repro` brings the committed results back.
 2. Sweep: `dvc exp run --queue -S filter=none,sam_confidence -S area=range,upper_limit,gt_relative`
-   (6 experiments), then `dvc exp run --run-all --jobs 2`, end to end (target <= 30 s); the
-   experiments are listed by `dvc exp show` and removed afterwards.
+   (6 experiments; a new `output.top_k` keeps the run cache out of it), then
+   `dvc exp run --run-all --jobs 2`, end to end (target <= 30 s); the experiments are
+   listed by `dvc exp show` and removed afterwards.
 
 The workspace must be up to date (`dvc status` clean) before it starts.
 """
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -20,12 +23,14 @@ from pathlib import Path
 
 PROJECT = Path(__file__).resolve().parents[1]
 DVC = [sys.executable, "-m", "dvc"]
+ENV = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")  # queue workers run `dvc`
 WEIGHTS = PROJECT / "conf" / "weights" / "final.yaml"
 SWEEP = ["-S", "filter=none,sam_confidence", "-S", "area=range,upper_limit,gt_relative"]
+NEW = 1 + time.time_ns() % 997  # a value no earlier run used
 
 
 def dvc(*args: str) -> subprocess.CompletedProcess:
-    result = subprocess.run([*DVC, *args], cwd=PROJECT, capture_output=True, text=True)
+    result = subprocess.run([*DVC, *args], cwd=PROJECT, env=ENV, capture_output=True, text=True)
     if result.returncode != 0:
         sys.exit(f"dvc {' '.join(args)} failed:\n{result.stdout[-3000:]}\n{result.stderr[-3000:]}")
     return result
@@ -39,7 +44,7 @@ def timed(*args: str) -> tuple[float, subprocess.CompletedProcess]:
 
 def weight_edit() -> None:
     text = WEIGHTS.read_text()
-    WEIGHTS.write_text(text.replace("border: 10", "border: 9"))
+    WEIGHTS.write_text(text.replace("border: 10", f"border: {9 + NEW / 1000:.3f}"))
     try:
         seconds, result = timed("repro")
     finally:
@@ -52,7 +57,7 @@ def weight_edit() -> None:
 
 def sweep() -> None:
     start = time.perf_counter()
-    dvc("exp", "run", "--queue", "-n", "bench-sweep", *SWEEP)
+    dvc("exp", "run", "--queue", "-n", "bench-sweep", *SWEEP, "-S", f"output.top_k={10 + NEW}")
     _, result = timed("exp", "run", "--run-all", "--jobs", "2")
     seconds = time.perf_counter() - start
     shown = json.loads(dvc("exp", "show", "--json").stdout)
