@@ -22,10 +22,9 @@ stages:
       - binpick/data
       - binpick/synth
     params:
-      - dataset
       - synth
     outs:
-      - data/synthetic_bricks
+      - ${synth.out_dir}
 
   preview:
     cmd: stages/py stages/preview.py

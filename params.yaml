@@ -3,6 +3,7 @@ dataset:
   format: sileane
   root: data/synthetic_bricks
 synth:
+  out_dir: data/synthetic_bricks
   seed: 0
   n_scenes: 30
   width: 640

@@ -9,12 +9,16 @@ changed.
     python stages/config.py
 """
 
-from binpick.core.compose import configure_logging, refresh_params
+from binpick.core.compose import ParamsRecomposed, configure_logging, refresh_params
+from binpick.core.config import ConfigValueError
 
 
 def main() -> None:
     configure_logging()
-    refresh_params()
+    try:
+        refresh_params()
+    except (ConfigValueError, ParamsRecomposed) as exc:
+        raise SystemExit(f"config stage: {exc}") from None
 
 
 if __name__ == "__main__":

@@ -131,7 +131,7 @@ def test_editing_a_library_module_makes_exactly_its_importers_stale(pipeline_cop
 
 ALL_SCORES = {f"score@{c}" for c in ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
                                      "depth_var_area_shape_border", "final")}
-FRAME_READERS = {"synth", "preview", "masks", "proposal_quality", "features", "report"} | ALL_SCORES
+FRAME_READERS = {"preview", "masks", "proposal_quality", "features", "report"} | ALL_SCORES
 CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the changed value)
     "conf/config.yaml": ("n_frames: 4", "n_frames: 3", {"preview"}),
     "conf/score.yaml": ("outputs/score", "outputs/scores", set()),  # manual score runs only

@@ -26,7 +26,7 @@ def stage(name: str, *overrides: str, cwd: Path) -> subprocess.CompletedProcess:
 def workdir(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[str]]:
     """A working folder with the synthetic generator's output (3 scenes) and its features table."""
     work = tmp_path_factory.mktemp("pipeline")
-    data = ["dataset=synthetic_bricks", f"dataset.root={work / 'bricks'}"]
+    data = ["dataset=synthetic_bricks", f"synth.out_dir={work / 'bricks'}"]
     for name, extra in (("synth", ["synth.n_scenes=3"]), ("masks", []), ("features", [])):
         result = stage(name, *data, *extra, cwd=work)
         assert result.returncode == 0, result.stderr[-2000:]

@@ -59,6 +59,7 @@ class DatasetConfig:
 class SynthConfig:
     """The synthetic bricks generator (conf/synth/default.yaml). World frame z up, metres."""
 
+    out_dir: str = MISSING  # the dataset folder it writes (dataset=synthetic_bricks reads it), relative to the project root
     seed: int = MISSING
     n_scenes: int = MISSING
     width: int = MISSING  # image size, pixels
