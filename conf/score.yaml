@@ -21,4 +21,4 @@ hydra:
       override_dirname:
         kv_sep: "="
         item_sep: ","
-        exclude_keys: [dataset.root]
+        exclude_keys: [dataset.root, synth.out_dir]

@@ -54,6 +54,8 @@ def pipeline_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     for command in (["git", "init", "-q"], ["git", "add", "-A"], [*git, "commit", "-qm", "clone"]):
         assert subprocess.run(command, cwd=copy, capture_output=True).returncode == 0
     (copy / ".venv").symlink_to(BIN.parent)
+    # The tests restore the files they edit; DVC must not stage the edited versions meanwhile.
+    assert dvc("config", "--local", "core.autostage", "false", cwd=copy).returncode == 0
     result = dvc("repro", cwd=copy, venv_on_path=False)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     return copy

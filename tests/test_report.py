@@ -176,7 +176,7 @@ def stage(name: str, *overrides: str, cwd: Path) -> subprocess.CompletedProcess:
 
 
 def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_candidates(tmp_path: Path) -> None:
-    data = ["dataset=synthetic_bricks", f"dataset.root={tmp_path / 'bricks'}"]
+    data = ["dataset=synthetic_bricks", f"synth.out_dir={tmp_path / 'bricks'}"]
     for name, extra in (("synth", ["synth.n_scenes=2"]), ("masks", []), ("proposal_quality", []), ("features", [])):
         result = stage(name, *data, *extra, cwd=tmp_path)
         assert result.returncode == 0, result.stderr[-2000:]

@@ -53,7 +53,7 @@ def test_sweep_writes_each_combination_to_its_own_folder(workdir) -> None:
     folders = sorted(p.parent.name for p in (work / "sweep").glob("*/metrics.json"))
     assert len(folders) == 4
     combos = {tuple(sorted(yaml.safe_load(p.read_text()))) for p in (work / "sweep").glob("*/.hydra/overrides.yaml")}
-    assert {tuple(o for o in c if not o.startswith("dataset")) for c in combos} == {
+    assert {tuple(o for o in c if not o.startswith(("dataset", "synth"))) for c in combos} == {
         (f"filter={f}", f"weights={w}") for w in ("depth_only", "final") for f in ("none", "sam_confidence")}
     metrics = [json.loads(p.read_text()) for p in (work / "sweep").glob("*/metrics.json")]
     assert all(set(m) >= {"best", "topmost", "frames_evaluated"} and "weights" not in m for m in metrics)
