@@ -135,6 +135,7 @@ stages:
       - dataset
       - proposals
       - report
+      - output
       - configurations
     outs:
       - reports/${dataset.name}/table11.md

@@ -10,7 +10,6 @@ go to `logs/masks/<dataset>/<backend>.json`, outside the DVC output.
 """
 
 import json
-import logging
 from dataclasses import asdict
 
 from binpick.core.compose import run_stage
@@ -18,8 +17,6 @@ from binpick.core.config import Config
 from binpick.core.paths import log_path, proposals_dir
 from binpick.data.datasets import open_dataset
 from binpick.proposals.runner import build_proposer, propose_dataset, proposer_identity
-
-logger = logging.getLogger(__name__)
 
 
 def main(config: Config) -> None:

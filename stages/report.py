@@ -43,7 +43,7 @@ from binpick.report.tables import (
     table11,
     write_table,
 )
-from binpick.scoring.scorer import METRICS, SUMMARY_METRICS
+from binpick.scoring.scorer import METRICS, SUMMARY_METRICS, ranked_frame_id
 
 logger = logging.getLogger(__name__)
 
@@ -72,7 +72,7 @@ def main(config: Config) -> None:
                 f"intervals)")
 
     instances_csv = proposal_quality_paths(dataset_cfg.name, backend)[1]
-    instances = pd.read_csv(instances_csv) if instances_csv.is_file() else pd.DataFrame(
+    instances = pd.read_csv(instances_csv, dtype={"frame_id": str}) if instances_csv.is_file() else pd.DataFrame(
         columns=["frame_id", "visible_fraction", *METRICS])
     t1 = table1(instances, MIN_VISIBLE_FRACTION, report.bootstrap_resamples, report.seed)
     t1.to_csv(out / "table1.csv", index=False)
@@ -99,8 +99,7 @@ def main(config: Config) -> None:
     ranked_path = results_dir(dataset_cfg.name, backend, ranked_name) / "ranked_candidates.csv"
     if ranked_path.is_file() and ranked_name in present:
         ranked = pd.read_csv(ranked_path)
-        first_frame = next(iter(present[ranked_name].per_frame["frame_id"]), None)  # None: a dataset without frames
-        frame_id = present[ranked_name].metrics.get("ranked_frame") or first_frame
+        frame_id = ranked_frame_id(config.output.ranked_frame, list(present[ranked_name].per_frame["frame_id"]))
         save(ranked_candidates_figure(ranked, ranked_name, frame_id), figures / "ranked_candidates.png")
 
     page = report_page(dataset_cfg.name, backend, out, missing, border, overlay_name, ranked_name)

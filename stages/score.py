@@ -34,7 +34,14 @@ from binpick.core.paths import features_path, results_dir
 from binpick.proposals.cache import config_hash
 from binpick.proposals.runner import proposer_identity
 from binpick.scoring.features import read_features
-from binpick.scoring.scorer import candidates, per_frame_table, ranked_candidates, score_summary, weight_vector
+from binpick.scoring.scorer import (
+    candidates,
+    per_frame_table,
+    ranked_candidates,
+    ranked_frame_id,
+    score_summary,
+    weight_vector,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -50,8 +57,8 @@ def score(config: Config, weights_cfg: WeightsConfig, name: str, out_dir: Path) 
                                  f"the config says (hash {expected[:12]}); rerun the masks and features stages "
                                  f"(dvc repro) or select the proposals config the table was made with")
     cands = candidates(table, metadata["frames"], config.filter, config.area)
+    frame = ranked_frame_id(config.output.ranked_frame, cands.frame_ids)
     summary = score_summary(cands, weights)
-    frame = config.output.ranked_frame or (cands.frame_ids[0] if cands.frame_ids else None)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(summary, indent=1) + "\n")
     per_frame_table(cands, weights).to_csv(out_dir / "per_frame.csv", index=False)

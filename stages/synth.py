@@ -17,6 +17,7 @@ from binpick.synth.generator import generate_dataset
 
 logger = logging.getLogger(__name__)
 
+
 def main(config: Config) -> None:
     out_dir = Path(config.synth.out_dir)
     counts = generate_dataset(config.synth, out_dir)

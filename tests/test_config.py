@@ -147,9 +147,13 @@ def test_refresh_keeps_experiment_overrides_and_carries_conf_edits(composed_befo
     assert composed_path.read_text() == params_text(compose_conf())
 
 
-def test_unknown_format_is_refused() -> None:
-    with pytest.raises(ValueError, match="unknown format 'hdf5'"):
-        open_dataset(DatasetConfig(name="x", format="hdf5", root="."))
+def test_unknown_format_is_refused_and_every_format_has_a_loader() -> None:
+    from binpick.core.config import DATASET_FORMATS
+    from binpick.data.datasets import LOADERS
+
+    with pytest.raises(ConfigValueError, match="config value dataset.format: must be one of"):
+        DatasetConfig(name="x", format="hdf5", root=".")
+    assert tuple(LOADERS) == DATASET_FORMATS
 
 
 def test_open_dataset_dispatches_on_format(tiny_sileane: Path) -> None:

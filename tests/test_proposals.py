@@ -108,6 +108,7 @@ def test_proposer_identity_covers_config_and_code(monkeypatch: pytest.MonkeyPatc
     assert proposer_identity(replace(geometric_config, nms_iou=0.5)) != identity
     real_read = Path.read_bytes
     for edited, changes_geometric, changes_sam in (("core/depth.py", True, False), ("proposals/records.py", True, True),
+                                                   ("core/rle.py", True, True),
                                                    ("proposals/geometric.py", True, False),
                                                    ("proposals/sam.py", False, True)):
         monkeypatch.setattr(Path, "read_bytes", lambda self, e=edited: real_read(self) + (

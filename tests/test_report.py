@@ -207,3 +207,12 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
     assert [line for line in shown if line.startswith("| depth_var ")][0].count("undefined") == 5
     assert "\\begin{tabular}" in (out / "table11.tex").read_text()
     assert json.loads((out / "report_summary.json").read_text())["missing"] == unscored
+
+
+def test_numeric_frame_ids_stay_text(tmp_path: Path) -> None:
+    """Frame ids such as 000012 (numbered file names) must not become the integer 12."""
+    from binpick.report.tables import read_configuration
+
+    (tmp_path / "metrics.json").write_text(json.dumps({"frames_evaluated": 1}))
+    pd.DataFrame({"frame_id": ["000012"], "has_ground_truth": [True]}).to_csv(tmp_path / "per_frame.csv", index=False)
+    assert read_configuration(tmp_path, "final").per_frame["frame_id"].tolist() == ["000012"]

@@ -242,3 +242,12 @@ def test_without_any_visible_fraction_every_pickable_rate_is_undefined(table) ->
     summary = score_summary(c, weights(depth=30))
     assert summary["best"]["pickable_rate"] is None and summary["topmost"]["pickable_rate"] is None
     assert summary["frames_pickability_unknown"] == summary["frames_evaluated"] == 2
+
+
+def test_the_ranked_frame_is_the_requested_one_else_the_first() -> None:
+    from binpick.scoring.scorer import ranked_frame_id
+
+    assert ranked_frame_id(None, ["a", "b"]) == "a" and ranked_frame_id("b", ["a", "b"]) == "b"
+    assert ranked_frame_id(None, []) is None
+    with pytest.raises(ValueError, match="output.ranked_frame: frame 'c' is not in the features table"):
+        ranked_frame_id("c", ["a", "b"])

@@ -67,7 +67,7 @@ def load_params(path: Path = PARAMS_FILE) -> Config:
                                 f"project root (they compose it from conf/)")
     config = to_config(OmegaConf.load(path))
     checkpoint = getattr(config.proposals, "checkpoint", None)
-    if checkpoint is not None and MODELS.resolve() not in Path(checkpoint).absolute().parents:
+    if checkpoint is not None and MODELS.absolute() not in Path(checkpoint).absolute().parents:
         raise ConfigValueError(f"config value proposals.checkpoint: {checkpoint} lies outside {MODELS}/, the folder "
                                f"DVC tracks for the masks stage: copy or link the file into {MODELS}/ "
                                f"(models/README.md)")

@@ -15,8 +15,8 @@ from typing import Any, Optional
 from omegaconf import MISSING
 
 SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # dataset and configuration names become folder names
-PROPOSAL_BACKENDS = ("geometric", "sam", "sam_prompted")
 AREA_MODES = ("range", "upper_limit", "gt_relative")
+DATASET_FORMATS = ("sileane", "capture")  # the loaders of binpick.data.datasets
 
 
 class ConfigValueError(ValueError):
@@ -53,6 +53,8 @@ class DatasetConfig:
 
     def __post_init__(self) -> None:
         require_safe_name(self.name, "dataset.name")
+        require(self.format in DATASET_FORMATS, "dataset.format",
+                f"must be one of {list(DATASET_FORMATS)}, got {self.format!r}")
 
 
 @dataclass
@@ -110,7 +112,6 @@ class GeometricConfig:
     nms_iou: float = MISSING  # mask IoU above which the lower-quality of two candidates is dropped
 
     def __post_init__(self) -> None:
-        require(self.backend == "geometric", "proposals.backend", f"expected 'geometric', got {self.backend!r}")
         require_positive({"depth_jump_m": self.depth_jump_m, "depth_jump_span_px": self.depth_jump_span_px,
                           "depth_slope_px": self.depth_slope_px, "normal_smoothing_px": self.normal_smoothing_px,
                           "normal_step_px": self.normal_step_px, "crease_angle_deg": self.crease_angle_deg,
@@ -186,9 +187,6 @@ class SamConfig:
     device: str = MISSING  # "auto" = cuda when available, else cpu; or any torch device
     generator: SamGeneratorConfig = MISSING
 
-    def __post_init__(self) -> None:
-        require(self.backend == "sam", "proposals.backend", f"expected 'sam', got {self.backend!r}")
-
 
 @dataclass
 class SamPromptedConfig:
@@ -203,11 +201,12 @@ class SamPromptedConfig:
     mask_filter: MaskFilterConfig = MISSING
 
     def __post_init__(self) -> None:
-        require(self.backend == "sam_prompted", "proposals.backend", f"expected 'sam_prompted', got {self.backend!r}")
         require_positive({"prompts_per_batch": self.prompts_per_batch}, "proposals")
 
 
+# The proposal backends by name (`proposals.backend`, a record's `backend`); the name picks the schema.
 PROPOSAL_SCHEMAS: dict[str, type] = {"geometric": GeometricConfig, "sam": SamConfig, "sam_prompted": SamPromptedConfig}
+PROPOSAL_BACKENDS = tuple(PROPOSAL_SCHEMAS)
 ProposalsConfig = GeometricConfig | SamConfig | SamPromptedConfig
 
 

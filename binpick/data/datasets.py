@@ -2,20 +2,19 @@
 
 import numpy as np
 
-from binpick.data.capture import CaptureDataset
 from binpick.core.config import DatasetConfig
+from binpick.data.capture import CaptureDataset
 from binpick.data.sileane import SileaneDataset
 
-LOADERS = {"sileane": SileaneDataset, "capture": CaptureDataset}
+LOADERS = {"sileane": SileaneDataset, "capture": CaptureDataset}  # one per binpick.core.config.DATASET_FORMATS
 
 
 def open_dataset(cfg: DatasetConfig) -> SileaneDataset | CaptureDataset:
     """The dataset at `cfg.root` read with the loader of `cfg.format`.
 
     Both loaders offer `frame_ids`, `len()`, iteration over `Frame`s and `load(frame_id)`.
+    (`cfg.format` is one of them: the schema checks it.)
     """
-    if cfg.format not in LOADERS:
-        raise ValueError(f"dataset '{cfg.name}': unknown format '{cfg.format}', expected one of {sorted(LOADERS)}")
     return LOADERS[cfg.format](cfg.root)
 
 

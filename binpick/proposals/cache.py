@@ -1,8 +1,10 @@
 """Proposals cached once per frame: one JSON file of mask records per frame.
 
 A cache file holds the records together with two content hashes: of the frame (its
-pixels) and of the proposer (its configuration and code, `binpick.proposals.proposer_identity`). A file is reused only when it parses, follows
-the record schema and both hashes match; otherwise it is recomputed. Files are written
+pixels) and of the proposer (its configuration and code,
+`binpick.proposals.runner.proposer_identity`). A file is reused only when it parses,
+follows the record schema and both hashes match; otherwise it is restored from the
+set-aside folder (when a file there matches) or recomputed. Files are written
 atomically (`binpick.core.files.write_atomically`), so an interrupted run leaves either the
 old file or the new one, never half of one, and the same frame and proposer always give
 the same bytes.

@@ -53,7 +53,7 @@ def proposal_quality_tables(frame_ids: list[str], load_frame: Callable[[str], Fr
                             cache_dir: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Per-instance and per-frame tables from the cached proposals of every frame.
 
-    `proposer_key` is what the masks stage hashed (`binpick.proposals.proposer_identity`).
+    `proposer_key` is what the masks stage hashed (`binpick.proposals.runner.proposer_identity`).
     Raises DatasetError naming the cache file when a frame's proposals are missing, corrupt,
     or were made from other frame content or another proposer (run the masks stage).
     Frames without ground truth appear in the per-frame table only.

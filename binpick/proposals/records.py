@@ -21,7 +21,6 @@ from binpick.core.config import PROPOSAL_BACKENDS
 from binpick.core.rle import encode_mask
 
 
-
 class MaskRecord(TypedDict):
     segmentation: dict
     area: int

@@ -33,9 +33,9 @@ logger = logging.getLogger(__name__)
 Propose = Callable[[Frame], list[MaskRecord]]
 
 BACKEND_SOURCES = {  # library files whose code decides a backend's proposals, relative to binpick/
-    "geometric": ("proposals/geometric.py", "core/depth.py", "proposals/records.py"),
-    "sam": ("proposals/sam.py", "proposals/records.py"),
-    "sam_prompted": ("proposals/sam.py", "core/depth.py", "proposals/records.py"),
+    "geometric": ("proposals/geometric.py", "core/depth.py", "proposals/records.py", "core/rle.py"),
+    "sam": ("proposals/sam.py", "proposals/records.py", "core/rle.py"),
+    "sam_prompted": ("proposals/sam.py", "core/depth.py", "proposals/records.py", "core/rle.py"),
 }
 
 

@@ -20,23 +20,23 @@ import subprocess
 import sys
 from pathlib import Path
 
-import yaml
+from binpick.core.compose import PARAMS_FILE, load_params
+from binpick.core.paths import proposal_quality_paths, results_dir
 
 TOLERANCE = 0.01  # absolute: metrics are means in [0, 1] over 30 frames
 BEST_METRICS = ("iou", "precision", "recall", "f1", "pickable_rate")
-DEFAULT_DATASET, DEFAULT_BACKEND = "synthetic_bricks", "geometric"
 
 
 def tracked_metrics(project: Path, dataset: str, backend: str, configurations: list[str]) -> dict[str, float | None]:
     """Flat `name -> value` of the tracked metrics of a finished run (None where a file or value is missing)."""
     values: dict[str, float | None] = {}
     for configuration in configurations:
-        path = project / "results" / dataset / backend / configuration / "metrics.json"
+        path = project / results_dir(dataset, backend, configuration) / "metrics.json"
         metrics = json.loads(path.read_text()) if path.is_file() else {}
         for m in BEST_METRICS:
             values[f"{configuration}/best.{m}"] = metrics.get("best", {}).get(m)
         values[f"{configuration}/topmost.f1"] = metrics.get("topmost", {}).get("f1")
-    quality = project / "reports" / dataset / f"proposal_quality_{backend}.json"
+    quality = project / proposal_quality_paths(dataset, backend)[0]
     summary = json.loads(quality.read_text()) if quality.is_file() else {}
     values["proposal_quality/visible_0.5.mean_best_iou"] = summary.get("visible_0.5", {}).get("mean_best_iou")
     return values
@@ -61,11 +61,6 @@ def baseline_path(project: Path, dataset: str, backend: str) -> Path:
     return project / "baselines" / f"{dataset}_{backend}.json"
 
 
-def configurations(project: Path) -> list[str]:
-    """The weight configurations the pipeline scores (`configurations` of params.yaml)."""
-    return list(yaml.safe_load((project / "params.yaml").read_text())["configurations"])
-
-
 def stale_stages(project: Path) -> list[str]:
     """The stages `dvc status` says are out of date (changed dependencies, params or outputs)."""
     result = subprocess.run([sys.executable, "-m", "dvc", "status", "--json"], cwd=project,
@@ -85,8 +80,10 @@ def main(argv: list[str] | None = None) -> int:
     if stale:
         print(f"results are out of date, stale stage(s): {', '.join(stale)}; run `dvc repro` first", file=sys.stderr)
         return 2
-    current = tracked_metrics(args.project, DEFAULT_DATASET, DEFAULT_BACKEND, configurations(args.project))
-    path = baseline_path(args.project, DEFAULT_DATASET, DEFAULT_BACKEND)
+    config = load_params(args.project / PARAMS_FILE)  # the run the results come from
+    dataset, backend = config.dataset.name, config.proposals.backend
+    current = tracked_metrics(args.project, dataset, backend, list(config.configurations))
+    path = baseline_path(args.project, dataset, backend)
     if args.action == "update":
         absent = [k for k, v in current.items() if v is None]
         if absent:

@@ -21,7 +21,7 @@ import pandas as pd
 
 from binpick.core.evaluation import PICKABLE_MIN_IOU, PICKABLE_VISIBLE_FRACTION
 from binpick.data.datasets import spread_frame_ids
-from binpick.proposals.cache import cache_path, frame_content_hash, load_cached
+from binpick.proposals.cache import load_frame_proposals
 from binpick.proposals.records import decode_mask
 from binpick.report.figures import BORDER_TOUCH_PX, OverlayPanel, percent_text
 from binpick.scoring.scorer import METRICS, SUMMARY_METRICS
@@ -64,7 +64,7 @@ def read_configuration(folder: Path, name: str) -> ConfigurationResult:
     except (FileNotFoundError, json.JSONDecodeError):
         metrics = None
     try:
-        per_frame = pd.read_csv(folder / "per_frame.csv")
+        per_frame = pd.read_csv(folder / "per_frame.csv", dtype={"frame_id": str})  # ids such as 000012 stay text
     except (FileNotFoundError, pd.errors.EmptyDataError):
         per_frame = None
     if metrics is None or per_frame is None:
@@ -163,12 +163,12 @@ def overlay_panels(dataset, results: dict[str, "ConfigurationResult"], configura
     panels = []
     for frame_id in spread_frame_ids(dataset.frame_ids, n_frames):
         frame = dataset.load(frame_id)
-        cached = load_cached(cache_path(cache_dir, frame.frame_id), frame_content_hash(frame), proposer_hash, frame.shape)
+        records = load_frame_proposals(cache_dir, frame, proposer_hash).records
         row = per_frame.loc[frame.frame_id]
         chosen = {}
         for who in ("best", "topmost"):
             mask_id = row.get(f"{who}_mask_id")
-            chosen[who] = None if cached is None or pd.isna(mask_id) else decode_mask(cached.records[int(mask_id)])
+            chosen[who] = None if pd.isna(mask_id) else decode_mask(records[int(mask_id)])
         panels.append(OverlayPanel(
             frame.frame_id, frame.rgb, chosen["best"], chosen["topmost"],
             [i.mask for i in frame.instances or ()],

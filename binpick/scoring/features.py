@@ -287,7 +287,7 @@ def features_table(frame_ids: list[str], load_frame: Callable[[str], Frame], pro
 
     Two passes over the frames: the dataset's mean ground-truth area fraction, then the
     features. `proposer_key` is what the masks stage hashed
-    (`binpick.proposals.proposer_identity`). The metadata holds `frames` (one entry per
+    (`binpick.proposals.runner.proposer_identity`). The metadata holds `frames` (one entry per
     frame in dataset order, see `frame_entry`), `proposer_hash`, `proposer` (the
     proposer's config) and `gt_mean_area_fraction` (None without ground truth).
     """

@@ -235,6 +235,14 @@ def per_frame_table(c: Candidates, weights: np.ndarray) -> pd.DataFrame:
     return table
 
 
+def ranked_frame_id(requested: str | None, frame_ids: list[str]) -> str | None:
+    """The frame of the ranked-candidates view: `requested` (`output.ranked_frame`), else the
+    first frame; None for a dataset without frames. A requested frame must exist."""
+    if requested is not None and requested not in frame_ids:
+        raise ValueError(f"output.ranked_frame: frame {requested!r} is not in the features table")
+    return requested or (frame_ids[0] if frame_ids else None)
+
+
 def ranked_candidates(c: Candidates, frame_id: str | None, weights: np.ndarray, k: int) -> pd.DataFrame:
     """The top-k candidates of one frame by score, each weighted term as a column (why a mask won).
 

@@ -1,4 +1,4 @@
-# RGB-D captures as written by `python -m binpick.realsense` (intrinsics.json, color/, depth/, masks/):
+# RGB-D captures as written by `python -m binpick.data.realsense` (intrinsics.json, color/, depth/, masks/):
 #   dataset=capture dataset.root=/path/to/captures
 name: capture
 format: capture

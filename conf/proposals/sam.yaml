@@ -1,5 +1,5 @@
-# Backend "sam": SamAutomaticMaskGenerator over the whole RGB image (binpick/sam_proposers.py,
-# schema SamConfig). Select with `proposals=sam proposals.checkpoint=/path/to/sam_vit_b_01ec64.pth`.
+# Backend "sam": SamAutomaticMaskGenerator over the whole RGB image (binpick/proposals/sam.py,
+# schema SamConfig). Select with `proposals=sam proposals.checkpoint=models/sam_vit_b_01ec64.pth`.
 #
 # The checkpoint is never downloaded: get the official file for model_type from
 # https://github.com/facebookresearch/segment-anything#model-checkpoints

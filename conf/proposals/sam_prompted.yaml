@@ -1,7 +1,7 @@
 # Backend "sam_prompted": SAM prompted with boxes and points derived from the depth map, one
-# image embedding per frame (binpick/sam_proposers.py, schema SamPromptedConfig; how the
+# image embedding per frame (binpick/proposals/sam.py, schema SamPromptedConfig; how the
 # prompts are derived: the docstring of depth_regions). Select with
-# `proposals=sam_prompted proposals.checkpoint=/path/to/sam_vit_b_01ec64.pth`.
+# `proposals=sam_prompted proposals.checkpoint=models/sam_vit_b_01ec64.pth`.
 #
 # The checkpoint is never downloaded: get the official file for model_type from
 # https://github.com/facebookresearch/segment-anything#model-checkpoints

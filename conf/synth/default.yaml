@@ -1,4 +1,4 @@
-# Synthetic bricks in a bin (binpick.synth.SynthConfig; every field is listed here).
+# Synthetic bricks in a bin (schema binpick.core.config.SynthConfig; every field is listed here).
 # World frame: z up, origin at the centre of the bin floor. Lengths in metres.
 out_dir: data/synthetic_bricks    # the dataset folder it writes, relative to the project root
 seed: 0
