@@ -23,8 +23,6 @@ import logging
 import sys
 from pathlib import Path
 
-import hydra
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from binpick.core.compose import configure_logging, load_params, to_config
@@ -68,13 +66,21 @@ def score(config: Config, weights_cfg: WeightsConfig, name: str, out_dir: Path) 
                 summary["frames_no_candidate"], summary["frames_without_ground_truth"], out_dir)
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="score")
-def main(cfg: DictConfig) -> None:
-    config = to_config(cfg)
-    if config.weights is None:
-        raise ValueError("no weights selected: give weights=<name> (conf/weights/)")
-    score(config, config.weights, HydraConfig.get().runtime.choices.get("weights", "weights"),
-          Path(HydraConfig.get().runtime.output_dir))
+def hydra_app() -> None:
+    """A run by hand: the Hydra app on conf/score.yaml (Hydra is imported only here, so the
+    DVC stage, run once per configuration, does not pay for it)."""
+    import hydra
+    from hydra.core.hydra_config import HydraConfig
+
+    @hydra.main(version_base="1.3", config_path="../conf", config_name="score")
+    def main(cfg: DictConfig) -> None:
+        config = to_config(cfg)
+        if config.weights is None:
+            raise ValueError("no weights selected: give weights=<name> (conf/weights/)")
+        score(config, config.weights, HydraConfig.get().runtime.choices.get("weights", "weights"),
+              Path(HydraConfig.get().runtime.output_dir))
+
+    main()
 
 
 def pipeline_configuration(name: str) -> None:
@@ -92,4 +98,4 @@ if __name__ == "__main__":
     if sys.argv[1:2] == ["--configuration"] and len(sys.argv) == 3:
         pipeline_configuration(sys.argv[2])
     else:
-        main()
+        hydra_app()
