@@ -19,6 +19,7 @@ import pandas as pd
 
 from binpick.core.compose import run_stage
 from binpick.core.config import Config
+from binpick.core.evaluation import METRICS
 from binpick.core.paths import proposal_quality_paths, proposals_dir, reports_dir, results_dir
 from binpick.data.datasets import open_dataset
 from binpick.proposals.cache import config_hash
@@ -43,7 +44,7 @@ from binpick.report.tables import (
     table11,
     write_table,
 )
-from binpick.scoring.scorer import METRICS, SUMMARY_METRICS, ranked_frame_id
+from binpick.scoring.scorer import SUMMARY_METRICS, ranked_frame_id
 
 logger = logging.getLogger(__name__)
 

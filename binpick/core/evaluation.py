@@ -15,6 +15,8 @@ from binpick.core.rle import encode_mask
 PICKABLE_VISIBLE_FRACTION = 0.95  # pickable: nothing lies on the object, a robot can take it first
 PICKABLE_MIN_IOU = 0.5  # pickable: the chosen mask is that object, not a part or a merge of it
 
+METRICS = ("iou", "precision", "recall", "f1")  # of a mask against a ground-truth instance (PairMetrics)
+
 
 @dataclass(frozen=True)
 class PairMetrics:

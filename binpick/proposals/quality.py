@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from binpick.core.evaluation import instance_rles, pair_metrics
+from binpick.core.evaluation import METRICS, instance_rles, pair_metrics
 from binpick.core.frame import Frame, Instance
 from binpick.proposals.cache import config_hash, load_frame_proposals
 from binpick.proposals.records import MaskRecord
@@ -69,12 +69,12 @@ def proposal_quality_tables(frame_ids: list[str], load_frame: Callable[[str], Fr
             instance_rows.append({"frame_id": frame_id, "instance_id": best.instance_id,
                                   "visible_fraction": best.visible_fraction, "proposal_index": best.proposal_index,
                                   "iou": best.iou, "precision": best.precision, "recall": best.recall, "f1": best.f1})
-    columns = ["frame_id", "instance_id", "visible_fraction", "proposal_index", "iou", "precision", "recall", "f1"]
+    columns = ["frame_id", "instance_id", "visible_fraction", "proposal_index", *METRICS]
     return pd.DataFrame(instance_rows, columns=columns), pd.DataFrame(frame_rows)
 
 
 def _means(rows: pd.DataFrame) -> dict:
-    return {f"mean_best_{m}": (float(rows[m].mean()) if len(rows) else None) for m in ("iou", "precision", "recall", "f1")}
+    return {f"mean_best_{m}": (float(rows[m].mean()) if len(rows) else None) for m in METRICS}
 
 
 def summarize(instances: pd.DataFrame, frames: pd.DataFrame, min_visible: float = MIN_VISIBLE_FRACTION) -> dict:

@@ -22,9 +22,9 @@ from pathlib import Path
 
 from binpick.core.compose import PARAMS_FILE, load_params
 from binpick.core.paths import proposal_quality_paths, results_dir
+from binpick.scoring.scorer import SUMMARY_METRICS
 
 TOLERANCE = 0.01  # absolute: metrics are means in [0, 1] over 30 frames
-BEST_METRICS = ("iou", "precision", "recall", "f1", "pickable_rate")
 
 
 def tracked_metrics(project: Path, dataset: str, backend: str, configurations: list[str]) -> dict[str, float | None]:
@@ -33,7 +33,7 @@ def tracked_metrics(project: Path, dataset: str, backend: str, configurations: l
     for configuration in configurations:
         path = project / results_dir(dataset, backend, configuration) / "metrics.json"
         metrics = json.loads(path.read_text()) if path.is_file() else {}
-        for m in BEST_METRICS:
+        for m in SUMMARY_METRICS:
             values[f"{configuration}/best.{m}"] = metrics.get("best", {}).get(m)
         values[f"{configuration}/topmost.f1"] = metrics.get("topmost", {}).get("f1")
     quality = project / proposal_quality_paths(dataset, backend)[0]

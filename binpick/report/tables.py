@@ -19,12 +19,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from binpick.core.evaluation import PICKABLE_MIN_IOU, PICKABLE_VISIBLE_FRACTION
+from binpick.core.evaluation import METRICS, PICKABLE_MIN_IOU, PICKABLE_VISIBLE_FRACTION
 from binpick.data.datasets import spread_frame_ids
 from binpick.proposals.cache import load_frame_proposals
 from binpick.proposals.records import decode_mask
 from binpick.report.figures import BORDER_TOUCH_PX, OverlayPanel, percent_text
-from binpick.scoring.scorer import METRICS, SUMMARY_METRICS
+from binpick.scoring.scorer import SUMMARY_METRICS
 
 TABLE11_COUNTS = ("frames_evaluated", "frames_pickability_unknown", "frames_no_candidate")  # from the metrics JSON
 TOPMOST = "topmost mask"

@@ -44,12 +44,11 @@ from tqdm import tqdm
 
 from binpick.core.depth import inpaint_missing_depth
 from binpick.core.errors import DatasetError
-from binpick.core.evaluation import instance_rles, pair_metrics
+from binpick.core.evaluation import METRICS, PICKABLE_VISIBLE_FRACTION, instance_rles, pair_metrics
 from binpick.core.files import write_atomically
 from binpick.core.frame import Frame, Instance
 from binpick.proposals.cache import config_hash, load_frame_proposals
 from binpick.proposals.records import MaskRecord
-from binpick.core.evaluation import PICKABLE_VISIBLE_FRACTION
 
 logger = logging.getLogger(__name__)
 
@@ -204,9 +203,9 @@ def match_ground_truth(rles: list[dict], area_px: np.ndarray,
     n = len(rles)
     unmatched = {"gt_instance_id": np.full(n, -1, dtype=np.int64), "gt_visible_fraction": np.full(n, np.nan)}
     if instances is None:
-        return unmatched | {m: np.full(n, np.nan) for m in ("iou", "precision", "recall", "f1")}
+        return unmatched | {m: np.full(n, np.nan) for m in METRICS}
     if not instances:
-        return unmatched | {m: np.zeros(n) for m in ("iou", "precision", "recall", "f1")}
+        return unmatched | {m: np.zeros(n) for m in METRICS}
     metrics = pair_metrics(rles, area_px, instance_rles(instances), np.array([i.mask.sum() for i in instances]))
     best = np.argmax(metrics.iou, axis=1)
     rows = np.arange(n)
@@ -215,7 +214,7 @@ def match_ground_truth(rles: list[dict], area_px: np.ndarray,
     visible = np.array([np.nan if i.visible_fraction is None else i.visible_fraction for i in instances])
     return {"gt_instance_id": np.where(matched, ids[best], -1),
             "gt_visible_fraction": np.where(matched, visible[best], np.nan),
-            **{m: getattr(metrics, m)[rows, best] for m in ("iou", "precision", "recall", "f1")}}
+            **{m: getattr(metrics, m)[rows, best] for m in METRICS}}
 
 
 def empty_table() -> pd.DataFrame:

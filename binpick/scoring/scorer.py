@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from binpick.core.config import AreaConfig, FilterConfig, WeightsConfig
-from binpick.core.evaluation import PICKABLE_MIN_IOU, PICKABLE_VISIBLE_FRACTION
+from binpick.core.evaluation import METRICS, PICKABLE_MIN_IOU, PICKABLE_VISIBLE_FRACTION
 
 WEIGHT_NAMES = ("depth", "var", "area", "shape", "border", "sam_iou", "sam_stability")
 TERM_COLUMNS = {
@@ -33,7 +33,6 @@ TERM_COLUMNS = {
 }
 AREA_COLUMNS = {"range": "area_score_range", "upper_limit": "area_score_upper_limit",
                 "gt_relative": "area_score_gt_relative"}  # one per mode of binpick.core.config.AREA_MODES
-METRICS = ("iou", "precision", "recall", "f1")  # of a mask against its matched ground-truth instance
 SUMMARY_METRICS = (*METRICS, "pickable_rate")  # the means of a choice (best or topmost) in the metrics JSON
 CHOICES = ("best", "topmost")
 
