@@ -275,7 +275,7 @@ class SileaneDataset:
             segmentation = read_single_channel(seg_path, (np.uint8, np.uint16))
             if segmentation.shape != rgb.shape[:2]:
                 raise DatasetError(seg_path, f"segmentation is {segmentation.shape[::-1]}, rgb {rgb_path.name} is {rgb.shape[1::-1]}")
-            gt_path = self.root / "gt.json" if self.flat else self.root / "gt" / f"{frame_id}.json"
+            gt_path = self._gt_path(frame_id)
             objects = read_gt_json(gt_path) if gt_path.exists() else None
             instances = instances_from_segmentation(segmentation, objects, seg_path, gt_path if objects is not None else None)
         return Frame(frame_id, rgb, depth_m, intrinsics, instances, depth_gt_m)
@@ -288,5 +288,9 @@ class SileaneDataset:
 
     def ground_truth(self, frame_id: str) -> list[GroundTruthObject]:
         """The gt json entries (poses, visible fractions) of a scene."""
-        return read_gt_json(self.root / "gt.json" if self.flat else self.root / "gt" / f"{frame_id}.json")
+        return read_gt_json(self._gt_path(frame_id))
+
+    def _gt_path(self, frame_id: str) -> Path:
+        """The gt json of a scene (it may not exist: a dataset without ground truth)."""
+        return self.root / "gt.json" if self.flat else self.root / "gt" / f"{frame_id}.json"
 
