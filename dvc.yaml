@@ -118,6 +118,30 @@ stages:
       metrics:
         - results/${dataset.name}/${proposals.backend}/${key}/metrics.json
 
+  score_without_prefilter:
+    # The configurations of `without_prefilter` scored again with every proposal a candidate
+    # (thesis Tables 3 and 5): no `filter` params, so a threshold edit does not rerun them.
+    foreach: ${without_prefilter}
+    do:
+      cmd: stages/py stages/score.py --configuration ${item} --without-prefilter
+      deps:
+        - stages/score.py
+        - binpick/core
+        - binpick/proposals
+        - binpick/scoring
+        - data/features/${dataset.name}/${proposals.backend}.parquet
+      params:
+        - dataset
+        - proposals
+        - area
+        - output
+        - configurations.${item}
+      outs:
+        - results/${dataset.name}/${proposals.backend}/without_prefilter/${item}/per_frame.csv
+        - results/${dataset.name}/${proposals.backend}/without_prefilter/${item}/ranked_candidates.csv
+      metrics:
+        - results/${dataset.name}/${proposals.backend}/without_prefilter/${item}/metrics.json
+
   report:
     cmd: stages/py stages/report.py
     deps:
@@ -137,12 +161,27 @@ stages:
       - report
       - output
       - configurations
+      - without_prefilter
     outs:
       - reports/${dataset.name}/table11.md
       - reports/${dataset.name}/table11.tex
       - reports/${dataset.name}/table1.md
       - reports/${dataset.name}/table1.tex
       - reports/${dataset.name}/table1.csv
+      - reports/${dataset.name}/table2.md
+      - reports/${dataset.name}/table2.tex
+      - reports/${dataset.name}/table2.csv
+      - reports/${dataset.name}/table3.md
+      - reports/${dataset.name}/table3.tex
+      - reports/${dataset.name}/table3.csv
+      - reports/${dataset.name}/table4.md
+      - reports/${dataset.name}/table4.tex
+      - reports/${dataset.name}/table4.csv
+      - reports/${dataset.name}/table5.md
+      - reports/${dataset.name}/table5.tex
+      - reports/${dataset.name}/table5.csv
+      - reports/${dataset.name}/thesis_comparison.md
+      - reports/${dataset.name}/thesis_comparison.csv
       - reports/${dataset.name}/per_frame.csv
       - reports/${dataset.name}/border_distance.csv
       - reports/${dataset.name}/figures

@@ -115,6 +115,11 @@ report:
   ranked_configuration: final
   bootstrap_resamples: 2000
   seed: 0
+  table2_frame: null
+  table4_frames: []
+  table4_frame_count: 6
+without_prefilter:
+- final
 preview:
   n_frames: 4
 output:

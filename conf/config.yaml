@@ -21,6 +21,10 @@ defaults:
   - report: default
   - _self_
 
+# Configurations scored a second time without the pre-filter, every proposal a candidate
+# (thesis Tables 3 and 5; one score_without_prefilter stage each).
+without_prefilter: [final]
+
 preview:
   n_frames: 4  # frames shown in the dataset preview image
 

@@ -3,10 +3,12 @@
     python stages/report.py
     python stages/report.py dataset=sileane dataset.root=/path/to/sileane/brick
 
-Reads the score stages' results (`results/<dataset>/<backend>/<configuration>/`), the
-proposal-quality tables and the cached proposals; writes Table 11 and Table 1 (Markdown,
-CSV, LaTeX, 95 % bootstrap intervals), the per-frame table, the figures and `README.md`,
-which shows it all. A configuration whose results are missing is marked, the rest renders.
+Reads the score stages' results (`results/<dataset>/<backend>/<configuration>/`, and
+`.../without_prefilter/<configuration>/`), the proposal-quality tables and the cached
+proposals; writes thesis Tables 1-5 and 11 (Markdown, CSV, LaTeX, 95 % bootstrap intervals
+where a table averages over frames), the comparison with the thesis's published numbers,
+the per-frame table, the figures and `README.md`, which shows it all. A configuration
+whose results are missing is marked, the rest renders.
 """
 
 import json
@@ -36,14 +38,23 @@ from binpick.report.figures import (
 from binpick.report.tables import (
     CONFIDENCE,
     TABLE11_COUNTS,
+    ConfigurationResult,
+    best_and_topmost_table,
     display_table,
     overlay_panels,
+    prefilter_label,
     read_configuration,
     report_page,
     table1,
-    table11,
+    table2,
+    table2_frame_id,
+    table4,
+    table4_frame_ids,
+    table5,
+    thesis_sections,
     write_table,
 )
+from binpick.report.thesis import read_thesis_numbers, thesis_comparison
 from binpick.scoring.scorer import SUMMARY_METRICS, ranked_frame_id
 
 logger = logging.getLogger(__name__)
@@ -55,55 +66,104 @@ def save(figure: plt.Figure, path: Path, dpi: int = 110) -> None:
     plt.close(figure)
 
 
+def write_both(table: pd.DataFrame, display: pd.DataFrame, stem: Path, caption: str) -> None:
+    """A table as CSV (all columns, intervals as `_low`/`_high`) and its display form as Markdown and LaTeX."""
+    table.to_csv(stem.with_suffix(".csv"), index=False)
+    write_table(display, stem, caption)
+
+
+def proposal_tables(config: Config, out: Path, frame_ids: list[str]) -> pd.DataFrame:
+    """Tables 1 and 2 from the proposal-quality stage's per-instance table; returns Table 1."""
+    report, backend = config.report, config.proposals.backend
+    instances_csv = proposal_quality_paths(config.dataset.name, backend)[1]
+    instances = pd.read_csv(instances_csv, dtype={"frame_id": str}) if instances_csv.is_file() else pd.DataFrame(
+        columns=["frame_id", "instance_id", "visible_fraction", "proposal_index", *METRICS])
+    t1 = table1(instances, MIN_VISIBLE_FRACTION, report.bootstrap_resamples, report.seed)
+    write_both(t1, display_table(t1, "instances", METRICS, ["count"]), out / "table1",
+               f"Proposal quality of the {backend} proposer: best proposal per ground-truth object")
+    frame = table2_frame_id(frame_ids, report.table2_frame)
+    t2 = table2(instances, frame)
+    write_both(t2, t2.round(3).astype(object).where(t2.notna(), ""), out / "table2",
+               f"Best {backend} proposal per ground-truth object of frame {frame}")
+    return t1
+
+
+def choice_tables(config: Config, out: Path, results: dict[str, ConfigurationResult],
+                  unfiltered: dict[str, ConfigurationResult], frame_ids: list[str]) -> dict[int, pd.DataFrame]:
+    """Tables 11, 3, 4 and 5 from the score stages' results; returns Tables 11 and 3."""
+    report = config.report
+    counts = list(TABLE11_COUNTS)
+    interval_text = f"{percent_text(CONFIDENCE)} bootstrap intervals"
+    t11 = best_and_topmost_table(list(results.values()), report.bootstrap_resamples, report.seed)
+    write_both(t11, display_table(t11, "configuration", SUMMARY_METRICS, counts), out / "table11",
+               f"Best mask per weight configuration and the topmost mask ({interval_text})")
+    t3 = best_and_topmost_table(list(unfiltered.values()), report.bootstrap_resamples, report.seed)
+    write_both(t3, display_table(t3, "configuration", SUMMARY_METRICS, counts), out / "table3",
+               f"Without the pre-filter: best mask and topmost mask, every proposal a candidate ({interval_text})")
+    first = next(iter(unfiltered.values()))
+    t4 = table4(first.per_frame, table4_frame_ids(frame_ids, report.table4_frames, report.table4_frame_count)) \
+        if first.per_frame is not None else pd.DataFrame()
+    write_both(t4, t4.round(3).astype(object).where(t4.notna(), "undefined"), out / "table4",
+               "The topmost mask per frame, every proposal a candidate")
+    label = prefilter_label(config.filter)
+    t5 = pd.concat([table5(results[name], unfiltered[name], label, report.bootstrap_resamples, report.seed)
+                    for name in unfiltered], ignore_index=True)
+    display = display_table(t5, "masks", ("candidates", *SUMMARY_METRICS), counts)
+    display.insert(1, "choice", t5["choice"])
+    write_both(t5, display, out / "table5", f"What the pre-filter does ({interval_text})")
+    return {11: t11, 3: t3}
+
+
+def draw_figures(config: Config, figures: Path, t11: pd.DataFrame, present: dict[str, ConfigurationResult]) -> pd.DataFrame:
+    """The four figures; returns the border-distance summary."""
+    dataset_cfg, report, backend = config.dataset, config.report, config.proposals.backend
+    save(metrics_figure(t11, CONFIDENCE), figures / "metrics.png")
+    distances = {name: r.per_frame["best_edge_dist_px"].dropna().to_numpy() if "best_edge_dist_px" in r.per_frame
+                 else np.array([]) for name, r in present.items()}
+    save(border_distance_figure(distances), figures / "border_distance.png")
+    overlay_name, ranked_name = report.overlay_configuration, report.ranked_configuration
+    if overlay_name in present:
+        panels = overlay_panels(open_dataset(dataset_cfg), present, overlay_name, report.overlay_frames,
+                                proposals_dir(dataset_cfg.name, backend), config_hash(proposer_identity(config.proposals)))
+        save(overlay_montage(panels, f"best mask ({overlay_name}) vs topmost mask"), figures / "overlays.png", dpi=90)
+    ranked_path = results_dir(dataset_cfg.name, backend, ranked_name) / "ranked_candidates.csv"
+    if ranked_path.is_file() and ranked_name in present:
+        frame_id = ranked_frame_id(config.output.ranked_frame, list(present[ranked_name].per_frame["frame_id"]))
+        save(ranked_candidates_figure(pd.read_csv(ranked_path), ranked_name, frame_id), figures / "ranked_candidates.png")
+    return border_distance_summary(distances)
+
+
 def main(config: Config) -> None:
     dataset_cfg, report, backend = config.dataset, config.report, config.proposals.backend
     names = list(config.configurations)
     out = reports_dir(dataset_cfg.name)
-    figures = out / "figures"
-    figures.mkdir(parents=True, exist_ok=True)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    frame_ids = open_dataset(dataset_cfg).frame_ids
 
     results = {name: read_configuration(results_dir(dataset_cfg.name, backend, name), name) for name in names}
+    unfiltered = {name: read_configuration(results_dir(dataset_cfg.name, backend, name, without_prefilter=True), name)
+                  for name in config.without_prefilter}
     missing = [name for name, r in results.items() if r.metrics is None]
+    missing += [f"{name} (without the pre-filter)" for name, r in unfiltered.items() if r.metrics is None]
     if missing:
         logger.warning("results missing for configuration(s) %s: marked in the report", missing)
-    t11 = table11(list(results.values()), report.bootstrap_resamples, report.seed)
-    t11.to_csv(out / "table11.csv", index=False)
-    write_table(display_table(t11, "configuration", SUMMARY_METRICS, list(TABLE11_COUNTS)), out / "table11",
-                f"Best mask per weight configuration and the topmost mask ({percent_text(CONFIDENCE)} bootstrap "
-                f"intervals)")
-
-    instances_csv = proposal_quality_paths(dataset_cfg.name, backend)[1]
-    instances = pd.read_csv(instances_csv, dtype={"frame_id": str}) if instances_csv.is_file() else pd.DataFrame(
-        columns=["frame_id", "visible_fraction", *METRICS])
-    t1 = table1(instances, MIN_VISIBLE_FRACTION, report.bootstrap_resamples, report.seed)
-    t1.to_csv(out / "table1.csv", index=False)
-    write_table(display_table(t1, "instances", METRICS, ["count"]), out / "table1",
-                f"Proposal quality of the {backend} proposer: best proposal per ground-truth object")
+    project_tables = {1: proposal_tables(config, out, frame_ids), **choice_tables(config, out, results, unfiltered,
+                                                                                    frame_ids)}
+    comparison = thesis_comparison(read_thesis_numbers(), project_tables)
+    comparison.to_csv(out / "thesis_comparison.csv", index=False)
+    (out / "thesis_comparison.md").write_text(comparison.to_markdown(index=False, floatfmt=".3f") + "\n")
 
     present = {name: r for name, r in results.items() if r.metrics is not None}
     per_frame = pd.concat([r.per_frame.assign(configuration=name) for name, r in present.items()], ignore_index=True) \
         if present else pd.DataFrame()
     per_frame.to_csv(out / "per_frame.csv", index=False)
-
-    save(metrics_figure(t11, CONFIDENCE), figures / "metrics.png")
-    distances = {name: r.per_frame["best_edge_dist_px"].dropna().to_numpy() if "best_edge_dist_px" in r.per_frame
-                 else np.array([]) for name, r in present.items()}
-    save(border_distance_figure(distances), figures / "border_distance.png")
-    border = border_distance_summary(distances)
+    border = draw_figures(config, out / "figures", project_tables[11], present)
     border.to_csv(out / "border_distance.csv", index=False)
-    overlay_name, ranked_name = report.overlay_configuration, report.ranked_configuration
-    if overlay_name in present:
-        dataset = open_dataset(dataset_cfg)
-        panels = overlay_panels(dataset, present, overlay_name, report.overlay_frames,
-                                proposals_dir(dataset_cfg.name, backend), config_hash(proposer_identity(config.proposals)))
-        save(overlay_montage(panels, f"best mask ({overlay_name}) vs topmost mask"), figures / "overlays.png", dpi=90)
-    ranked_path = results_dir(dataset_cfg.name, backend, ranked_name) / "ranked_candidates.csv"
-    if ranked_path.is_file() and ranked_name in present:
-        ranked = pd.read_csv(ranked_path)
-        frame_id = ranked_frame_id(config.output.ranked_frame, list(present[ranked_name].per_frame["frame_id"]))
-        save(ranked_candidates_figure(ranked, ranked_name, frame_id), figures / "ranked_candidates.png")
 
-    page = report_page(dataset_cfg.name, backend, out, missing, border, overlay_name, ranked_name)
+    sections = thesis_sections(out, table2_frame_id(frame_ids, report.table2_frame), list(config.without_prefilter),
+                               prefilter_label(config.filter), config.proposals, len(frame_ids))
+    page = report_page(dataset_cfg.name, backend, out, missing, border, report.overlay_configuration,
+                       report.ranked_configuration, sections)
     (out / "README.md").write_text(page)
     (out / "report_summary.json").write_text(json.dumps({"configurations": names,
                                                          "missing": missing}, indent=1) + "\n")

@@ -2,9 +2,12 @@
 topmost mask per frame, and evaluate both against ground truth.
 
 As DVC runs it, one configuration of the pipeline (`configurations.<name>` of params.yaml),
-written to `results/<dataset>/<backend>/<name>/`:
+written to `results/<dataset>/<backend>/<name>/`; with `--without-prefilter` (the stages
+`score_without_prefilter`, thesis Tables 3 and 5) every proposal is a candidate, written to
+`results/<dataset>/<backend>/without_prefilter/<name>/`:
 
     python stages/score.py --configuration final
+    python stages/score.py --configuration final --without-prefilter
 
 By hand, a Hydra app on conf/score.yaml (the pipeline's config plus `weights`), written to
 Hydra's output folder (each sweep job its own, with its overrides in `.hydra/`):
@@ -18,15 +21,17 @@ Reads `data/features/<dataset>/<backend>.parquet` (the features stage) and write
 candidates of one frame with each weighted term).
 """
 
+import argparse
 import json
 import logging
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from omegaconf import DictConfig
 
 from binpick.core.compose import configure_logging, load_params, to_config
-from binpick.core.config import Config, WeightsConfig
+from binpick.core.config import Config, FilterConfig, WeightsConfig
 from binpick.core.errors import DatasetError
 from binpick.core.paths import features_path, results_dir
 from binpick.proposals.cache import config_hash
@@ -83,19 +88,26 @@ def hydra_app() -> None:
     main()
 
 
-def pipeline_configuration(name: str) -> None:
-    """The DVC stage: configuration `name` of params.yaml into its results folder."""
+def pipeline_configuration(name: str, without_prefilter: bool) -> None:
+    """The DVC stage: configuration `name` of params.yaml into its results folder; with
+    `without_prefilter`, every proposal a candidate (the `filter` params are not read)."""
     configure_logging()
     config = load_params()
     if name not in config.configurations:
         raise ValueError(f"params.yaml: no weight configuration {name!r} in configurations "
                          f"({', '.join(config.configurations)})")
+    if without_prefilter:
+        config = replace(config, filter=FilterConfig(predicted_iou_above=None, stability_score_above=None))
     score(config, config.configurations[name], name,
-          results_dir(config.dataset.name, config.proposals.backend, name))
+          results_dir(config.dataset.name, config.proposals.backend, name, without_prefilter))
 
 
 if __name__ == "__main__":
-    if sys.argv[1:2] == ["--configuration"] and len(sys.argv) == 3:
-        pipeline_configuration(sys.argv[2])
+    if sys.argv[1:2] == ["--configuration"]:
+        parser = argparse.ArgumentParser(description="The score stage as DVC runs it (see dvc.yaml).")
+        parser.add_argument("--configuration", required=True, help="a key of `configurations` in params.yaml")
+        parser.add_argument("--without-prefilter", action="store_true", help="every proposal a candidate")
+        args = parser.parse_args()
+        pipeline_configuration(args.configuration, args.without_prefilter)
     else:
         hydra_app()

@@ -64,7 +64,8 @@ def imported_packages(stage_script: Path) -> set[str]:
 
 
 STAGE_SCRIPTS = {"config": "config", "synth": "synth", "preview": "preview", "masks": "masks",
-                 "proposal_quality": "proposal_quality", "features": "features", "score": "score", "report": "report"}
+                 "proposal_quality": "proposal_quality", "features": "features", "score": "score",
+                 "score_without_prefilter": "score", "report": "report"}
 
 
 def script_of(stage: str) -> str:
@@ -100,6 +101,8 @@ def test_dvc_yaml_outputs_are_the_paths_the_library_writes() -> None:
                reports_dir(name) / "dataset_summary.json", reports_dir(name) / "README.md"}
     library |= {results_dir(name, backend, c) / f for c in config.configurations
                 for f in ("metrics.json", "per_frame.csv", "ranked_candidates.csv")}
+    library |= {results_dir(name, backend, c, without_prefilter=True) / f for c in config.without_prefilter
+                for f in ("metrics.json", "per_frame.csv", "ranked_candidates.csv")}
     assert {str(p) for p in library} <= outs
 
 
@@ -131,7 +134,8 @@ def test_editing_a_library_module_makes_exactly_its_importers_stale(pipeline_cop
 
 ALL_SCORES = {f"score@{c}" for c in ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
                                      "depth_var_area_shape_border", "final")}
-FRAME_READERS = {"preview", "masks", "proposal_quality", "features", "report"} | ALL_SCORES
+UNFILTERED_SCORES = {"score_without_prefilter@final"}  # `without_prefilter` of conf/config.yaml
+FRAME_READERS = {"preview", "masks", "proposal_quality", "features", "report"} | ALL_SCORES | UNFILTERED_SCORES
 CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the changed value)
     "conf/config.yaml": ("n_frames: 4", "n_frames: 3", {"preview"}),
     "conf/score.yaml": ("outputs/score", "outputs/scores", set()),  # manual score runs only
@@ -140,16 +144,19 @@ CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the
     "conf/dataset/capture.yaml": ("format: capture", "format: sileane", set()),
     "conf/synth/default.yaml": ("n_scenes: 30", "n_scenes: 29", {"synth"}),
     "conf/proposals/geometric.yaml": ("nms_iou: 0.9", "nms_iou: 0.8",
-                                      {"masks", "proposal_quality", "features", "report"} | ALL_SCORES),
+                                      {"masks", "proposal_quality", "features", "report"} | ALL_SCORES
+                                      | UNFILTERED_SCORES),
     "conf/proposals/sam.yaml": ("points_per_side: 32", "points_per_side: 16", set()),
     "conf/proposals/sam_prompted.yaml": ("max_prompts: 256", "max_prompts: 128", set()),
+    # the runs without the pre-filter do not read its thresholds
     "conf/filter/sam_confidence.yaml": ("predicted_iou_above: 0.8", "predicted_iou_above: 0.7", ALL_SCORES),
     "conf/filter/none.yaml": ("stability_score_above: null", "stability_score_above: 0.5", set()),
-    "conf/area/range.yaml": ("mode: range", "mode: upper_limit", ALL_SCORES),
+    "conf/area/range.yaml": ("mode: range", "mode: upper_limit", ALL_SCORES | UNFILTERED_SCORES),
     "conf/area/upper_limit.yaml": ("mode: upper_limit", "mode: range", set()),
     "conf/area/gt_relative.yaml": ("mode: gt_relative", "mode: range", set()),
     "conf/report/default.yaml": ("overlay_frames: 6", "overlay_frames: 4", {"report"}),
-    **{f"conf/weights/{c}.yaml": ("depth: 30", "depth: 31", {f"score@{c}", "report"})
+    **{f"conf/weights/{c}.yaml": ("depth: 30", "depth: 31",
+                                  {f"score@{c}", "report"} | ({f"score_without_prefilter@{c}"} & UNFILTERED_SCORES))
        for c in ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
                  "depth_var_area_shape_border", "final")},
 }
@@ -221,7 +228,7 @@ def test_a_sweep_runs_as_dvc_experiments_shown_with_their_metrics(pipeline_copy:
         result = dvc("exp", "run", "--temp", "-n", f"border-{border}", "-S", f"configurations.final.border={border}",
                      cwd=pipeline_copy)
         assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-        assert ran_stages(result.stdout) == {"score@final", "report"}
+        assert ran_stages(result.stdout) == {"score@final", "score_without_prefilter@final", "report"}
     shown = dvc("exp", "show", "--json", cwd=pipeline_copy)
     assert shown.returncode == 0, shown.stderr
     experiments = {e["name"]: e for row in json.loads(shown.stdout) for e in row.get("experiments") or []}
@@ -232,3 +239,20 @@ def test_a_sweep_runs_as_dvc_experiments_shown_with_their_metrics(pipeline_copy:
     assert "best.f1" in final and final["best.f1"]["old"] != final["best.f1"]["new"]
     assert not any("weights" in key or "filter" in key for key in final)  # metrics files hold metrics only
     assert stale(pipeline_copy) == set()  # --temp: the workspace is untouched
+
+
+def test_a_prefilter_edit_reruns_the_filtered_score_stages_and_the_report_only(pipeline_copy: Path) -> None:
+    """Table 5 (both settings) and Table 11 change; Table 3 (no pre-filter) keeps its inputs."""
+    relative = "conf/filter/sam_confidence.yaml"
+    reports = pipeline_copy / "reports" / "synthetic_bricks"
+    before = {name: (reports / name).read_bytes() for name in ("table3.csv", "table5.csv", "table11.csv")}
+    text = (pipeline_copy / relative).read_text()
+    with edited(pipeline_copy, relative, text.replace("stability_score_above: 0.9", "stability_score_above: 0.8")):
+        repro = dvc("repro", cwd=pipeline_copy)
+        assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
+        assert ran_stages(repro.stdout) == {"config", "report"} | ALL_SCORES
+        changed = {name for name, data in before.items() if (reports / name).read_bytes() != data}
+        assert changed == {"table5.csv", "table11.csv"}
+        assert "stability_score > 0.8" in (reports / "table5.md").read_text()
+    assert dvc("repro", cwd=pipeline_copy).returncode == 0
+    assert stale(pipeline_copy) == set()

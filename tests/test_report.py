@@ -26,7 +26,7 @@ from binpick.report.tables import (
     read_configuration,
     report_page,
     table1,
-    table11,
+    best_and_topmost_table,
     write_table,
 )
 from binpick.scoring.features import empty_table, read_features, write_features
@@ -71,7 +71,7 @@ def metrics(evaluated: int, pickability_unknown: int = 0) -> dict:
 def test_table11_marks_a_missing_configuration_and_keeps_the_rest() -> None:
     results = [ConfigurationResult("depth_only", None, None),
                ConfigurationResult("final", metrics(3), per_frame([0.9, 0.8, 1.0], [True] * 3))]
-    table = table11(results, 500, 0)
+    table = best_and_topmost_table(results, 500, 0)
     assert table["configuration"].tolist() == ["depth_only", "final", "topmost mask"]
     assert table["missing"].tolist() == [True, False, False]
     assert table.loc[1, "f1"] == pytest.approx(0.9) and table.loc[2, "f1"] == pytest.approx(0.45)
@@ -81,7 +81,7 @@ def test_table11_marks_a_missing_configuration_and_keeps_the_rest() -> None:
 
 def test_zero_evaluated_frames_give_undefined_intervals_not_zero() -> None:
     results = [ConfigurationResult("final", metrics(0), per_frame([0.0, 0.0], [False, False]))]
-    table = table11(results, 500, 0)
+    table = best_and_topmost_table(results, 500, 0)
     assert np.isnan(table.loc[0, "f1"]) and np.isnan(table.loc[0, "f1_low"])
     shown = display_table(table, "configuration", SUMMARY_METRICS, ["frames_evaluated"])
     assert shown.loc[0, "f1"] == "undefined" and shown.loc[0, "frames_evaluated"] == 0
@@ -89,7 +89,7 @@ def test_zero_evaluated_frames_give_undefined_intervals_not_zero() -> None:
 
 def test_empty_per_frame_table_renders_undefined() -> None:
     empty = per_frame([], []).reindex(columns=per_frame([1.0], [True]).columns)
-    table = table11([ConfigurationResult("final", metrics(0), empty)], 100, 0)
+    table = best_and_topmost_table([ConfigurationResult("final", metrics(0), empty)], 100, 0)
     assert np.isnan(table.loc[0, "iou"])
     assert table1(pd.DataFrame(columns=["frame_id", "visible_fraction", "iou", "precision", "recall", "f1"]),
                   0.5, 100, 0)["iou"].isna().all()
@@ -97,7 +97,7 @@ def test_empty_per_frame_table_renders_undefined() -> None:
 
 def test_table11_counts_the_frames_of_unknown_pickability_next_to_the_evaluated_ones() -> None:
     frames = per_frame([0.9, 0.8, 1.0], [True] * 3).assign(best_pickable=np.nan, topmost_pickable=np.nan)
-    table = table11([ConfigurationResult("final", metrics(3, pickability_unknown=3), frames)], 200, 0)
+    table = best_and_topmost_table([ConfigurationResult("final", metrics(3, pickability_unknown=3), frames)], 200, 0)
     assert table["frames_pickability_unknown"].tolist() == [3, 3]
     assert table["pickable_rate"].isna().all() and table.loc[0, "f1"] == pytest.approx(0.9)
     counts = ["frames_evaluated", "frames_pickability_unknown", "frames_no_candidate"]
@@ -118,7 +118,7 @@ def test_the_report_of_a_dataset_without_any_candidate_says_undefined(tmp_path: 
     per_frame_table(c, w).to_csv(folder / "per_frame.csv", index=False)
     result = read_configuration(folder, "final")
     assert result.metrics is not None and len(result.per_frame) == 3  # present, not "missing"
-    table = table11([result], 100, 0)
+    table = best_and_topmost_table([result], 100, 0)
     metric_names = ["iou", "precision", "recall", "f1", "pickable_rate"]
     assert table[metric_names].isna().all().all() and not table["missing"].any()
     assert table["frames_evaluated"].tolist() == [0, 0] and table["frames_no_candidate"].tolist() == [3, 3]
@@ -132,7 +132,7 @@ def test_the_report_of_a_dataset_without_any_candidate_says_undefined(tmp_path: 
                                                            "recall", "f1"]), 0.5, 100, 0),
                               "instances", ("iou", "precision", "recall", "f1"), ["count"]), out / "table1", "Table 1")
     border = border_distance_summary({"final": result.per_frame["best_edge_dist_px"].to_numpy()})
-    page = report_page("tiny", "geometric", out, [], border, "final", "final")
+    page = report_page("tiny", "geometric", out, [], border, "final", "final", [])
     assert page.count("| undefined") >= len(metric_names) + 4 and "0.000 [" not in page
     assert border["frames"].tolist() == [0] and np.isnan(border.loc[0, "median_px"])
     bars = [p for p in metrics_figure(table, CONFIDENCE).axes[0].patches if p.get_gid() == METRIC_BAR_GID]
@@ -153,7 +153,7 @@ def test_the_page_states_the_thresholds_the_code_uses(tmp_path: Path, monkeypatc
     monkeypatch.setattr(tables, "CONFIDENCE", 0.9)
     for name in ("table11", "table1"):
         (tmp_path / f"{name}.md").write_text("|table|\n")
-    page = report_page("tiny", "geometric", tmp_path, [], pd.DataFrame(), "final", "final")
+    page = report_page("tiny", "geometric", tmp_path, [], pd.DataFrame(), "final", "final", [])
     assert "at least 90 % visible (IoU >= 0.6 with it)" in page and "within 7 px of the image border" in page
     assert "90 % bootstrap intervals" in page and "95" not in page
 
@@ -188,6 +188,9 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
         result = stage("score", *data, f"weights={weights}",
                        f"hydra.run.dir=results/synthetic_bricks/geometric/{weights}", cwd=tmp_path)
         assert result.returncode == 0, result.stderr[-2000:]
+    result = stage("score", *data, "weights=final", "filter=none",  # as score_without_prefilter@final runs it
+                   "hydra.run.dir=results/synthetic_bricks/geometric/without_prefilter/final", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
     result = stage("report", *data, "report.overlay_frames=2", "report.bootstrap_resamples=200", cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
     out = tmp_path / "reports" / "synthetic_bricks"
@@ -207,6 +210,8 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
     assert [line for line in shown if line.startswith("| depth_var ")][0].count("undefined") == 5
     assert "\\begin{tabular}" in (out / "table11.tex").read_text()
     assert json.loads((out / "report_summary.json").read_text())["missing"] == unscored
+    assert pd.read_csv(out / "table4.csv")["frame_id"].tolist() == ["brick_0_000", "brick_0_001", "mean"]
+    assert pd.read_csv(out / "table5.csv")["candidates"].notna().all()
 
 
 def test_numeric_frame_ids_stay_text(tmp_path: Path) -> None:

@@ -94,7 +94,8 @@ def run_stage(main: Callable[[Config], None], script: str) -> None:
 
 
 CONF_COMPOSED = Path("data") / "conf_composed.yaml"  # what conf/ composed to at the last refresh (config stage output)
-INTERPOLATED_KEYS = ("dataset.name", "dataset.root", "proposals.backend", "synth.out_dir")  # dvc.yaml uses them, and the configuration names
+INTERPOLATED_KEYS = ("dataset.name", "dataset.root", "proposals.backend", "synth.out_dir",  # dvc.yaml uses them,
+                     "without_prefilter")  # and the configuration names
 MISSING_VALUE = object()  # a key absent from one side of `merge_conf_edit`
 
 
@@ -134,7 +135,8 @@ def refresh_params(params_path: Path = PARAMS_FILE, composed_path: Path = CONF_C
     """Carry an edit of conf/ into params.yaml; check the result; return the keys that changed.
 
     `composed_path` holds what conf/ composed to the last time; without it (a fresh clone)
-    conf/ is taken as unchanged since params.yaml was composed, and params.yaml as it is. Raises `ConfigValueError` when the result is not a valid
+    conf/ is taken as unchanged since params.yaml was composed, and params.yaml as it is.
+    Raises `ConfigValueError` when the result is not a valid
     configuration, and `ParamsRecomposed` when a key that dvc.yaml interpolates changed
     (DVC resolved dvc.yaml before this stage ran: `dvc repro` has to start again).
     """

@@ -14,6 +14,8 @@ from typing import Any, Optional
 
 from omegaconf import MISSING
 
+from binpick.core.paths import WITHOUT_PREFILTER
+
 SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # dataset and configuration names become folder names
 AREA_MODES = ("range", "upper_limit", "gt_relative")
 DATASET_FORMATS = ("sileane", "capture")  # the loaders of binpick.data.datasets
@@ -280,9 +282,17 @@ class ReportConfig:
     ranked_configuration: str = MISSING  # whose ranked candidates are drawn
     bootstrap_resamples: int = MISSING  # resamples of the frames for the 95 % intervals
     seed: int = MISSING
+    # Table 2 (per object of one frame): its frame; null = the dataset's ninth frame (the
+    # counterpart of the thesis's brick_0_008), or its last when it has fewer.
+    table2_frame: Optional[str] = MISSING
+    # Table 4 (the topmost mask per frame): its frames; [] = `table4_frame_count` frames
+    # evenly spaced over the dataset.
+    table4_frames: list[str] = MISSING
+    table4_frame_count: int = MISSING
 
     def __post_init__(self) -> None:
         require(self.overlay_frames >= 1, "report.overlay_frames", f"must be >= 1, got {self.overlay_frames}")
+        require(self.table4_frame_count >= 1, "report.table4_frame_count", f"must be >= 1, got {self.table4_frame_count}")
         require(self.bootstrap_resamples >= 1, "report.bootstrap_resamples",
                 f"must be >= 1, got {self.bootstrap_resamples}")
 
@@ -306,6 +316,9 @@ class Config:
     area: AreaConfig = MISSING
     output: ScoreOutputConfig = MISSING
     configurations: dict[str, WeightsConfig] = MISSING
+    # Configurations scored a second time with every proposal a candidate (no pre-filter):
+    # thesis Tables 3 and 5. One `score_without_prefilter` stage each.
+    without_prefilter: list[str] = MISSING
     report: ReportConfig = MISSING
     weights: Optional[WeightsConfig] = None
 
@@ -313,6 +326,12 @@ class Config:
         require(len(self.configurations) > 0, "configurations", "at least one weight configuration is needed")
         for name in self.configurations:
             require_safe_name(name, f"configurations.{name}")
+        require(WITHOUT_PREFILTER not in self.configurations, f"configurations.{WITHOUT_PREFILTER}",
+                "the name is taken: results/<dataset>/<backend>/without_prefilter/ holds the runs without the pre-filter")
+        require(len(self.without_prefilter) > 0, "without_prefilter", "at least one configuration is needed (Table 3)")
+        for name in self.without_prefilter:
+            require(name in self.configurations, "without_prefilter",
+                    f"{name!r} is not one of the configurations {list(self.configurations)}")
         for key in ("overlay_configuration", "ranked_configuration"):
             value = getattr(self.report, key)
             require(value in self.configurations, f"report.{key}",

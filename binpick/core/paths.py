@@ -20,9 +20,14 @@ def features_path(dataset: str, backend: str) -> Path:
     return DATA / "features" / dataset / f"{backend}.parquet"
 
 
-def results_dir(dataset: str, backend: str, configuration: str) -> Path:
-    """The score stage's metrics, per-frame table and ranked candidates of one weight configuration."""
-    return RESULTS / dataset / backend / configuration
+WITHOUT_PREFILTER = "without_prefilter"  # the results folder of the runs without the pre-filter
+
+
+def results_dir(dataset: str, backend: str, configuration: str, without_prefilter: bool = False) -> Path:
+    """The score stage's metrics, per-frame table and ranked candidates of one weight configuration;
+    with `without_prefilter`, those of its run with every proposal a candidate."""
+    folder = RESULTS / dataset / backend
+    return (folder / WITHOUT_PREFILTER if without_prefilter else folder) / configuration
 
 
 def reports_dir(dataset: str) -> Path:

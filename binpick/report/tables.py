@@ -1,5 +1,13 @@
-"""The report's tables: thesis Table 11 (per weight configuration and the topmost mask) and
-Table 1 (proposal quality), with 95 % bootstrap confidence intervals over frames.
+"""The report's tables: thesis Tables 1-5 and 11, with 95 % bootstrap confidence intervals over
+frames where a table averages over frames, and the one-page report.
+
+- Table 1: proposal quality, the best proposal per ground-truth object (`table1`).
+- Table 2: the same per object of one frame (`table2`).
+- Table 3: best and topmost mask without the pre-filter (`best_and_topmost_table` of the
+  runs without it).
+- Table 4: the topmost mask per frame, without the pre-filter (`table4`).
+- Table 5: what the pre-filter does to the candidates and the chosen masks (`table5`).
+- Table 11: best mask per weight configuration and the topmost mask (`best_and_topmost_table`).
 
 The thesis reported point averages of 30 frames; differences of 0.02 between its rows may
 be noise. Each interval here is the 2.5-97.5 percentile of the mean over `n_resamples`
@@ -19,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from binpick.core.config import ConfigValueError, FilterConfig, ProposalsConfig
 from binpick.core.evaluation import METRICS, PICKABLE_MIN_IOU, PICKABLE_VISIBLE_FRACTION
 from binpick.data.datasets import spread_frame_ids
 from binpick.proposals.cache import load_frame_proposals
@@ -28,6 +37,7 @@ from binpick.scoring.scorer import SUMMARY_METRICS
 
 TABLE11_COUNTS = ("frames_evaluated", "frames_pickability_unknown", "frames_no_candidate")  # from the metrics JSON
 TOPMOST = "topmost mask"
+THESIS_TABLE2_FRAME_INDEX = 8  # brick_0_008, the thesis's Table 2 frame, is the ninth of its object folder
 CONFIDENCE = 0.95  # of the bootstrap intervals
 
 
@@ -86,7 +96,7 @@ def _row(configuration: str, per_frame: pd.DataFrame, who: str, metrics: dict, n
     return row
 
 
-def table11(results: list[ConfigurationResult], n_resamples: int, seed: int) -> pd.DataFrame:
+def best_and_topmost_table(results: list[ConfigurationResult], n_resamples: int, seed: int) -> pd.DataFrame:
     """One row per configuration (in the given order) plus the topmost mask; a missing
     configuration is a row with `missing` True and undefined metrics."""
     rows = []
@@ -129,6 +139,86 @@ def _frame_bootstrap(instances: pd.DataFrame, metric: str, n_resamples: int, see
     means = sums["sum"].to_numpy()[picks].sum(axis=1) / sums["count"].to_numpy()[picks].sum(axis=1)
     alpha = (1 - CONFIDENCE) / 2
     return float(instances[metric].mean()), float(np.quantile(means, alpha)), float(np.quantile(means, 1 - alpha))
+
+
+def _require_frames(frame_ids: list[str], requested: list[str], key: str) -> None:
+    unknown = [f for f in requested if f not in frame_ids]
+    if unknown:
+        shown = ", ".join(frame_ids[:3]) + (", ..." if len(frame_ids) > 3 else "")
+        raise ConfigValueError(f"config value {key}: {unknown} not frame(s) of the dataset ({len(frame_ids)} frames: "
+                               f"{shown})")
+
+
+def table2_frame_id(frame_ids: list[str], requested: str | None) -> str | None:
+    """The frame of Table 2: `requested` (`report.table2_frame`, checked), else the dataset's ninth
+    frame, the counterpart of the thesis's brick_0_008 (its last with fewer); None without frames."""
+    if requested is not None:
+        _require_frames(frame_ids, [requested], "report.table2_frame")
+        return requested
+    return frame_ids[min(THESIS_TABLE2_FRAME_INDEX, len(frame_ids) - 1)] if frame_ids else None
+
+
+def table4_frame_ids(frame_ids: list[str], requested: list[str], count: int) -> list[str]:
+    """The frames of Table 4: `requested` (`report.table4_frames`, checked), else `count` evenly spaced."""
+    if requested:
+        _require_frames(frame_ids, list(requested), "report.table4_frames")
+        return list(requested)
+    return spread_frame_ids(frame_ids, count)
+
+
+def table2(instances: pd.DataFrame, frame_id: str | None) -> pd.DataFrame:
+    """Thesis Table 2: per ground-truth object of one frame, the best proposal's metrics, then their mean.
+
+    `instances` is the proposal-quality stage's per-instance table (one row per object: its
+    `instance_id`, `visible_fraction`, best `proposal_index` and `METRICS`). Rows in
+    instance order, `object` as text; the last row, `mean`, averages the objects. A frame
+    without ground-truth objects gives the `mean` row alone, undefined (NaN).
+    """
+    rows = instances[instances["frame_id"] == frame_id].sort_values("instance_id")
+    table = pd.DataFrame({"object": rows["instance_id"].astype(str), "visible_fraction": rows["visible_fraction"],
+                          "proposal_index": rows["proposal_index"].astype("Int64"),
+                          **{m: rows[m].astype(np.float64) for m in METRICS}})
+    mean = {"object": "mean", "visible_fraction": rows["visible_fraction"].mean(),
+            **{m: rows[m].astype(np.float64).mean() for m in METRICS}}
+    return pd.concat([table, pd.DataFrame([mean])], ignore_index=True).reindex(columns=list(table.columns))
+
+
+def table4(per_frame: pd.DataFrame, frame_ids: list[str]) -> pd.DataFrame:
+    """Thesis Table 4: the topmost mask per frame of `frame_ids` (in that order), then their mean.
+
+    `per_frame` is a score stage's per-frame table (`binpick.scoring.scorer.per_frame_table`);
+    metrics a frame does not define are NaN and left out of the mean.
+    """
+    rows = per_frame.set_index("frame_id").loc[frame_ids]
+    columns = {"candidates": "candidates", **{f"topmost_{m}": m for m in METRICS}, "topmost_pickable": "pickable"}
+    table = rows[list(columns)].rename(columns=columns).astype(np.float64).reset_index()
+    table["candidates"] = table["candidates"].astype(int)
+    mean = {"frame_id": "mean", **{c: table[c].mean() for c in columns.values()}}
+    return pd.concat([table, pd.DataFrame([mean])], ignore_index=True)
+
+
+def table5(prefiltered: ConfigurationResult, unfiltered: ConfigurationResult, prefilter_label: str,
+           n_resamples: int, seed: int) -> pd.DataFrame:
+    """Thesis Table 5: what the pre-filter does, for one configuration (both results of the same name).
+
+    Per setting (every proposal a candidate, then `prefilter_label`), the candidates per frame
+    and the best mask's and the topmost mask's metrics (`SUMMARY_METRICS`, with intervals);
+    a missing result gives rows with `missing` True.
+    """
+    rows = []
+    for masks, result in (("all proposals", unfiltered), (prefilter_label, prefiltered)):
+        for who, label in (("best", f"best ({result.name})"), ("topmost", TOPMOST)):
+            if result.metrics is None:
+                rows.append({"masks": masks, "choice": label, "missing": True})
+                continue
+            row = {"masks": masks, "choice": label,
+                   **_row(label, result.per_frame, who, result.metrics, n_resamples, seed)}
+            candidates = bootstrap_mean(result.per_frame["candidates"].to_numpy(), n_resamples, seed)
+            row["candidates"], row["candidates_low"], row["candidates_high"] = candidates
+            rows.append(row)
+    columns = ["masks", "choice", "candidates", "candidates_low", "candidates_high",
+               *(f"{m}{s}" for m in SUMMARY_METRICS for s in ("", "_low", "_high")), *TABLE11_COUNTS, "missing"]
+    return pd.DataFrame(rows).reindex(columns=columns)
 
 
 def format_interval(mean: float, low: float, high: float) -> str:
@@ -187,8 +277,52 @@ FIGURES = (
 )
 
 
+def prefilter_label(filter_cfg: FilterConfig) -> str:
+    """The pre-filter in words, as the tables label it: 'pre-filter: predicted_iou > 0.8, stability_score > 0.9'."""
+    parts = [f"{name} > {value:g}" for name, value in (("predicted_iou", filter_cfg.predicted_iou_above),
+                                                       ("stability_score", filter_cfg.stability_score_above))
+             if value is not None]
+    return f"pre-filter: {', '.join(parts) if parts else 'none'}"
+
+
+def proposer_text(proposals: ProposalsConfig) -> str:
+    """The proposer in words, for the comparison with the thesis (which ran SAM ViT-B)."""
+    if proposals.backend == "geometric":
+        return "the project's weight-free geometric RGB-D proposer (`geometric`, not SAM)"
+    return f"SAM {proposals.model_type} (`{proposals.backend}`)"
+
+
+def thesis_sections(out: Path, table2_frame: str | None, without_prefilter: list[str], prefilter: str,
+                    proposals: ProposalsConfig, n_frames: int) -> list[str]:
+    """The page's sections for thesis Tables 2-5 and the comparison with the thesis's numbers
+    (the tables' Markdown files in `out`)."""
+    unfiltered = ", ".join(f"`{name}`" for name in without_prefilter)
+    return [
+        f"## Table 2: proposal quality per object of frame `{table2_frame}`", "",
+        "Per ground-truth object of one frame (`report.table2_frame`), the best proposal's IoU, precision, recall "
+        "and F1, and their mean.", "", (out / "table2.md").read_text(), "",
+        "## Table 3: without the pre-filter", "",
+        f"Configuration(s) {unfiltered} scored again with every proposal a candidate (`without_prefilter`), "
+        "and the topmost mask among all proposals.", "", (out / "table3.md").read_text(), "",
+        "## Table 4: the topmost mask per frame", "",
+        "The topmost mask (lowest median depth) among all proposals, on frames spread over the dataset "
+        "(`report.table4_frames`), and their mean.", "", (out / "table4.md").read_text(), "",
+        "## Table 5: what the pre-filter does", "",
+        f"Candidates per frame and the chosen masks' metrics with every proposal a candidate and after the "
+        f"{prefilter}. The proposer's own non-maximum suppression runs before the cache, so the counts are after "
+        "it (the cache does not keep the masks it suppressed).", "", (out / "table5.md").read_text(), "",
+        "## Comparison with the thesis's published numbers", "",
+        "The thesis's rows of Tables 1, 3 and 11 (`binpick/report/thesis_numbers.csv`, its source in the file's "
+        "header) beside this run's row of the same table. They are not the same experiment: the thesis ran SAM "
+        f"ViT-B on the synthetic Siléane bricks, 30 frames (Table 1 on the first 10); this run used "
+        f"{proposer_text(proposals)} on this dataset, {n_frames} frames (Table 1 on all of them). The thesis's "
+        f"weights of its Table 3 attempt are not restated, so its row is compared with {unfiltered} without the "
+        "pre-filter. Table 5's numbers are not restated in the project's source for the thesis (METHOD.md), so it "
+        "has no row here.", "", (out / "thesis_comparison.md").read_text(), ""]
+
+
 def report_page(dataset: str, backend: str, out: Path, missing: list[str], border: pd.DataFrame,
-                overlay: str, ranked: str) -> str:
+                overlay: str, ranked: str, thesis_tables: list[str]) -> str:
     """`reports/<dataset>/README.md`: the tables and the figures on one page."""
     lines = [f"# Results: dataset `{dataset}`, proposer `{backend}`", "",
              "Generated by the `report` stage (`dvc repro`); every number comes from this run.", ""]
@@ -206,6 +340,7 @@ def report_page(dataset: str, backend: str, out: Path, missing: list[str], borde
               "Per ground-truth object, the best IoU any proposal reaches (and that proposal's precision, "
               "recall, F1), averaged over objects; intervals from resampling frames.", "",
               (out / "table1.md").read_text(), "",
+              *thesis_tables,
               "## Distance of the chosen mask to the image border", "",
               f"Frames whose chosen best mask lies within {BORDER_TOUCH_PX:g} px of the image border, and the median "
               "distance:", "",
@@ -215,6 +350,6 @@ def report_page(dataset: str, backend: str, out: Path, missing: list[str], borde
     for name, caption in FIGURES:
         if (out / "figures" / name).is_file():
             lines += [caption.format(**captions), "", f"![{name}](figures/{name})", ""]
-    lines += ["Tables as CSV and LaTeX: `table11.csv`, `table11.tex`, `table1.csv`, `table1.tex`; "
-              "per frame and configuration: `per_frame.csv`.", ""]
+    lines += ["Tables as CSV and LaTeX beside this page: `table<N>.csv`, `table<N>.tex` for N = 1-5 and 11; the "
+              "comparison as `thesis_comparison.csv`; per frame and configuration: `per_frame.csv`.", ""]
     return "\n".join(lines)
