@@ -42,6 +42,7 @@ from binpick.report.tables import (
     best_and_topmost_table,
     display_table,
     overlay_panels,
+    point_display,
     prefilter_label,
     read_configuration,
     report_page,
@@ -83,7 +84,7 @@ def proposal_tables(config: Config, out: Path, frame_ids: list[str]) -> pd.DataF
                f"Proposal quality of the {backend} proposer: best proposal per ground-truth object")
     frame = table2_frame_id(frame_ids, report.table2_frame)
     t2 = table2(instances, frame)
-    write_both(t2, t2.round(3).astype(object).where(t2.notna(), ""), out / "table2",
+    write_both(t2, point_display(t2, ""), out / "table2",
                f"Best {backend} proposal per ground-truth object of frame {frame}")
     return t1
 
@@ -103,7 +104,7 @@ def choice_tables(config: Config, out: Path, results: dict[str, ConfigurationRes
     first = next(iter(unfiltered.values()))
     t4 = table4(first.per_frame, table4_frame_ids(frame_ids, report.table4_frames, report.table4_frame_count)) \
         if first.per_frame is not None else pd.DataFrame()
-    write_both(t4, t4.round(3).astype(object).where(t4.notna(), "undefined"), out / "table4",
+    write_both(t4, point_display(t4, "undefined"), out / "table4",
                "The topmost mask per frame, every proposal a candidate")
     label = prefilter_label(config.filter)
     t5 = pd.concat([table5(results[name], unfiltered[name], label, report.bootstrap_resamples, report.seed)

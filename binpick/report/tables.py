@@ -240,6 +240,18 @@ def display_table(table: pd.DataFrame, label_column: str, metrics: tuple[str, ..
     return out
 
 
+def point_display(table: pd.DataFrame, blank: str) -> pd.DataFrame:
+    """Human-readable version of a table without intervals: whole numbers as integers, other
+    numbers to 3 decimals, NaN as `blank`."""
+    def text(value: object) -> object:
+        if pd.isna(value):
+            return blank
+        if isinstance(value, (float, np.floating)):
+            return str(int(value)) if float(value).is_integer() else f"{value:.3f}"
+        return value
+    return table.map(text)
+
+
 def write_table(display: pd.DataFrame, stem: Path, caption: str) -> None:
     """`stem`.md (Markdown), `stem`.tex (LaTeX) of a display table."""
     stem.with_suffix(".md").write_text(display.to_markdown(index=False) + "\n")
