@@ -142,6 +142,33 @@ stages:
       metrics:
         - results/${dataset.name}/${proposals.backend}/without_prefilter/${item}/metrics.json
 
+  pick:
+    # The pick pose of each frame's best and topmost mask under one configuration, and its
+    # errors against the ground-truth object poses and mesh (binpick/picking/evaluation.py).
+    foreach: ${configurations}
+    do:
+      cmd: stages/py stages/pick.py --configuration ${key}
+      deps:
+        - stages/pick.py
+        - binpick/core
+        - binpick/data
+        - binpick/picking
+        - binpick/proposals
+        - binpick/scoring
+        - results/${dataset.name}/${proposals.backend}/${key}/per_frame.csv
+        - data/features/${dataset.name}/${proposals.backend}.parquet
+        - data/proposals/${dataset.name}/${proposals.backend}
+        - ${dataset.root}
+      params:
+        - dataset
+        - proposals
+        - pick.disc_radius_mm
+        - pick.min_plane_points
+      outs:
+        - results/${dataset.name}/${proposals.backend}/${key}/pick_poses.csv
+      metrics:
+        - results/${dataset.name}/${proposals.backend}/${key}/pick_metrics.json
+
   report:
     cmd: stages/py stages/report.py
     deps:

@@ -109,6 +109,10 @@ configurations:
     border: 10
     sam_iou: 0.5
     sam_stability: 0.5
+pick:
+  disc_radius_mm: 10.0
+  min_plane_points: 30
+  top_k: 5
 report:
   overlay_configuration: final
   overlay_frames: 6

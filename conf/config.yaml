@@ -18,6 +18,7 @@ defaults:
   - weights@configurations.depth_var_area_shape: depth_var_area_shape
   - weights@configurations.depth_var_area_shape_border: depth_var_area_shape_border
   - weights@configurations.final: final
+  - pick: default
   - report: default
   - _self_
 

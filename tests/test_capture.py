@@ -135,6 +135,55 @@ def test_intrinsics_not_json(tiny_capture: Path) -> None:
     assert_error("intrinsics.json", "not valid JSON", lambda: CaptureDataset(tiny_capture))
 
 
+COS, SIN = np.cos(np.radians(30)), np.sin(np.radians(30))
+GOOD_EXTRINSICS = [[COS, -SIN, 0.0, 0.1], [SIN, COS, 0.0, -0.05], [0.0, 0.0, 1.0, 0.9], [0, 0, 0, 1]]  # 30 deg about z
+
+
+def test_frames_have_no_camera_pose_without_extrinsics(tiny_capture: Path) -> None:
+    assert [frame.camera_to_world for frame in CaptureDataset(tiny_capture)] == [None, None]
+
+
+def test_extrinsics_json_is_every_frames_camera_to_world(tiny_capture: Path) -> None:
+    (tiny_capture / "extrinsics.json").write_text(json.dumps({"camera_to_world": GOOD_EXTRINSICS}))
+    for frame in CaptureDataset(tiny_capture):
+        assert frame.camera_to_world.dtype == np.float64
+        np.testing.assert_array_equal(frame.camera_to_world, GOOD_EXTRINSICS)
+        assert not frame.camera_to_world.flags.writeable  # one array, shared by the frames
+
+
+def with_entry(rows: list[list[float]], row: int, column: int, value: object) -> list[list[object]]:
+    return [[value if (i, j) == (row, column) else v for j, v in enumerate(r)] for i, r in enumerate(rows)]
+
+
+@pytest.mark.parametrize(
+    ("content", "problem"),
+    [
+        ({"camera_to_world": with_entry(GOOD_EXTRINSICS, 0, 0, 2 * COS)}, "3x3 block of camera_to_world is not a rotation"),
+        ({"camera_to_world": with_entry(GOOD_EXTRINSICS, 2, 2, -1.0)}, "is a reflection (determinant -1)"),
+        ({"camera_to_world": with_entry(GOOD_EXTRINSICS, 3, 2, 0.5)}, "last row of camera_to_world must be 0 0 0 1"),
+        ({"camera_to_world": with_entry(GOOD_EXTRINSICS, 3, 3, 2.0)}, "last row of camera_to_world must be 0 0 0 1"),
+        ({"camera_to_world": with_entry(GOOD_EXTRINSICS, 1, 3, float("nan"))}, "holds a value that is not finite"),
+        ({"camera_to_world": with_entry(GOOD_EXTRINSICS, 0, 3, float("inf"))}, "holds a value that is not finite"),
+        ({"camera_to_world": with_entry(GOOD_EXTRINSICS, 0, 3, "0.1")}, "holds a value that is not a number"),
+        ({"camera_to_world": with_entry(GOOD_EXTRINSICS, 0, 3, True)}, "holds a value that is not a number"),
+        ({"camera_to_world": GOOD_EXTRINSICS[:3]}, "camera_to_world must be a 4x4 list of lists"),
+        ({"camera_to_world": [r[:3] for r in GOOD_EXTRINSICS]}, "camera_to_world must be a 4x4 list of lists"),
+        ({"camera_to_world": sum(GOOD_EXTRINSICS, [])}, "camera_to_world must be a 4x4 list of lists"),
+        ({"R": GOOD_EXTRINSICS}, "expected a JSON object with the key camera_to_world"),
+    ],
+    ids=["scaled", "reflection", "last_row", "last_entry", "nan", "inf", "string", "bool", "3_rows", "3_columns",
+         "flat_16", "no_key"],
+)
+def test_bad_extrinsics_give_a_dataset_error_naming_the_file(tiny_capture: Path, content: dict, problem: str) -> None:
+    (tiny_capture / "extrinsics.json").write_text(json.dumps(content))  # NaN, Infinity literals
+    assert_error("extrinsics.json", problem, lambda: CaptureDataset(tiny_capture))
+
+
+def test_extrinsics_not_json(tiny_capture: Path) -> None:
+    (tiny_capture / "extrinsics.json").write_text('{"camera_to_world": [[1, 0')
+    assert_error("extrinsics.json", "not valid JSON", lambda: CaptureDataset(tiny_capture))
+
+
 def test_empty_capture_folder(tmp_path: Path, tiny_capture: Path) -> None:
     for kind in ("color", "depth"):
         for path in (tiny_capture / kind).iterdir():

@@ -65,7 +65,7 @@ def imported_packages(stage_script: Path) -> set[str]:
 
 STAGE_SCRIPTS = {"config": "config", "synth": "synth", "preview": "preview", "masks": "masks",
                  "proposal_quality": "proposal_quality", "features": "features", "score": "score",
-                 "score_without_prefilter": "score", "report": "report"}
+                 "score_without_prefilter": "score", "pick": "pick", "report": "report"}
 
 
 def script_of(stage: str) -> str:
@@ -90,7 +90,8 @@ def test_dvc_yaml_outputs_are_the_paths_the_library_writes() -> None:
     from dvc.repo import Repo
 
     from binpick.core.compose import load_params
-    from binpick.core.paths import features_path, proposal_quality_paths, proposals_dir, reports_dir, results_dir
+    from binpick.core.paths import (features_path, pick_paths, proposal_quality_paths, proposals_dir, reports_dir,
+                                    results_dir)
 
     config = load_params(PROJECT / "params.yaml")
     name, backend = config.dataset.name, config.proposals.backend
@@ -103,6 +104,7 @@ def test_dvc_yaml_outputs_are_the_paths_the_library_writes() -> None:
                 for f in ("metrics.json", "per_frame.csv", "ranked_candidates.csv")}
     library |= {results_dir(name, backend, c, without_prefilter=True) / f for c in config.without_prefilter
                 for f in ("metrics.json", "per_frame.csv", "ranked_candidates.csv")}
+    library |= {path for c in config.configurations for path in pick_paths(name, backend, c)}
     assert {str(p) for p in library} <= outs
 
 
@@ -126,7 +128,7 @@ def test_editing_a_library_module_makes_exactly_its_importers_stale(pipeline_cop
         relative = str(module.relative_to(pipeline_copy))
         package = module.relative_to(pipeline_copy / "binpick").parts[0]
         if package == "__init__.py":
-            continue  # the empty top-level package marker: no stage's dependency folder holds it
+            continue  # the top-level package: only the lazy `binpick.pick` entry point, which no stage uses
         expected = {s for s in stages if package in packages_read[script_of(s)]}
         with edited(pipeline_copy, relative, module.read_text() + "\n# edited\n"):
             assert stale(pipeline_copy) == expected, relative
@@ -135,7 +137,8 @@ def test_editing_a_library_module_makes_exactly_its_importers_stale(pipeline_cop
 ALL_SCORES = {f"score@{c}" for c in ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
                                      "depth_var_area_shape_border", "final")}
 UNFILTERED_SCORES = {"score_without_prefilter@final"}  # `without_prefilter` of conf/config.yaml
-FRAME_READERS = {"preview", "masks", "proposal_quality", "features", "report"} | ALL_SCORES | UNFILTERED_SCORES
+ALL_PICKS = {score.replace("score@", "pick@") for score in ALL_SCORES}
+FRAME_READERS = {"preview", "masks", "proposal_quality", "features", "report"} | ALL_SCORES | UNFILTERED_SCORES | ALL_PICKS
 CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the changed value)
     "conf/config.yaml": ("n_frames: 4", "n_frames: 3", {"preview"}),
     "conf/score.yaml": ("outputs/score", "outputs/scores", set()),  # manual score runs only
@@ -145,7 +148,7 @@ CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the
     "conf/synth/default.yaml": ("n_scenes: 30", "n_scenes: 29", {"synth"}),
     "conf/proposals/geometric.yaml": ("nms_iou: 0.9", "nms_iou: 0.8",
                                       {"masks", "proposal_quality", "features", "report"} | ALL_SCORES
-                                      | UNFILTERED_SCORES),
+                                      | UNFILTERED_SCORES | ALL_PICKS),
     "conf/proposals/sam.yaml": ("points_per_side: 32", "points_per_side: 16", set()),
     "conf/proposals/sam_prompted.yaml": ("max_prompts: 256", "max_prompts: 128", set()),
     # the runs without the pre-filter do not read its thresholds
@@ -155,6 +158,7 @@ CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the
     "conf/area/upper_limit.yaml": ("mode: upper_limit", "mode: range", set()),
     "conf/area/gt_relative.yaml": ("mode: gt_relative", "mode: range", set()),
     "conf/report/default.yaml": ("overlay_frames: 6", "overlay_frames: 4", {"report"}),
+    "conf/pick/default.yaml": ("disc_radius_mm: 10.0", "disc_radius_mm: 9.0", ALL_PICKS),
     **{f"conf/weights/{c}.yaml": ("depth: 30", "depth: 31",
                                   {f"score@{c}", "report"} | ({f"score_without_prefilter@{c}"} & UNFILTERED_SCORES))
        for c in ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
@@ -186,9 +190,11 @@ def test_a_weight_edit_reruns_only_its_score_stage_and_the_report(pipeline_copy:
     with edited(pipeline_copy, relative, text.replace("border: 0", "border: 3")):
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
-        assert ran_stages(repro.stdout) == {"config", "score@depth_var", "report"}
-        changed = {p.relative_to(pipeline_copy).parts[3] for p, data in keep.items() if p.read_bytes() != data}
-        assert changed == {"depth_var"}
+        changed = {p.relative_to(pipeline_copy).parts[3:] for p, data in keep.items() if p.read_bytes() != data}
+        assert {parts[0] for parts in changed} == {"depth_var"}
+        choices_changed = ("depth_var", "per_frame.csv") in changed  # then its pick stage reruns
+        assert ran_stages(repro.stdout) == {"config", "score@depth_var", "report"} | (
+            {"pick@depth_var"} if choices_changed else set())
     assert dvc("repro", cwd=pipeline_copy).returncode == 0  # back to the committed results
     assert stale(pipeline_copy) == set()
 
@@ -228,7 +234,7 @@ def test_a_sweep_runs_as_dvc_experiments_shown_with_their_metrics(pipeline_copy:
         result = dvc("exp", "run", "--temp", "-n", f"border-{border}", "-S", f"configurations.final.border={border}",
                      cwd=pipeline_copy)
         assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-        assert ran_stages(result.stdout) == {"score@final", "score_without_prefilter@final", "report"}
+        assert ran_stages(result.stdout) == {"score@final", "score_without_prefilter@final", "pick@final", "report"}
     shown = dvc("exp", "show", "--json", cwd=pipeline_copy)
     assert shown.returncode == 0, shown.stderr
     experiments = {e["name"]: e for row in json.loads(shown.stdout) for e in row.get("experiments") or []}
@@ -250,7 +256,7 @@ def test_a_prefilter_edit_reruns_the_filtered_score_stages_and_the_report_only(p
     with edited(pipeline_copy, relative, text.replace("stability_score_above: 0.9", "stability_score_above: 0.8")):
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
-        assert ran_stages(repro.stdout) == {"config", "report"} | ALL_SCORES
+        assert ran_stages(repro.stdout) == {"config", "report"} | ALL_SCORES | ALL_PICKS
         changed = {name for name, data in before.items() if (reports / name).read_bytes() != data}
         assert changed == {"table5.csv", "table11.csv"}
         assert "stability_score > 0.8" in (reports / "table5.md").read_text()

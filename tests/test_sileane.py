@@ -1,5 +1,6 @@
 """The Siléane loader on data the tests write, on the shared real frame, and on broken input."""
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -68,6 +69,19 @@ def test_camera_params_comments_and_multi_value_lines(tmp_path: Path) -> None:
     assert camera.intrinsics.cx == 15.5 and camera.clip_end_m == 1.5
     np.testing.assert_allclose(camera.location_m, [0, 0, 1])
     np.testing.assert_allclose(camera.camera_to_world.R, np.diag([1.0, -1.0, -1.0]), atol=1e-12)
+
+
+def test_frame_camera_to_world_is_the_camera_params_pose(tiny_sileane: Path) -> None:
+    cos_sin_45 = np.sqrt(0.5)  # (w, x, y, z) = (cos 45°, sin 45°, 0, 0): a quarter turn about x
+    camera = dataclasses.replace(tiny_camera(), location_m=np.array([0.1, -0.2, 1.0]),
+                                 rotation_wxyz=np.array([cos_sin_45, cos_sin_45, 0.0, 0.0]))
+    write_camera_params(tiny_sileane / "camera_params.txt", camera)
+    expected = np.array([[1, 0, 0, 0.1], [0, 0, -1, -0.2], [0, 1, 0, 1.0], [0, 0, 0, 1]])  # R_x(90 deg), location
+    for frame in SileaneDataset(tiny_sileane):
+        assert frame.camera_to_world.shape == (4, 4) and frame.camera_to_world.dtype == np.float64
+        np.testing.assert_allclose(frame.camera_to_world, expected, atol=1e-8)  # the file keeps 9 digits
+        np.testing.assert_allclose(frame.camera_to_world @ [0, 0, 0, 1], [0.1, -0.2, 1.0, 1], atol=1e-12)  # origin -> location
+        np.testing.assert_allclose(frame.camera_to_world @ [0, 0, 1, 1], [0.1, -1.2, 1.0, 1], atol=1e-8)  # 1 m ahead
 
 
 def test_shared_real_frame(shared_real_frame: Path) -> None:

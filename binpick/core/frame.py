@@ -50,6 +50,10 @@ class Frame:
     Depth is in metres along the optical axis (z), float32, with NaN where the sensor
     gave no depth. `instances` is None when the source has no ground-truth segmentation
     (an empty tuple means ground truth exists and the frame has no object).
+    `camera_to_world` is the camera pose as a (4, 4) float64 homogeneous rigid transform,
+    `p_world = camera_to_world @ [p_cam, 1]`, mapping camera-frame points in metres (x right,
+    y down, z forward, as `Intrinsics.backproject` gives them) to the world frame; None
+    when the source gives no camera pose.
     """
 
     frame_id: str
@@ -58,6 +62,7 @@ class Frame:
     intrinsics: Intrinsics
     instances: tuple[Instance, ...] | None
     depth_gt_m: np.ndarray | None = None  # (H, W) float32 metres, ideal depth when the source has it
+    camera_to_world: np.ndarray | None = None  # (4, 4) float64, camera frame -> world frame (metres)
 
     @property
     def shape(self) -> tuple[int, int]:

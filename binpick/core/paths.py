@@ -30,6 +30,12 @@ def results_dir(dataset: str, backend: str, configuration: str, without_prefilte
     return (folder / WITHOUT_PREFILTER if without_prefilter else folder) / configuration
 
 
+def pick_paths(dataset: str, backend: str, configuration: str) -> tuple[Path, Path]:
+    """(per-frame pick poses CSV, summary JSON) of the pick stage of one weight configuration."""
+    folder = results_dir(dataset, backend, configuration)
+    return folder / "pick_poses.csv", folder / "pick_metrics.json"
+
+
 def reports_dir(dataset: str) -> Path:
     """The preview, proposal-quality and report stages' folder of a dataset."""
     return REPORTS / dataset

@@ -5,7 +5,11 @@ Layout of a capture folder:
   and depth_scale in metres per depth unit (0.001 for millimetres);
 - `color/NAME.png`: 8-bit colour (BGR as written by OpenCV) or single-channel image;
 - `depth/NAME.png`: uint16 depth in units of depth_scale, 0 = no depth;
-- `masks/NAME.png` (optional): uint8 or uint16 instance ids, 0 = background.
+- `masks/NAME.png` (optional): uint8 or uint16 instance ids, 0 = background;
+- `extrinsics.json` (optional): `{"camera_to_world": [[r11, r12, r13, tx], [r21, r22, r23, ty],
+  [r31, r32, r33, tz], [0, 0, 0, 1]]}`, the camera pose as a 4x4 homogeneous rigid transform
+  (rows, t in metres) mapping camera-frame points (x right, y down, z forward) to the world
+  frame, `p_world = R p_cam + t`; the frames' `camera_to_world` (None without the file).
 """
 
 import json
@@ -24,6 +28,9 @@ from binpick.data.textfiles import read_json
 INTRINSICS_FILE = "intrinsics.json"
 PINHOLE_KEYS = ("width", "height", "fx", "fy", "cx", "cy")  # in the order of checked_intrinsics
 INTRINSICS_KEYS = (*PINHOLE_KEYS, "depth_scale")
+EXTRINSICS_FILE = "extrinsics.json"
+EXTRINSICS_KEY = "camera_to_world"
+ROTATION_TOLERANCE = 1e-6  # largest |R^T R - I| entry of an extrinsics rotation
 
 
 @dataclass(frozen=True)
@@ -61,6 +68,39 @@ def write_intrinsics_json(path: Path, capture: CaptureIntrinsics) -> None:
     Path(path).write_text(json.dumps(data, indent=1))
 
 
+def read_extrinsics_json(path: Path) -> np.ndarray:
+    """The camera -> world transform (4, 4) float64, read-only, of `extrinsics.json` (see the module docstring).
+
+    Raises DatasetError naming the file when it cannot be read, is not a JSON object with
+    the `camera_to_world` key, the value is not a 4x4 list of finite numbers, its last row
+    is not exactly 0 0 0 1, or its 3x3 block is not a rotation (orthonormal within
+    ROTATION_TOLERANCE, determinant +1).
+    """
+    path = Path(path)
+    data = read_json(path)
+    if not isinstance(data, dict) or EXTRINSICS_KEY not in data:
+        raise DatasetError(path, f"expected a JSON object with the key {EXTRINSICS_KEY}")
+    rows = data[EXTRINSICS_KEY]
+    if not (isinstance(rows, list) and len(rows) == 4 and all(isinstance(r, list) and len(r) == 4 for r in rows)):
+        raise DatasetError(path, f"{EXTRINSICS_KEY} must be a 4x4 list of lists (4 rows of 4 numbers), got {rows!r}")
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for r in rows for v in r):
+        raise DatasetError(path, f"{EXTRINSICS_KEY} holds a value that is not a number: {rows!r}")
+    matrix = np.array(rows, dtype=np.float64)
+    if not np.isfinite(matrix).all():
+        raise DatasetError(path, f"{EXTRINSICS_KEY} holds a value that is not finite: {rows!r}")
+    if not (matrix[3] == [0.0, 0.0, 0.0, 1.0]).all():
+        raise DatasetError(path, f"the last row of {EXTRINSICS_KEY} must be 0 0 0 1, got {rows[3]!r}")
+    rotation = matrix[:3, :3]
+    deviation = np.abs(rotation.T @ rotation - np.eye(3)).max()
+    if deviation > ROTATION_TOLERANCE:
+        raise DatasetError(path, f"the 3x3 block of {EXTRINSICS_KEY} is not a rotation: |R^T R - I| reaches "
+                                 f"{deviation:.3g} (tolerance {ROTATION_TOLERANCE:g})")
+    if np.linalg.det(rotation) < 0:
+        raise DatasetError(path, f"the 3x3 block of {EXTRINSICS_KEY} is a reflection (determinant -1), not a rotation")
+    matrix.setflags(write=False)  # one array shared by every frame of the dataset
+    return matrix
+
+
 class CaptureDataset:
     """Frames of a capture folder, loaded lazily; frame ids are the stems of `color/` and `depth/`."""
 
@@ -69,6 +109,8 @@ class CaptureDataset:
         if not self.root.is_dir():
             raise DatasetError(self.root, "dataset root does not exist or is not a folder")
         self.capture = read_intrinsics_json(self.root / INTRINSICS_FILE)
+        extrinsics = self.root / EXTRINSICS_FILE
+        self.camera_to_world = read_extrinsics_json(extrinsics) if extrinsics.exists() else None
         color = self.root / "color"
         if not color.is_dir():
             raise DatasetError(color, "empty dataset: no color/ folder")
@@ -85,26 +127,42 @@ class CaptureDataset:
         return (self.load(frame_id) for frame_id in self.frame_ids)
 
     def load(self, frame_id: str) -> Frame:
-        k = self.capture.intrinsics
         color_path = find_by_stem(self.root / "color", frame_id)
         if color_path is None:
             raise DatasetError(self.root / "color" / f"{frame_id}.png", f"frame '{frame_id}' has no color image")
-        rgb = read_rgb(color_path)
-        if rgb.shape[:2] != (k.height, k.width):
-            raise DatasetError(color_path, f"image is {rgb.shape[1]}x{rgb.shape[0]}, intrinsics.json says {k.width}x{k.height}")
         depth_path = find_by_stem(self.root / "depth", frame_id)
         if depth_path is None:
             raise DatasetError(self.root / "depth" / f"{frame_id}.png", f"frame '{frame_id}' has no depth image")
-        codes = read_depth_png(depth_path)
-        if codes.shape != rgb.shape[:2]:
-            raise DatasetError(depth_path, f"depth is {codes.shape[1]}x{codes.shape[0]}, color {color_path.name} is {rgb.shape[1]}x{rgb.shape[0]}")
-        depth_m = (codes.astype(np.float32) * np.float32(self.capture.depth_scale_m))
-        depth_m[codes == 0] = np.nan
-        instances = None
         mask_path = find_by_stem(self.root / "masks", frame_id) if (self.root / "masks").is_dir() else None
-        if mask_path is not None:
-            ids_image = read_single_channel(mask_path, (np.uint8, np.uint16))
-            if ids_image.shape != rgb.shape[:2]:
-                raise DatasetError(mask_path, f"mask image is {ids_image.shape[1]}x{ids_image.shape[0]}, color is {rgb.shape[1]}x{rgb.shape[0]}")
-            instances = tuple(Instance(int(i), ids_image == i, None) for i in np.unique(ids_image) if i != 0)
-        return Frame(frame_id, rgb, depth_m, k, instances)
+        return capture_frame(frame_id, color_path, depth_path, self.capture, mask_path, self.camera_to_world)
+
+
+def capture_frame(frame_id: str, color_path: Path, depth_path: Path, capture: CaptureIntrinsics,
+                  mask_path: Path | None = None, camera_to_world: np.ndarray | None = None) -> Frame:
+    """One frame from its files in the capture format (module docstring); each problem a
+    DatasetError naming the file."""
+    k = capture.intrinsics
+    rgb = read_rgb(color_path)
+    if rgb.shape[:2] != (k.height, k.width):
+        raise DatasetError(color_path, f"image is {rgb.shape[1]}x{rgb.shape[0]}, intrinsics.json says {k.width}x{k.height}")
+    codes = read_depth_png(depth_path)
+    if codes.shape != rgb.shape[:2]:
+        raise DatasetError(depth_path, f"depth is {codes.shape[1]}x{codes.shape[0]}, color {color_path.name} is {rgb.shape[1]}x{rgb.shape[0]}")
+    depth_m = (codes.astype(np.float32) * np.float32(capture.depth_scale_m))
+    depth_m[codes == 0] = np.nan
+    instances = None
+    if mask_path is not None:
+        ids_image = read_single_channel(mask_path, (np.uint8, np.uint16))
+        if ids_image.shape != rgb.shape[:2]:
+            raise DatasetError(mask_path, f"mask image is {ids_image.shape[1]}x{ids_image.shape[0]}, color is {rgb.shape[1]}x{rgb.shape[0]}")
+        instances = tuple(Instance(int(i), ids_image == i, None) for i in np.unique(ids_image) if i != 0)
+    return Frame(frame_id, rgb, depth_m, k, instances, camera_to_world=camera_to_world)
+
+
+def read_capture_frame(color_path: Path, depth_path: Path, intrinsics_path: Path,
+                       extrinsics_path: Path | None = None) -> Frame:
+    """A single frame given as loose files of the capture format (the frame id is the colour
+    file's stem): `intrinsics.json`, optionally `extrinsics.json`."""
+    camera_to_world = None if extrinsics_path is None else read_extrinsics_json(extrinsics_path)
+    return capture_frame(Path(color_path).stem, Path(color_path), Path(depth_path),
+                         read_intrinsics_json(intrinsics_path), None, camera_to_world)

@@ -32,6 +32,7 @@ from binpick.data.textfiles import read_json, read_text
 
 DEPTH_MAX_CODE = 65535  # 16-bit code of "no depth" (white)
 CAMERA_PARAMS_FILE = "camera_params.txt"
+MESH_FILE = "mesh.ply"  # the mesh of the folder's one object type (object frame, metres)
 CAMERA_INTRINSICS_KEYS = ("width", "height", "fu", "fv", "cu", "cv")  # in the order of checked_intrinsics
 CAMERA_KEYS = (*CAMERA_INTRINSICS_KEYS, "clip_start", "clip_end", "location", "rotation")
 CAMERA_KEY_LENGTHS = {"location": 3, "rotation": 4}
@@ -278,7 +279,7 @@ class SileaneDataset:
             gt_path = self._gt_path(frame_id)
             objects = read_gt_json(gt_path) if gt_path.exists() else None
             instances = instances_from_segmentation(segmentation, objects, seg_path, gt_path if objects is not None else None)
-        return Frame(frame_id, rgb, depth_m, intrinsics, instances, depth_gt_m)
+        return Frame(frame_id, rgb, depth_m, intrinsics, instances, depth_gt_m, self.camera.camera_to_world.matrix)
 
     def _read_depth(self, path: Path, rgb_path: Path, shape: tuple[int, int]) -> np.ndarray:
         codes = read_depth_png(path)
@@ -287,8 +288,9 @@ class SileaneDataset:
         return decode_depth(codes, self.camera)
 
     def ground_truth(self, frame_id: str) -> list[GroundTruthObject]:
-        """The gt json entries (poses, visible fractions) of a scene."""
-        return read_gt_json(self._gt_path(frame_id))
+        """The gt json entries (poses, visible fractions) of a scene; [] when it has no gt json."""
+        path = self._gt_path(frame_id)
+        return read_gt_json(path) if path.exists() else []
 
     def _gt_path(self, frame_id: str) -> Path:
         """The gt json of a scene (it may not exist: a dataset without ground truth)."""

@@ -202,7 +202,9 @@ class OverlayPanel:
 
     `rgb` (H, W, 3) uint8; `best`, `topmost` (H, W) bool masks or None (no candidate);
     `ground_truth` a list of (H, W) bool instance masks; `best_iou`, `topmost_iou` the IoU
-    of each against its matched instance, None (or NaN) when unknown.
+    of each against its matched instance, None (or NaN) when unknown; `best_pick`,
+    `topmost_pick` the pick point of each as ((u, v) contact, (u, v) start of the approach
+    arrow), pixels, None without a pose.
     """
 
     frame_id: str
@@ -212,6 +214,8 @@ class OverlayPanel:
     ground_truth: list[np.ndarray]
     best_iou: float | None
     topmost_iou: float | None
+    best_pick: tuple[tuple[float, float], tuple[float, float]] | None = None
+    topmost_pick: tuple[tuple[float, float], tuple[float, float]] | None = None
 
 
 def _signed_area(pts: np.ndarray) -> float:
@@ -249,8 +253,23 @@ def _overlay_legend_handles() -> tuple[list, list[str]]:
     top = Patch(facecolor="none", edgecolor=TOPMOST_COLOUR, hatch="///", linewidth=2.0, linestyle="--")
     gt = Line2D([], [], color="white", linewidth=1.0,
                 path_effects=[path_effects.Stroke(linewidth=2.2, foreground="black"), path_effects.Normal()])
-    return [best, top, gt], ["best mask (filled, solid outline)", "topmost mask (hatched, dashed outline)",
-                             "ground-truth objects (thin outline)"]
+    picks = [Line2D([], [], color=colour, marker=marker, markersize=8, markerfacecolor="white",
+                    markeredgecolor="black", linewidth=2.0, linestyle=style)
+             for colour, marker, style in ((BEST_COLOUR, "o", "-"), (TOPMOST_COLOUR, "s", "--"))]
+    return [best, top, gt, *picks], ["best mask (filled, solid outline)", "topmost mask (hatched, dashed outline)",
+                                     "ground-truth objects (thin outline)", "best mask's pick point and approach",
+                                     "topmost mask's pick point and approach"]
+
+
+def _draw_pick(ax: plt.Axes, pick: tuple[tuple[float, float], tuple[float, float]], colour: str, marker: str,
+               style: str) -> None:
+    """The approach arrow (from its start onto the contact point) and the contact marker."""
+    (u, v), (u0, v0) = pick
+    ax.annotate("", xy=(u, v), xytext=(u0, v0), zorder=7,
+                arrowprops=dict(arrowstyle="-|>", color=colour, linewidth=2.0, linestyle=style, shrinkA=0, shrinkB=4,
+                                path_effects=[path_effects.Stroke(linewidth=3.5, foreground="black"),
+                                              path_effects.Normal()]))
+    ax.plot([u], [v], marker=marker, markersize=8, markerfacecolor="white", markeredgecolor="black", zorder=8)
 
 
 def _panel_note(panel: OverlayPanel) -> str:
@@ -279,6 +298,10 @@ def _draw_overlay_panel(ax: plt.Axes, panel: OverlayPanel) -> None:
     if panel.topmost is not None and panel.topmost.any():
         ax.add_artist(PathPatch(mask_path(panel.topmost), facecolor="none", edgecolor=TOPMOST_COLOUR, hatch="///",
                                 linewidth=2.0, linestyle=(0, (4, 3)), zorder=5))
+    for pick, colour, marker, style in ((panel.best_pick, BEST_COLOUR, "o", "-"),
+                                        (panel.topmost_pick, TOPMOST_COLOUR, "s", "--")):
+        if pick is not None:
+            _draw_pick(ax, pick, colour, marker, style)
     note = _panel_note(panel)
     if note:
         ax.text(0.5, 0.5, note, ha="center", va="center", transform=ax.transAxes, fontsize=12, color="black",

@@ -29,7 +29,9 @@ import pandas as pd
 
 from binpick.core.config import ConfigValueError, FilterConfig, ProposalsConfig
 from binpick.core.evaluation import METRICS, PICKABLE_MIN_IOU, PICKABLE_VISIBLE_FRACTION
+from binpick.core.frame import Frame
 from binpick.data.datasets import spread_frame_ids
+from binpick.picking.answer import APPROACH_ARROW_M
 from binpick.proposals.cache import load_frame_proposals
 from binpick.proposals.records import decode_mask
 from binpick.report.figures import BORDER_TOUCH_PX, OverlayPanel, percent_text
@@ -37,23 +39,31 @@ from binpick.scoring.scorer import SUMMARY_METRICS
 
 TABLE11_COUNTS = ("frames_evaluated", "frames_pickability_unknown", "frames_no_candidate")  # from the metrics JSON
 TOPMOST = "topmost mask"
+POSE_METRICS = {  # Table 11's pick-pose columns (binpick/picking/evaluation.py): pick_poses.csv column, statistic
+    "contact_on_object": ("on_object", "mean"),  # share of frames whose contact lies on the matched object
+    "surface_distance_mm": ("surface_distance_mm", "median"),  # contact point to the posed mesh surface
+    "normal_error_deg": ("normal_error_deg", "median"),  # estimated normal against the mesh's face normal
+}
 THESIS_TABLE2_FRAME_INDEX = 8  # brick_0_008, the thesis's Table 2 frame, is the ninth of its object folder
 CONFIDENCE = 0.95  # of the bootstrap intervals
 
 
-def bootstrap_mean(values: np.ndarray, n_resamples: int, seed: int) -> tuple[float, float, float]:
-    """(mean, low, high) of `values` (n,) with a percentile bootstrap interval; NaNs are dropped.
+def bootstrap_mean(values: np.ndarray, n_resamples: int, seed: int, statistic: str = "mean"
+                   ) -> tuple[float, float, float]:
+    """(statistic, low, high) of `values` (n,) with a percentile bootstrap interval; NaNs are dropped.
 
-    All three are NaN when no value is left.
+    `statistic` is "mean" or "median" (of the values and of each resample). All three are
+    NaN when no value is left.
     """
+    reduce = {"mean": np.mean, "median": np.median}[statistic]
     values = np.asarray(values, dtype=np.float64)
     values = values[~np.isnan(values)]
     if values.size == 0:
         return float("nan"), float("nan"), float("nan")
     rng = np.random.default_rng(seed)
-    means = values[rng.integers(0, values.size, (n_resamples, values.size))].mean(axis=1)
+    resampled = reduce(values[rng.integers(0, values.size, (n_resamples, values.size))], axis=1)
     alpha = (1 - CONFIDENCE) / 2
-    return float(values.mean()), float(np.quantile(means, alpha)), float(np.quantile(means, 1 - alpha))
+    return float(reduce(values)), float(np.quantile(resampled, alpha)), float(np.quantile(resampled, 1 - alpha))
 
 
 @dataclass(frozen=True)
@@ -96,22 +106,41 @@ def _row(configuration: str, per_frame: pd.DataFrame, who: str, metrics: dict, n
     return row
 
 
-def best_and_topmost_table(results: list[ConfigurationResult], n_resamples: int, seed: int) -> pd.DataFrame:
+def pose_metrics(poses: pd.DataFrame | None, who: str, n_resamples: int, seed: int) -> dict:
+    """The POSE_METRICS of one choice (`who`) from a pick stage's `pick_poses.csv` (None:
+    missing, all undefined), with intervals, and `frames_no_pose`."""
+    row: dict = {}
+    rows = poses[poses["choice"] == who] if poses is not None else pd.DataFrame(columns=["no_pose_reason"])
+    for m, (column, statistic) in POSE_METRICS.items():
+        values = rows[column].to_numpy(dtype=np.float64) if column in rows else np.array([])
+        row[m], row[f"{m}_low"], row[f"{m}_high"] = bootstrap_mean(values, n_resamples, seed, statistic)
+    row["frames_no_pose"] = int(rows["no_pose_reason"].notna().sum()) if poses is not None else np.nan
+    return row
+
+
+def best_and_topmost_table(results: list[ConfigurationResult], n_resamples: int, seed: int,
+                           poses: dict[str, pd.DataFrame | None] | None = None) -> pd.DataFrame:
     """One row per configuration (in the given order) plus the topmost mask; a missing
-    configuration is a row with `missing` True and undefined metrics."""
+    configuration is a row with `missing` True and undefined metrics. With `poses`
+    (configuration -> its `pick_poses.csv`, None when missing), the POSE_METRICS columns too."""
     rows = []
     for result in results:
         if result.metrics is None:
             rows.append({"configuration": result.name, "missing": True})
             continue
         rows.append(_row(result.name, result.per_frame, "best", result.metrics, n_resamples, seed))
+        if poses is not None:
+            rows[-1] |= pose_metrics(poses.get(result.name), "best", n_resamples, seed)
     present = [r for r in results if r.metrics is not None]
     if present:  # the topmost mask does not depend on the weights: any configuration's file has it
         rows.append(_row(TOPMOST, present[0].per_frame, "topmost", present[0].metrics, n_resamples, seed))
+        if poses is not None:
+            rows[-1] |= pose_metrics(poses.get(present[0].name), "topmost", n_resamples, seed)
     else:
         rows.append({"configuration": TOPMOST, "missing": True})
-    columns = ["configuration", *(f"{m}{s}" for m in SUMMARY_METRICS for s in ("", "_low", "_high")),
-               *TABLE11_COUNTS, "missing"]
+    metrics = [*SUMMARY_METRICS, *(POSE_METRICS if poses is not None else ())]
+    columns = ["configuration", *(f"{m}{s}" for m in metrics for s in ("", "_low", "_high")), *TABLE11_COUNTS,
+               *(["frames_no_pose"] if poses is not None else []), "missing"]
     return pd.DataFrame(rows).reindex(columns=columns)
 
 
@@ -258,9 +287,34 @@ def write_table(display: pd.DataFrame, stem: Path, caption: str) -> None:
     stem.with_suffix(".tex").write_text(display.to_latex(index=False, caption=caption, escape=True))
 
 
+def read_pick_poses(path: Path) -> pd.DataFrame | None:
+    """A pick stage's `pick_poses.csv` (binpick/picking/evaluation.py), None when missing."""
+    try:
+        return pd.read_csv(path, dtype={"frame_id": str, "no_pose_reason": object})
+    except (FileNotFoundError, pd.errors.EmptyDataError):
+        return None
+
+
+def pick_marker(frame: Frame, poses: pd.DataFrame | None, who: str) -> tuple[tuple[float, float],
+                                                                             tuple[float, float]] | None:
+    """((u, v) of the contact point, (u, v) where the approach arrow starts: APPROACH_ARROW_M out
+    along the normal) of a frame's `who` mask in `pick_poses.csv`; None without a pose."""
+    if poses is None:
+        return None
+    rows = poses[(poses["frame_id"] == frame.frame_id) & (poses["choice"] == who) & poses["no_pose_reason"].isna()]
+    if rows.empty:
+        return None
+    row = rows.iloc[0]
+    point = row[["point_x_m", "point_y_m", "point_z_m"]].to_numpy(dtype=np.float64)
+    normal = row[["normal_x", "normal_y", "normal_z"]].to_numpy(dtype=np.float64)
+    start = frame.intrinsics.project((point + APPROACH_ARROW_M * normal)[None, :])[0]
+    return (float(row["contact_u"]), float(row["contact_v"])), (float(start[0]), float(start[1]))
+
+
 def overlay_panels(dataset, results: dict[str, "ConfigurationResult"], configuration: str, n_frames: int, cache_dir: Path,
-                   proposer_hash: str) -> list[OverlayPanel]:
-    """Best (of `configuration`) and topmost masks of `n_frames` frames spread over the dataset."""
+                   proposer_hash: str, poses: pd.DataFrame | None) -> list[OverlayPanel]:
+    """Best (of `configuration`) and topmost masks of `n_frames` frames spread over the dataset,
+    with their pick points (`poses`: the configuration's `pick_poses.csv`, None: none drawn)."""
     per_frame = results[configuration].per_frame.set_index("frame_id")
     panels = []
     for frame_id in spread_frame_ids(dataset.frame_ids, n_frames):
@@ -276,6 +330,7 @@ def overlay_panels(dataset, results: dict[str, "ConfigurationResult"], configura
             [i.mask for i in frame.instances or ()],
             None if pd.isna(row.get("best_iou")) else float(row["best_iou"]),
             None if pd.isna(row.get("topmost_iou")) else float(row["topmost_iou"]),
+            pick_marker(frame, poses, "best"), pick_marker(frame, poses, "topmost"),
         ))
     return panels
 

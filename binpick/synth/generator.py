@@ -32,6 +32,7 @@ from binpick.core.frame import Intrinsics
 from binpick.data.mesh import Pose, TriangleMesh, quaternion_wxyz_to_matrix, write_ply
 from binpick.data.sileane import (
     CAMERA_PARAMS_FILE,
+    MESH_FILE,
     GroundTruthObject,
     SileaneCamera,
     SileaneScene,
@@ -42,7 +43,7 @@ from binpick.data.sileane import (
 logger = logging.getLogger(__name__)
 
 OBJECT_NAME = "brick"
-DATASET_ENTRIES = {"rgb", "depth", "depth_gt", "segmentation", "gt", CAMERA_PARAMS_FILE, "mesh.ply"}  # what the output folder holds
+DATASET_ENTRIES = {"rgb", "depth", "depth_gt", "segmentation", "gt", CAMERA_PARAMS_FILE, MESH_FILE}  # what the output folder holds
 SCENARIO = 0
 HOLE_SEGMENTS = 24  # polygon sides of a hole (before the cell corners' rays are added)
 WALL_THICKNESS_M = 0.02
@@ -571,7 +572,7 @@ def generate_dataset(config: SynthConfig, out_dir: Path) -> dict[str, int]:
     _clear_dataset_folder(out_dir)
     mesh = brick_mesh(config.brick_size_m, config.n_holes, config.hole_radius_m)
     camera = dataset_camera(config)
-    write_ply(out_dir / "mesh.ply", mesh)
+    write_ply(out_dir / MESH_FILE, mesh)
     write_camera_params(out_dir / CAMERA_PARAMS_FILE, camera)
     silhouettes = _SilhouetteRenderer(mesh, camera)
     counts: dict[str, int] = {}

@@ -1,0 +1,85 @@
+"""`python -m binpick pick`: the pick of one camera frame, as JSON (and an overlay image).
+
+    python -m binpick pick --color C.png --depth D.png --intrinsics I.json [--extrinsics E.json]
+    python -m binpick pick --dataset DIR --frame ID
+        [--weights final] [--proposals geometric] [--top-k 5] [--out pick.json] [--overlay pick.png]
+        [Hydra overrides, e.g. pick.disc_radius_mm=8 filter=none]
+
+Loose files are read as one frame of a capture folder (`binpick.data.capture`: colour PNG,
+uint16 depth PNG in units of the intrinsics' `depth_scale`); `--dataset` opens a Siléane
+or capture folder (its format detected). The JSON (`binpick.picking.answer`) goes to
+`--out`, else to stdout. Bad input ends with one line naming the file and the problem (exit
+status 2); "nothing to pick" is an answer (exit status 0, `status` says so).
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import cv2
+
+from binpick.core.config import ConfigValueError
+from binpick.core.errors import DatasetError
+from binpick.core.frame import Frame
+from binpick.data.capture import read_capture_frame
+from binpick.data.datasets import open_dataset_folder
+from binpick.picking.answer import answer_json, overlay_image
+from binpick.picking.picker import Picker, pick_config
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m binpick pick", description="Which object to pick, and where, in one "
+                                "RGB-D frame: the top candidates with their pick poses, as JSON.")
+    p.add_argument("--color", type=Path, help="colour PNG (with --depth and --intrinsics)")
+    p.add_argument("--depth", type=Path, help="uint16 depth PNG in units of the intrinsics' depth_scale")
+    p.add_argument("--intrinsics", type=Path, help="intrinsics.json of the capture format")
+    p.add_argument("--extrinsics", type=Path, help="optional extrinsics.json: the camera-to-world pose")
+    p.add_argument("--dataset", type=Path, help="a Siléane or capture folder (with --frame)")
+    p.add_argument("--frame", help="frame id in --dataset")
+    p.add_argument("--weights", default="final", help="weight configuration (conf/weights/), default final")
+    p.add_argument("--proposals", default="geometric", help="proposer (conf/proposals/), default geometric")
+    p.add_argument("--top-k", type=int, default=5, help="ranked candidates to return, each with its pose")
+    p.add_argument("--out", type=Path, help="where to write the JSON (default: stdout)")
+    p.add_argument("--overlay", type=Path, help="where to write the overlay PNG")
+    p.add_argument("overrides", nargs="*", help="Hydra overrides of conf/score.yaml")
+    return p
+
+
+def load_frame(args: argparse.Namespace) -> Frame:
+    loose = (args.color, args.depth, args.intrinsics)
+    if args.dataset is not None:
+        if any(x is not None for x in loose) or args.frame is None:
+            raise SystemExit("give --dataset DIR --frame ID, or --color, --depth and --intrinsics, not both")
+        dataset = open_dataset_folder(args.dataset)
+        if args.frame not in dataset.frame_ids:
+            raise DatasetError(args.dataset, f"no frame {args.frame!r} (frames: {', '.join(dataset.frame_ids[:5])}"
+                                             f"{', ...' if len(dataset.frame_ids) > 5 else ''})")
+        return dataset.load(args.frame)
+    if any(x is None for x in loose):
+        raise SystemExit("give --color, --depth and --intrinsics (or --dataset DIR --frame ID)")
+    return read_capture_frame(args.color, args.depth, args.intrinsics, args.extrinsics)
+
+
+def main(argv: list[str]) -> int:
+    args = parser().parse_args(argv)
+    try:
+        start = time.perf_counter()
+        frame = load_frame(args)
+        loaded = time.perf_counter() - start
+        config = pick_config(args.weights, args.proposals, [f"pick.top_k={args.top_k}", *args.overrides])
+        answer = Picker(config, args.weights)(frame)
+    except (DatasetError, ConfigValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    result = answer_json(answer)
+    result["timings_s"] = {"load": loaded, **answer.timings_s, "total": loaded + sum(answer.timings_s.values())}
+    text = json.dumps(result, indent=1)
+    if args.out is None:
+        print(text)
+    else:
+        args.out.write_text(text + "\n")
+    if args.overlay is not None:
+        cv2.imwrite(str(args.overlay), cv2.cvtColor(overlay_image(frame, answer), cv2.COLOR_RGB2BGR))
+    return 0

@@ -1,0 +1,118 @@
+"""How good the pick poses of the chosen masks are, against ground truth.
+
+For each frame and choice (the best mask of a weight configuration, and the topmost mask):
+the pick pose of the chosen mask (`binpick.picking.pose`) and, where the data allows,
+- `on_object`: whether the contact pixel lies on the ground-truth object the mask was
+  matched to (its visible segmentation at that pixel); undefined without ground truth or
+  a match;
+- `surface_distance_mm`: the 3-D distance from the contact point to the surface of that
+  object's mesh (`mesh.ply` of a Siléane folder) posed in the camera frame
+  (`inverse(camera_to_world) @ object_to_world`);
+- `normal_error_deg`: the angle between the estimated normal and the mesh's outward face
+  normal at the closest point.
+Both are undefined (NaN) where the data has no mesh, poses or camera pose (captures).
+"""
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from binpick.core.config import PickConfig
+from binpick.core.frame import Frame
+from binpick.data.capture import CaptureDataset
+from binpick.data.mesh import Pose, TriangleMesh, read_ply, surface_error
+from binpick.data.sileane import MESH_FILE, SileaneDataset
+from binpick.picking.pose import NoPose, PickPose, pick_pose
+from binpick.proposals.records import MaskRecord, decode_mask
+
+CHOICES = ("best", "topmost")
+POSE_COLUMNS = ["frame_id", "choice", "mask_id", "gt_instance_id", "contact_u", "contact_v", "point_x_m", "point_y_m",
+                "point_z_m", "normal_x", "normal_y", "normal_z", "flatness_mm", "no_pose_reason", "on_object",
+                "surface_distance_mm", "normal_error_deg"]
+
+
+def pose_errors(frame: Frame, pose: PickPose, gt_instance_id: int, object_to_world: Pose | None,
+                mesh: TriangleMesh | None) -> dict[str, float]:
+    """`on_object` (1.0 / 0.0), `surface_distance_mm`, `normal_error_deg` of a pose against the
+    matched instance `gt_instance_id` (-1: none); NaN where undefined (module docstring)."""
+    errors = {"on_object": math.nan, "surface_distance_mm": math.nan, "normal_error_deg": math.nan}
+    instance = next((i for i in frame.instances or () if i.instance_id == gt_instance_id), None)
+    if instance is None:
+        return errors
+    u, v = pose.contact_px
+    errors["on_object"] = float(instance.mask[v, u])
+    if object_to_world is not None and mesh is not None and frame.camera_to_world is not None:
+        world_to_camera = Pose(frame.camera_to_world[:3, :3], frame.camera_to_world[:3, 3]).inverse()
+        distance_m, angle = surface_error(mesh, world_to_camera @ object_to_world, pose.point_m, pose.normal)
+        errors["surface_distance_mm"], errors["normal_error_deg"] = distance_m * 1000.0, angle
+    return errors
+
+
+def pose_row(frame: Frame, choice: str, mask_id: int, gt_instance_id: int, result: PickPose | NoPose,
+             object_to_world: Pose | None, mesh: TriangleMesh | None) -> dict:
+    row = {"frame_id": frame.frame_id, "choice": choice, "mask_id": mask_id, "gt_instance_id": gt_instance_id}
+    if isinstance(result, NoPose):
+        return {**row, "no_pose_reason": result.reason}
+    (u, v), p, n = result.contact_px, result.point_m, result.normal
+    return {**row, "contact_u": u, "contact_v": v, "point_x_m": p[0], "point_y_m": p[1], "point_z_m": p[2],
+            "normal_x": n[0], "normal_y": n[1], "normal_z": n[2], "flatness_mm": result.flatness_mm,
+            **pose_errors(frame, result, gt_instance_id, object_to_world, mesh)}
+
+
+def chosen_pick_poses(per_frame: pd.DataFrame, matched: pd.Series, load_frame: Callable[[str], Frame],
+                      load_records: Callable[[Frame], list[MaskRecord]],
+                      object_poses: Callable[[str], dict[int, Pose]], mesh: TriangleMesh | None,
+                      cfg: PickConfig) -> pd.DataFrame:
+    """One row per frame and choice with a chosen mask (columns POSE_COLUMNS, frames in
+    `per_frame` order, best before topmost).
+
+    `per_frame` is a score stage's per-frame table (`<choice>_mask_id`); `matched` maps
+    (frame_id, mask_id) to the matched ground-truth instance (-1: none), as the features
+    table has it; `object_poses(frame_id)` gives segmentation id -> object-to-world pose
+    (empty without ground-truth poses).
+    """
+    rows = []
+    for _, frame_row in tqdm(per_frame.iterrows(), total=len(per_frame), desc="pick poses", unit="frame"):
+        chosen = {c: frame_row[f"{c}_mask_id"] for c in CHOICES if pd.notna(frame_row[f"{c}_mask_id"])}
+        if not chosen:
+            continue
+        frame = load_frame(str(frame_row["frame_id"]))
+        records, poses = load_records(frame), object_poses(frame.frame_id)
+        for choice, mask_id in chosen.items():
+            gt = int(matched.get((frame.frame_id, int(mask_id)), -1))
+            result = pick_pose(frame, decode_mask(records[int(mask_id)]), cfg)
+            rows.append(pose_row(frame, choice, int(mask_id), gt, result, poses.get(gt), mesh))
+    return pd.DataFrame(rows).reindex(columns=POSE_COLUMNS)
+
+
+def ground_truth_geometry(dataset: SileaneDataset | CaptureDataset
+                          ) -> tuple[Callable[[str], dict[int, Pose]], TriangleMesh | None]:
+    """(frame id -> {segmentation id: object-to-world pose}, the object mesh) of a dataset: a
+    Siléane folder's gt json poses and `mesh.ply`; nothing for a capture folder."""
+    if not isinstance(dataset, SileaneDataset):
+        return (lambda frame_id: {}), None
+    mesh_path = dataset.root / MESH_FILE
+    return ((lambda frame_id: {o.segmentation_id: o.pose for o in dataset.ground_truth(frame_id)}),
+            read_ply(mesh_path) if mesh_path.is_file() else None)
+
+
+def pick_summary(poses: pd.DataFrame) -> dict:
+    """Per choice: frames with a pose and without, the rate of contacts on the matched object,
+    and the median surface distance (mm) and normal error (degrees); None where undefined."""
+    summary = {}
+    for choice in CHOICES:
+        rows = poses[poses["choice"] == choice]
+        posed = rows[rows["no_pose_reason"].isna()]
+
+        def stat(column: str, reduce: Callable) -> float | None:
+            values = posed[column].dropna().to_numpy(dtype=np.float64)
+            return float(reduce(values)) if values.size else None
+
+        summary[choice] = {"frames_with_pose": len(posed), "frames_no_pose": len(rows) - len(posed),
+                           "contact_on_object_rate": stat("on_object", np.mean),
+                           "median_surface_distance_mm": stat("surface_distance_mm", np.median),
+                           "median_normal_error_deg": stat("normal_error_deg", np.median)}
+    return summary

@@ -1,0 +1,135 @@
+"""The single-frame pick: propose, score and pose the top candidates of one frame.
+
+`Picker` holds a configuration and its proposer (built once, so a robot cell pays for
+loading SAM once) and answers one `Frame` at a time with a `PickAnswer`: the top-k
+candidates by the thesis's score (lowest penalty first), each with its terms and its pick
+pose (`binpick.picking.pose`), so that a cell can fall back to the next candidate when the
+first is unreachable. A frame with no candidate, or no candidate with a pose, is a valid
+answer: `chosen` is None and `reason` says why.
+"""
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from binpick.core.compose import compose_conf, to_config
+from binpick.core.config import Config, FilterConfig
+from binpick.core.frame import Frame
+from binpick.picking.pose import NoPose, PickPose, pick_pose
+from binpick.proposals.records import decode_mask
+from binpick.proposals.runner import build_proposer
+from binpick.scoring.features import frame_entry, frame_features
+from binpick.scoring.scorer import WEIGHT_NAMES, candidates, ranked_candidates, weight_vector
+
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"  # the project's conf/, whatever the working directory
+
+
+@dataclass(frozen=True)
+class Pick:
+    """One ranked candidate: its mask, score (lower is better), terms and pick pose."""
+
+    rank: int  # 1 = best
+    mask_id: int  # index of the mask in the frame's proposals
+    mask: np.ndarray  # (H, W) bool
+    bbox_xywh: list[float]  # pixels
+    score: float  # the weighted sum of the terms
+    terms: dict[str, float]  # WEIGHT_NAMES -> the unweighted term
+    weighted: dict[str, float]  # WEIGHT_NAMES -> weight * term
+    pose: PickPose | None
+    no_pose_reason: str | None  # why `pose` is None
+
+
+@dataclass(frozen=True)
+class PickAnswer:
+    """What a pick of one frame answers (`binpick.picking.answer` writes it as JSON)."""
+
+    frame_id: str
+    image_size: tuple[int, int]  # (H, W) pixels
+    picks: list[Pick]  # ranked, at most top_k
+    proposals: int  # masks the proposer made
+    candidates: int  # of those, the candidates (valid depth, through the pre-filter)
+    configuration: dict  # the weights, proposer, pre-filter, area mode and pick settings used
+    timings_s: dict[str, float] = field(default_factory=dict)  # stage -> wall seconds
+
+    @property
+    def chosen(self) -> Pick | None:
+        """The best-ranked pick with a pose (None: nothing to pick)."""
+        return next((p for p in self.picks if p.pose is not None), None)
+
+    @property
+    def reason(self) -> str | None:
+        """Why there is nothing to pick; None when `chosen` exists."""
+        if self.chosen is not None:
+            return None
+        if self.proposals == 0:
+            return "nothing to pick: the proposer found no mask"
+        if not self.picks:
+            return (f"nothing to pick: none of the {self.proposals} masks is a candidate (each needs valid depth "
+                    f"and must pass the pre-filter {self.configuration['filter']})")
+        return "nothing to pick: no candidate has a pick pose (" + "; ".join(
+            f"rank {p.rank}: {p.no_pose_reason}" for p in self.picks) + ")"
+
+
+def pick_config(weights: str = "final", proposals: str = "geometric", overrides: Sequence[str] = ()) -> Config:
+    """The configuration of a single-frame pick: conf/score.yaml with `weights`, `proposals`
+    (config group names) and further Hydra `overrides` (e.g. `pick.top_k=3`)."""
+    return to_config(compose_conf([f"weights={weights}", f"proposals={proposals}", *overrides],
+                                  config_name="score", conf_dir=CONF_DIR))
+
+
+def configuration_summary(config: Config, weights_name: str) -> dict:
+    f: FilterConfig = config.filter
+    return {"weights_name": weights_name, "weights": {n: float(getattr(config.weights, n)) for n in WEIGHT_NAMES},
+            "proposals": config.proposals.backend, "area": config.area.mode,
+            "filter": {"predicted_iou_above": f.predicted_iou_above, "stability_score_above": f.stability_score_above},
+            "pick": {"disc_radius_mm": config.pick.disc_radius_mm, "min_plane_points": config.pick.min_plane_points,
+                     "top_k": config.pick.top_k}}
+
+
+class Picker:
+    """Answers frames with a fixed configuration (`pick_config`); the proposer is built once."""
+
+    def __init__(self, config: Config, weights_name: str) -> None:
+        if config.weights is None:
+            raise ValueError("the configuration selects no weights (weights=<name>, conf/weights/)")
+        self.config = config
+        self.weights = weight_vector(config.weights)
+        self.summary = configuration_summary(config, weights_name)
+        self.propose = build_proposer(config.proposals)
+
+    def __call__(self, frame: Frame) -> PickAnswer:
+        timings, start = {}, time.perf_counter()
+        records = self.propose(frame)
+        timings["proposals"] = time.perf_counter() - start
+        table, zero_area = frame_features(frame, records, math.nan)
+        timings["features"] = time.perf_counter() - start - sum(timings.values())
+        c = candidates(table, [frame_entry(frame, len(records), zero_area)], self.config.filter, self.config.area)
+        ranked = ranked_candidates(c, frame.frame_id, self.weights, self.config.pick.top_k)
+        timings["score"] = time.perf_counter() - start - sum(timings.values())
+        picks = []
+        for _, row in ranked.iterrows():
+            mask_id = int(row["mask_id"])
+            terms = c.terms[int(np.nonzero(c.mask_id == mask_id)[0][0])]
+            mask = decode_mask(records[mask_id])
+            pose = pick_pose(frame, mask, self.config.pick)
+            picks.append(Pick(int(row["rank"]), mask_id, mask, [float(x) for x in records[mask_id]["bbox"]],
+                              float(row["score"]), dict(zip(WEIGHT_NAMES, map(float, terms))),
+                              {n: float(row[f"{n}_weighted"]) for n in WEIGHT_NAMES},
+                              pose if isinstance(pose, PickPose) else None,
+                              pose.reason if isinstance(pose, NoPose) else None))
+        timings["pose"] = time.perf_counter() - start - sum(timings.values())
+        return PickAnswer(frame.frame_id, frame.shape, picks, len(records), len(c.mask_id), self.summary, timings)
+
+
+def pick(frame: Frame, weights: str = "final", proposals: str = "geometric", top_k: int = 5,
+         overrides: Sequence[str] = ()) -> PickAnswer:
+    """Pick from one frame: the top-k candidates with their poses (`PickAnswer.chosen` is the pick).
+
+    A one-off call composes the configuration and builds the proposer each time; a cell that
+    picks repeatedly keeps a `Picker(pick_config(...), weights)`.
+    """
+    return Picker(pick_config(weights, proposals, [f"pick.top_k={top_k}", *overrides]), weights)(frame)

@@ -1,0 +1,147 @@
+"""Where a suction gripper goes on a mask: the pick pose, from the frame's depth alone.
+
+For a mask M of a frame (depth D in metres along z, camera frame x right, y down, z forward):
+1. Contact pixel: of the mask's pixels with valid depth, the one farthest from the mask's
+   outline and from any depth hole (OpenCV's exact L2 distance transform), the most
+   reachable, most surely on-object point (on a ridge of equally far pixels, its middle).
+2. Plane fit over a disc of the object's own pixels around it: the valid-depth pixels of M
+   within `disc_radius_mm` (converted to pixels at the contact's depth: r_px = r * fx / z),
+   back-projected to 3-D. Least squares (SVD of the centred points) on the points of a
+   plausible depth (within the robust band below of the disc's median depth), then up to
+   `REFIT_ROUNDS` refits on the inliers: points whose signed distance to the plane lies
+   within max(OUTLIER_MADS * 1.4826 * MAD, MIN_OUTLIER_TOLERANCE_M) of the median distance
+   (MAD: median absolute deviation), so flying pixels at depth edges and sensor outliers
+   do not tilt the normal.
+3. The contact point is where the contact pixel's ray meets the plane (metres, camera
+   frame); the normal is the plane's, turned towards the camera; the approach vector is
+   its opposite (the gripper moves along it onto the surface). Flatness is the RMS
+   distance of the inliers to the plane, in millimetres: a suction cup seals on a small
+   value.
+4. With the camera pose (`Frame.camera_to_world`), the same point and vectors in the world
+   frame.
+
+A mask with fewer than `min_plane_points` valid-depth pixels in the disc (or inliers) gets
+no pose, with the reason (`NoPose`).
+"""
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from binpick.core.config import PickConfig
+from binpick.core.frame import Frame
+
+OUTLIER_MADS = 3.0  # a point farther from the plane than this many robust standard deviations is an outlier
+MIN_OUTLIER_TOLERANCE_M = 0.0005  # ... or than 0.5 mm, whichever is larger (a perfect plane has MAD 0)
+REFIT_ROUNDS = 3
+RIDGE_TIE_PX = 0.5  # contact candidates: pixels within this of the largest distance to the outline
+
+
+@dataclass(frozen=True)
+class PickPose:
+    """A suction pick pose. Points in metres, vectors unit length; camera frame, and world
+    frame where the frame has a camera pose (else None)."""
+
+    contact_px: tuple[int, int]  # (u, v) pixel of the contact point
+    point_m: np.ndarray  # (3,) contact point, camera frame
+    normal: np.ndarray  # (3,) surface normal there, pointing towards the camera
+    approach: np.ndarray  # (3,) = -normal: the direction the gripper moves onto the surface
+    flatness_mm: float  # RMS distance of the disc's inlier points to the fitted plane
+    disc_radius_px: float  # radius of the plane-fit disc in pixels
+    plane_points: int  # valid-depth pixels of the mask in the disc
+    inliers: int  # of those, the points of the final fit
+    point_world_m: np.ndarray | None = None
+    normal_world: np.ndarray | None = None
+    approach_world: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class NoPose:
+    """Why a mask has no pick pose."""
+
+    reason: str
+
+
+def contact_pixel(valid: np.ndarray) -> tuple[tuple[int, int], float]:
+    """((u, v), distance in pixels) of the pixel of `valid` (H, W) bool farthest from any
+    invalid pixel or the image edge; `valid` must have a True pixel.
+
+    An elongated region has a ridge of such pixels (within RIDGE_TIE_PX of the largest
+    distance): of those, the one nearest the ridge's centroid, the first in row-major order on ties.
+    """
+    padded = np.pad(valid.astype(np.uint8), 1)  # the image edge counts as outline
+    distance = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    vs, us = np.nonzero(distance >= distance.max() - RIDGE_TIE_PX)
+    nearest = int(np.argmin((us - us.mean()) ** 2 + (vs - vs.mean()) ** 2))
+    u, v = int(us[nearest]), int(vs[nearest])
+    return (u, v), float(distance[v, u])
+
+
+def fit_plane(points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(centroid (3,), unit normal (3,)) of the least-squares plane through points (N, 3), N >= 3."""
+    centroid = points_m.mean(axis=0)
+    _, _, vt = np.linalg.svd(points_m - centroid, full_matrices=False)
+    return centroid, vt[-1]
+
+
+def within_robust_band(values_m: np.ndarray) -> np.ndarray:
+    """(N,) bool: values within max(OUTLIER_MADS * 1.4826 * MAD, MIN_OUTLIER_TOLERANCE_M) of their median."""
+    deviation = np.abs(values_m - np.median(values_m))
+    return deviation <= max(OUTLIER_MADS * 1.4826 * float(np.median(deviation)), MIN_OUTLIER_TOLERANCE_M)
+
+
+def robust_plane(points_m: np.ndarray, min_points: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(centroid, normal, inlier mask (N,)) of a plane refitted on its inliers (module
+    docstring); None when fewer than `min_points` inliers remain."""
+    inliers = within_robust_band(points_m[:, 2])  # the first fit: points of a plausible depth
+    if inliers.sum() < min_points:
+        return None
+    centroid, normal = fit_plane(points_m[inliers])
+    for _ in range(REFIT_ROUNDS):
+        keep = within_robust_band((points_m - centroid) @ normal)
+        if keep.sum() < min_points:
+            return None
+        if np.array_equal(keep, inliers):
+            break
+        inliers = keep
+        centroid, normal = fit_plane(points_m[inliers])
+    return centroid, normal, inliers
+
+
+def to_world(camera_to_world: np.ndarray, point_m: np.ndarray, vectors: list[np.ndarray]) -> list[np.ndarray]:
+    """The point (3,) and direction vectors (3,) mapped by a (4, 4) camera-to-world transform."""
+    rotation, translation = camera_to_world[:3, :3], camera_to_world[:3, 3]
+    return [rotation @ point_m + translation, *(rotation @ v for v in vectors)]
+
+
+def pick_pose(frame: Frame, mask: np.ndarray, cfg: PickConfig) -> PickPose | NoPose:
+    """The suction pick pose of `mask` (H, W) bool on `frame` (module docstring), or why it has none."""
+    depth = frame.depth_m
+    valid = np.asarray(mask, dtype=bool) & np.isfinite(depth) & (depth > 0)
+    if valid.sum() < cfg.min_plane_points:
+        return NoPose(f"too little valid depth: {int(valid.sum())} pixels of {int(np.count_nonzero(mask))} "
+                      f"(a plane fit needs {cfg.min_plane_points})")
+    (u, v), _ = contact_pixel(valid)
+    k = frame.intrinsics
+    radius_px = cfg.disc_radius_mm / 1000.0 * k.fx / float(depth[v, u])
+    vs, us = np.nonzero(valid)
+    near = (us - u) ** 2 + (vs - v) ** 2 <= radius_px ** 2
+    if near.sum() < cfg.min_plane_points:
+        return NoPose(f"too few valid-depth pixels within {cfg.disc_radius_mm:g} mm of the contact point: "
+                      f"{int(near.sum())} (a plane fit needs {cfg.min_plane_points})")
+    points = k.backproject(us[near], vs[near], depth[vs[near], us[near]])
+    plane = robust_plane(points, cfg.min_plane_points)
+    if plane is None:
+        return NoPose(f"no plane: fewer than {cfg.min_plane_points} of {int(near.sum())} disc points fit one")
+    centroid, normal, inliers = plane
+    ray = k.backproject(np.array([u]), np.array([v]), np.array([1.0]))[0]
+    if normal @ centroid > 0:
+        normal = -normal  # towards the camera, which sits at the origin
+    if abs(normal @ ray) < 1e-9:
+        return NoPose("the surface is seen edge-on: the contact pixel's ray runs along the fitted plane")
+    point = ray * (normal @ centroid) / (normal @ ray)
+    flatness_mm = float(np.sqrt(np.mean(((points[inliers] - centroid) @ normal) ** 2)) * 1000.0)
+    world = to_world(frame.camera_to_world, point, [normal, -normal]) if frame.camera_to_world is not None else None
+    return PickPose((u, v), point, normal, -normal, flatness_mm, float(radius_px), int(near.sum()),
+                    int(inliers.sum()), *(world or (None, None, None)))

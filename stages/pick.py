@@ -1,0 +1,54 @@
+"""Stage `pick`: the pick pose of each frame's chosen masks under one weight configuration,
+and its errors against ground truth.
+
+    python stages/pick.py --configuration final
+
+Reads the configuration's per-frame results (`results/<dataset>/<backend>/<name>/`), the
+features table (which ground-truth object each mask matched), the cached proposals and the
+frames (with, for Siléane folders, the object poses and `mesh.ply`); writes
+`pick_poses.csv` (binpick/picking/evaluation.py) and `pick_metrics.json` beside the results.
+"""
+
+import argparse
+import json
+import logging
+
+import pandas as pd
+
+from binpick.core.compose import configure_logging, load_params
+from binpick.core.paths import features_path, pick_paths, proposals_dir, results_dir
+from binpick.data.datasets import open_dataset
+from binpick.picking.evaluation import chosen_pick_poses, ground_truth_geometry, pick_summary
+from binpick.proposals.cache import config_hash, load_frame_proposals
+from binpick.proposals.runner import proposer_identity
+from binpick.scoring.features import read_features
+
+logger = logging.getLogger(__name__)
+
+
+def main(name: str) -> None:
+    configure_logging()
+    config = load_params()
+    dataset_name, backend = config.dataset.name, config.proposals.backend
+    folder = results_dir(dataset_name, backend, name)
+    per_frame = pd.read_csv(folder / "per_frame.csv", dtype={"frame_id": str})
+    table, _ = read_features(features_path(dataset_name, backend))
+    matched = table.set_index(["frame_id", "mask_id"])["gt_instance_id"]
+    dataset = open_dataset(config.dataset)
+    proposer_hash, cache = config_hash(proposer_identity(config.proposals)), proposals_dir(dataset_name, backend)
+    object_poses, mesh = ground_truth_geometry(dataset)
+    poses = chosen_pick_poses(per_frame, matched, dataset.load,
+                              lambda frame: load_frame_proposals(cache, frame, proposer_hash).records,
+                              object_poses, mesh, config.pick)
+    poses_csv, metrics_json = pick_paths(dataset_name, backend, name)
+    poses.to_csv(poses_csv, index=False)
+    summary = pick_summary(poses)
+    metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
+    logger.info("%s: pick poses of %d chosen masks (%s) -> %s; best mask: %s", name, len(poses),
+                "with a mesh" if mesh is not None else "no mesh: no surface errors", poses_csv, summary["best"])
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description="The pick stage as DVC runs it (see dvc.yaml).")
+    parser.add_argument("--configuration", required=True, help="a key of `configurations` in params.yaml")
+    main(parser.parse_args().configuration)

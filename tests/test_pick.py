@@ -1,0 +1,177 @@
+"""The pick pose on hand-built depth maps, the single-frame pick, its JSON and the command."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from pycocotools import mask as mask_utils
+
+import binpick
+from binpick.core.config import PickConfig
+from binpick.core.frame import Frame, Intrinsics
+from binpick.data.datasets import open_dataset_folder
+from binpick.picking.answer import SCHEMA, answer_json, overlay_image
+from binpick.picking.picker import Picker, pick_config
+from binpick.picking.pose import NoPose, PickPose, pick_pose
+from tests.conftest import PROJECT
+
+K = Intrinsics(160, 120, 600.0, 600.0, 79.5, 59.5)
+CFG = PickConfig(disc_radius_mm=10.0, min_plane_points=30, top_k=5)
+SYNTHETIC = PROJECT / "data" / "synthetic_bricks"
+SHARED = PROJECT.parent / "shared" / "fixtures"
+
+
+def plane_depth(normal: np.ndarray, point_m: np.ndarray) -> np.ndarray:
+    """(H, W) depth of the plane through `point_m` with `normal`, seen by K."""
+    v, u = np.mgrid[0:K.height, 0:K.width].astype(np.float64)
+    rays = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones_like(u)], axis=-1)
+    return (normal @ point_m / (rays @ normal)).astype(np.float32)
+
+
+def frame_of(depth: np.ndarray, camera_to_world: np.ndarray | None = None) -> Frame:
+    return Frame("f", np.zeros((K.height, K.width, 3), np.uint8), depth, K, None, camera_to_world=camera_to_world)
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1))))
+
+
+TILTED = np.array([0.2, -0.3, -1.0]) / np.linalg.norm([0.2, -0.3, -1.0])  # towards the camera
+MASK = np.zeros((K.height, K.width), bool)
+MASK[30:90, 40:120] = True
+
+
+def test_a_tilted_plane_gives_its_normal_a_point_on_it_and_a_flatness_near_zero() -> None:
+    centre = np.array([0.0, 0.0, 0.8])
+    pose = pick_pose(frame_of(plane_depth(TILTED, centre)), MASK, CFG)
+    assert isinstance(pose, PickPose)
+    assert angle_deg(pose.normal, TILTED) < 0.2 and np.allclose(pose.approach, -pose.normal)
+    assert abs((pose.point_m - centre) @ TILTED) < 1e-5  # on the plane
+    assert pose.contact_px == (79, 59) or pose.contact_px == (80, 60)  # the farthest pixel from the outline
+    assert pose.flatness_mm < 0.05 and pose.inliers == pose.plane_points
+    assert pose.disc_radius_px == pytest.approx(0.010 * K.fx / pose.point_m[2], rel=0.02)
+    assert pose.point_world_m is None
+
+
+def test_flying_pixels_are_rejected_and_do_not_tilt_the_normal() -> None:
+    depth = plane_depth(TILTED, np.array([0.0, 0.0, 0.8]))
+    noisy = depth.copy()
+    rng = np.random.default_rng(0)
+    flying = rng.random(depth.shape) < 0.15
+    noisy[flying] -= rng.uniform(0.01, 0.05, flying.sum()).astype(np.float32)
+    clean = pick_pose(frame_of(depth), MASK, CFG)
+    pose = pick_pose(frame_of(noisy), MASK, CFG)
+    assert angle_deg(pose.normal, TILTED) < 0.5 and pose.inliers < 0.9 * pose.plane_points
+    assert np.linalg.norm(pose.point_m - clean.point_m) < 0.001 and pose.flatness_mm < 0.1
+
+
+def test_the_contact_point_avoids_depth_holes_and_the_mask_outline() -> None:
+    depth = plane_depth(TILTED, np.array([0.0, 0.0, 0.8]))
+    depth[50:70, 70:90] = np.nan  # a hole where the centre would be
+    pose = pick_pose(frame_of(depth), MASK, CFG)
+    u, v = pose.contact_px
+    assert MASK[v, u] and np.isfinite(depth[v, u])
+    assert min(u - 40, 119 - u, v - 30, 89 - v) >= 5 and not (70 <= u < 90 and 50 <= v < 70)
+
+
+def test_a_mask_too_small_or_without_depth_has_no_pose_and_says_why() -> None:
+    depth = plane_depth(TILTED, np.array([0.0, 0.0, 0.8]))
+    tiny = np.zeros_like(MASK)
+    tiny[10:14, 10:14] = True
+    small = pick_pose(frame_of(depth), tiny, CFG)
+    assert isinstance(small, NoPose) and "too little valid depth: 16 pixels" in small.reason
+    holes = pick_pose(frame_of(np.full_like(depth, np.nan)), MASK, CFG)
+    assert isinstance(holes, NoPose) and "0 pixels of 4800" in holes.reason
+
+
+def test_the_world_frame_uses_the_camera_pose() -> None:
+    rotation = cv2.Rodrigues(np.array([0.3, -0.2, 0.5]))[0]
+    camera_to_world = np.eye(4)
+    camera_to_world[:3, :3], camera_to_world[:3, 3] = rotation, [0.1, -0.2, 1.5]
+    pose = pick_pose(frame_of(plane_depth(TILTED, np.array([0.0, 0.0, 0.8])), camera_to_world), MASK, CFG)
+    assert np.allclose(pose.point_world_m, rotation @ pose.point_m + [0.1, -0.2, 1.5])
+    assert np.allclose(pose.normal_world, rotation @ pose.normal) and np.allclose(pose.approach_world, -pose.normal_world)
+
+
+@pytest.fixture(scope="module")
+def synthetic_frame() -> Frame:
+    if not (SYNTHETIC / "camera_params.txt").is_file():
+        pytest.skip("the default data is not generated (make repro)")
+    return open_dataset_folder(SYNTHETIC).load("brick_0_008")
+
+
+def test_a_pick_answers_ranked_candidates_with_poses_and_valid_json(synthetic_frame: Frame) -> None:
+    answer = Picker(pick_config("final", "geometric", ["pick.top_k=3"]), "final")(synthetic_frame)
+    assert [p.rank for p in answer.picks] == [1, 2, 3] and answer.chosen is answer.picks[0]
+    scores = [p.score for p in answer.picks]
+    assert scores == sorted(scores)
+    first = answer.picks[0]
+    assert first.score == pytest.approx(sum(first.weighted.values()))
+    result = json.loads(json.dumps(answer_json(answer)))
+    assert result["schema"] == SCHEMA and result["status"] == "pick" and result["chosen_rank"] == 1
+    decoded = mask_utils.decode(result["picks"][0]["mask"]).astype(bool)
+    assert np.array_equal(decoded, first.mask) and result["frame"] == {"id": "brick_0_008", "width": 640, "height": 480}
+    pose = result["picks"][0]["pose"]
+    u, v = pose["contact_px"]
+    assert first.mask[v, u] and len(pose["world"]["point_m"]) == 3  # Siléane data has a camera pose
+    assert set(result["timings_s"]) == {"proposals", "features", "score", "pose"}
+    assert 0.5 < pose["camera"]["point_m"][2] < 1.2 and pose["camera"]["normal"][2] < 0  # faces the camera
+    image = overlay_image(synthetic_frame, answer)
+    assert image.shape == synthetic_frame.rgb.shape and not np.array_equal(image[v, u], synthetic_frame.rgb[v, u])
+
+
+def test_a_frame_without_depth_is_a_nothing_to_pick_answer(synthetic_frame: Frame) -> None:
+    blind = Frame("blind", synthetic_frame.rgb, np.full(synthetic_frame.shape, np.nan, np.float32),
+                  synthetic_frame.intrinsics, None)
+    answer = binpick.pick(blind, top_k=2)
+    result = answer_json(answer)
+    assert answer.chosen is None and result["status"] == "nothing_to_pick" and result["picks"] == []
+    assert result["reason"].startswith("nothing to pick") and result["chosen_rank"] is None
+
+
+def pick_command(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "binpick", "pick", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_the_command_writes_the_json_and_the_overlay_from_loose_files(synthetic_frame: Frame, tmp_path: Path) -> None:
+    cv2.imwrite(str(tmp_path / "c.png"), cv2.cvtColor(synthetic_frame.rgb, cv2.COLOR_RGB2BGR))
+    cv2.imwrite(str(tmp_path / "d.png"), np.nan_to_num(synthetic_frame.depth_m * 1000).round().astype(np.uint16))
+    k = synthetic_frame.intrinsics
+    (tmp_path / "i.json").write_text(json.dumps({"width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy,
+                                                 "cx": k.cx, "cy": k.cy, "depth_scale": 0.001}))
+    result = pick_command("--color", "c.png", "--depth", "d.png", "--intrinsics", "i.json", "--top-k", "2",
+                          "--out", "pick.json", "--overlay", "pick.png", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    answer = json.loads((tmp_path / "pick.json").read_text())
+    assert answer["status"] == "pick" and len(answer["picks"]) == 2 and answer["picks"][0]["pose"]["world"] is None
+    assert set(answer["timings_s"]) == {"load", "proposals", "features", "score", "pose", "total"}
+    assert cv2.imread(str(tmp_path / "pick.png")).shape == (480, 640, 3)
+
+
+def test_the_command_names_the_bad_file_in_one_line(tmp_path: Path) -> None:
+    (tmp_path / "i.json").write_text('{"width": 640}')
+    result = pick_command("--color", "c.png", "--depth", "d.png", "--intrinsics", "i.json", cwd=tmp_path)
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr.count("\n") == 1 and "i.json" in result.stderr and "missing key" in result.stderr
+    result = pick_command("--dataset", str(tmp_path), "--frame", "x", cwd=tmp_path)
+    assert result.returncode == 2 and "not a dataset folder" in result.stderr
+
+
+@pytest.mark.parametrize("folder, frame", [("sileane_real_clutter", "sileane_real_clutter"),
+                                           ("osd_learn", "osd_learn0")])
+def test_the_command_picks_on_the_shared_real_frames(folder: str, frame: str, tmp_path: Path) -> None:
+    if not (SHARED / folder).is_dir():
+        pytest.skip(f"../shared/fixtures/{folder} is absent (a user's clone)")
+    result = pick_command("--dataset", str(SHARED / folder), "--frame", frame, "--out", "pick.json",
+                          "--overlay", "pick.png", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    answer = json.loads((tmp_path / "pick.json").read_text())
+    assert answer["status"] == "pick", answer["reason"]
+    pose = answer["picks"][answer["chosen_rank"] - 1]["pose"]
+    assert abs(np.linalg.norm(pose["camera"]["normal"]) - 1) < 1e-9 and pose["flatness_mm"] >= 0
+    assert (tmp_path / "pick.png").stat().st_size > 10_000
