@@ -7,17 +7,21 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pandas as pd
 import pytest
 from pycocotools import mask as mask_utils
 
 import binpick
 from binpick.core.config import PickConfig
-from binpick.core.frame import Frame, Intrinsics
+from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.data.mesh import Pose
 from binpick.data.datasets import open_dataset_folder
 from binpick.picking.answer import SCHEMA, answer_json, overlay_image
+from binpick.picking.evaluation import POSE_COLUMNS, pick_summary, pose_errors, pose_row
 from binpick.picking.picker import Picker, pick_config
 from binpick.picking.pose import NoPose, PickPose, pick_pose
 from tests.conftest import PROJECT
+from tests.test_mesh import unit_cube
 
 K = Intrinsics(160, 120, 600.0, 600.0, 79.5, 59.5)
 CFG = PickConfig(disc_radius_mm=10.0, min_plane_points=30, top_k=5)
@@ -175,3 +179,32 @@ def test_the_command_picks_on_the_shared_real_frames(folder: str, frame: str, tm
     pose = answer["picks"][answer["chosen_rank"] - 1]["pose"]
     assert abs(np.linalg.norm(pose["camera"]["normal"]) - 1) < 1e-9 and pose["flatness_mm"] >= 0
     assert (tmp_path / "pick.png").stat().st_size > 10_000
+
+
+def test_pose_errors_against_a_posed_box_and_its_instance() -> None:
+    """A camera 0.8 m above a 0.2 m box lying on the world origin: the top face is the plane z = 0.6 m."""
+
+    cube = unit_cube()
+    box = type(cube)(cube.vertices * 0.2 - [0.1, 0.1, 0.2], cube.faces)  # object frame: top face at z = 0
+    flip = np.diag([1.0, -1.0, -1.0])  # camera looks down the world's -z
+    camera_to_world = np.eye(4)
+    camera_to_world[:3, :3], camera_to_world[:3, 3] = flip, [0.0, 0.0, 0.8]
+    depth = np.full((K.height, K.width), 0.8, np.float32)  # the box top fills the view, 0.8 m from the camera
+    instance = Instance(3, MASK.copy(), 1.0)
+    frame = Frame("f", np.zeros((K.height, K.width, 3), np.uint8), depth, K, (instance,), camera_to_world=camera_to_world)
+    pose = pick_pose(frame, MASK, CFG)
+    on_box = pose_errors(frame, pose, 3, Pose(np.eye(3), np.zeros(3)), box)
+    assert on_box["on_object"] == 1.0 and on_box["surface_distance_mm"] < 1e-3 and on_box["normal_error_deg"] < 1e-3
+    lifted = pose_errors(frame, pose, 3, Pose(np.eye(3), np.array([0.0, 0.0, 0.005])), box)  # the box 5 mm higher
+    assert lifted["surface_distance_mm"] == pytest.approx(5.0, abs=1e-3)
+    unmatched = pose_errors(frame, pose, -1, None, box)
+    assert all(np.isnan(v) for v in unmatched.values())
+    elsewhere = Instance(4, ~MASK, 1.0)
+    other = Frame("f", frame.rgb, depth, K, (elsewhere,), camera_to_world=camera_to_world)
+    assert pose_errors(other, pose, 4, None, None)["on_object"] == 0.0
+    rows = [pose_row(frame, "best", 0, 3, pose, Pose(np.eye(3), np.zeros(3)), box),
+            pose_row(frame, "topmost", 1, 3, NoPose("too little valid depth"), None, None)]
+    summary = pick_summary(pd.DataFrame(rows).reindex(columns=POSE_COLUMNS))
+    assert summary["best"]["frames_with_pose"] == 1 and summary["best"]["contact_on_object_rate"] == 1.0
+    assert summary["topmost"] == {"frames_with_pose": 0, "frames_no_pose": 1, "contact_on_object_rate": None,
+                                  "median_surface_distance_mm": None, "median_normal_error_deg": None}

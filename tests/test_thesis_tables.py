@@ -78,6 +78,12 @@ def test_tables_2_to_5_and_11_equal_an_independent_computation_from_the_per_fram
         per_frame = pd.read_csv(results / name / "per_frame.csv")
         assert t11.loc[name, "iou"] == pytest.approx(per_frame["best_iou"].mean())
     assert tables["table1"].loc[0, "iou"] == pytest.approx(instances["iou"].mean())
+    poses = pd.read_csv(results / "final" / "pick_poses.csv")  # Table 11's pick-pose columns
+    for label, who in (("final", "best"), ("topmost mask", "topmost")):
+        rows = poses[poses["choice"] == who]
+        assert len(rows) == 30 and t11.loc[label, "contact_on_object"] == pytest.approx(rows["on_object"].mean())
+        assert t11.loc[label, "surface_distance_mm"] == pytest.approx(rows["surface_distance_mm"].median())
+        assert t11.loc[label, "normal_error_deg"] == pytest.approx(rows["normal_error_deg"].median())
 
 
 def test_the_comparison_puts_this_runs_table_rows_beside_the_thesis_numbers(pipeline_copy: Path) -> None:
