@@ -26,3 +26,4 @@ bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/features_speed.py
 	$(BIN)/python benchmarks/scorer_speed.py
 	$(BIN)/python benchmarks/pipeline_speed.py
+	$(BIN)/python benchmarks/pick_latency.py

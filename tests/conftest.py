@@ -26,9 +26,15 @@ BIN = Path(sys.executable).parent  # the environment's dvc and python
 
 
 def run(command: list[str], cwd: Path, venv_on_path: bool = True, timeout: int = 1200) -> subprocess.CompletedProcess:
-    """`command` in `cwd`; with `venv_on_path` False the environment is not on PATH (not activated)."""
+    """`command` in `cwd`; with `venv_on_path` False the environment is not on PATH (not activated).
+
+    In a copy of the project the copy's own `binpick/` is imported (PYTHONPATH), not the
+    environment's editable install of this checkout, so a copy runs exactly its own code.
+    """
     path = f"{BIN}{os.pathsep}{os.environ['PATH']}" if venv_on_path else "/usr/bin:/bin"
-    env = {k: v for k, v in os.environ.items() if k != "VIRTUAL_ENV"} | {"PATH": path}
+    env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV", "PYTHONPATH")} | {"PATH": path}
+    if (Path(cwd) / "binpick").is_dir():
+        env["PYTHONPATH"] = str(cwd)
     return subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
 
 

@@ -338,7 +338,8 @@ def overlay_panels(dataset, results: dict[str, "ConfigurationResult"], configura
 FIGURES = (
     ("metrics.png", "Mean IoU, precision, recall, F1 and pickable rate per configuration, {confidence} bootstrap "
                     "intervals over frames."),
-    ("overlays.png", "Best mask of {overlay} against the topmost mask, ground-truth objects outlined (thesis figures 18-21)."),
+    ("overlays.png", "Best mask of {overlay} against the topmost mask, each with its pick point and approach arrow, "
+                     "ground-truth objects outlined (thesis figures 18-21)."),
     ("ranked_candidates.png", "The top candidates of one frame under {ranked}, each term's weighted contribution (thesis figures 14-15)."),
     ("border_distance.png", "Distance of the chosen best masks to the image border per configuration (thesis figure 16)."),
 )
@@ -401,8 +402,12 @@ def report_page(dataset: str, backend: str, out: Path, missing: list[str], borde
               "(`undefined` where no frame could be evaluated). `pickable_rate`: share of frames whose chosen mask "
               f"is an object at least {percent_text(PICKABLE_VISIBLE_FRACTION)} visible (IoU >= {PICKABLE_MIN_IOU:g} "
               "with it); frames whose ground truth gives no visible fractions are left out of it and counted in "
-              "`frames_pickability_unknown`.", "",
-              (out / "table11.md").read_text(), "",
+              "`frames_pickability_unknown`. The pick pose of each chosen mask (the `pick` stages): "
+              "`contact_on_object`, the share of frames whose contact point lies on the object the mask matched "
+              "(frames whose mask matched one); `surface_distance_mm` and `normal_error_deg`, the medians of the "
+              "contact point's distance to that object's posed mesh and of the angle between the estimated normal "
+              "and the mesh's (undefined without meshes and poses); `frames_no_pose`, chosen masks without a pose.",
+              "", (out / "table11.md").read_text(), "",
               "## Table 1: proposal quality", "",
               "Per ground-truth object, the best IoU any proposal reaches (and that proposal's precision, "
               "recall, F1), averaged over objects; intervals from resampling frames.", "",

@@ -1,0 +1,54 @@
+"""End-to-end latency of the single-frame pick (`python -m binpick pick`'s work) per frame.
+
+For every frame of a dataset folder (default: the embedded synthetic bricks, 640x480,
+after `make repro`): the wall time of loading the frame, then of `Picker` (built once, as a
+robot cell keeps it): proposals, features, score and the pick poses of the top-k
+candidates (default top-k 5, the command's default), with the default proposer and
+`final` weights. Prints the mean, median and max per step, end to end and after the
+proposals, against the goals (<= 1.0 s end to end, <= 0.2 s after proposals), and the
+machine's CPU count. Run from the project root:
+
+    python benchmarks/pick_latency.py [DATASET_ROOT]
+"""
+
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from binpick.data.datasets import open_dataset_folder
+from binpick.picking.picker import Picker, pick_config
+
+PROJECT = Path(__file__).resolve().parent.parent
+STEPS = ("load", "proposals", "features", "score", "pose")
+GOAL_TOTAL_S, GOAL_AFTER_PROPOSALS_S = 1.0, 0.2
+
+
+def main() -> None:
+    root = Path(sys.argv[1]) if len(sys.argv) > 1 else PROJECT / "data" / "synthetic_bricks"
+    dataset = open_dataset_folder(root)
+    picker = Picker(pick_config("final", "geometric"), "final")
+    timings = {step: [] for step in STEPS}
+    for frame_id in tqdm(dataset.frame_ids, desc="pick", unit="frame"):
+        start = time.perf_counter()
+        frame = dataset.load(frame_id)
+        timings["load"].append(time.perf_counter() - start)
+        answer = picker(frame)
+        for step in STEPS[1:]:
+            timings[step].append(answer.timings_s[step])
+    table = {step: np.array(values) for step, values in timings.items()}
+    total = sum(table.values())
+    after = table["features"] + table["score"] + table["pose"]
+    print(f"{len(dataset.frame_ids)} frames of {root} ({frame.shape[1]}x{frame.shape[0]}), {os.cpu_count()} CPUs")
+    for name, values in [*table.items(), ("end to end", total), ("after proposals", after)]:
+        print(f"  {name:16s} mean {values.mean():.3f} s  median {np.median(values):.3f} s  max {values.max():.3f} s")
+    print(f"goal end to end <= {GOAL_TOTAL_S} s: {'met' if total.max() <= GOAL_TOTAL_S else 'missed'} "
+          f"(max {total.max():.3f} s); after proposals <= {GOAL_AFTER_PROPOSALS_S} s: "
+          f"{'met' if after.max() <= GOAL_AFTER_PROPOSALS_S else 'missed'} (max {after.max():.3f} s)")
+
+
+if __name__ == "__main__":
+    main()
