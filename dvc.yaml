@@ -175,6 +175,7 @@ stages:
       - stages/report.py
       - binpick/core
       - binpick/data
+      - binpick/picking
       - binpick/proposals
       - binpick/report
       - binpick/scoring
