@@ -169,6 +169,52 @@ stages:
       metrics:
         - results/${dataset.name}/${proposals.backend}/${key}/pick_metrics.json
 
+  trial:
+    # A physics pick trial (pybullet) of each frame's best and topmost pick pose under one
+    # configuration (binpick/trial/).
+    foreach: ${configurations}
+    do:
+      cmd: stages/py stages/trial.py --configuration ${key}
+      deps:
+        - stages/trial.py
+        - binpick/core
+        - binpick/data
+        - binpick/picking
+        - binpick/synth
+        - binpick/trial
+        - results/${dataset.name}/${proposals.backend}/${key}/pick_poses.csv
+        - ${dataset.root}
+      params:
+        - dataset
+        - synth
+        - trial
+      outs:
+        - results/${dataset.name}/${proposals.backend}/${key}/trial.csv
+      metrics:
+        - results/${dataset.name}/${proposals.backend}/${key}/trial_metrics.json
+
+  trial_oracle:
+    # The ceiling: per frame the most visible, topmost ground-truth object at its own pick pose.
+    cmd: stages/py stages/trial.py --oracle
+    deps:
+      - stages/trial.py
+      - binpick/core
+      - binpick/data
+      - binpick/picking
+      - binpick/synth
+      - binpick/trial
+      - ${dataset.root}
+    params:
+      - dataset
+      - synth
+      - trial
+      - pick.disc_radius_mm
+      - pick.min_plane_points
+    outs:
+      - results/${dataset.name}/oracle/trial.csv
+    metrics:
+      - results/${dataset.name}/oracle/trial_metrics.json
+
   report:
     cmd: stages/py stages/report.py
     deps:
@@ -179,7 +225,9 @@ stages:
       - binpick/proposals
       - binpick/report
       - binpick/scoring
+      - binpick/trial
       - results/${dataset.name}/${proposals.backend}
+      - results/${dataset.name}/oracle/trial.csv
       - reports/${dataset.name}/proposal_quality_${proposals.backend}_instances.csv
       - data/proposals/${dataset.name}/${proposals.backend}
       - ${dataset.root}

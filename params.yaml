@@ -113,6 +113,19 @@ pick:
   disc_radius_mm: 10.0
   min_plane_points: 30
   top_k: 5
+trial:
+  settle_steps: 240
+  settle_tolerance_mm: 3.0
+  approach_distance_mm: 50.0
+  seal_angle_deg: 25.0
+  seal_flatness_mm: 2.0
+  holding_force_weights: 3.0
+  lift_height_mm: 100.0
+  lift_steps: 240
+  hold_steps: 120
+  lifted_tolerance_mm: 10.0
+  max_disturbance_mm: 20.0
+  density_kg_m3: 1000.0
 report:
   overlay_configuration: final
   overlay_frames: 6

@@ -19,6 +19,7 @@ defaults:
   - weights@configurations.depth_var_area_shape_border: depth_var_area_shape_border
   - weights@configurations.final: final
   - pick: default
+  - trial: default
   - report: default
   - _self_
 

@@ -22,7 +22,8 @@ import pandas as pd
 from binpick.core.compose import run_stage
 from binpick.core.config import Config
 from binpick.core.evaluation import METRICS
-from binpick.core.paths import pick_paths, proposal_quality_paths, proposals_dir, reports_dir, results_dir
+from binpick.core.paths import (pick_paths, proposal_quality_paths, proposals_dir, reports_dir, results_dir,
+                                trial_paths)
 from binpick.data.datasets import open_dataset
 from binpick.proposals.cache import config_hash
 from binpick.proposals.quality import MIN_VISIBLE_FRACTION
@@ -38,8 +39,10 @@ from binpick.report.figures import (
 from binpick.report.tables import (
     CONFIDENCE,
     POSE_METRICS,
+    TRIAL_METRICS,
     TABLE11_COUNTS,
     ConfigurationResult,
+    PickResults,
     best_and_topmost_table,
     display_table,
     overlay_panels,
@@ -47,6 +50,7 @@ from binpick.report.tables import (
     prefilter_label,
     read_configuration,
     read_pick_poses,
+    read_trials,
     report_page,
     table1,
     table2,
@@ -92,17 +96,18 @@ def proposal_tables(config: Config, out: Path, frame_ids: list[str]) -> pd.DataF
 
 
 def choice_tables(config: Config, out: Path, results: dict[str, ConfigurationResult],
-                  unfiltered: dict[str, ConfigurationResult], poses: dict[str, pd.DataFrame | None],
+                  unfiltered: dict[str, ConfigurationResult], picks: PickResults,
                   frame_ids: list[str]) -> dict[int, pd.DataFrame]:
-    """Tables 11 (with the pick stages' `poses`), 3, 4 and 5 from the score stages' results;
-    returns Tables 11 and 3."""
+    """Tables 11 (with the pick and trial stages' `picks`), 3, 4 and 5 from the score stages'
+    results; returns Tables 11 and 3."""
     report = config.report
     counts = list(TABLE11_COUNTS)
     interval_text = f"{percent_text(CONFIDENCE)} bootstrap intervals"
-    t11 = best_and_topmost_table(list(results.values()), report.bootstrap_resamples, report.seed, poses)
-    write_both(t11, display_table(t11, "configuration", (*SUMMARY_METRICS, *POSE_METRICS), [*counts, "frames_no_pose"]),
-               out / "table11", f"Best mask per weight configuration and the topmost mask, and their pick poses "
-                                f"({interval_text})")
+    t11 = best_and_topmost_table(list(results.values()), report.bootstrap_resamples, report.seed, picks)
+    write_both(t11, display_table(t11, "configuration", (*SUMMARY_METRICS, *POSE_METRICS, *TRIAL_METRICS),
+                                  [*counts, "frames_no_pose"]),
+               out / "table11", f"Best mask per weight configuration and the topmost mask, their pick poses and "
+                                f"pick trials, and the oracle's trials ({interval_text})")
     t3 = best_and_topmost_table(list(unfiltered.values()), report.bootstrap_resamples, report.seed)
     write_both(t3, display_table(t3, "configuration", SUMMARY_METRICS, counts), out / "table3",
                f"Without the pre-filter: best mask and topmost mask, every proposal a candidate ({interval_text})")
@@ -155,9 +160,11 @@ def main(config: Config) -> None:
     missing += [f"{name} (without the pre-filter)" for name, r in unfiltered.items() if r.metrics is None]
     if missing:
         logger.warning("results missing for configuration(s) %s: marked in the report", missing)
-    poses = {name: read_pick_poses(pick_paths(dataset_cfg.name, backend, name)[0]) for name in names}
+    picks = PickResults({name: read_pick_poses(pick_paths(dataset_cfg.name, backend, name)[0]) for name in names},
+                        {name: read_trials(trial_paths(dataset_cfg.name, backend, name)[0]) for name in names},
+                        read_trials(trial_paths(dataset_cfg.name, backend, None)[0]))
     project_tables = {1: proposal_tables(config, out, frame_ids),
-                      **choice_tables(config, out, results, unfiltered, poses, frame_ids)}
+                      **choice_tables(config, out, results, unfiltered, picks, frame_ids)}
     comparison = thesis_comparison(read_thesis_numbers(), project_tables)
     comparison.to_csv(out / "thesis_comparison.csv", index=False)
     (out / "thesis_comparison.md").write_text(comparison.to_markdown(index=False, floatfmt=".3f") + "\n")
@@ -166,7 +173,7 @@ def main(config: Config) -> None:
     per_frame = pd.concat([r.per_frame.assign(configuration=name) for name, r in present.items()], ignore_index=True) \
         if present else pd.DataFrame()
     per_frame.to_csv(out / "per_frame.csv", index=False)
-    border = draw_figures(config, out / "figures", project_tables[11], present, poses)
+    border = draw_figures(config, out / "figures", project_tables[11], present, picks.poses)
     border.to_csv(out / "border_distance.csv", index=False)
 
     sections = thesis_sections(out, table2_frame_id(frame_ids, report.table2_frame), list(config.without_prefilter),

@@ -65,7 +65,8 @@ def imported_packages(stage_script: Path) -> set[str]:
 
 STAGE_SCRIPTS = {"config": "config", "synth": "synth", "preview": "preview", "masks": "masks",
                  "proposal_quality": "proposal_quality", "features": "features", "score": "score",
-                 "score_without_prefilter": "score", "pick": "pick", "report": "report"}
+                 "score_without_prefilter": "score", "pick": "pick", "trial": "trial", "trial_oracle": "trial",
+                 "report": "report"}
 
 
 def script_of(stage: str) -> str:
@@ -91,7 +92,7 @@ def test_dvc_yaml_outputs_are_the_paths_the_library_writes() -> None:
 
     from binpick.core.compose import load_params
     from binpick.core.paths import (features_path, pick_paths, proposal_quality_paths, proposals_dir, reports_dir,
-                                    results_dir)
+                                    results_dir, trial_paths)
 
     config = load_params(PROJECT / "params.yaml")
     name, backend = config.dataset.name, config.proposals.backend
@@ -104,7 +105,9 @@ def test_dvc_yaml_outputs_are_the_paths_the_library_writes() -> None:
                 for f in ("metrics.json", "per_frame.csv", "ranked_candidates.csv")}
     library |= {results_dir(name, backend, c, without_prefilter=True) / f for c in config.without_prefilter
                 for f in ("metrics.json", "per_frame.csv", "ranked_candidates.csv")}
-    library |= {path for c in config.configurations for path in pick_paths(name, backend, c)}
+    library |= {path for c in config.configurations for path in (*pick_paths(name, backend, c),
+                                                                 *trial_paths(name, backend, c))}
+    library |= set(trial_paths(name, backend, None))
     assert {str(p) for p in library} <= outs
 
 
@@ -116,7 +119,7 @@ def test_stage_code_dependencies_are_the_package_folders_it_imports(packages_rea
         assert folders == packages_read[script_of(name)], name
         assert f"stages/{script_of(name)}.py" in deps, name
     assert "pybullet" not in " ".join(stages["masks"]["deps"])
-    assert {name for name, packages in packages_read.items() if "synth" in packages} == {"synth"}
+    assert {name for name, packages in packages_read.items() if "synth" in packages} == {"synth", "trial"}  # pybullet
 
 
 def test_editing_a_library_module_makes_exactly_its_importers_stale(pipeline_copy: Path,
@@ -138,14 +141,16 @@ ALL_SCORES = {f"score@{c}" for c in ("depth_only", "depth_var", "depth_var_area"
                                      "depth_var_area_shape_border", "final")}
 UNFILTERED_SCORES = {"score_without_prefilter@final"}  # `without_prefilter` of conf/config.yaml
 ALL_PICKS = {score.replace("score@", "pick@") for score in ALL_SCORES}
-FRAME_READERS = {"preview", "masks", "proposal_quality", "features", "report"} | ALL_SCORES | UNFILTERED_SCORES | ALL_PICKS
+ALL_TRIALS = {score.replace("score@", "trial@") for score in ALL_SCORES} | {"trial_oracle"}
+FRAME_READERS = ({"preview", "masks", "proposal_quality", "features", "report"} | ALL_SCORES | UNFILTERED_SCORES
+                 | ALL_PICKS | ALL_TRIALS)
 CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the changed value)
     "conf/config.yaml": ("n_frames: 4", "n_frames: 3", {"preview"}),
     "conf/score.yaml": ("outputs/score", "outputs/scores", set()),  # manual score runs only
     "conf/dataset/synthetic_bricks.yaml": ("format: sileane", "format: capture", FRAME_READERS),
     "conf/dataset/sileane.yaml": ("format: sileane", "format: capture", set()),
     "conf/dataset/capture.yaml": ("format: capture", "format: sileane", set()),
-    "conf/synth/default.yaml": ("n_scenes: 30", "n_scenes: 29", {"synth"}),
+    "conf/synth/default.yaml": ("n_scenes: 30", "n_scenes: 29", {"synth"} | ALL_TRIALS),  # the trials' bin
     "conf/proposals/geometric.yaml": ("nms_iou: 0.9", "nms_iou: 0.8",
                                       {"masks", "proposal_quality", "features", "report"} | ALL_SCORES
                                       | UNFILTERED_SCORES | ALL_PICKS),
@@ -158,7 +163,8 @@ CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the
     "conf/area/upper_limit.yaml": ("mode: upper_limit", "mode: range", set()),
     "conf/area/gt_relative.yaml": ("mode: gt_relative", "mode: range", set()),
     "conf/report/default.yaml": ("overlay_frames: 6", "overlay_frames: 4", {"report"}),
-    "conf/pick/default.yaml": ("disc_radius_mm: 10.0", "disc_radius_mm: 9.0", ALL_PICKS),
+    "conf/pick/default.yaml": ("disc_radius_mm: 10.0", "disc_radius_mm: 9.0", ALL_PICKS | {"trial_oracle"}),
+    "conf/trial/default.yaml": ("lift_height_mm: 100.0", "lift_height_mm: 90.0", ALL_TRIALS),
     **{f"conf/weights/{c}.yaml": ("depth: 30", "depth: 31",
                                   {f"score@{c}", "report"} | ({f"score_without_prefilter@{c}"} & UNFILTERED_SCORES))
        for c in ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
@@ -192,9 +198,10 @@ def test_a_weight_edit_reruns_only_its_score_stage_and_the_report(pipeline_copy:
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
         changed = {p.relative_to(pipeline_copy).parts[3:] for p, data in keep.items() if p.read_bytes() != data}
         assert {parts[0] for parts in changed} == {"depth_var"}
-        choices_changed = ("depth_var", "per_frame.csv") in changed  # then its pick stage reruns
-        assert ran_stages(repro.stdout) == {"config", "score@depth_var", "report"} | (
-            {"pick@depth_var"} if choices_changed else set())
+        # its pick stage reruns when the per-frame table changed, its trial when the chosen masks did
+        downstream = {stage for stage, output in (("pick@depth_var", "per_frame.csv"), ("trial@depth_var", "pick_poses.csv"))
+                      if ("depth_var", output) in changed}
+        assert ran_stages(repro.stdout) == {"config", "score@depth_var", "report"} | downstream
     assert dvc("repro", cwd=pipeline_copy).returncode == 0  # back to the committed results
     assert stale(pipeline_copy) == set()
 
@@ -234,7 +241,8 @@ def test_a_sweep_runs_as_dvc_experiments_shown_with_their_metrics(pipeline_copy:
         result = dvc("exp", "run", "--temp", "-n", f"border-{border}", "-S", f"configurations.final.border={border}",
                      cwd=pipeline_copy)
         assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-        assert ran_stages(result.stdout) == {"score@final", "score_without_prefilter@final", "pick@final", "report"}
+        ran = ran_stages(result.stdout)  # the trial reruns when the border weight changed the chosen masks
+        assert ran - {"trial@final"} == {"score@final", "score_without_prefilter@final", "pick@final", "report"}
     shown = dvc("exp", "show", "--json", cwd=pipeline_copy)
     assert shown.returncode == 0, shown.stderr
     experiments = {e["name"]: e for row in json.loads(shown.stdout) for e in row.get("experiments") or []}
@@ -256,7 +264,7 @@ def test_a_prefilter_edit_reruns_the_filtered_score_stages_and_the_report_only(p
     with edited(pipeline_copy, relative, text.replace("stability_score_above: 0.9", "stability_score_above: 0.8")):
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
-        assert ran_stages(repro.stdout) == {"config", "report"} | ALL_SCORES | ALL_PICKS
+        assert ran_stages(repro.stdout) - ALL_TRIALS == {"config", "report"} | ALL_SCORES | ALL_PICKS
         changed = {name for name, data in before.items() if (reports / name).read_bytes() != data}
         assert changed == {"table5.csv", "table11.csv"}
         assert "stability_score > 0.8" in (reports / "table5.md").read_text()

@@ -200,8 +200,9 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
     for figure in ("metrics.png", "overlays.png", "ranked_candidates.png", "border_distance.png"):
         assert f"](figures/{figure})" in page and (out / "figures" / figure).stat().st_size > 10_000
     table = pd.read_csv(out / "table11.csv").set_index("configuration")
-    assert table.index.tolist() == ["depth_only", "depth_var", *unscored, "final", "topmost mask"]
-    assert table["missing"].tolist() == [False, False, True, True, True, False, False]
+    oracle = "oracle: most visible, topmost object"  # no trial stage ran: marked missing
+    assert table.index.tolist() == ["depth_only", "depth_var", *unscored, "final", "topmost mask", oracle]
+    assert table["missing"].tolist() == [False, False, True, True, True, False, False, True]
     assert table.loc[["depth_only", "final"], "frames_evaluated"].tolist() == [2, 2]
     nothing = table.loc["depth_var"]  # no candidate in any frame: undefined, not zero
     assert nothing[["iou", "f1", "pickable_rate"]].isna().all() and nothing["frames_no_candidate"] == 2

@@ -289,6 +289,35 @@ class PickConfig:
 
 
 @dataclass
+class TrialConfig:
+    """The physics pick trial (binpick/trial/suction.py, conf/trial/default.yaml)."""
+
+    settle_steps: int = MISSING  # simulation steps (1/240 s) the rebuilt scene settles, >= 0
+    settle_tolerance_mm: float = MISSING  # an object moving more while settling is reported, > 0
+    approach_distance_mm: float = MISSING  # the cup's ray starts this far before the contact point, > 0
+    seal_angle_deg: float = MISSING  # largest angle between the surface normal and the approach for a seal
+    seal_flatness_mm: float = MISSING  # largest pose flatness (plane-fit RMS) for a seal, > 0
+    holding_force_weights: float = MISSING  # the cup's holding force, in weights of the held object, > 0
+    lift_height_mm: float = MISSING  # how far the cup rises, > 0
+    lift_steps: int = MISSING  # steps the rise takes, >= 1
+    hold_steps: int = MISSING  # steps the cup then holds still, >= 0
+    lifted_tolerance_mm: float = MISSING  # lifted: risen at least lift_height_mm less this, in [0, lift_height_mm)
+    max_disturbance_mm: float = MISSING  # a lift moving another object farther drags it: a failure, > 0
+    density_kg_m3: float = MISSING  # object mass = mesh volume x density, > 0
+
+    def __post_init__(self) -> None:
+        require_positive({k: getattr(self, k) for k in ("settle_tolerance_mm", "approach_distance_mm",
+                                                        "seal_flatness_mm", "holding_force_weights",
+                                                        "lift_height_mm", "max_disturbance_mm", "density_kg_m3")},
+                         "trial")
+        require(0 < self.seal_angle_deg < 90, "trial.seal_angle_deg", f"must be in (0, 90), got {self.seal_angle_deg}")
+        require(self.settle_steps >= 0 and self.hold_steps >= 0 and self.lift_steps >= 1, "trial",
+                "settle_steps and hold_steps must be >= 0, lift_steps >= 1")
+        require(0 <= self.lifted_tolerance_mm < self.lift_height_mm, "trial.lifted_tolerance_mm",
+                f"must be in [0, lift_height_mm), got {self.lifted_tolerance_mm}")
+
+
+@dataclass
 class ReportConfig:
     """The report stage (conf/report/default.yaml); configuration names are keys of `configurations`."""
 
@@ -335,6 +364,7 @@ class Config:
     # thesis Tables 3 and 5. One `score_without_prefilter` stage each.
     without_prefilter: list[str] = MISSING
     pick: PickConfig = MISSING
+    trial: TrialConfig = MISSING
     report: ReportConfig = MISSING
     weights: Optional[WeightsConfig] = None
 

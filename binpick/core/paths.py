@@ -36,6 +36,13 @@ def pick_paths(dataset: str, backend: str, configuration: str) -> tuple[Path, Pa
     return folder / "pick_poses.csv", folder / "pick_metrics.json"
 
 
+def trial_paths(dataset: str, backend: str, configuration: str | None) -> tuple[Path, Path]:
+    """(per-pick trial CSV, summary JSON) of the trial stage of one weight configuration, or
+    (`configuration` None) of the oracle's trials, which no proposer or weights decide."""
+    folder = RESULTS / dataset / "oracle" if configuration is None else results_dir(dataset, backend, configuration)
+    return folder / "trial.csv", folder / "trial_metrics.json"
+
+
 def reports_dir(dataset: str) -> Path:
     """The preview, proposal-quality and report stages' folder of a dataset."""
     return REPORTS / dataset

@@ -51,6 +51,25 @@ def quaternion_wxyz_to_matrix(q_wxyz: np.ndarray) -> np.ndarray:
     )
 
 
+def matrix_to_quaternion_xyzw(R: np.ndarray) -> tuple[float, float, float, float]:
+    """pybullet (x, y, z, w) quaternion of a rotation matrix (3, 3), from its largest component (Shepperd)."""
+    trace = np.trace(R)
+    i = int(np.argmax([trace, R[0, 0], R[1, 1], R[2, 2]]))
+    if i == 0:
+        w = np.sqrt(1 + trace) / 2
+        x, y, z = (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)
+    elif i == 1:
+        x = np.sqrt(1 + R[0, 0] - R[1, 1] - R[2, 2]) / 2
+        w, y, z = (R[2, 1] - R[1, 2]) / (4 * x), (R[0, 1] + R[1, 0]) / (4 * x), (R[0, 2] + R[2, 0]) / (4 * x)
+    elif i == 2:
+        y = np.sqrt(1 - R[0, 0] + R[1, 1] - R[2, 2]) / 2
+        w, x, z = (R[0, 2] - R[2, 0]) / (4 * y), (R[0, 1] + R[1, 0]) / (4 * y), (R[1, 2] + R[2, 1]) / (4 * y)
+    else:
+        z = np.sqrt(1 - R[0, 0] - R[1, 1] + R[2, 2]) / 2
+        w, x, y = (R[1, 0] - R[0, 1]) / (4 * z), (R[0, 2] + R[2, 0]) / (4 * z), (R[1, 2] + R[2, 1]) / (4 * z)
+    return float(x), float(y), float(z), float(w)
+
+
 @dataclass(frozen=True)
 class TriangleMesh:
     """Vertices (N, 3) in metres (object frame) and triangles (M, 3) as vertex indices."""

@@ -36,6 +36,8 @@ from binpick.proposals.cache import load_frame_proposals
 from binpick.proposals.records import decode_mask
 from binpick.report.figures import BORDER_TOUCH_PX, OverlayPanel, percent_text
 from binpick.scoring.scorer import SUMMARY_METRICS
+from binpick.trial import ATTACHED as TRIAL_HELD
+from binpick.trial import ORACLE as TRIAL_ORACLE
 
 TABLE11_COUNTS = ("frames_evaluated", "frames_pickability_unknown", "frames_no_candidate")  # from the metrics JSON
 TOPMOST = "topmost mask"
@@ -44,6 +46,8 @@ POSE_METRICS = {  # Table 11's pick-pose columns (binpick/picking/evaluation.py)
     "surface_distance_mm": ("surface_distance_mm", "median"),  # contact point to the posed mesh surface
     "normal_error_deg": ("normal_error_deg", "median"),  # estimated normal against the mesh's face normal
 }
+TRIAL_METRICS = ("pick_success", "wrong_object", "disturbance_mm")  # Table 11's physics-trial columns
+ORACLE = "oracle: most visible, topmost object"  # Table 11's row of the oracle's trials
 THESIS_TABLE2_FRAME_INDEX = 8  # brick_0_008, the thesis's Table 2 frame, is the ninth of its object folder
 CONFIDENCE = 0.95  # of the bootstrap intervals
 
@@ -118,29 +122,55 @@ def pose_metrics(poses: pd.DataFrame | None, who: str, n_resamples: int, seed: i
     return row
 
 
+def trial_metrics(trials: pd.DataFrame | None, who: str, n_resamples: int, seed: int) -> dict:
+    """The TRIAL_METRICS of one choice from a trial stage's `trial.csv` (binpick/trial/evaluation.py;
+    None: missing, all undefined), with intervals: the success and wrong-object rates over its
+    trials, and the median disturbance of the trials whose cup held a body."""
+    rows = trials[trials["choice"] == who] if trials is not None else pd.DataFrame(columns=["outcome"])
+    outcome = rows["outcome"]
+    held = rows["disturbance_mm"][outcome.isin(TRIAL_HELD)] if trials is not None else pd.Series(dtype=float)
+    row: dict = {}
+    for m, values, statistic in (("pick_success", outcome == "success", "mean"),
+                                 ("wrong_object", outcome == "wrong_object", "mean"), ("disturbance_mm", held, "median")):
+        row[m], row[f"{m}_low"], row[f"{m}_high"] = bootstrap_mean(values.to_numpy(np.float64), n_resamples, seed,
+                                                                    statistic)
+    return row
+
+
+@dataclass(frozen=True)
+class PickResults:
+    """The pick and trial stages' files per configuration (None where missing), and the oracle's trials."""
+
+    poses: dict[str, pd.DataFrame | None]
+    trials: dict[str, pd.DataFrame | None]
+    oracle_trials: pd.DataFrame | None
+
+
 def best_and_topmost_table(results: list[ConfigurationResult], n_resamples: int, seed: int,
-                           poses: dict[str, pd.DataFrame | None] | None = None) -> pd.DataFrame:
+                           picks: PickResults | None = None) -> pd.DataFrame:
     """One row per configuration (in the given order) plus the topmost mask; a missing
-    configuration is a row with `missing` True and undefined metrics. With `poses`
-    (configuration -> its `pick_poses.csv`, None when missing), the POSE_METRICS columns too."""
+    configuration is a row with `missing` True and undefined metrics. With `picks`, the
+    POSE_METRICS and TRIAL_METRICS columns too, and a last row, the oracle's trials."""
     rows = []
-    for result in results:
-        if result.metrics is None:
-            rows.append({"configuration": result.name, "missing": True})
-            continue
-        rows.append(_row(result.name, result.per_frame, "best", result.metrics, n_resamples, seed))
-        if poses is not None:
-            rows[-1] |= pose_metrics(poses.get(result.name), "best", n_resamples, seed)
     present = [r for r in results if r.metrics is not None]
-    if present:  # the topmost mask does not depend on the weights: any configuration's file has it
-        rows.append(_row(TOPMOST, present[0].per_frame, "topmost", present[0].metrics, n_resamples, seed))
-        if poses is not None:
-            rows[-1] |= pose_metrics(poses.get(present[0].name), "topmost", n_resamples, seed)
-    else:
+    # the topmost mask does not depend on the weights: any configuration's files have it
+    choices = [(r, r.name, "best") for r in results] + ([(present[0], TOPMOST, "topmost")] if present else [])
+    for result, label, who in choices:
+        if result.metrics is None:
+            rows.append({"configuration": label, "missing": True})
+            continue
+        rows.append(_row(label, result.per_frame, who, result.metrics, n_resamples, seed))
+        if picks is not None:
+            rows[-1] |= pose_metrics(picks.poses.get(result.name), who, n_resamples, seed)
+            rows[-1] |= trial_metrics(picks.trials.get(result.name), who, n_resamples, seed)
+    if not present:
         rows.append({"configuration": TOPMOST, "missing": True})
-    metrics = [*SUMMARY_METRICS, *(POSE_METRICS if poses is not None else ())]
+    if picks is not None:
+        rows.append({"configuration": ORACLE, "missing": picks.oracle_trials is None,
+                     **trial_metrics(picks.oracle_trials, TRIAL_ORACLE, n_resamples, seed)})
+    metrics = [*SUMMARY_METRICS, *((*POSE_METRICS, *TRIAL_METRICS) if picks is not None else ())]
     columns = ["configuration", *(f"{m}{s}" for m in metrics for s in ("", "_low", "_high")), *TABLE11_COUNTS,
-               *(["frames_no_pose"] if poses is not None else []), "missing"]
+               *(["frames_no_pose"] if picks is not None else []), "missing"]
     return pd.DataFrame(rows).reindex(columns=columns)
 
 
@@ -291,6 +321,14 @@ def read_pick_poses(path: Path) -> pd.DataFrame | None:
     """A pick stage's `pick_poses.csv` (binpick/picking/evaluation.py), None when missing."""
     try:
         return pd.read_csv(path, dtype={"frame_id": str, "no_pose_reason": object})
+    except (FileNotFoundError, pd.errors.EmptyDataError):
+        return None
+
+
+def read_trials(path: Path) -> pd.DataFrame | None:
+    """A trial stage's `trial.csv` (binpick/trial/evaluation.py), None when missing."""
+    try:
+        return pd.read_csv(path, dtype={"frame_id": str, "settle_moved": str})
     except (FileNotFoundError, pd.errors.EmptyDataError):
         return None
 

@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 from binpick.core.config import SynthConfig
 from binpick.core.frame import Intrinsics
-from binpick.data.mesh import Pose, TriangleMesh, quaternion_wxyz_to_matrix, write_ply
+from binpick.data.mesh import Pose, TriangleMesh, matrix_to_quaternion_xyzw, quaternion_wxyz_to_matrix, write_ply
 from binpick.data.sileane import (
     CAMERA_PARAMS_FILE,
     MESH_FILE,
@@ -293,7 +293,7 @@ def _add_box(client: int, half_extents_m: list[float], position_m: list[float], 
     return body
 
 
-def _build_bin(client: int, config: SynthConfig, rng: np.random.Generator, brick_hue: float) -> None:
+def build_bin(client: int, config: SynthConfig, rng: np.random.Generator, brick_hue: float) -> None:
     """Table, bin floor plate and four walls (static). The bin's hue keeps away from the bricks' hue."""
     ix, iy = (s / 2 for s in config.bin_inner_size_m)
     h, t = config.bin_wall_height_m, WALL_THICKNESS_M
@@ -306,6 +306,11 @@ def _build_bin(client: int, config: SynthConfig, rng: np.random.Generator, brick
     for sign in (-1.0, 1.0):
         _add_box(client, [ix + 2 * t, t / 2, h / 2], [0, sign * (iy + t / 2), h / 2], wall_rgb)
         _add_box(client, [t / 2, iy, h / 2], [sign * (ix + t / 2), 0, h / 2], wall_rgb)
+
+
+def brick_collision_shape(client: int, config: SynthConfig) -> int:
+    """The bricks' collision shape: their bounding box (the holes are visual only)."""
+    return p.createCollisionShape(p.GEOM_BOX, halfExtents=[s / 2 for s in config.brick_size_m], physicsClientId=client)
 
 
 def _drop_orientation_xyzw(rng: np.random.Generator) -> list[float]:
@@ -322,7 +327,7 @@ def _drop_orientation_xyzw(rng: np.random.Generator) -> list[float]:
     axis_angle = rng.uniform(0, 2 * np.pi)
     tilt = _axis_angle([np.cos(axis_angle), np.sin(axis_angle), 0.0], np.radians(rng.normal(0.0, DROP_TILT_DEG)))
     yaw = _axis_angle([0.0, 0.0, 1.0], rng.uniform(0, 2 * np.pi))
-    return list(_matrix_to_quaternion_xyzw(yaw @ tilt @ rest @ flip))
+    return list(matrix_to_quaternion_xyzw(yaw @ tilt @ rest @ flip))
 
 
 def _axis_angle(axis: list[float], angle_rad: float) -> np.ndarray:
@@ -472,7 +477,7 @@ class _SilhouetteRenderer:
         u0, v0 = np.floor(uv.min(axis=0)).astype(int) - 1
         u1, v1 = np.ceil(uv.max(axis=0)).astype(int) + 2
         box = (int(u0), int(v0), int(u1 - u0), int(v1 - v0))
-        x, y, z, w = _matrix_to_quaternion_xyzw(pose.R)
+        x, y, z, w = matrix_to_quaternion_xyzw(pose.R)
         p.resetBasePositionAndOrientation(self.body, pose.t.tolist(), [x, y, z, w], physicsClientId=self.client)
         silhouette = _render(self.client, self.camera, crop_intrinsics(k, box), {}, shadow=False).body_ids == self.body
         p.resetBasePositionAndOrientation(self.body, [FAR_AWAY_M, FAR_AWAY_M, 0.0], [0, 0, 0, 1], physicsClientId=self.client)
@@ -480,25 +485,6 @@ class _SilhouetteRenderer:
         cols = slice(min(max(0, -box[0]), box[2]), max(0, min(box[2], k.width - box[0])))
         inside = silhouette[rows, cols]
         return int(silhouette.sum()), int(inside.sum())
-
-
-def _matrix_to_quaternion_xyzw(R: np.ndarray) -> tuple[float, float, float, float]:
-    """pybullet (x, y, z, w) quaternion of a rotation matrix (3, 3), from its largest component (Shepperd)."""
-    trace = np.trace(R)
-    i = int(np.argmax([trace, R[0, 0], R[1, 1], R[2, 2]]))
-    if i == 0:
-        w = np.sqrt(1 + trace) / 2
-        x, y, z = (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)
-    elif i == 1:
-        x = np.sqrt(1 + R[0, 0] - R[1, 1] - R[2, 2]) / 2
-        w, y, z = (R[2, 1] - R[1, 2]) / (4 * x), (R[0, 1] + R[1, 0]) / (4 * x), (R[0, 2] + R[2, 0]) / (4 * x)
-    elif i == 2:
-        y = np.sqrt(1 - R[0, 0] + R[1, 1] - R[2, 2]) / 2
-        w, x, z = (R[0, 2] - R[2, 0]) / (4 * y), (R[0, 1] + R[1, 0]) / (4 * y), (R[1, 2] + R[2, 1]) / (4 * y)
-    else:
-        z = np.sqrt(1 - R[0, 0] - R[1, 1] + R[2, 2]) / 2
-        w, x, y = (R[1, 0] - R[0, 1]) / (4 * z), (R[0, 2] + R[2, 0]) / (4 * z), (R[1, 2] + R[2, 1]) / (4 * z)
-    return float(x), float(y), float(z), float(w)
 
 
 # ---------------------------------------------------------------- scenes and dataset
@@ -519,10 +505,10 @@ def _generate_scene(
         p.setGravity(0, 0, -9.81, physicsClientId=client)
         p.setTimeStep(TIME_STEP_S, physicsClientId=client)
         brick_hue = rng.uniform()
-        _build_bin(client, config, rng, brick_hue)
+        build_bin(client, config, rng, brick_hue)
         vertices, normals, indices = _flat_shaded(mesh)
         visual = p.createVisualShape(p.GEOM_MESH, vertices=vertices, normals=normals, indices=indices, physicsClientId=client)
-        collision = p.createCollisionShape(p.GEOM_BOX, halfExtents=[s / 2 for s in config.brick_size_m], physicsClientId=client)
+        collision = brick_collision_shape(client, config)
 
         def in_bin_and_view(body: int) -> bool:
             pose = _body_pose(client, body)

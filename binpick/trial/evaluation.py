@@ -1,0 +1,116 @@
+"""Pick trials of the chosen masks' poses, of the oracle's, and their summary.
+
+For each frame: the trial scene once (`binpick.trial.suction`), then one trial per chosen
+mask with a pick pose (the pick stage's `pick_poses.csv`: best and topmost mask), from the
+same settled state. A chosen mask without a pose is the outcome `no_pose`.
+
+The oracle, the ceiling of any mask choice: per frame the most visible ground-truth object
+(largest visible fraction; among equals the topmost, lowest median depth), picked at its
+own pick pose (`binpick.picking.pose` on its ground-truth mask).
+"""
+
+from collections.abc import Callable
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from binpick.core.config import PickConfig, SynthConfig, TrialConfig
+from binpick.core.frame import Frame
+from binpick.data.mesh import Pose, TriangleMesh
+from binpick.picking.pose import PickPose, pick_pose
+from binpick.trial import ATTACHED, NO_POSE, ORACLE
+from binpick.trial.suction import SuctionPick, run_trials, trial_scene
+
+TRIAL_COLUMNS = ["frame_id", "choice", "matched_id", "outcome", "attached_id", "seal_angle_deg", "lift_mm",
+                 "disturbance_mm", "settle_moved", "settle_max_mm"]
+
+
+def world_pick(frame: Frame, point_m: np.ndarray, normal: np.ndarray, flatness_mm: float, matched_id: int) -> SuctionPick:
+    """A camera-frame pick pose (point, normal towards the camera) as a world-frame SuctionPick."""
+    rotation, translation = frame.camera_to_world[:3, :3], frame.camera_to_world[:3, 3]
+    return SuctionPick(rotation @ point_m + translation, rotation @ -normal, flatness_mm, matched_id)
+
+
+def frame_trials(frame: Frame, picks: list[tuple[str, int, SuctionPick | None]], objects: dict[int, Pose],
+                 mesh: TriangleMesh, generator: SynthConfig | None, cfg: TrialConfig) -> list[dict]:
+    """Rows (TRIAL_COLUMNS) of a frame's picks, given as (choice, matched id, pick or None: no pose)."""
+    tried = [(choice, matched, pick) for choice, matched, pick in picks if pick is not None]
+    results = run_trials(trial_scene(frame, objects, mesh, generator), [pick for *_, pick in tried], cfg) if tried else []
+    by_choice = {choice: result for (choice, _, _), result in zip(tried, results)}
+    rows = []
+    for choice, matched, _ in picks:
+        row = {"frame_id": frame.frame_id, "choice": choice, "matched_id": matched}
+        result = by_choice.get(choice)
+        if result is None:
+            rows.append({**row, "outcome": NO_POSE})
+            continue
+        rows.append({**row, "outcome": result.outcome, "attached_id": result.attached_id,
+                     "seal_angle_deg": result.seal_angle_deg, "lift_mm": result.lift_mm,
+                     "disturbance_mm": result.disturbance_mm,
+                     "settle_moved": " ".join(map(str, result.settle_moved)), "settle_max_mm": result.settle_max_mm})
+    return rows
+
+
+def pose_picks(frame: Frame, rows: pd.DataFrame) -> list[tuple[str, int, SuctionPick | None]]:
+    """The picks of a frame's rows of `pick_poses.csv` (binpick/picking/evaluation.py)."""
+    picks = []
+    for _, r in rows.iterrows():
+        pick = None if pd.notna(r["no_pose_reason"]) else world_pick(
+            frame, r[["point_x_m", "point_y_m", "point_z_m"]].to_numpy(np.float64),
+            r[["normal_x", "normal_y", "normal_z"]].to_numpy(np.float64), float(r["flatness_mm"]),
+            int(r["gt_instance_id"]))
+        picks.append((r["choice"], int(r["gt_instance_id"]), pick))
+    return picks
+
+
+def chosen_mask_trials(poses: pd.DataFrame, load_frame: Callable[[str], Frame],
+                       object_poses: Callable[[str], dict[int, Pose]], mesh: TriangleMesh,
+                       generator: SynthConfig | None, cfg: TrialConfig) -> pd.DataFrame:
+    """Trials of every pose of `pick_poses.csv`, frames in its order (columns TRIAL_COLUMNS)."""
+    rows = []
+    for frame_id, frame_rows in tqdm(poses.groupby("frame_id", sort=False), desc="pick trials", unit="frame"):
+        frame = load_frame(str(frame_id))
+        rows += frame_trials(frame, pose_picks(frame, frame_rows), object_poses(frame.frame_id), mesh, generator, cfg)
+    return pd.DataFrame(rows).reindex(columns=TRIAL_COLUMNS)
+
+
+def oracle_instance(frame: Frame) -> int | None:
+    """The most visible ground-truth object of a frame, the topmost among equals; None without one."""
+    def key(instance) -> tuple[float, float]:
+        depth = frame.depth_m[instance.mask]
+        depth = depth[np.isfinite(depth)]
+        return (-(instance.visible_fraction or 0.0), float(np.median(depth)) if depth.size else np.inf)
+    instances = [i for i in frame.instances or () if i.mask.any()]
+    return min(instances, key=key).instance_id if instances else None
+
+
+def oracle_trials(frame_ids: list[str], load_frame: Callable[[str], Frame],
+                  object_poses: Callable[[str], dict[int, Pose]], mesh: TriangleMesh, generator: SynthConfig | None,
+                  pick_cfg: PickConfig, cfg: TrialConfig) -> pd.DataFrame:
+    """The oracle's trial per frame with ground truth (columns TRIAL_COLUMNS, choice ORACLE)."""
+    rows = []
+    for frame_id in tqdm(frame_ids, desc="oracle trials", unit="frame"):
+        frame = load_frame(frame_id)
+        chosen = oracle_instance(frame)
+        if chosen is None:
+            continue
+        mask = next(i.mask for i in frame.instances if i.instance_id == chosen)
+        pose = pick_pose(frame, mask, pick_cfg)
+        pick = world_pick(frame, pose.point_m, pose.normal, pose.flatness_mm, chosen) \
+            if isinstance(pose, PickPose) else None
+        rows += frame_trials(frame, [(ORACLE, chosen, pick)], object_poses(frame_id), mesh, generator, cfg)
+    return pd.DataFrame(rows).reindex(columns=TRIAL_COLUMNS)
+
+
+def trial_summary(trials: pd.DataFrame) -> dict:
+    """Per choice: trials, the success and wrong-object rates, the median disturbance (mm) of the
+    trials that held a body, and the count of each outcome; None where undefined."""
+    summary = {}
+    for choice, rows in trials.groupby("choice", sort=False):
+        held = rows[rows["outcome"].isin(ATTACHED)]["disturbance_mm"]
+        summary[choice] = {"trials": len(rows), "success_rate": float((rows["outcome"] == "success").mean()),
+                           "wrong_object_rate": float((rows["outcome"] == "wrong_object").mean()),
+                           "median_disturbance_mm": float(held.median()) if len(held) else None,
+                           "outcomes": {k: int(v) for k, v in rows["outcome"].value_counts().sort_index().items()}}
+    return summary

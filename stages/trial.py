@@ -1,0 +1,59 @@
+"""Stage `trial`: a physics pick trial (pybullet) of each chosen mask's pick pose, or of the oracle's.
+
+    python stages/trial.py --configuration final   # the best and topmost masks of `final`
+    python stages/trial.py --oracle                # per frame the most visible, topmost object
+
+Reads the pick stage's `pick_poses.csv` (or, for the oracle, the frames' ground truth), the
+frames, the ground-truth object poses and `mesh.ply`; writes `trial.csv` and
+`trial_metrics.json` (binpick/trial/evaluation.py) beside the configuration's results, or
+in `results/<dataset>/oracle/`. The project's synthetic scenes are rebuilt in the
+generator's own bin (`synth` params), other Siléane data in the surroundings their depth shows.
+"""
+
+import argparse
+import json
+import logging
+from pathlib import Path
+
+import pandas as pd
+
+from binpick.core.compose import configure_logging, load_params
+from binpick.core.paths import pick_paths, trial_paths
+from binpick.data.datasets import open_dataset
+from binpick.picking.evaluation import ground_truth_geometry
+from binpick.trial.evaluation import chosen_mask_trials, oracle_trials, trial_summary
+
+logger = logging.getLogger(__name__)
+
+
+def main(name: str | None) -> None:
+    configure_logging()
+    config = load_params()
+    dataset_name, backend = config.dataset.name, config.proposals.backend
+    dataset = open_dataset(config.dataset)
+    object_poses, mesh = ground_truth_geometry(dataset)
+    if mesh is None:
+        raise FileNotFoundError(f"{config.dataset.root}: no mesh.ply, so the objects cannot be simulated (the trial "
+                                f"needs a Siléane-format folder with object poses and a mesh)")
+    generator = config.synth if Path(config.dataset.root) == Path(config.synth.out_dir) else None
+    if name is None:
+        trials = oracle_trials(dataset.frame_ids, dataset.load, object_poses, mesh, generator, config.pick,
+                               config.trial)
+    else:
+        poses = pd.read_csv(pick_paths(dataset_name, backend, name)[0], dtype={"frame_id": str, "no_pose_reason": object})
+        trials = chosen_mask_trials(poses, dataset.load, object_poses, mesh, generator, config.trial)
+    trials_csv, metrics_json = trial_paths(dataset_name, backend, name)
+    trials_csv.parent.mkdir(parents=True, exist_ok=True)
+    trials.to_csv(trials_csv, index=False)
+    summary = trial_summary(trials)
+    metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
+    logger.info("%s: %d pick trials (%s) -> %s; %s", name or "oracle", len(trials),
+                "the generator's bin" if generator is not None else "surroundings from depth", trials_csv, summary)
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description="The trial stage as DVC runs it (see dvc.yaml).")
+    group = parser.add_mutually_exclusive_group(required=True)
+    group.add_argument("--configuration", help="a key of `configurations` in params.yaml")
+    group.add_argument("--oracle", action="store_true", help="the oracle's picks")
+    main(parser.parse_args().configuration)

@@ -1,0 +1,112 @@
+"""The physics pick trial on hand-built scenes, and the surroundings it rebuilds from depth."""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from binpick.core.config import TrialConfig
+from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.data.mesh import Pose, TriangleMesh, quaternion_wxyz_to_matrix
+from binpick.trial.suction import (
+    HEIGHTFIELD_CELL_M,
+    Heightfield,
+    SuctionPick,
+    TrialScene,
+    fill_under_objects,
+    mesh_volume_m3,
+    run_trials,
+    static_surroundings,
+)
+from tests.conftest import PROJECT, composed
+from tests.test_mesh import unit_cube
+
+CFG: TrialConfig = composed().trial
+SIZE = np.array([0.10, 0.05, 0.03])  # a brick, metres
+BRICK = TriangleMesh(unit_cube().vertices * SIZE - SIZE / 2, unit_cube().faces)  # centred on its origin
+FLOOR = Heightfield(np.array([-0.3, -0.3]), np.zeros((150, 150)))  # a flat floor at z = 0, 0.6 m square
+DOWN = np.array([0.0, 0.0, -1.0])
+
+
+def on_floor(x: float = 0.0, y: float = 0.0, z: float = SIZE[2] / 2, yaw_deg: float = 0.0) -> Pose:
+    half = np.radians(yaw_deg) / 2
+    return Pose(quaternion_wxyz_to_matrix(np.array([np.cos(half), 0, 0, np.sin(half)])), np.array([x, y, z]))
+
+
+def test_a_free_brick_on_the_floor_is_picked_and_lifted() -> None:
+    scene = TrialScene(BRICK, {1: on_floor()}, FLOOR)
+    result, = run_trials(scene, [SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 1)], CFG)
+    assert result.outcome == "success" and result.attached_id == 1 and result.failure_reason is None
+    assert result.lift_mm == pytest.approx(CFG.lift_height_mm, abs=CFG.lifted_tolerance_mm)
+    assert result.seal_angle_deg < 3 and result.settle_moved == () and result.disturbance_mm == 0.0
+
+
+def test_a_brick_under_another_fails_by_force_or_drag() -> None:
+    top = on_floor(z=SIZE[2] * 1.5, yaw_deg=90)  # across the middle of the lower brick
+    scene = TrialScene(BRICK, {1: on_floor(), 2: top}, FLOOR)
+    end = np.array([0.04, 0.0, SIZE[2]])  # the lower brick's exposed end
+    result, = run_trials(scene, [SuctionPick(end, DOWN, 0.2, 1)], CFG)
+    assert result.attached_id == 1 and result.outcome in ("force_exceeded", "dragged_others")
+    assert result.failure_reason == result.outcome
+    assert result.disturbance_mm > CFG.max_disturbance_mm or result.lift_mm < CFG.lift_height_mm - CFG.lifted_tolerance_mm
+
+
+def test_a_pick_on_the_floor_attaches_nothing_and_a_tilted_surface_does_not_seal() -> None:
+    scene = TrialScene(BRICK, {1: on_floor()}, FLOOR)
+    tilted = np.array([np.sin(np.radians(40)), 0.0, -np.cos(np.radians(40))])
+    floor, tilt, rough, matched_elsewhere = run_trials(scene, [
+        SuctionPick(np.array([0.2, 0.2, 0.0]), DOWN, 0.2, 1),
+        SuctionPick(np.array([0.0, 0.0, SIZE[2]]), tilted, 0.2, 1),
+        SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, CFG.seal_flatness_mm + 0.5, 1),
+        SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 7)], CFG)
+    assert floor.outcome == "no_contact" and floor.attached_id is None and np.isnan(floor.lift_mm)
+    assert tilt.outcome == "no_seal" and tilt.seal_angle_deg == pytest.approx(40, abs=1)
+    assert rough.outcome == "no_seal" and rough.seal_angle_deg < 3
+    assert matched_elsewhere.outcome == "wrong_object"  # each pick starts from the same settled scene
+
+
+def test_the_trial_is_deterministic() -> None:
+    scene = TrialScene(BRICK, {1: on_floor(), 2: on_floor(z=SIZE[2] * 1.5, yaw_deg=90)}, FLOOR)
+    picks = [SuctionPick(np.array([0.04, 0.0, SIZE[2]]), DOWN, 0.2, 1)]
+    assert run_trials(scene, picks, CFG) == run_trials(scene, picks, CFG)
+
+
+def test_the_volume_of_a_box_mesh() -> None:
+    assert mesh_volume_m3(BRICK) == pytest.approx(float(np.prod(SIZE)))
+
+
+def test_the_surface_under_objects_is_the_lowest_beside_them() -> None:
+    depth = np.full((5, 7), 1.0, np.float32)
+    depth[:, 0] = 0.9  # a rim, nearer the camera, on the left
+    holes = np.zeros_like(depth, bool)
+    holes[1:4, 1:5] = True
+    filled = fill_under_objects(depth, holes)
+    assert filled[holes] == pytest.approx(1.0) and (filled[~holes] == depth[~holes]).all()
+
+
+def test_the_surroundings_from_depth_are_the_floor_the_camera_saw() -> None:
+    """A camera 1 m above a floor, looking down, with an object in the middle of the image."""
+    k = Intrinsics(80, 60, 100.0, 100.0, 39.5, 29.5)
+    camera_to_world = np.eye(4)
+    camera_to_world[:3, :3], camera_to_world[2, 3] = np.diag([1.0, -1.0, -1.0]), 1.0
+    depth = np.full((60, 80), 1.0, np.float32)
+    mask = np.zeros((60, 80), bool)
+    mask[20:40, 30:50] = True
+    depth[mask] = 0.95  # the object's top, 5 cm above the floor
+    frame = Frame("f", np.zeros((60, 80, 3), np.uint8), depth, k, (Instance(1, mask, 1.0),),
+                  camera_to_world=camera_to_world)
+    field = static_surroundings(frame, mask)
+    assert np.abs(field.heights_m).max() < 1e-6  # the floor runs on under the object
+    assert field.heights_m.shape[0] * HEIGHTFIELD_CELL_M == pytest.approx(79 / 100.0, abs=2 * HEIGHTFIELD_CELL_M)  # (W - 1) / fx
+
+
+def test_trials_on_the_default_data_agree_with_the_report(pipeline_copy: Path) -> None:
+    trials = pd.read_csv(pipeline_copy / "results" / "synthetic_bricks" / "geometric" / "final" / "trial.csv")
+    table = pd.read_csv(pipeline_copy / "reports" / "synthetic_bricks" / "table11.csv").set_index("configuration")
+    best = trials[trials["choice"] == "best"]
+    assert len(best) == 30 and table.loc["final", "pick_success"] == pytest.approx((best["outcome"] == "success").mean())
+    oracle = pd.read_csv(pipeline_copy / "results" / "synthetic_bricks" / "oracle" / "trial.csv")
+    assert table.loc["oracle: most visible, topmost object", "pick_success"] == pytest.approx(
+        (oracle["outcome"] == "success").mean())
+    assert (trials["settle_max_mm"] < CFG.settle_tolerance_mm).mean() > 0.9  # the generator's own bin: the scene rests
