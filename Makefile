@@ -27,3 +27,4 @@ bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/scorer_speed.py
 	$(BIN)/python benchmarks/pipeline_speed.py
 	$(BIN)/python benchmarks/pick_latency.py
+	$(BIN)/python benchmarks/trial_speed.py

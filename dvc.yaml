@@ -180,6 +180,7 @@ stages:
         - binpick/core
         - binpick/data
         - binpick/picking
+        - binpick/proposals
         - binpick/synth
         - binpick/trial
         - results/${dataset.name}/${proposals.backend}/${key}/pick_poses.csv
@@ -201,6 +202,7 @@ stages:
       - binpick/core
       - binpick/data
       - binpick/picking
+      - binpick/proposals
       - binpick/synth
       - binpick/trial
       - ${dataset.root}

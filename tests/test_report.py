@@ -208,7 +208,7 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
     assert nothing[["iou", "f1", "pickable_rate"]].isna().all() and nothing["frames_no_candidate"] == 2
     assert nothing["frames_evaluated"] == 0
     shown = (out / "table11.md").read_text().splitlines()
-    assert [line for line in shown if line.startswith("| depth_var ")][0].count("undefined") == 8  # 3 of the poses
+    assert [line for line in shown if line.startswith("| depth_var ")][0].count("undefined") == 11  # poses, trials: 6
     assert "\\begin{tabular}" in (out / "table11.tex").read_text()
     assert json.loads((out / "report_summary.json").read_text())["missing"] == unscored
     assert pd.read_csv(out / "table4.csv")["frame_id"].tolist() == ["brick_0_000", "brick_0_001", "mean"]

@@ -444,7 +444,12 @@ def report_page(dataset: str, backend: str, out: Path, missing: list[str], borde
               "`contact_on_object`, the share of frames whose contact point lies on the object the mask matched "
               "(frames whose mask matched one); `surface_distance_mm` and `normal_error_deg`, the medians of the "
               "contact point's distance to that object's posed mesh and of the angle between the estimated normal "
-              "and the mesh's (undefined without meshes and poses); `frames_no_pose`, chosen masks without a pose.",
+              "and the mesh's (undefined without meshes and poses); `frames_no_pose`, chosen masks without a pose. "
+              "The physics trial of each pick (the `trial` stages, pybullet): `pick_success`, the share of frames "
+              "whose pick lifted and held the matched object without dragging others; `wrong_object`, the share "
+              "that lifted another object; `disturbance_mm`, the median largest displacement of the other objects "
+              "when the cup held a body. The oracle row picks, per frame, the most visible ground-truth object "
+              "(the topmost among equals) at its own pick pose: the ceiling of any mask choice.",
               "", (out / "table11.md").read_text(), "",
               "## Table 1: proposal quality", "",
               "Per ground-truth object, the best IoU any proposal reaches (and that proposal's precision, "
