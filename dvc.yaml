@@ -114,6 +114,7 @@ stages:
         - configurations.${key}
       outs:
         - results/${dataset.name}/${proposals.backend}/${key}/per_frame.csv
+        - results/${dataset.name}/${proposals.backend}/${key}/chosen_masks.csv
         - results/${dataset.name}/${proposals.backend}/${key}/ranked_candidates.csv
       metrics:
         - results/${dataset.name}/${proposals.backend}/${key}/metrics.json
@@ -138,6 +139,7 @@ stages:
         - configurations.${item}
       outs:
         - results/${dataset.name}/${proposals.backend}/without_prefilter/${item}/per_frame.csv
+        - results/${dataset.name}/${proposals.backend}/without_prefilter/${item}/chosen_masks.csv
         - results/${dataset.name}/${proposals.backend}/without_prefilter/${item}/ranked_candidates.csv
       metrics:
         - results/${dataset.name}/${proposals.backend}/without_prefilter/${item}/metrics.json
@@ -155,7 +157,7 @@ stages:
         - binpick/picking
         - binpick/proposals
         - binpick/scoring
-        - results/${dataset.name}/${proposals.backend}/${key}/per_frame.csv
+        - results/${dataset.name}/${proposals.backend}/${key}/chosen_masks.csv
         - data/features/${dataset.name}/${proposals.backend}.parquet
         - data/proposals/${dataset.name}/${proposals.backend}
         - ${dataset.root}

@@ -3,7 +3,7 @@ and its errors against ground truth.
 
     python stages/pick.py --configuration final
 
-Reads the configuration's per-frame results (`results/<dataset>/<backend>/<name>/`), the
+Reads the configuration's chosen masks (`chosen_masks.csv` in `results/<dataset>/<backend>/<name>/`), the
 features table (which ground-truth object each mask matched), the cached proposals and the
 frames (with, for Siléane folders, the object poses and `mesh.ply`); writes
 `pick_poses.csv` (binpick/picking/evaluation.py) and `pick_metrics.json` beside the results.
@@ -31,7 +31,7 @@ def main(name: str) -> None:
     config = load_params()
     dataset_name, backend = config.dataset.name, config.proposals.backend
     folder = results_dir(dataset_name, backend, name)
-    per_frame = pd.read_csv(folder / "per_frame.csv", dtype={"frame_id": str})
+    per_frame = pd.read_csv(folder / "chosen_masks.csv", dtype={"frame_id": str})
     table, _ = read_features(features_path(dataset_name, backend))
     matched = table.set_index(["frame_id", "mask_id"])["gt_instance_id"]
     dataset = open_dataset(config.dataset)

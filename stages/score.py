@@ -17,7 +17,8 @@ Hydra's output folder (each sweep job its own, with its overrides in `.hydra/`):
     python stages/score.py weights=final weights.border=8 area=upper_limit
 
 Reads `data/features/<dataset>/<backend>.parquet` (the features stage) and writes
-`metrics.json` (metrics only), `per_frame.csv` and `ranked_candidates.csv` (the top
+`metrics.json` (metrics only), `per_frame.csv`, `chosen_masks.csv` (its frame ids and
+chosen mask ids) and `ranked_candidates.csv` (the top
 candidates of one frame with each weighted term).
 """
 
@@ -38,6 +39,7 @@ from binpick.proposals.cache import config_hash
 from binpick.proposals.runner import proposer_identity
 from binpick.scoring.features import read_features
 from binpick.scoring.scorer import (
+    CHOSEN_MASK_COLUMNS,
     candidates,
     per_frame_table,
     ranked_candidates,
@@ -64,7 +66,10 @@ def score(config: Config, weights_cfg: WeightsConfig, name: str, out_dir: Path) 
     summary = score_summary(cands, weights)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(summary, indent=1) + "\n")
-    per_frame_table(cands, weights).to_csv(out_dir / "per_frame.csv", index=False)
+    per_frame = per_frame_table(cands, weights)
+    per_frame.to_csv(out_dir / "per_frame.csv", index=False)
+    # The chosen masks alone: what the pick stage reads, so a weight edit that keeps the choices reruns no pick.
+    per_frame[["frame_id", *CHOSEN_MASK_COLUMNS]].to_csv(out_dir / "chosen_masks.csv", index=False)
     ranked_candidates(cands, frame, weights, config.output.top_k).to_csv(out_dir / "ranked_candidates.csv", index=False)
     logger.info("%s: best %s | topmost %s | %d frames evaluated, %d without candidate, %d without ground truth -> %s",
                 name, summary["best"], summary["topmost"], summary["frames_evaluated"],

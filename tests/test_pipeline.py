@@ -102,9 +102,9 @@ def test_dvc_yaml_outputs_are_the_paths_the_library_writes() -> None:
     library = {proposals_dir(name, backend), features_path(name, backend), *proposal_quality_paths(name, backend),
                reports_dir(name) / "dataset_summary.json", reports_dir(name) / "README.md"}
     library |= {results_dir(name, backend, c) / f for c in config.configurations
-                for f in ("metrics.json", "per_frame.csv", "ranked_candidates.csv")}
+                for f in ("metrics.json", "per_frame.csv", "chosen_masks.csv", "ranked_candidates.csv")}
     library |= {results_dir(name, backend, c, without_prefilter=True) / f for c in config.without_prefilter
-                for f in ("metrics.json", "per_frame.csv", "ranked_candidates.csv")}
+                for f in ("metrics.json", "per_frame.csv", "chosen_masks.csv", "ranked_candidates.csv")}
     library |= {path for c in config.configurations for path in (*pick_paths(name, backend, c),
                                                                  *trial_paths(name, backend, c))}
     library |= set(trial_paths(name, backend, None))
@@ -198,8 +198,9 @@ def test_a_weight_edit_reruns_only_its_score_stage_and_the_report(pipeline_copy:
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
         changed = {p.relative_to(pipeline_copy).parts[3:] for p, data in keep.items() if p.read_bytes() != data}
         assert {parts[0] for parts in changed} == {"depth_var"}
-        # its pick stage reruns when the per-frame table changed, its trial when the chosen masks did
-        downstream = {stage for stage, output in (("pick@depth_var", "per_frame.csv"), ("trial@depth_var", "pick_poses.csv"))
+        # its pick and trial stages rerun only when the chosen masks (and so the poses) changed
+        downstream = {stage for stage, output in (("pick@depth_var", "chosen_masks.csv"),
+                                                  ("trial@depth_var", "pick_poses.csv"))
                       if ("depth_var", output) in changed}
         assert ran_stages(repro.stdout) == {"config", "score@depth_var", "report"} | downstream
     assert dvc("repro", cwd=pipeline_copy).returncode == 0  # back to the committed results
@@ -241,8 +242,8 @@ def test_a_sweep_runs_as_dvc_experiments_shown_with_their_metrics(pipeline_copy:
         result = dvc("exp", "run", "--temp", "-n", f"border-{border}", "-S", f"configurations.final.border={border}",
                      cwd=pipeline_copy)
         assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-        ran = ran_stages(result.stdout)  # the trial reruns when the border weight changed the chosen masks
-        assert ran - {"trial@final"} == {"score@final", "score_without_prefilter@final", "pick@final", "report"}
+        ran = ran_stages(result.stdout)  # pick and trial rerun when the border weight changed the chosen masks
+        assert ran - {"pick@final", "trial@final"} == {"score@final", "score_without_prefilter@final", "report"}
     shown = dvc("exp", "show", "--json", cwd=pipeline_copy)
     assert shown.returncode == 0, shown.stderr
     experiments = {e["name"]: e for row in json.loads(shown.stdout) for e in row.get("experiments") or []}
@@ -264,7 +265,7 @@ def test_a_prefilter_edit_reruns_the_filtered_score_stages_and_the_report_only(p
     with edited(pipeline_copy, relative, text.replace("stability_score_above: 0.9", "stability_score_above: 0.8")):
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
-        assert ran_stages(repro.stdout) - ALL_TRIALS == {"config", "report"} | ALL_SCORES | ALL_PICKS
+        assert ran_stages(repro.stdout) - ALL_TRIALS - ALL_PICKS == {"config", "report"} | ALL_SCORES
         changed = {name for name, data in before.items() if (reports / name).read_bytes() != data}
         assert changed == {"table5.csv", "table11.csv"}
         assert "stability_score > 0.8" in (reports / "table5.md").read_text()

@@ -48,6 +48,7 @@ def test_a_planted_regression_fails_naming_the_metric(pipeline_copy: Path) -> No
     with edited(pipeline_copy, FINAL, text.replace("area: 5", "area: 0")):
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stderr[-3000:]
+        # area 0 changes the chosen masks of final: its pick stage reruns, its trial when the poses change
         assert ran_stages(repro.stdout) - {"trial@final"} == {"config", "score@final", "score_without_prefilter@final",
                                                               "pick@final", "report"}
         result = check(pipeline_copy)

@@ -69,7 +69,7 @@ def chosen_pick_poses(per_frame: pd.DataFrame, matched: pd.Series, load_frame: C
     """One row per frame and choice with a chosen mask (columns POSE_COLUMNS, frames in
     `per_frame` order, best before topmost).
 
-    `per_frame` is a score stage's per-frame table (`<choice>_mask_id`); `matched` maps
+    `per_frame` holds a score stage's chosen masks (`frame_id`, `<choice>_mask_id`); `matched` maps
     (frame_id, mask_id) to the matched ground-truth instance (-1: none), as the features
     table has it; `object_poses(frame_id)` gives segmentation id -> object-to-world pose
     (empty without ground-truth poses).

@@ -35,6 +35,7 @@ AREA_COLUMNS = {"range": "area_score_range", "upper_limit": "area_score_upper_li
                 "gt_relative": "area_score_gt_relative"}  # one per mode of binpick.core.config.AREA_MODES
 SUMMARY_METRICS = (*METRICS, "pickable_rate")  # the means of a choice (best or topmost) in the metrics JSON
 CHOICES = ("best", "topmost")
+CHOSEN_MASK_COLUMNS = tuple(f"{choice}_mask_id" for choice in CHOICES)  # of per_frame_table
 
 
 def weight_vector(weights: WeightsConfig) -> np.ndarray:
