@@ -110,3 +110,22 @@ def test_trials_on_the_default_data_agree_with_the_report(pipeline_copy: Path) -
     assert table.loc["oracle: most visible, topmost object", "pick_success"] == pytest.approx(
         (oracle["outcome"] == "success").mean())
     assert (trials["settle_max_mm"] < CFG.settle_tolerance_mm).mean() > 0.9  # the generator's own bin: the scene rests
+
+
+def test_the_oracle_lifts_objects_of_another_generator_setting(tmp_path: Path) -> None:
+    """Bigger, flatter bricks seen by another camera: the trial rebuilds them in the generator's
+    bin from the scene's own files, and they rest and are lifted."""
+    from binpick.data.sileane import SileaneDataset
+    from binpick.picking.evaluation import ground_truth_geometry
+    from binpick.synth.generator import generate_dataset
+    from binpick.trial.evaluation import oracle_trials
+
+    config = composed("synth.n_scenes=2", "synth.brick_size_m=[0.12,0.06,0.025]", "synth.focal_px=900.0",
+                      "synth.camera_tilt_deg=6.0", "synth.seed=11")
+    generate_dataset(config.synth, tmp_path / "other")
+    dataset = SileaneDataset(tmp_path / "other")
+    object_poses, mesh = ground_truth_geometry(dataset)
+    assert np.ptp(mesh.vertices[:, 2]) == pytest.approx(0.025)
+    trials = oracle_trials(dataset.frame_ids, dataset.load, object_poses, mesh, config.synth, config.pick, config.trial)
+    assert len(trials) == 2 and (trials["settle_max_mm"] < CFG.settle_tolerance_mm).all()
+    assert (trials["outcome"] == "success").sum() >= 1
