@@ -37,7 +37,7 @@ def on_floor(x: float = 0.0, y: float = 0.0, z: float = SIZE[2] / 2, yaw_deg: fl
 def test_a_free_brick_on_the_floor_is_picked_and_lifted() -> None:
     scene = TrialScene(BRICK, {1: on_floor()}, FLOOR)
     result, = run_trials(scene, [SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 1)], CFG)
-    assert result.outcome == "success" and result.attached_id == 1 and result.failure_reason is None
+    assert result.outcome == "success" and result.attached_id == 1
     assert result.lift_mm == pytest.approx(CFG.lift_height_mm, abs=CFG.lifted_tolerance_mm)
     assert result.seal_angle_deg < 3 and result.settle_moved == () and result.disturbance_mm == 0.0
 
@@ -48,7 +48,6 @@ def test_a_brick_under_another_fails_by_force_or_drag() -> None:
     end = np.array([0.04, 0.0, SIZE[2]])  # the lower brick's exposed end
     result, = run_trials(scene, [SuctionPick(end, DOWN, 0.2, 1)], CFG)
     assert result.attached_id == 1 and result.outcome in ("force_exceeded", "dragged_others")
-    assert result.failure_reason == result.outcome
     assert result.disturbance_mm > CFG.max_disturbance_mm or result.lift_mm < CFG.lift_height_mm - CFG.lifted_tolerance_mm
 
 
@@ -129,3 +128,14 @@ def test_the_oracle_lifts_objects_of_another_generator_setting(tmp_path: Path) -
     trials = oracle_trials(dataset.frame_ids, dataset.load, object_poses, mesh, config.synth, config.pick, config.trial)
     assert len(trials) == 2 and (trials["settle_max_mm"] < CFG.settle_tolerance_mm).all()
     assert (trials["outcome"] == "success").sum() >= 1
+
+
+def test_the_summary_counts_every_outcome_and_takes_disturbance_only_where_a_body_was_held() -> None:
+    from binpick.trial.evaluation import trial_summary
+
+    trials = pd.DataFrame({"choice": ["best"] * 4, "outcome": ["success", "no_contact", "dragged_others", "no_pose"],
+                           "disturbance_mm": [1.0, 0.0, 30.0, np.nan]})
+    best = trial_summary(trials)["best"]
+    assert best["trials"] == 4 and best["success_rate"] == 0.25 and best["median_disturbance_mm"] == 15.5
+    assert best["outcomes"] == {"success": 1, "wrong_object": 0, "dragged_others": 1, "no_contact": 1, "no_seal": 0,
+                                "force_exceeded": 0, "no_pose": 1}

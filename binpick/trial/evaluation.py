@@ -19,7 +19,7 @@ from binpick.core.config import PickConfig, SynthConfig, TrialConfig
 from binpick.core.frame import Frame
 from binpick.data.mesh import Pose, TriangleMesh
 from binpick.picking.pose import PickPose, pick_pose
-from binpick.trial import ATTACHED, NO_POSE, ORACLE
+from binpick.trial import ATTACHED, NO_POSE, ORACLE, OUTCOMES
 from binpick.trial.suction import SuctionPick, run_trials, trial_scene
 
 TRIAL_COLUMNS = ["frame_id", "choice", "matched_id", "outcome", "attached_id", "seal_angle_deg", "lift_mm",
@@ -105,12 +105,12 @@ def oracle_trials(frame_ids: list[str], load_frame: Callable[[str], Frame],
 
 def trial_summary(trials: pd.DataFrame) -> dict:
     """Per choice: trials, the success and wrong-object rates, the median disturbance (mm) of the
-    trials that held a body, and the count of each outcome; None where undefined."""
+    trials that held a body, and the count of each outcome (zeros included); None where undefined."""
     summary = {}
     for choice, rows in trials.groupby("choice", sort=False):
         held = rows[rows["outcome"].isin(ATTACHED)]["disturbance_mm"]
         summary[choice] = {"trials": len(rows), "success_rate": float((rows["outcome"] == "success").mean()),
                            "wrong_object_rate": float((rows["outcome"] == "wrong_object").mean()),
                            "median_disturbance_mm": float(held.median()) if len(held) else None,
-                           "outcomes": {k: int(v) for k, v in rows["outcome"].value_counts().sort_index().items()}}
+                           "outcomes": {k: int((rows["outcome"] == k).sum()) for k in (*OUTCOMES, NO_POSE)}}
     return summary

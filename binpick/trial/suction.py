@@ -78,10 +78,6 @@ class TrialResult:
     settle_moved: tuple[int, ...]  # objects that moved more than the settle tolerance while settling
     settle_max_mm: float  # the largest settling displacement
 
-    @property
-    def failure_reason(self) -> str | None:
-        return None if self.outcome == "success" else self.outcome
-
 
 def fill_under_objects(values: np.ndarray, holes: np.ndarray) -> np.ndarray:
     """`values` (H, W) float (depth, metres) with the `holes` (H, W) bool filled from the farthest
