@@ -183,6 +183,7 @@ stages:
         - binpick/data
         - binpick/picking
         - binpick/proposals
+        - binpick/scoring
         - binpick/synth
         - binpick/trial
         - results/${dataset.name}/${proposals.backend}/${key}/pick_poses.csv
@@ -205,6 +206,7 @@ stages:
       - binpick/data
       - binpick/picking
       - binpick/proposals
+      - binpick/scoring
       - binpick/synth
       - binpick/trial
       - ${dataset.root}

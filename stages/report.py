@@ -24,7 +24,10 @@ from binpick.core.config import Config
 from binpick.core.evaluation import METRICS
 from binpick.core.paths import (pick_paths, proposal_quality_paths, proposals_dir, reports_dir, results_dir,
                                 trial_paths)
+from binpick.data.capture import CaptureDataset
 from binpick.data.datasets import open_dataset
+from binpick.data.sileane import SileaneDataset
+from binpick.picking.evaluation import read_pick_poses
 from binpick.proposals.cache import config_hash
 from binpick.proposals.quality import MIN_VISIBLE_FRACTION
 from binpick.proposals.runner import proposer_identity
@@ -49,7 +52,6 @@ from binpick.report.tables import (
     point_display,
     prefilter_label,
     read_configuration,
-    read_pick_poses,
     read_trials,
     report_page,
     table1,
@@ -125,8 +127,8 @@ def choice_tables(config: Config, out: Path, results: dict[str, ConfigurationRes
     return {11: t11, 3: t3}
 
 
-def draw_figures(config: Config, figures: Path, t11: pd.DataFrame, present: dict[str, ConfigurationResult],
-                 poses: dict[str, pd.DataFrame | None]) -> pd.DataFrame:
+def draw_figures(config: Config, dataset: SileaneDataset | CaptureDataset, figures: Path, t11: pd.DataFrame,
+                 present: dict[str, ConfigurationResult], poses: dict[str, pd.DataFrame | None]) -> pd.DataFrame:
     """The four figures; returns the border-distance summary."""
     dataset_cfg, report, backend = config.dataset, config.report, config.proposals.backend
     save(metrics_figure(t11, CONFIDENCE), figures / "metrics.png")
@@ -135,7 +137,7 @@ def draw_figures(config: Config, figures: Path, t11: pd.DataFrame, present: dict
     save(border_distance_figure(distances), figures / "border_distance.png")
     overlay_name, ranked_name = report.overlay_configuration, report.ranked_configuration
     if overlay_name in present:
-        panels = overlay_panels(open_dataset(dataset_cfg), present, overlay_name, report.overlay_frames,
+        panels = overlay_panels(dataset, present, overlay_name, report.overlay_frames,
                                 proposals_dir(dataset_cfg.name, backend), config_hash(proposer_identity(config.proposals)),
                                 poses.get(overlay_name))
         save(overlay_montage(panels, f"best mask ({overlay_name}) vs topmost mask"), figures / "overlays.png", dpi=90)
@@ -151,7 +153,8 @@ def main(config: Config) -> None:
     names = list(config.configurations)
     out = reports_dir(dataset_cfg.name)
     (out / "figures").mkdir(parents=True, exist_ok=True)
-    frame_ids = open_dataset(dataset_cfg).frame_ids
+    dataset = open_dataset(dataset_cfg)
+    frame_ids = dataset.frame_ids
 
     results = {name: read_configuration(results_dir(dataset_cfg.name, backend, name), name) for name in names}
     unfiltered = {name: read_configuration(results_dir(dataset_cfg.name, backend, name, without_prefilter=True), name)
@@ -173,7 +176,7 @@ def main(config: Config) -> None:
     per_frame = pd.concat([r.per_frame.assign(configuration=name) for name, r in present.items()], ignore_index=True) \
         if present else pd.DataFrame()
     per_frame.to_csv(out / "per_frame.csv", index=False)
-    border = draw_figures(config, out / "figures", project_tables[11], present, picks.poses)
+    border = draw_figures(config, dataset, out / "figures", project_tables[11], present, picks.poses)
     border.to_csv(out / "border_distance.csv", index=False)
 
     sections = thesis_sections(out, table2_frame_id(frame_ids, report.table2_frame), list(config.without_prefilter),

@@ -15,12 +15,10 @@ import json
 import logging
 from pathlib import Path
 
-import pandas as pd
-
 from binpick.core.compose import configure_logging, load_params
 from binpick.core.paths import pick_paths, trial_paths
 from binpick.data.datasets import open_dataset
-from binpick.picking.evaluation import ground_truth_geometry
+from binpick.picking.evaluation import ground_truth_geometry, read_pick_poses
 from binpick.trial.evaluation import chosen_mask_trials, oracle_trials, trial_summary
 
 logger = logging.getLogger(__name__)
@@ -40,7 +38,10 @@ def main(name: str | None) -> None:
         trials = oracle_trials(dataset.frame_ids, dataset.load, object_poses, mesh, generator, config.pick,
                                config.trial)
     else:
-        poses = pd.read_csv(pick_paths(dataset_name, backend, name)[0], dtype={"frame_id": str, "no_pose_reason": object})
+        poses_csv = pick_paths(dataset_name, backend, name)[0]
+        poses = read_pick_poses(poses_csv)
+        if poses is None:
+            raise FileNotFoundError(f"{poses_csv}: no pick poses; run the pick stage first (dvc repro)")
         trials = chosen_mask_trials(poses, dataset.load, object_poses, mesh, generator, config.trial)
     trials_csv, metrics_json = trial_paths(dataset_name, backend, name)
     trials_csv.parent.mkdir(parents=True, exist_ok=True)

@@ -15,6 +15,7 @@ Both are undefined (NaN) where the data has no mesh, poses or camera pose (captu
 
 import math
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -27,11 +28,19 @@ from binpick.data.mesh import Pose, TriangleMesh, read_ply, surface_error
 from binpick.data.sileane import MESH_FILE, SileaneDataset
 from binpick.picking.pose import NoPose, PickPose, pick_pose
 from binpick.proposals.records import MaskRecord, decode_mask
+from binpick.scoring.scorer import CHOICES
 
-CHOICES = ("best", "topmost")
 POSE_COLUMNS = ["frame_id", "choice", "mask_id", "gt_instance_id", "contact_u", "contact_v", "point_x_m", "point_y_m",
                 "point_z_m", "normal_x", "normal_y", "normal_z", "flatness_mm", "no_pose_reason", "on_object",
                 "surface_distance_mm", "normal_error_deg"]
+
+
+def read_pick_poses(path: Path) -> pd.DataFrame | None:
+    """A pick stage's `pick_poses.csv` (columns POSE_COLUMNS), None when missing."""
+    try:
+        return pd.read_csv(path, dtype={"frame_id": str, "no_pose_reason": object})
+    except (FileNotFoundError, pd.errors.EmptyDataError):
+        return None
 
 
 def pose_errors(frame: Frame, pose: PickPose, gt_instance_id: int, object_to_world: Pose | None,

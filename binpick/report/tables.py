@@ -317,14 +317,6 @@ def write_table(display: pd.DataFrame, stem: Path, caption: str) -> None:
     stem.with_suffix(".tex").write_text(display.to_latex(index=False, caption=caption, escape=True))
 
 
-def read_pick_poses(path: Path) -> pd.DataFrame | None:
-    """A pick stage's `pick_poses.csv` (binpick/picking/evaluation.py), None when missing."""
-    try:
-        return pd.read_csv(path, dtype={"frame_id": str, "no_pose_reason": object})
-    except (FileNotFoundError, pd.errors.EmptyDataError):
-        return None
-
-
 def read_trials(path: Path) -> pd.DataFrame | None:
     """A trial stage's `trial.csv` (binpick/trial/evaluation.py), None when missing."""
     try:

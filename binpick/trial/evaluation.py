@@ -18,7 +18,7 @@ from tqdm import tqdm
 from binpick.core.config import PickConfig, SynthConfig, TrialConfig
 from binpick.core.frame import Frame
 from binpick.data.mesh import Pose, TriangleMesh
-from binpick.picking.pose import PickPose, pick_pose
+from binpick.picking.pose import PickPose, pick_pose, to_world
 from binpick.trial import ATTACHED, NO_POSE, ORACLE, OUTCOMES
 from binpick.trial.suction import SuctionPick, run_trials, trial_scene
 
@@ -28,8 +28,8 @@ TRIAL_COLUMNS = ["frame_id", "choice", "matched_id", "outcome", "attached_id", "
 
 def world_pick(frame: Frame, point_m: np.ndarray, normal: np.ndarray, flatness_mm: float, matched_id: int) -> SuctionPick:
     """A camera-frame pick pose (point, normal towards the camera) as a world-frame SuctionPick."""
-    rotation, translation = frame.camera_to_world[:3, :3], frame.camera_to_world[:3, 3]
-    return SuctionPick(rotation @ point_m + translation, rotation @ -normal, flatness_mm, matched_id)
+    point_world, approach_world = to_world(frame.camera_to_world, point_m, [-normal])
+    return SuctionPick(point_world, approach_world, flatness_mm, matched_id)
 
 
 def frame_trials(frame: Frame, picks: list[tuple[str, int, SuctionPick | None]], objects: dict[int, Pose],
