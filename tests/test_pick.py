@@ -25,7 +25,6 @@ from tests.test_mesh import unit_cube
 
 K = Intrinsics(160, 120, 600.0, 600.0, 79.5, 59.5)
 CFG = PickConfig(disc_radius_mm=10.0, min_plane_points=30, top_k=5)
-SYNTHETIC = PROJECT / "data" / "synthetic_bricks"
 SHARED = PROJECT.parent / "shared" / "fixtures"
 
 
@@ -102,10 +101,10 @@ def test_the_world_frame_uses_the_camera_pose() -> None:
 
 
 @pytest.fixture(scope="module")
-def synthetic_frame() -> Frame:
-    if not (SYNTHETIC / "camera_params.txt").is_file():
-        pytest.skip("the default data is not generated (make repro)")
-    return open_dataset_folder(SYNTHETIC).load("brick_0_008")
+def synthetic_frame(pipeline_copy: Path) -> Frame:
+    """A frame of the default data, as a fresh clone's `dvc repro` generates it (so the tests
+    run on a clone where `make repro` has not run)."""
+    return open_dataset_folder(pipeline_copy / "data" / "synthetic_bricks").load("brick_0_008")
 
 
 def test_a_pick_answers_ranked_candidates_with_poses_and_valid_json(synthetic_frame: Frame) -> None:
