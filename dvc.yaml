@@ -144,6 +144,35 @@ stages:
       metrics:
         - results/${dataset.name}/${proposals.backend}/without_prefilter/${item}/metrics.json
 
+  tune:
+    # Weights tuned on folds of scenes, each fold's masks chosen with weights tuned on the others
+    # (binpick/scoring/tuning.py), and the `tuned` configuration, tuned on every frame.
+    cmd: stages/py stages/tune.py --cross-validate
+    deps:
+      - stages/tune.py
+      - binpick/core
+      - binpick/proposals
+      - binpick/scoring
+      - data/features/${dataset.name}/${proposals.backend}.parquet
+    params:
+      - dataset
+      - proposals
+      - filter
+      - area
+      - tune.base
+      - tune.folds
+      - tune.trials_per_fold
+      - tune.seed
+      - tune.pickable_share
+      - tune.max_weight
+      - configurations.${tune.base}
+    outs:
+      - results/${dataset.name}/${proposals.backend}/tuned/weights.yaml
+      - results/${dataset.name}/${proposals.backend}/tuned/folds.json
+      - results/${dataset.name}/${proposals.backend}/tuned/per_frame.csv
+    metrics:
+      - results/${dataset.name}/${proposals.backend}/tuned/metrics.json
+
   pick:
     # The pick pose of each frame's best and topmost mask under one configuration, and its
     # errors against the ground-truth object poses and mesh (binpick/picking/evaluation.py).
@@ -281,6 +310,7 @@ stages:
       - configurations
       - without_prefilter
       - episodes
+      - tune.base
     outs:
       - reports/${dataset.name}/table11.md
       - reports/${dataset.name}/table11.tex
@@ -304,6 +334,9 @@ stages:
       - reports/${dataset.name}/bin_clearing.md
       - reports/${dataset.name}/bin_clearing.tex
       - reports/${dataset.name}/bin_clearing.csv
+      - reports/${dataset.name}/tuning.md
+      - reports/${dataset.name}/tuning.tex
+      - reports/${dataset.name}/tuning.csv
       - reports/${dataset.name}/per_frame.csv
       - reports/${dataset.name}/border_distance.csv
       - reports/${dataset.name}/figures

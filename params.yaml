@@ -73,6 +73,8 @@ configurations:
     border: 0
     sam_iou: 0
     sam_stability: 0
+    occlusion: 0
+    separation: 0
   depth_var:
     depth: 30
     var: 0.5
@@ -81,6 +83,8 @@ configurations:
     border: 0
     sam_iou: 1
     sam_stability: 1
+    occlusion: 0
+    separation: 0
   depth_var_area:
     depth: 30
     var: 0.5
@@ -89,6 +93,8 @@ configurations:
     border: 0
     sam_iou: 1
     sam_stability: 1
+    occlusion: 0
+    separation: 0
   depth_var_area_shape:
     depth: 30
     var: 0.5
@@ -97,6 +103,8 @@ configurations:
     border: 0
     sam_iou: 1
     sam_stability: 1
+    occlusion: 0
+    separation: 0
   depth_var_area_shape_border:
     depth: 30
     var: 0.5
@@ -105,6 +113,8 @@ configurations:
     border: 6
     sam_iou: 1
     sam_stability: 1
+    occlusion: 0
+    separation: 0
   final:
     depth: 30
     var: 0
@@ -113,6 +123,18 @@ configurations:
     border: 10
     sam_iou: 0.5
     sam_stability: 0.5
+    occlusion: 0
+    separation: 0
+  final_occlusion_separation:
+    depth: 30
+    var: 0
+    area: 5
+    shape: 1.5
+    border: 10
+    sam_iou: 0.5
+    sam_stability: 0.5
+    occlusion: 2
+    separation: 2
 pick:
   surface_tolerance_mm: 2.0
   disc_radius_mm: 10.0
@@ -138,6 +160,22 @@ episodes:
   - depth_only
   scenes: 5
   attempts_per_object: 2.0
+tune:
+  base: final
+  folds: 5
+  trials_per_fold: 200
+  seed: 0
+  pickable_share: 0.5
+  max_weight:
+    var: 10.0
+    area: 20.0
+    shape: 10.0
+    border: 30.0
+    sam_iou: 10.0
+    sam_stability: 10.0
+    occlusion: 20.0
+    separation: 20.0
+  fold: null
 report:
   overlay_configuration: final
   overlay_frames: 6

@@ -19,9 +19,11 @@ defaults:
   - weights@configurations.depth_var_area_shape: depth_var_area_shape
   - weights@configurations.depth_var_area_shape_border: depth_var_area_shape_border
   - weights@configurations.final: final
+  - weights@configurations.final_occlusion_separation: final_occlusion_separation  # beyond the thesis
   - pick: default
   - trial: default
   - episodes: default
+  - tune: default
   - report: default
   - _self_
 

@@ -21,10 +21,10 @@ import pandas as pd
 from binpick.core.compose import run_stage
 from binpick.core.config import Config
 from binpick.core.evaluation import METRICS
-from binpick.core.paths import (episode_paths, pick_paths, proposal_quality_paths, proposals_dir, reports_dir,
-                                results_dir, trial_paths)
+from binpick.core.paths import (TUNED, episode_paths, pick_paths, proposal_quality_paths, proposals_dir, reports_dir,
+                                results_dir, trial_paths, tune_paths)
 from binpick.data.capture import CaptureDataset
-from binpick.data.datasets import open_dataset
+from binpick.data.datasets import open_dataset, spread_frame_ids
 from binpick.data.sileane import SileaneDataset
 from binpick.picking.evaluation import read_pick_poses
 from binpick.proposals.cache import config_hash
@@ -44,6 +44,7 @@ from binpick.report.tables import (
     POSE_METRICS,
     TRIAL_METRICS,
     TABLE11_COUNTS,
+    TUNING_METRICS,
     ConfigurationResult,
     PickResults,
     best_and_topmost_table,
@@ -63,12 +64,15 @@ from binpick.report.tables import (
     table4_frame_ids,
     table5,
     thesis_sections,
+    tuning_section,
+    tuning_table,
     write_table,
 )
 from binpick.report.thesis import read_thesis_numbers, thesis_comparison
 from binpick.scoring.scorer import SUMMARY_METRICS, ranked_frame_id
 
 logger = logging.getLogger(__name__)
+TUNED_MISSES_SHOWN = 6  # frames of the figure of the tuned configuration's not pickable choices
 
 
 def write_both(table: pd.DataFrame, display: pd.DataFrame, stem: Path, caption: str) -> None:
@@ -132,11 +136,19 @@ def draw_figures(config: Config, dataset: SileaneDataset | CaptureDataset, figur
                  else np.array([]) for name, r in present.items()}
     save_figure(border_distance_figure(distances), figures / "border_distance.png")
     overlay_name, ranked_name = report.overlay_configuration, report.ranked_configuration
+    cache_dir, proposer_hash = proposals_dir(dataset_cfg.name, backend), config_hash(proposer_identity(config.proposals))
     if overlay_name in present:
-        panels = overlay_panels(dataset, present, overlay_name, report.overlay_frames,
-                                proposals_dir(dataset_cfg.name, backend), config_hash(proposer_identity(config.proposals)),
+        panels = overlay_panels(dataset, present[overlay_name].per_frame,
+                                spread_frame_ids(dataset.frame_ids, report.overlay_frames), cache_dir, proposer_hash,
                                 poses.get(overlay_name))
         save_figure(overlay_montage(panels, f"best mask ({overlay_name}) vs topmost mask"), figures / "overlays.png", dpi=90)
+    if TUNED in present:
+        tuned = present[TUNED].per_frame
+        misses = tuned.loc[tuned["best_pickable"] == 0, "frame_id"].tolist()
+        panels = overlay_panels(dataset, tuned, misses[:TUNED_MISSES_SHOWN], cache_dir, proposer_hash, None)
+        save_figure(overlay_montage(panels, f"not pickable: cross-validated best mask ({TUNED}) vs topmost mask, "
+                                            f"{min(len(misses), TUNED_MISSES_SHOWN)} of {len(misses)} frames"),
+                    figures / "tuned_not_pickable.png", dpi=90)
     ranked_path = results_dir(dataset_cfg.name, backend, ranked_name) / "ranked_candidates.csv"
     if ranked_path.is_file() and ranked_name in present:
         frame_id = ranked_frame_id(config.output.ranked_frame, list(present[ranked_name].per_frame["frame_id"]))
@@ -152,7 +164,7 @@ def main(config: Config) -> None:
     dataset = open_dataset(dataset_cfg)
     frame_ids = dataset.frame_ids
 
-    results = {name: read_configuration(results_dir(dataset_cfg.name, backend, name), name) for name in names}
+    results = {name: read_configuration(results_dir(dataset_cfg.name, backend, name), name) for name in [*names, TUNED]}
     unfiltered = {name: read_configuration(results_dir(dataset_cfg.name, backend, name, without_prefilter=True), name)
                   for name in config.without_prefilter}
     missing = [name for name, r in results.items() if r.metrics is None]
@@ -164,6 +176,12 @@ def main(config: Config) -> None:
                         read_trials(trial_paths(dataset_cfg.name, backend, None)[0]))
     project_tables = {1: proposal_tables(config, out, frame_ids),
                       **choice_tables(config, out, results, unfiltered, picks, frame_ids)}
+    tuning = tuning_table(results, config.tune.base, report.bootstrap_resamples, report.seed)
+    write_both(tuning, display_table(tuning, "configuration", (*(m for m in TUNING_METRICS),
+                                                               *(f"{m}_diff" for m in TUNING_METRICS)),
+                                     ["frames_evaluated"]),
+               out / "tuning", f"Best mask per configuration and the cross-validated tuned weights; difference to "
+                               f"{config.tune.base} with paired {percent_text(CONFIDENCE)} bootstrap intervals")
     clearing = bin_clearing_table({name: read_json(episode_paths(backend, name)[2])
                                    for name in config.episodes.configurations})
     write_both(clearing, clearing.round(3), out / "bin_clearing",
@@ -181,6 +199,9 @@ def main(config: Config) -> None:
 
     sections = thesis_sections(out, table2_frame_id(frame_ids, report.table2_frame), list(config.without_prefilter),
                                prefilter_label(config.filter), config.proposals, len(frame_ids))
+    folds = read_json(tune_paths(dataset_cfg.name, backend)["folds"])
+    if folds is not None:
+        sections += tuning_section(out, config.tune.base, folds)
     page = report_page(dataset_cfg.name, backend, out, missing, border, report.overlay_configuration,
                        report.ranked_configuration, sections, config.episodes)
     (out / "README.md").write_text(page)

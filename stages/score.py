@@ -33,11 +33,8 @@ from omegaconf import DictConfig
 
 from binpick.core.compose import configure_logging, load_params, to_config
 from binpick.core.config import Config, FilterConfig, WeightsConfig
-from binpick.core.errors import DatasetError
-from binpick.core.paths import features_path, results_dir
-from binpick.proposals.cache import config_hash
-from binpick.proposals.runner import proposer_identity
-from binpick.scoring.features import read_features
+from binpick.core.paths import results_dir
+from binpick.scoring.features import read_proposer_features
 from binpick.scoring.scorer import (
     CHOSEN_MASK_COLUMNS,
     candidates,
@@ -54,13 +51,7 @@ logger = logging.getLogger(__name__)
 def score(config: Config, weights_cfg: WeightsConfig, name: str, out_dir: Path) -> None:
     """Score the features table of `config`'s dataset and proposer with `weights_cfg`; write into `out_dir`."""
     weights = weight_vector(weights_cfg)
-    path = features_path(config.dataset.name, config.proposals.backend)
-    table, metadata = read_features(path)
-    expected = config_hash(proposer_identity(config.proposals))
-    if metadata["proposer_hash"] != expected:
-        raise DatasetError(path, f"made by another proposer configuration (hash {metadata['proposer_hash'][:12]}) than "
-                                 f"the config says (hash {expected[:12]}); rerun the masks and features stages "
-                                 f"(dvc repro) or select the proposals config the table was made with")
+    table, metadata = read_proposer_features(config)
     cands = candidates(table, metadata["frames"], config.filter, config.area)
     frame = ranked_frame_id(config.output.ranked_frame, cands.frame_ids)
     summary = score_summary(cands, weights)

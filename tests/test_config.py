@@ -55,7 +55,7 @@ def test_default_config_is_the_embedded_synthetic_dataset() -> None:
     config = load_params(PROJECT / "params.yaml")
     assert config.dataset.name == "synthetic_bricks" and config.dataset.root == "data/synthetic_bricks"
     assert list(config.configurations) == ["depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
-                                           "depth_var_area_shape_border", "final"]
+                                           "depth_var_area_shape_border", "final", "final_occlusion_separation"]
 
 
 def test_unknown_key_is_rejected_naming_it() -> None:

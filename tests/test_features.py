@@ -214,11 +214,11 @@ def test_table_over_frames_with_metadata_for_frames_without_rows(tmp_path: Path)
     assert metadata["gt_mean_area_fraction"] == pytest.approx((0.01 + 0.5) / 2)
     np.testing.assert_allclose(table["area_score_gt_relative"].iloc[0], abs(0.01 - 0.255) / 0.255)
     assert metadata["frames"] == [
-        {"frame_id": "a", "has_ground_truth": True, "proposals": 3, "zero_area_skipped": 1, "instances": 2,
+        {"frame_id": "a", "scene": "a", "has_ground_truth": True, "proposals": 3, "zero_area_skipped": 1, "instances": 2,
          "instances_visible_95": 1, "instances_visibility_unknown": 0},
-        {"frame_id": "b", "has_ground_truth": False, "proposals": 0, "zero_area_skipped": 0, "instances": 0,
+        {"frame_id": "b", "scene": "b", "has_ground_truth": False, "proposals": 0, "zero_area_skipped": 0, "instances": 0,
          "instances_visible_95": 0, "instances_visibility_unknown": 0},
-        {"frame_id": "c", "has_ground_truth": True, "proposals": 1, "zero_area_skipped": 0, "instances": 0,
+        {"frame_id": "c", "scene": "c", "has_ground_truth": True, "proposals": 1, "zero_area_skipped": 0, "instances": 0,
          "instances_visible_95": 0, "instances_visibility_unknown": 0}]
     assert metadata["proposer_hash"] == config_hash(PROPOSER_KEY) and metadata["proposer"] == PROPOSER_KEY["config"]
     assert table.loc[2, "gt_instance_id"] == -1 and table.loc[2, "iou"] == 0.0  # ground truth without instance

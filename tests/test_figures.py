@@ -221,7 +221,8 @@ def _ranked() -> pd.DataFrame:
     for rank, (depth, area, shape, border, sam_iou) in enumerate(
             [(28.2, 0.3, 1.0, 0.2, 0.0), (28.0, 1.5, 0.9, 0.1, 0.05), (29.1, 0.0, 1.1, 3.0, -0.01)], start=1):
         terms = {"depth_weighted": depth, "var_weighted": 0.0, "area_weighted": area, "shape_weighted": shape,
-                 "border_weighted": border, "sam_iou_weighted": sam_iou, "sam_stability_weighted": 0.01}
+                 "border_weighted": border, "sam_iou_weighted": sam_iou, "sam_stability_weighted": 0.01,
+                 "occlusion_weighted": 0.0, "separation_weighted": 0.0}
         rows.append({"rank": rank, "mask_id": 10 + rank, **terms, "score": sum(terms.values()),
                      "iou": [0.96, 0.5, np.nan][rank - 1], "precision": 0.9, "recall": 0.9, "f1": 0.9})
     return pd.DataFrame(rows).iloc[::-1]  # out of order on purpose
@@ -233,7 +234,7 @@ def test_ranked_candidates_figure_segments_labels_and_relative_depth():
     assert [t.get_text() for t in ax.get_yticklabels()] == ["#1 mask 11, IoU 0.96", "#2 mask 12, IoU 0.50",
                                                              "#3 mask 13, IoU n/a"]
     segments = [p for p in ax.patches if p.get_gid() == F.TERM_BAR_GID]
-    # 6 non-zero terms (var is zero everywhere) x 3 candidates
+    # 6 non-zero terms (var, occlusion and separation are zero everywhere) x 3 candidates
     assert len(segments) == 6 * 3
     depth = [p for p in segments if p.get_facecolor()[:3] == matplotlib.colors.to_rgb(F.TERM_STYLE["depth"][0])]
     # depth relative to the nearest candidate: 0.2, 0.0 (hidden), 1.1

@@ -66,7 +66,7 @@ def imported_packages(stage_script: Path) -> set[str]:
 STAGE_SCRIPTS = {"config": "config", "synth": "synth", "preview": "preview", "masks": "masks",
                  "proposal_quality": "proposal_quality", "features": "features", "score": "score",
                  "score_without_prefilter": "score", "pick": "pick", "trial": "trial", "trial_oracle": "trial",
-                 "episodes": "episodes", "report": "report"}
+                 "episodes": "episodes", "tune": "tune", "report": "report"}
 
 
 def script_of(stage: str) -> str:
@@ -140,15 +140,18 @@ def test_editing_a_library_module_makes_exactly_its_importers_stale(pipeline_cop
             assert stale(pipeline_copy) == expected, relative
 
 
-ALL_SCORES = {f"score@{c}" for c in ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
-                                     "depth_var_area_shape_border", "final")}
+THESIS_CONFIGURATIONS = ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
+                         "depth_var_area_shape_border", "final")
+CONFIGURATIONS = (*THESIS_CONFIGURATIONS, "final_occlusion_separation")  # `configurations` of conf/config.yaml
+ALL_SCORES = {f"score@{c}" for c in CONFIGURATIONS}
 UNFILTERED_SCORES = {"score_without_prefilter@final"}  # `without_prefilter` of conf/config.yaml
 ALL_PICKS = {score.replace("score@", "pick@") for score in ALL_SCORES}
 ALL_TRIALS = {score.replace("score@", "trial@") for score in ALL_SCORES} | {"trial_oracle"}
 EPISODE_CONFIGURATIONS = ("final", "depth_only")  # `episodes.configurations` of conf/episodes/default.yaml
 ALL_EPISODES = {f"episodes@{c}" for c in EPISODE_CONFIGURATIONS}
+TUNE = {"tune"}  # reads the features, the candidates' settings and its base configuration (`tune.base`: final)
 FRAME_READERS = ({"preview", "masks", "proposal_quality", "features", "report"} | ALL_SCORES | UNFILTERED_SCORES
-                 | ALL_PICKS | ALL_TRIALS)
+                 | ALL_PICKS | ALL_TRIALS | TUNE)
 CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the changed value)
     "conf/config.yaml": ("n_frames: 4", "n_frames: 3", {"preview"}),
     "conf/score.yaml": ("outputs/score", "outputs/scores", set()),  # manual score runs only
@@ -159,29 +162,30 @@ CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the
     "conf/synth/default.yaml": ("n_scenes: 30", "n_scenes: 29", {"synth"} | ALL_TRIALS | ALL_EPISODES),  # their bin
     "conf/proposals/geometric.yaml": ("nms_iou: 0.9", "nms_iou: 0.8",
                                       {"masks", "proposal_quality", "features", "report"} | ALL_SCORES
-                                      | UNFILTERED_SCORES | ALL_PICKS | ALL_EPISODES),
+                                      | UNFILTERED_SCORES | ALL_PICKS | ALL_EPISODES | TUNE),
     "conf/proposals/sam.yaml": ("points_per_side: 32", "points_per_side: 16", set()),
     "conf/proposals/sam_prompted.yaml": ("max_prompts: 256", "max_prompts: 128", set()),
     # the runs without the pre-filter do not read its thresholds
     "conf/filter/sam_confidence.yaml": ("predicted_iou_above: 0.8", "predicted_iou_above: 0.7",
-                                        ALL_SCORES | ALL_EPISODES),
+                                        ALL_SCORES | ALL_EPISODES | TUNE),
     "conf/filter/none.yaml": ("stability_score_above: null", "stability_score_above: 0.5", set()),
-    "conf/area/range.yaml": ("mode: range", "mode: upper_limit", ALL_SCORES | UNFILTERED_SCORES | ALL_EPISODES),
+    "conf/area/range.yaml": ("mode: range", "mode: upper_limit", ALL_SCORES | UNFILTERED_SCORES | ALL_EPISODES | TUNE),
     "conf/area/upper_limit.yaml": ("mode: upper_limit", "mode: range", set()),
     "conf/area/gt_relative.yaml": ("mode: gt_relative", "mode: range", set()),
     "conf/report/default.yaml": ("overlay_frames: 6", "overlay_frames: 4", {"report"}),
     "conf/pick/default.yaml": ("disc_radius_mm: 10.0", "disc_radius_mm: 9.0", ALL_PICKS | {"trial_oracle"} | ALL_EPISODES),
     "conf/trial/default.yaml": ("lift_height_mm: 100.0", "lift_height_mm: 90.0", ALL_TRIALS | ALL_EPISODES),
     "conf/episodes/default.yaml": ("scenes: 5", "scenes: 4", ALL_EPISODES | {"report"}),
+    "conf/tune/default.yaml": ("trials_per_fold: 200", "trials_per_fold: 100", TUNE),
+    "conf/tune.yaml": ("multirun/tune", "multirun/tunes", set()),  # manual tuning runs only
     # The executor changes no result: no stage tracks it, switching the default's kind included.
     "conf/executor/serial.yaml": ("kind: serial", "kind: processes\nworkers: 2", set()),
     "conf/executor/processes.yaml": ("workers: null", "workers: 2", set()),
     "conf/executor/ray.yaml": ("max_retries: 3", "max_retries: 1", set()),
     **{f"conf/weights/{c}.yaml": ("depth: 30", "depth: 31",
                                   {f"score@{c}", "report"} | ({f"score_without_prefilter@{c}"} & UNFILTERED_SCORES)
-                                  | ({f"episodes@{c}"} & ALL_EPISODES))
-       for c in ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
-                 "depth_var_area_shape_border", "final")},
+                                  | ({f"episodes@{c}"} & ALL_EPISODES) | (TUNE if c == "final" else set()))
+       for c in CONFIGURATIONS},
 }
 
 
@@ -257,7 +261,8 @@ def test_a_sweep_runs_as_dvc_experiments_shown_with_their_metrics(pipeline_copy:
         assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
         ran = ran_stages(result.stdout)  # pick and trial rerun when the border weight changed the chosen masks
         assert ran - {"pick@final", "trial@final"} == {"score@final", "score_without_prefilter@final", "episodes@final",
-                                                    "report"}  # the episodes pick with the weights
+                                                    "tune", "report"}  # the episodes pick with the weights, tune
+                                                                       # starts from them
     shown = dvc("exp", "show", "--json", cwd=pipeline_copy)
     assert shown.returncode == 0, shown.stderr
     experiments = {e["name"]: e for row in json.loads(shown.stdout) for e in row.get("experiments") or []}
@@ -279,7 +284,7 @@ def test_a_prefilter_edit_reruns_the_filtered_score_stages_and_the_report_only(p
     with edited(pipeline_copy, relative, text.replace("stability_score_above: 0.9", "stability_score_above: 0.8")):
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
-        assert ran_stages(repro.stdout) - ALL_TRIALS - ALL_PICKS == {"config", "report"} | ALL_SCORES | ALL_EPISODES
+        assert ran_stages(repro.stdout) - ALL_TRIALS - ALL_PICKS == {"config", "report"} | ALL_SCORES | ALL_EPISODES | TUNE
         changed = {name for name, data in before.items() if (reports / name).read_bytes() != data}
         assert changed == {"table5.csv", "table11.csv"}
         assert "stability_score > 0.8" in (reports / "table5.md").read_text()

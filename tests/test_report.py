@@ -194,6 +194,8 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
     for name, extra in (("synth", ["synth.n_scenes=2"]), ("masks", []), ("proposal_quality", []), ("features", [])):
         result = stage(name, *data, *extra, cwd=tmp_path)
         assert result.returncode == 0, result.stderr[-2000:]
+    result = stage("tune", "--cross-validate", *data, "tune.folds=2", "tune.trials_per_fold=4", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
     features = tmp_path / "data" / "features" / "synthetic_bricks" / "geometric.parquet"
     for weights in ("depth_only", "final", "depth_var"):
         if weights == "depth_var":  # as if no frame had any depth: no mask is a candidate
@@ -209,14 +211,18 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
     assert result.returncode == 0, result.stderr[-2000:]
     out = tmp_path / "reports" / "synthetic_bricks"
     page = (out / "README.md").read_text()
-    unscored = ["depth_var_area", "depth_var_area_shape", "depth_var_area_shape_border"]
+    unscored = ["depth_var_area", "depth_var_area_shape", "depth_var_area_shape_border", "final_occlusion_separation"]
     assert f"**Missing results** for configuration(s) {', '.join(f'`{m}`' for m in unscored)}" in page
     for figure in ("metrics.png", "overlays.png", "ranked_candidates.png", "border_distance.png"):
         assert f"](figures/{figure})" in page and (out / "figures" / figure).stat().st_size > 10_000
     table = pd.read_csv(out / "table11.csv").set_index("configuration")
     oracle = "oracle: most visible, topmost object"  # no trial stage ran: marked missing
-    assert table.index.tolist() == ["depth_only", "depth_var", *unscored, "final", "topmost mask", oracle]
-    assert table["missing"].tolist() == [False, False, True, True, True, False, False, True]
+    assert table.index.tolist() == ["depth_only", "depth_var", *unscored[:3], "final", unscored[3], "tuned",
+                                    "topmost mask", oracle]
+    assert table["missing"].tolist() == [False, False, True, True, True, False, True, False, False, True]
+    tuning = pd.read_csv(out / "tuning.csv").set_index("configuration")  # 2 folds: each frame chosen by the other's
+    assert tuning.loc["final", "f1_diff"] == 0 and tuning.loc["tuned", ["f1", "f1_diff"]].notna().all()
+    assert tuning.loc[unscored, "missing"].all() and "## Beyond the thesis" in page
     assert table.loc[["depth_only", "final"], "frames_evaluated"].tolist() == [2, 2]
     nothing = table.loc["depth_var"]  # no candidate in any frame: undefined, not zero
     assert nothing[["iou", "f1", "pickable_rate"]].isna().all() and nothing["frames_no_candidate"] == 2

@@ -37,7 +37,8 @@ def row(frame_id: str, mask_id: int, depth: float, area: float = 0.0, border: fl
         "frame_id": frame_id, "mask_id": mask_id, "depth_score": depth, "var_score": 0.0,
         "area_score_range": area, "area_score_upper_limit": 0.0, "area_score_gt_relative": area,
         "shape_score": 0.5, "border_penalty": border, "predicted_iou": predicted_iou, "stability_score": stability,
-        "sam_iou_score": 1 - predicted_iou, "sam_stability_score": 1 - stability, "iou": iou, "precision": iou,
+        "sam_iou_score": 1 - predicted_iou, "sam_stability_score": 1 - stability, "occlusion_score": 0.0,
+        "separation_score": 0.0, "iou": iou, "precision": iou,
         "recall": 1.0, "f1": 2 * iou / (1 + iou), "gt_visible_fraction": visible, "edge_dist_px": 10.0,
         "gt_instance_id": -1 if np.isnan(iou) else 1,
     }
@@ -112,7 +113,7 @@ def test_per_frame_table_and_ranked_view(table) -> None:
 def test_many_weights_agree_with_one_at_a_time(table) -> None:
     c = candidates(*table, NO_FILTER, AreaConfig("range"))
     rng = np.random.default_rng(0)
-    many = rng.uniform(0, 10, (50, 7))
+    many = rng.uniform(0, 10, (50, len(WEIGHT_NAMES)))
     expected = [score_summary(c, w)["best"]["f1"] for w in many]
     np.testing.assert_allclose(many_weights_f1(c, many, chunk=7), expected)
 
@@ -135,12 +136,15 @@ def test_every_area_mode_of_the_schema_has_its_column_and_no_other_mode_exists()
         AreaConfig("bigness")
 
 
-def test_the_six_thesis_configurations_are_there_with_depth_weight_30() -> None:
+def test_the_six_thesis_configurations_are_there_with_depth_weight_30_and_no_terms_beyond_the_thesis() -> None:
     configurations = composed().configurations
-    assert list(configurations) == THESIS_CONFIGURATIONS
-    assert [weight_vector(w)[WEIGHT_NAMES.index("depth")] for w in configurations.values()] == [30] * 6
+    assert list(configurations) == [*THESIS_CONFIGURATIONS, "final_occlusion_separation"]
+    assert [weight_vector(w)[WEIGHT_NAMES.index("depth")] for w in configurations.values()] == [30] * 7
     assert vars(configurations["final"]) == {"depth": 30, "var": 0, "area": 5, "shape": 1.5, "border": 10,
-                                             "sam_iou": 0.5, "sam_stability": 0.5}
+                                             "sam_iou": 0.5, "sam_stability": 0.5, "occlusion": 0, "separation": 0}
+    assert all(configurations[c].occlusion == configurations[c].separation == 0 for c in THESIS_CONFIGURATIONS)
+    beyond = vars(configurations["final_occlusion_separation"])
+    assert beyond == vars(configurations["final"]) | {"occlusion": 2, "separation": 2}
 
 
 def test_inline_weight_override_of_the_score_config() -> None:

@@ -9,12 +9,12 @@ out of range by the dataclass's `__post_init__`, naming the key and the range.
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, Optional
 
 from omegaconf import MISSING
 
-from binpick.core.paths import WITHOUT_PREFILTER
+from binpick.core.paths import TUNED, WITHOUT_PREFILTER
 
 SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # dataset and configuration names become folder names
 AREA_MODES = ("range", "upper_limit", "gt_relative")
@@ -274,6 +274,8 @@ class WeightsConfig:
     border: float = MISSING
     sam_iou: float = MISSING
     sam_stability: float = MISSING
+    occlusion: float = MISSING  # beyond the thesis: binpick/scoring/surroundings.py
+    separation: float = MISSING
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -384,6 +386,30 @@ class EpisodesConfig:
 
 
 @dataclass
+class TuneConfig:
+    """Weights tuned on folds of scenes (binpick/scoring/tuning.py, conf/tune/default.yaml, conf/tune.yaml)."""
+
+    base: str = MISSING  # the configuration tuned from (weights outside max_weight keep its values) and compared with
+    folds: int = MISSING  # k: scenes are dealt into k folds, each evaluated with weights tuned on the others, >= 2
+    trials_per_fold: int = MISSING  # TPE trials of each tuning, >= 1
+    seed: int = MISSING  # of the fold split and of the TPE sampler
+    pickable_share: float = MISSING  # objective = (1 - share) * mean F1 + share * pickable rate, in [0, 1]
+    max_weight: dict[str, float] = MISSING  # the weights tuned, each in [0, max]: keys of WeightsConfig
+    fold: Optional[int] = MISSING  # a run by hand: tune on every fold but this one; null = on every frame
+
+    def __post_init__(self) -> None:
+        require(self.folds >= 2, "tune.folds", f"must be >= 2, got {self.folds}")
+        require(self.trials_per_fold >= 1, "tune.trials_per_fold", f"must be >= 1, got {self.trials_per_fold}")
+        require_fraction(self.pickable_share, "tune.pickable_share")
+        names = [f.name for f in fields(WeightsConfig)]
+        require(len(self.max_weight) > 0 and set(self.max_weight) <= set(names), "tune.max_weight",
+                f"needs at least one weight, each one of {names}, got {list(self.max_weight)}")
+        require_positive(dict(self.max_weight), "tune.max_weight")
+        require(self.fold is None or 0 <= self.fold < self.folds, "tune.fold",
+                f"must be null or in [0, {self.folds}), got {self.fold}")
+
+
+@dataclass
 class ReportConfig:
     """The report stage (conf/report/default.yaml); configuration names are keys of `configurations`."""
 
@@ -435,6 +461,7 @@ class Config:
     pick: PickConfig = MISSING
     trial: TrialConfig = MISSING
     episodes: EpisodesConfig = MISSING
+    tune: TuneConfig = MISSING
     report: ReportConfig = MISSING
     weights: Optional[WeightsConfig] = None
 
@@ -448,6 +475,10 @@ class Config:
         for name in self.episodes.configurations:
             require(name in self.configurations, "episodes.configurations",
                     f"{name!r} is not a key of configurations {list(self.configurations)}")
+        require(self.tune.base in self.configurations, "tune.base",
+                f"{self.tune.base!r} is not one of the configurations {list(self.configurations)}")
+        require(TUNED not in self.configurations, f"configurations.{TUNED}",
+                "the name is taken: the tune stage writes results/<dataset>/<backend>/tuned/")
         for name in self.without_prefilter:
             require(name in self.configurations, "without_prefilter",
                     f"{name!r} is not one of the configurations {list(self.configurations)}")

@@ -63,6 +63,12 @@ class Frame:
     instances: tuple[Instance, ...] | None
     depth_gt_m: np.ndarray | None = None  # (H, W) float32 metres, ideal depth when the source has it
     camera_to_world: np.ndarray | None = None  # (4, 4) float64, camera frame -> world frame (metres)
+    scene_id: str | None = None  # the scene (one pile, several views) where the source groups frames; None: its own
+
+    @property
+    def scene(self) -> str:
+        """The frame's scene: `scene_id`, else the frame itself (tuning splits frames by scene)."""
+        return self.frame_id if self.scene_id is None else self.scene_id
 
     @property
     def shape(self) -> tuple[int, int]:

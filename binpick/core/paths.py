@@ -30,6 +30,18 @@ def results_dir(dataset: str, backend: str, configuration: str, without_prefilte
     return (folder / WITHOUT_PREFILTER if without_prefilter else folder) / configuration
 
 
+TUNED = "tuned"  # the tune stage's configuration (weights tuned on folds of scenes): results/<dataset>/<backend>/tuned/
+
+
+def tune_paths(dataset: str, backend: str) -> dict[str, Path]:
+    """The tune stage's outputs: `weights` (the tuned configuration, tuned on every frame, a
+    conf/weights file), `folds` (each fold's weights, scenes and objectives, JSON),
+    `per_frame` and `metrics` (the cross-validated choices, as the score stage writes them)."""
+    folder = results_dir(dataset, backend, TUNED)
+    return {"weights": folder / "weights.yaml", "folds": folder / "folds.json", "per_frame": folder / "per_frame.csv",
+            "metrics": folder / "metrics.json"}
+
+
 def pick_paths(dataset: str, backend: str, configuration: str) -> tuple[Path, Path]:
     """(per-frame pick poses CSV, summary JSON) of the pick stage of one weight configuration."""
     folder = results_dir(dataset, backend, configuration)

@@ -275,7 +275,7 @@ class BopDataset:
         depth_m = depth_from_units(codes, camera.depth_scale_mm / MM_PER_M)
         instances = self._instances(scene, im_id, image_path, rgb.shape[:2])
         pose = None if camera.camera_to_world is None else camera.camera_to_world.matrix
-        return Frame(frame_id, rgb, depth_m, intrinsics, instances, camera_to_world=pose)
+        return Frame(frame_id, rgb, depth_m, intrinsics, instances, camera_to_world=pose, scene_id=f"{scene:06d}")
 
     def _instances(self, scene: int, im_id: int, image_path: Path, shape: tuple[int, int]) -> tuple[Instance, ...] | None:
         """The instances of an image (module docstring); None when its scene has no scene_gt.json."""

@@ -61,6 +61,8 @@ TERM_LABELS = {  # keys: binpick.scoring.scorer.WEIGHT_NAMES
     "border": "border",
     "sam_iou": "SAM predicted IoU",
     "sam_stability": "SAM stability",
+    "occlusion": "occlusion (outline under something nearer)",
+    "separation": "separation (no depth step around)",
 }
 TERM_STYLE = {  # colour, hatch
     "depth": (OKABE_ITO["blue"], ""),
@@ -70,6 +72,8 @@ TERM_STYLE = {  # colour, hatch
     "border": (OKABE_ITO["vermillion"], "..."),
     "sam_iou": (OKABE_ITO["yellow"], "---"),
     "sam_stability": (OKABE_ITO["reddish_purple"], "ooo"),
+    "occlusion": (OKABE_ITO["blue"], "+++"),  # the two terms beyond the thesis reuse colours, told apart by hatch
+    "separation": (OKABE_ITO["orange"], "**"),
 }
 
 BEST_COLOUR = OKABE_ITO["sky_blue"]

@@ -346,13 +346,14 @@ def pick_marker(frame: Frame, poses: pd.DataFrame | None, who: str) -> tuple[tup
     return (float(row["contact_u"]), float(row["contact_v"])), (float(start[0]), float(start[1]))
 
 
-def overlay_panels(dataset, results: dict[str, "ConfigurationResult"], configuration: str, n_frames: int, cache_dir: Path,
-                   proposer_hash: str, poses: pd.DataFrame | None) -> list[OverlayPanel]:
-    """Best (of `configuration`) and topmost masks of `n_frames` frames spread over the dataset,
-    with their pick points (`poses`: the configuration's `pick_poses.csv`, None: none drawn)."""
-    per_frame = results[configuration].per_frame.set_index("frame_id")
+def overlay_panels(dataset, per_frame: pd.DataFrame, frame_ids: list[str], cache_dir: Path, proposer_hash: str,
+                   poses: pd.DataFrame | None) -> list[OverlayPanel]:
+    """Best and topmost masks of frames `frame_ids` as a configuration's per-frame table
+    (`per_frame`) chose them, with their pick points (`poses`: the configuration's
+    `pick_poses.csv`, None: none drawn)."""
+    per_frame = per_frame.set_index("frame_id")
     panels = []
-    for frame_id in spread_frame_ids(dataset.frame_ids, n_frames):
+    for frame_id in frame_ids:
         frame = dataset.load(frame_id)
         records = load_frame_proposals(cache_dir, frame, proposer_hash).records
         row = per_frame.loc[frame.frame_id]
@@ -377,7 +378,38 @@ FIGURES = (
                      "ground-truth objects outlined (thesis figures 18-21)."),
     ("ranked_candidates.png", "The top candidates of one frame under {ranked}, each term's weighted contribution (thesis figures 14-15)."),
     ("border_distance.png", "Distance of the chosen best masks to the image border per configuration (thesis figure 16)."),
+    ("tuned_not_pickable.png", "The frames whose cross-validated `tuned` mask is not pickable: that mask against the "
+                               "topmost mask."),
 )
+
+
+TUNING_METRICS = {"f1": "best_f1", "pickable_rate": "best_pickable"}  # tuning_table's metrics: per_frame.csv column
+
+
+def tuning_table(results: dict[str, ConfigurationResult], base: str, n_resamples: int, seed: int) -> pd.DataFrame:
+    """Each configuration's best-mask F1 and pickable rate (`TUNING_METRICS`) with intervals, and
+    the difference to configuration `base` on the same frames (`<metric>_diff`), with a paired
+    bootstrap interval: the frames are resampled together, so the interval is that of the
+    mean per-frame difference. A configuration without results is a row marked `missing`."""
+    rows = []
+    reference = results[base].per_frame
+    for name, result in results.items():
+        if result.per_frame is None or reference is None:
+            rows.append({"configuration": name, "missing": True})
+            continue
+        row: dict = {"configuration": name, "missing": False}
+        paired = result.per_frame.merge(reference, on="frame_id", suffixes=("", "_base"), validate="one_to_one")
+        for m, column in TUNING_METRICS.items():
+            values = paired[column].to_numpy(np.float64)
+            row[m], row[f"{m}_low"], row[f"{m}_high"] = bootstrap_mean(values, n_resamples, seed)
+            difference = values - paired[f"{column}_base"].to_numpy(np.float64)
+            row[f"{m}_diff"], row[f"{m}_diff_low"], row[f"{m}_diff_high"] = bootstrap_mean(difference, n_resamples, seed)
+        row["frames_evaluated"] = int(paired["best_f1"].notna().sum())
+        rows.append(row)
+    metrics = [*TUNING_METRICS, *(f"{m}_diff" for m in TUNING_METRICS)]
+    columns = ["configuration", *(f"{m}{s}" for m in metrics for s in ("", "_low", "_high")), "frames_evaluated",
+               "missing"]
+    return pd.DataFrame(rows).reindex(columns=columns)
 
 
 BIN_CLEARING_COLUMNS = ["configuration", "episodes", "objects", "cleared", "cleared_share", "attempts",
@@ -458,6 +490,21 @@ def bin_clearing_section(out: Path, overlay: str, episodes: EpisodesConfig) -> l
         "bricks over bricks; `attempts_per_object`: attempts over lifted bricks; then the count of each attempt's "
         "outcome and of each way an episode ended (binpick/trial/episodes.py). Point values over "
         f"{episodes.scenes} scenes, no intervals.", "", (out / "bin_clearing.md").read_text(), ""]
+
+
+def tuning_section(out: Path, base: str, tune: dict) -> list[str]:
+    """The page's section on the terms beyond the thesis and the tuned weights (`tune`: folds.json)."""
+    settings = tune["tune"]
+    return [
+        "## Beyond the thesis: occlusion and separation terms, tuned weights", "",
+        "Each configuration's best mask beside the tune stage's `tuned` weights, and the difference to "
+        f"`{base}` on the same frames with a paired bootstrap interval (frames resampled together). `tuned` is "
+        f"never in-sample: the scenes are dealt into {settings['folds']} folds and each fold's masks are chosen "
+        f"with weights tuned on the other folds ({settings['trials_per_fold']} TPE trials, objective "
+        f"{1 - settings['pickable_share']:g} x F1 + {settings['pickable_share']:g} x pickable rate on the training "
+        "frames; `folds.json` in the results holds each fold's weights). "
+        "`final_occlusion_separation` adds the occlusion and separation terms (binpick/scoring/surroundings.py) "
+        "to `final`, hand-set on other data.", "", (out / "tuning.md").read_text(), ""]
 
 
 def report_page(dataset: str, backend: str, out: Path, missing: list[str], border: pd.DataFrame,

@@ -15,6 +15,9 @@ One row per proposal (the thesis's per-mask terms; lower is better for every sco
   area fraction; NaN when the dataset has no ground truth).
 - `compactness` (Polsby-Popper) and `shape_score = 1 / (compactness + 1)`.
 - `edge_dist_px` (from the record's bbox) and `border_penalty = 1 / (edge_dist_px + 1)`.
+- `occlusion_score` and `separation_score` (beyond the thesis; `binpick.scoring.surroundings`):
+  how much of the outline borders something nearer, and how little the mask stands out
+  from its surroundings in depth, both in [0, 1], from the frame's own depth (not inpainted).
 - `predicted_iou`, `stability_score` as proposed, `sam_iou_score = 1 - predicted_iou`,
   `sam_stability_score = 1 - stability_score`.
 - Evaluation ("Evaluation protocol"): the ground-truth instance of highest IoU with the mask
@@ -42,13 +45,23 @@ import pyarrow.parquet as pq
 from pycocotools import mask as mask_utils
 from tqdm import tqdm
 
+from binpick.core.config import Config
 from binpick.core.depth import inpaint_missing_depth
 from binpick.core.errors import DatasetError
 from binpick.core.evaluation import METRICS, PICKABLE_VISIBLE_FRACTION, instance_rles, pair_metrics
 from binpick.core.files import write_atomically
 from binpick.core.frame import Frame, Instance
+from binpick.core.paths import features_path
 from binpick.proposals.cache import config_hash, load_frame_proposals
 from binpick.proposals.records import MaskRecord
+from binpick.proposals.runner import proposer_identity
+from binpick.scoring.surroundings import (
+    SURROUNDINGS_PAD_PX,
+    depth_or_zero,
+    occlusion_score,
+    outline_depth_steps,
+    separation_score,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -64,6 +77,7 @@ COLUMNS = {  # the table's columns and dtypes, in order
     "depth_score": "float64", "depth_std_m": "float64", "var_score": "float64", "depth_inpainted": "bool",
     "area_score_range": "float64", "area_score_upper_limit": "float64", "area_score_gt_relative": "float64",
     "compactness": "float64", "shape_score": "float64", "edge_dist_px": "int64", "border_penalty": "float64",
+    "occlusion_score": "float64", "separation_score": "float64",
     "predicted_iou": "float64", "stability_score": "float64", "sam_iou_score": "float64",
     "sam_stability_score": "float64", "gt_instance_id": "int64", "iou": "float64", "precision": "float64",
     "recall": "float64", "f1": "float64", "gt_visible_fraction": "float64", "has_ground_truth": "bool",
@@ -164,19 +178,31 @@ def sam_penalty(confidence: np.ndarray) -> np.ndarray:
     return 1.0 - np.asarray(confidence, dtype=np.float64)
 
 
-def mask_depth_and_perimeter(frame: Frame, records: list[MaskRecord], bboxes: np.ndarray) -> dict[str, np.ndarray]:
-    """Per record (N of them, none empty): depth median and std (m), inpainted flag, perimeter (px).
+def padded_window(bbox_xywh: np.ndarray, image_size: tuple[int, int], pad_px: int) -> tuple[slice, slice]:
+    """The (rows, columns) slices of an XYWH integer bbox (SAM's inclusive `x + w`, `y + h`)
+    grown by `pad_px` on every side and cut to the image."""
+    x, y, w, h = (int(v) for v in bbox_xywh)
+    height, width = image_size
+    return np.s_[max(y - pad_px, 0):min(y + h + 1 + pad_px, height), max(x - pad_px, 0):min(x + w + 1 + pad_px, width)]
+
+
+def mask_measurements(frame: Frame, records: list[MaskRecord], bboxes: np.ndarray) -> dict[str, np.ndarray]:
+    """Per record (N of them, none empty): depth median and std (m), inpainted flag, perimeter (px),
+    occlusion and separation scores (`binpick.scoring.surroundings`, on the frame's own depth).
 
     Each mask is decoded once and cut to its bbox (`bboxes`, (N, 4) XYWH integers), where
-    all its pixels lie (checked against the record's area).
+    all its pixels lie (checked against the record's area), and to the bbox grown by the
+    surroundings' reach.
     """
     n = len(records)
-    depth_score, depth_std = np.empty(n), np.empty(n)
-    inpainted, perimeter = np.zeros(n, dtype=bool), np.empty(n)
-    filled = None
-    for i, (record, (x, y, w, h)) in enumerate(zip(records, bboxes)):
-        crop = np.s_[y:y + h + 1, x:x + w + 1]
-        mask_u8 = np.ascontiguousarray(mask_utils.decode(record["segmentation"])[crop])
+    measured = {name: np.empty(n) for name in ("depth_score", "depth_std_m", "perimeter_px", "occlusion_score",
+                                               "separation_score")}
+    measured["depth_inpainted"] = np.zeros(n, dtype=bool)
+    filled, surroundings_depth = None, depth_or_zero(frame.depth_m)
+    for i, (record, bbox) in enumerate(zip(records, bboxes)):
+        full = mask_utils.decode(record["segmentation"])
+        crop = padded_window(bbox, frame.shape, 0)
+        mask_u8 = np.ascontiguousarray(full[crop])
         if cv2.countNonZero(mask_u8) != record["area"]:
             raise ValueError(f"frame {frame.frame_id}: bbox {record['bbox']} does not hold its "
                              f"record's mask of {record['area']} px")
@@ -186,11 +212,14 @@ def mask_depth_and_perimeter(frame: Frame, records: list[MaskRecord], bboxes: np
             if filled is None:
                 filled = inpaint_missing_depth(frame.depth_m)
             values = valid_depth(filled[crop][mask])
-            inpainted[i] = True
-        depth_score[i], depth_std[i] = depth_statistics(values)
-        perimeter[i] = contour_perimeter_px(mask_u8)
-    return {"depth_score": depth_score, "depth_std_m": depth_std, "depth_inpainted": inpainted,
-            "perimeter_px": perimeter}
+            measured["depth_inpainted"][i] = True
+        measured["depth_score"][i], measured["depth_std_m"][i] = depth_statistics(values)
+        measured["perimeter_px"][i] = contour_perimeter_px(mask_u8)
+        window = padded_window(bbox, frame.shape, SURROUNDINGS_PAD_PX)
+        steps, references = outline_depth_steps(np.ascontiguousarray(full[window]), surroundings_depth[window])
+        measured["occlusion_score"][i] = occlusion_score(steps, references)
+        measured["separation_score"][i] = separation_score(steps)
+    return measured
 
 
 def match_ground_truth(rles: list[dict], area_px: np.ndarray,
@@ -236,7 +265,7 @@ def frame_features(frame: Frame, records: list[MaskRecord], gt_mean_area_fractio
     area_px = area_all[mask_id]
     area_norm = area_px / (h * w)
     bboxes = np.rint(np.array([r["bbox"] for r in kept], dtype=np.float64)).astype(np.int64)
-    measured = mask_depth_and_perimeter(frame, kept, bboxes)
+    measured = mask_measurements(frame, kept, bboxes)
     compactness_ = compactness(area_px, measured["perimeter_px"])
     edge_dist = edge_distance_px(bboxes, (h, w))
     predicted_iou = np.array([r["predicted_iou"] for r in kept], dtype=np.float64)
@@ -249,6 +278,7 @@ def frame_features(frame: Frame, records: list[MaskRecord], gt_mean_area_fractio
         "area_score_gt_relative": area_score_gt_relative(area_norm, gt_mean_area_fraction),
         "compactness": compactness_, "shape_score": shape_score(compactness_),
         "edge_dist_px": edge_dist, "border_penalty": border_penalty(edge_dist),
+        "occlusion_score": measured["occlusion_score"], "separation_score": measured["separation_score"],
         "predicted_iou": predicted_iou, "stability_score": stability,
         "sam_iou_score": sam_penalty(predicted_iou), "sam_stability_score": sam_penalty(stability),
         **match_ground_truth([r["segmentation"] for r in kept], area_px, frame.instances),
@@ -264,7 +294,8 @@ def gt_mean_area_fraction(frames: Iterable[Frame]) -> float:
 
 
 def frame_entry(frame: Frame, proposals: int, zero_area_skipped: int) -> dict:
-    """A frame's entry in the metadata's `frames` (`proposals` counts every cached record).
+    """A frame's entry in the metadata's `frames` (`proposals` counts every cached record; `scene`
+    is `Frame.scene`, what the tuning's folds group by).
 
     `instances_visible_95`: instances at least PICKABLE_VISIBLE_FRACTION visible; None
     (undefined) when an instance's visible fraction is unknown, never assumed. Those are
@@ -275,7 +306,8 @@ def frame_entry(frame: Frame, proposals: int, zero_area_skipped: int) -> dict:
     known = [i.visible_fraction for i in instances if i.visible_fraction is not None]
     unknown = len(instances) - len(known)
     whole = sum(v >= PICKABLE_VISIBLE_FRACTION for v in known)
-    return {"frame_id": frame.frame_id, "has_ground_truth": frame.has_ground_truth, "proposals": proposals,
+    return {"frame_id": frame.frame_id, "scene": frame.scene, "has_ground_truth": frame.has_ground_truth,
+            "proposals": proposals,
             "zero_area_skipped": zero_area_skipped, "instances": len(instances),
             "instances_visible_95": None if unknown else int(whole), "instances_visibility_unknown": unknown}
 
@@ -343,3 +375,16 @@ def read_features(path: Path) -> tuple[pd.DataFrame, dict]:
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DatasetError(path, f"{METADATA_KEY.decode()!r} metadata is not JSON ({exc})") from None
     return arrow.to_pandas(), metadata
+
+
+def read_proposer_features(config: Config) -> tuple[pd.DataFrame, dict]:
+    """The features table of `config`'s dataset and proposer (`read_features`), checked to be made
+    by that proposer configuration: raises DatasetError naming the file otherwise."""
+    path = features_path(config.dataset.name, config.proposals.backend)
+    table, metadata = read_features(path)
+    expected = config_hash(proposer_identity(config.proposals))
+    if metadata["proposer_hash"] != expected:
+        raise DatasetError(path, f"made by another proposer configuration (hash {metadata['proposer_hash'][:12]}) than "
+                                 f"the config says (hash {expected[:12]}); rerun the masks and features stages "
+                                 f"(dvc repro) or select the proposals config the table was made with")
+    return table, metadata

@@ -2,7 +2,8 @@
 
 `score = w.depth*depth_score + w.var*var_score + w.area*area_score + w.shape*shape_score
 + w.border*border_penalty + w.sam_iou*sam_iou_score + w.sam_stability*sam_stability_score`
-(the thesis); the *best mask* of a frame is its candidate with the lowest score, the
+(the thesis) `+ w.occlusion*occlusion_score + w.separation*separation_score` (beyond it, weight 0
+in the thesis's configurations: `binpick.scoring.surroundings`); the *best mask* of a frame is its candidate with the lowest score, the
 *topmost mask* its candidate with the lowest median depth. Ties go to the lower mask id.
 
 Candidates are the rows of the features table that pass the confidence filter and have a
@@ -26,10 +27,11 @@ import pandas as pd
 from binpick.core.config import AreaConfig, FilterConfig, WeightsConfig
 from binpick.core.evaluation import METRICS, PICKABLE_MIN_IOU, PICKABLE_VISIBLE_FRACTION
 
-WEIGHT_NAMES = ("depth", "var", "area", "shape", "border", "sam_iou", "sam_stability")
+WEIGHT_NAMES = ("depth", "var", "area", "shape", "border", "sam_iou", "sam_stability", "occlusion", "separation")
 TERM_COLUMNS = {
     "depth": "depth_score", "var": "var_score", "area": None, "shape": "shape_score",
     "border": "border_penalty", "sam_iou": "sam_iou_score", "sam_stability": "sam_stability_score",
+    "occlusion": "occlusion_score", "separation": "separation_score",
 }
 AREA_COLUMNS = {"range": "area_score_range", "upper_limit": "area_score_upper_limit",
                 "gt_relative": "area_score_gt_relative"}  # one per mode of binpick.core.config.AREA_MODES
@@ -39,7 +41,7 @@ CHOSEN_MASK_COLUMNS = tuple(f"{choice}_mask_id" for choice in CHOICES)  # of per
 
 
 def weight_vector(weights: WeightsConfig) -> np.ndarray:
-    """(7,) weights in WEIGHT_NAMES order (the schema has checked them: finite, >= 0)."""
+    """(9,) weights in WEIGHT_NAMES order (the schema has checked them: finite, >= 0)."""
     return np.array([float(getattr(weights, name)) for name in WEIGHT_NAMES])
 
 
@@ -53,7 +55,7 @@ class Candidates:
     frame_ids: list[str]  # (F,)
     has_ground_truth: np.ndarray  # (F,) bool
     visibility_known: np.ndarray  # (F,) bool: ground truth whose every instance has a visible fraction
-    terms: np.ndarray  # (N, 7) float64, columns in WEIGHT_NAMES order
+    terms: np.ndarray  # (N, 9) float64, columns in WEIGHT_NAMES order
     frame_index: np.ndarray  # (N,) index into frame_ids
     mask_id: np.ndarray  # (N,) the mask's index in its frame's proposal list
     starts: np.ndarray  # (F',) first candidate row of each frame with candidates
@@ -91,7 +93,7 @@ def candidate_rows(table: pd.DataFrame, frame_ids: list[str], filter_cfg: Filter
 
 
 def term_matrix(rows: pd.DataFrame, area: AreaConfig) -> np.ndarray:
-    """(N, 7) the candidates' terms in WEIGHT_NAMES order, the area term of `area.mode`; NaN is refused."""
+    """(N, 9) the candidates' terms in WEIGHT_NAMES order, the area term of `area.mode`; NaN is refused."""
     columns = [AREA_COLUMNS[area.mode] if c is None else c for c in TERM_COLUMNS.values()]
     terms = rows[columns].to_numpy(dtype=np.float64).reshape(len(rows), len(columns))
     if np.isnan(terms).any():
@@ -143,7 +145,7 @@ def segment_argmin(values: np.ndarray, starts: np.ndarray) -> np.ndarray:
 def best_rows(c: Candidates, weights: np.ndarray) -> np.ndarray:
     """The best mask's candidate row per frame with candidates, for each weight vector.
 
-    `weights` (K, 7) or (7,). Returns (F', K) (or (F',) for one vector).
+    `weights` (K, 9) or (9,). Returns (F', K) (or (F',) for one vector).
     """
     w = np.atleast_2d(weights)
     rows = segment_argmin(c.terms @ w.T, c.starts) if len(c.starts) else np.zeros((0, len(w)), dtype=int)
@@ -189,7 +191,7 @@ def mean_metrics(c: Candidates, rows: np.ndarray) -> dict:
 
 
 def many_weights_f1(c: Candidates, weights: np.ndarray, chunk: int = 2048) -> np.ndarray:
-    """Mean best-mask F1 over evaluated frames for each of K weight vectors (K, 7) -> (K,), NaN without one.
+    """Mean best-mask F1 over evaluated frames for each of K weight vectors (K, 9) -> (K,), NaN without one.
 
     Used by benchmarks/scorer_speed.py, the documented measure of the scorer's speed."""
     f1 = c.metrics["f1"]
@@ -264,7 +266,13 @@ def ranked_candidates(c: Candidates, frame_id: str | None, weights: np.ndarray, 
 
 
 def score_summary(c: Candidates, weights: np.ndarray) -> dict:
-    """The metrics JSON of one configuration: means of best and topmost (`mean_metrics`), and the counts.
+    """The metrics JSON of one configuration (`weights` (9,)): `choices_summary` of its best masks."""
+    return choices_summary(c, best_rows(c, weights))
+
+
+def choices_summary(c: Candidates, best: np.ndarray) -> dict:
+    """The metrics JSON of a choice of best masks (`best` (F',), one candidate row per frame with
+    candidates): means of best and topmost (`mean_metrics`), and the counts.
 
     `frames_evaluated`: frames with ground truth and a candidate (the means' frames);
     `frames_pickability_unknown`: those of them whose pickability is undefined (left out of
@@ -272,7 +280,7 @@ def score_summary(c: Candidates, weights: np.ndarray) -> dict:
     """
     pickability_unknown = c.evaluated & ~c.visibility_known[c.candidate_frames]
     return {
-        "best": mean_metrics(c, best_rows(c, weights)),
+        "best": mean_metrics(c, best),
         "topmost": mean_metrics(c, topmost_rows(c)),
         "frames": len(c.frame_ids),
         "frames_evaluated": int(c.evaluated.sum()),

@@ -6,3 +6,5 @@ shape: 0
 border: 0
 sam_iou: 1
 sam_stability: 1
+occlusion: 0  # beyond the thesis (binpick/scoring/surroundings.py): not in the thesis's configurations
+separation: 0

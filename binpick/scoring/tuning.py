@@ -1,0 +1,119 @@
+"""Weights tuned on some scenes and evaluated on others (beyond the thesis, which set its weights by hand).
+
+Tuning on the frames one reports inflates any number, so the tuned configuration is only
+ever reported on frames it was not tuned on:
+
+- *Folds* (`scene_folds`): the frames' distinct scenes (`Frame.scene`; one frame each for
+  Siléane and capture data, a BOP scene's views together) are shuffled with the seed and
+  dealt round-robin into k folds; a frame belongs to its scene's fold.
+- *Objective* (`tuning_objective`): over the evaluated training frames, `(1 - s) * mean F1
+  + s * pickable rate` of the best mask (s = `tune.pickable_share`; the pickable rate over
+  the frames that define it, as the scorer's; with none, the objective is the mean F1).
+- *Search* (`tune_weights`): Optuna's TPE sampler (seeded), `tune.trials_per_fold` trials;
+  each trial draws the weights of `tune.max_weight` uniformly in [0, max] and keeps the
+  others at the base configuration's values; the best trial's weights win (the first on
+  ties). This is the computation Hydra's Optuna sweeper runs over conf/tune.yaml (same
+  sampler, distributions and order; a test compares them trial by trial), without its
+  per-trial composition of the whole configuration, which costs 80-150 ms a trial here.
+- *Cross-validation* (`cross_validate`): for each fold, weights tuned on the other folds;
+  `cross_validated_rows` chooses each frame's mask with the weights of its fold.
+"""
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from binpick.core.config import TuneConfig
+from binpick.scoring.scorer import WEIGHT_NAMES, Candidates, best_rows, per_frame_table, pickable
+
+
+def scene_folds(scenes: list[str], k: int, seed: int) -> np.ndarray:
+    """(F,) the fold in [0, k) of each frame, from its scene (`scenes` (F,), one per frame).
+
+    Raises ValueError when there are fewer distinct scenes than folds."""
+    distinct = list(dict.fromkeys(scenes))
+    if len(distinct) < k:
+        raise ValueError(f"{len(distinct)} scene(s) cannot be dealt into {k} folds (tune.folds)")
+    order = np.random.default_rng(seed).permutation(len(distinct))
+    fold_of_scene = {distinct[j]: position % k for position, j in enumerate(order)}
+    return np.array([fold_of_scene[s] for s in scenes], dtype=np.int64)
+
+
+def tuning_objective(c: Candidates, weights: np.ndarray, frames: np.ndarray, pickable_share: float) -> float:
+    """`(1 - s) * mean F1 + s * pickable rate` of the best masks under `weights` (9,) over the
+    evaluated frames among `frames` ((F,) bool over `c.frame_ids`); NaN when none is evaluated."""
+    chosen = best_rows(c, weights)[c.evaluated & frames[c.candidate_frames]]
+    if not chosen.size:
+        return float("nan")
+    f1 = float(np.mean(c.metrics["f1"][chosen]))
+    rate = pickable(c, chosen)
+    rate = rate[~np.isnan(rate)]
+    return f1 if not rate.size else (1 - pickable_share) * f1 + pickable_share * float(rate.mean())
+
+
+def search_space(max_weight: dict[str, float]) -> dict:
+    """Name -> Optuna distribution of each tuned weight, `uniform(0, max)`, in `max_weight`'s order:
+    the distributions the Hydra sweeper makes of conf/tune.yaml's `interval(0.0, max)` params."""
+    from optuna.distributions import UniformDistribution
+
+    return {f"weights.{name}": UniformDistribution(0.0, float(high)) for name, high in max_weight.items()}
+
+
+def weights_with(base: np.ndarray, params: dict[str, float]) -> np.ndarray:
+    """(9,) the base weights with the trial's `params` ({"weights.<name>": value}) put in."""
+    weights = np.array(base, dtype=np.float64)
+    for key, value in params.items():
+        weights[WEIGHT_NAMES.index(key.removeprefix("weights."))] = value
+    return weights
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """The outcome of one tuning: the best weights (9,), their objective on the training frames,
+    and every trial's objective in order."""
+
+    weights: np.ndarray
+    objective: float
+    trial_objectives: list[float]
+
+
+def tune_weights(c: Candidates, base: np.ndarray, frames: np.ndarray, tune: TuneConfig) -> Tuning:
+    """TPE over `tune.max_weight` maximising `tuning_objective` on `frames` ((F,) bool), from `base` (9,).
+
+    Raises ValueError when no training frame is evaluated (the objective is undefined)."""
+    logging.getLogger("alembic").setLevel(logging.WARNING)  # optuna's storage backend logs its set-up at import
+    import optuna
+
+    if np.isnan(tuning_objective(c, base, frames, tune.pickable_share)):
+        raise ValueError("no evaluated frame to tune on (frames with ground truth and a candidate)")
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=tune.seed), direction="maximize")
+    space = search_space(tune.max_weight)
+    for _ in range(tune.trials_per_fold):
+        trial = study.ask(space)
+        study.tell(trial, tuning_objective(c, weights_with(base, trial.params), frames, tune.pickable_share))
+    best = study.best_trial
+    return Tuning(weights_with(base, best.params), float(best.value), [float(t.value) for t in study.trials])
+
+
+def cross_validate(c: Candidates, base: np.ndarray, folds: np.ndarray, tune: TuneConfig) -> list[Tuning]:
+    """One tuning per fold k of `folds` ((F,) fold per frame): on every frame outside fold k."""
+    return [tune_weights(c, base, folds != k, tune) for k in range(tune.folds)]
+
+
+def cross_validated_rows(c: Candidates, folds: np.ndarray, fold_weights: np.ndarray) -> np.ndarray:
+    """(F',) each frame's best candidate row under the weights of its fold (`fold_weights` (k, 9))."""
+    rows = best_rows(c, fold_weights)  # (F', k)
+    return rows[np.arange(len(c.candidate_frames)), folds[c.candidate_frames]]
+
+
+def cross_validated_per_frame(c: Candidates, folds: np.ndarray, fold_weights: np.ndarray) -> pd.DataFrame:
+    """The score stage's per-frame table (`per_frame_table`) of the cross-validated choices: each
+    frame's row as its fold's weights (`fold_weights` (k, 9)) give it, and its `fold`."""
+    table = per_frame_table(c, fold_weights[0])
+    for k in range(1, len(fold_weights)):
+        in_fold = folds == k
+        table.loc[in_fold] = per_frame_table(c, fold_weights[k]).loc[in_fold]
+    return table.assign(fold=folds)

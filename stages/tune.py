@@ -1,0 +1,106 @@
+"""Stage `tune`: weights tuned on folds of scenes, and the cross-validated choices they make.
+
+As DVC runs it (`python stages/tune.py --cross-validate`, params.yaml; by hand with Hydra
+overrides after it, as the other stages take them): reads the features table of the
+configured dataset and proposer, deals its scenes into `tune.folds` folds, tunes the weights
+on every fold but one and chooses that fold's masks with them (binpick/scoring/tuning.py),
+then tunes once more on every frame: the `tuned` configuration a user deploys. Writes
+`results/<dataset>/<backend>/tuned/`: `weights.yaml` (a conf/weights file), `folds.json`
+(each fold's scenes, weights and objectives), `per_frame.csv` and `metrics.json` (the
+cross-validated choices, as the score stage writes them; the report's `tuned` rows).
+
+The stage runs Optuna's TPE in-process, the computation of Hydra's Optuna sweeper without
+its per-trial composition of the whole configuration (80-150 ms a trial on 2 cores: over two
+minutes for 5 folds of 200 trials). By hand, the Hydra app on conf/tune.yaml runs the sweeper:
+
+    python stages/tune.py -m                    # tune on every frame of the configured dataset
+    python stages/tune.py -m tune.fold=2        # on every fold but fold 2
+"""
+
+import json
+import logging
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import yaml
+from omegaconf import DictConfig
+
+from binpick.core.compose import configure_logging, stage_config, to_config
+from binpick.core.config import Config
+from binpick.core.paths import tune_paths
+from binpick.scoring.features import read_proposer_features
+from binpick.scoring.scorer import WEIGHT_NAMES, Candidates, candidates, choices_summary, weight_vector
+from binpick.scoring.tuning import (
+    cross_validate,
+    cross_validated_per_frame,
+    cross_validated_rows,
+    scene_folds,
+    tune_weights,
+    tuning_objective,
+)
+
+logger = logging.getLogger(__name__)
+
+
+def read_candidates(config: Config) -> tuple[Candidates, list[str]]:
+    """The candidates of `config`'s features table and each frame's scene."""
+    table, metadata = read_proposer_features(config)
+    return candidates(table, metadata["frames"], config.filter, config.area), [f["scene"] for f in metadata["frames"]]
+
+
+def main(config: Config) -> None:
+    tune, start = config.tune, time.perf_counter()
+    c, scenes = read_candidates(config)
+    folds = scene_folds(scenes, tune.folds, tune.seed)
+    base = weight_vector(config.configurations[tune.base])
+    tunings = cross_validate(c, base, folds, tune)
+    fold_weights = np.array([t.weights for t in tunings])
+    everything = tune_weights(c, base, np.ones(len(c.frame_ids), dtype=bool), tune)
+    seconds = time.perf_counter() - start
+    paths = tune_paths(config.dataset.name, config.proposals.backend)
+    paths["weights"].parent.mkdir(parents=True, exist_ok=True)
+    paths["weights"].write_text(f"# Tuned on every frame of {config.dataset.name} ({config.proposals.backend}) by the "
+                                f"tune stage; reported only cross-validated (folds.json)\n"
+                                + yaml.safe_dump(dict(zip(WEIGHT_NAMES, everything.weights.tolist())), sort_keys=False))
+    cross_validated_per_frame(c, folds, fold_weights).to_csv(paths["per_frame"], index=False)
+    summary = choices_summary(c, cross_validated_rows(c, folds, fold_weights))
+    paths["metrics"].write_text(json.dumps(summary, indent=1) + "\n")
+    folds_record = [{"fold": k, "scenes": sorted(set(np.array(scenes)[folds == k].tolist())),
+                     "weights": dict(zip(WEIGHT_NAMES, t.weights.tolist())), "training_objective": t.objective,
+                     "held_out_objective": tuning_objective(c, t.weights, folds == k, tune.pickable_share),
+                     "base_held_out_objective": tuning_objective(c, base, folds == k, tune.pickable_share)}
+                    for k, t in enumerate(tunings)]
+    paths["folds"].write_text(json.dumps({"tune": asdict(tune), "folds": folds_record}, indent=1) + "\n")
+    logger.info("tuned %d folds x %d trials and every frame in %.1f s: cross-validated best %s -> %s",
+                tune.folds, tune.trials_per_fold, seconds, summary["best"], paths["metrics"].parent)
+
+
+def hydra_app() -> None:
+    """A tuning by hand: the Hydra app on conf/tune.yaml, one trial per job (Hydra is imported only here)."""
+    import hydra
+
+    loaded: dict[str, tuple[Candidates, list[str]]] = {}  # the jobs run in this process: read the table once
+
+    @hydra.main(version_base="1.3", config_path="../conf", config_name="tune")
+    def trial(cfg: DictConfig) -> float:
+        config = to_config(cfg)
+        key = repr((config.dataset, config.proposals, config.filter, config.area))
+        if key not in loaded:
+            loaded[key] = read_candidates(config)
+        c, scenes = loaded[key]
+        frames = np.ones(len(c.frame_ids), dtype=bool) if config.tune.fold is None else \
+            scene_folds(scenes, config.tune.folds, config.tune.seed) != config.tune.fold
+        return tuning_objective(c, weight_vector(config.weights), frames, config.tune.pickable_share)
+
+    trial()
+
+
+if __name__ == "__main__":
+    if sys.argv[1:2] == ["--cross-validate"]:  # then Hydra overrides, as the other stages take them by hand
+        configure_logging()
+        main(stage_config(sys.argv[2:], Path(__file__).resolve().parents[1] / "conf"))
+    else:
+        hydra_app()

@@ -1,0 +1,147 @@
+"""Tuning on folds of scenes: the split, the objective, the search, the cross-validated choices,
+the stage's in-process search against Hydra's Optuna sweeper trial by trial, and the configs."""
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from omegaconf import OmegaConf
+
+from hydra import compose, initialize_config_dir
+
+from binpick.core.config import ConfigValueError, TuneConfig
+from binpick.core.paths import features_path
+from binpick.proposals.cache import config_hash
+from binpick.proposals.runner import proposer_identity
+from binpick.scoring.features import write_features
+from binpick.scoring.scorer import WEIGHT_NAMES, best_rows, candidates, per_frame_table
+from binpick.scoring.tuning import (
+    cross_validate,
+    cross_validated_per_frame,
+    cross_validated_rows,
+    scene_folds,
+    tune_weights,
+    tuning_objective,
+    weights_with,
+)
+from tests.conftest import PROJECT, composed, run
+from tests.test_scoring import NO_FILTER, frame, row
+
+AREA = composed().area
+BASE = np.array([30, 0, 5, 1.5, 10, 0.5, 0.5, 0, 0], dtype=np.float64)  # final
+
+
+def bricks_table(n_frames: int) -> tuple[pd.DataFrame, list[dict]]:
+    """Per frame: the nearest mask is a part of a brick near the image border (IoU 0.3), a whole
+    brick lies 5 mm deeper (IoU 0.95); the border weight decides between them: the brick wins
+    frame i when the weight exceeds 0.15 / (0.01 + 0.05 i), 15 in frame 0."""
+    rows = []
+    for i in range(n_frames):
+        rows += [row(f"f{i}", 0, 0.90, border=0.03 + 0.05 * i, iou=0.3), row(f"f{i}", 1, 0.905, border=0.02, iou=0.95)]
+    frames = [dict(frame(f"f{i}", True), scene=f"s{i // 2}") for i in range(n_frames)]  # two views per scene
+    return pd.DataFrame(rows), frames
+
+
+def tune_config(**changes) -> TuneConfig:
+    return dataclasses.replace(composed().tune, **changes)
+
+
+def test_folds_keep_scenes_together_and_are_seeded() -> None:
+    scenes = [f"s{i // 2}" for i in range(20)]
+    folds = scene_folds(scenes, 5, 0)
+    assert all(folds[i] == folds[i + 1] for i in range(0, 20, 2))
+    assert sorted(np.bincount(folds).tolist()) == [4] * 5
+    assert np.array_equal(folds, scene_folds(scenes, 5, 0)) and not np.array_equal(folds, scene_folds(scenes, 5, 1))
+    with pytest.raises(ValueError, match="3 scene"):
+        scene_folds(["a", "b", "c"], 5, 0)
+
+
+def test_the_objective_mixes_f1_and_the_pickable_rate_over_the_training_frames() -> None:
+    c = candidates(*bricks_table(6), NO_FILTER, AREA)
+    train = np.array([True, True, True, False, False, False])
+    chosen = best_rows(c, BASE)[:3]  # border weight 10: the part in frame 0, the brick in frames 1 and 2
+    assert c.metrics["iou"][chosen].tolist() == [0.3, 0.95, 0.95]
+    f1 = c.metrics["f1"][chosen].mean()
+    pickable = np.mean(c.metrics["iou"][chosen] >= 0.8)
+    assert tuning_objective(c, BASE, train, 0.5) == pytest.approx(0.5 * f1 + 0.5 * pickable)
+    assert tuning_objective(c, BASE, train, 0.0) == pytest.approx(f1)
+    assert np.isnan(tuning_objective(c, BASE, np.zeros(6, dtype=bool), 0.5))
+    unknown = [dict(f, instances_visibility_unknown=1) for f in bricks_table(6)[1]]
+    c_unknown = candidates(bricks_table(6)[0], unknown, NO_FILTER, AREA)
+    assert tuning_objective(c_unknown, BASE, train, 0.5) == pytest.approx(f1)  # no frame defines pickability
+
+
+def test_tuning_finds_weights_that_beat_the_base_and_reports_every_trial() -> None:
+    c = candidates(*bricks_table(12), NO_FILTER, AREA)
+    every = np.ones(12, dtype=bool)
+    without_border = weights_with(BASE, {"weights.border": 0.0})
+    every_brick = tuning_objective(c, weights_with(BASE, {"weights.border": 30.0}), every, 0.5)
+    assert tuning_objective(c, without_border, every, 0.5) < every_brick
+    tuning = tune_weights(c, without_border, every, tune_config(trials_per_fold=30, max_weight={"border": 30.0}))
+    assert tuning.objective == every_brick == tuning_objective(c, tuning.weights, every, 0.5)
+    assert len(tuning.trial_objectives) == 30 and max(tuning.trial_objectives) == tuning.objective
+    assert np.array_equal(np.delete(tuning.weights, WEIGHT_NAMES.index("border")),
+                          np.delete(without_border, WEIGHT_NAMES.index("border")))
+    with pytest.raises(ValueError, match="no evaluated frame"):
+        tune_weights(c, BASE, np.zeros(12, dtype=bool), tune_config(trials_per_fold=2))
+
+
+def test_each_frame_is_chosen_with_the_weights_of_its_fold() -> None:
+    c = candidates(*bricks_table(6), NO_FILTER, AREA)
+    folds = np.array([0, 0, 1, 1, 0, 1])
+    fold_weights = np.array([weights_with(BASE, {"weights.border": 0.0}), BASE])
+    rows = cross_validated_rows(c, folds, fold_weights)
+    for i in range(6):
+        assert rows[i] == best_rows(c, fold_weights[folds[i]])[i]
+    table = cross_validated_per_frame(c, folds, fold_weights)
+    for i in range(6):
+        expected = per_frame_table(c, fold_weights[folds[i]]).iloc[i]
+        assert table.iloc[i].drop("fold").equals(expected) and table["fold"].iloc[i] == folds[i]
+    tunings = cross_validate(c, BASE, folds, tune_config(folds=2, trials_per_fold=3))
+    assert len(tunings) == 2
+
+
+def test_the_tune_config_is_checked_and_mirrors_the_sweeper_params() -> None:
+    with pytest.raises(ConfigValueError, match="tune.max_weight"):
+        tune_config(max_weight={"colour": 1.0})
+    with pytest.raises(ConfigValueError, match="tune.fold"):
+        tune_config(fold=5)
+    with pytest.raises(ConfigValueError, match="tune.base"):
+        composed("tune.base=tuned")
+    with initialize_config_dir(str(PROJECT / "conf"), version_base=None):
+        cfg = compose(config_name="tune", return_hydra_config=True)
+    params = OmegaConf.to_container(cfg.hydra.sweeper.params, resolve=True)
+    tune = composed().tune
+    assert params == {f"weights.{k}": f"interval(0.0, {v})" for k, v in tune.max_weight.items()}
+    assert all(isinstance(v, float) for v in tune.max_weight.values())  # an int bound would be an integer search
+    assert cfg.hydra.sweeper.n_trials == tune.trials_per_fold and cfg.hydra.sweeper.sampler.seed == tune.seed
+
+
+def test_the_stage_search_is_the_hydra_optuna_sweep_trial_by_trial(tmp_path: Path) -> None:
+    """`stages/tune.py -m` (Hydra's Optuna sweeper, one job per trial) proposes the same weights
+    in the same order and finds the same best as the stage's in-process search."""
+    config = composed()
+    table, frames = bricks_table(10)
+    metadata = {"frames": frames, "proposer_hash": config_hash(proposer_identity(config.proposals))}
+    path = tmp_path / features_path(config.dataset.name, config.proposals.backend)
+    path.parent.mkdir(parents=True)
+    write_features(path, table, metadata)
+    trials, sweep = 12, tmp_path / "sweep"
+    result = run([sys.executable, str(PROJECT / "stages" / "tune.py"), "-m", f"hydra.sweeper.n_trials={trials}",
+                  f"hydra.sweep.dir={sweep}", "tune.fold=1"], tmp_path)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    c = candidates(table, frames, config.filter, config.area)
+    folds = scene_folds([f["scene"] for f in frames], config.tune.folds, config.tune.seed)
+    in_process = tune_weights(c, BASE, folds != 1, dataclasses.replace(config.tune, trials_per_fold=trials))
+    swept = [dict(o.split("=") for o in yaml.safe_load((sweep / str(j) / ".hydra" / "overrides.yaml").read_text())
+                  if o.startswith("weights.")) for j in range(trials)]
+    objectives = [tuning_objective(c, weights_with(BASE, {k: float(v) for k, v in s.items()}), folds != 1, 0.5)
+                  for s in swept]
+    assert objectives == in_process.trial_objectives
+    best = yaml.safe_load((sweep / "optimization_results.yaml").read_text())
+    assert weights_with(BASE, best["best_params"]).tolist() == in_process.weights.tolist()
+    assert best["best_value"] == in_process.objective
