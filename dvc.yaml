@@ -159,13 +159,12 @@ stages:
       - proposals
       - filter
       - area
-      - tune.base
       - tune.folds
       - tune.trials_per_fold
       - tune.seed
       - tune.pickable_share
+      - tune.fixed_weight
       - tune.max_weight
-      - configurations.${tune.base}
     outs:
       - results/${dataset.name}/${proposals.backend}/tuned/weights.yaml
       - results/${dataset.name}/${proposals.backend}/tuned/folds.json
@@ -310,7 +309,7 @@ stages:
       - configurations
       - without_prefilter
       - episodes
-      - tune.base
+      - tune.baseline
     outs:
       - reports/${dataset.name}/table11.md
       - reports/${dataset.name}/table11.tex

@@ -161,11 +161,13 @@ episodes:
   scenes: 5
   attempts_per_object: 2.0
 tune:
-  base: final
+  baseline: final
   folds: 5
   trials_per_fold: 200
   seed: 0
   pickable_share: 0.5
+  fixed_weight:
+    depth: 30.0
   max_weight:
     var: 10.0
     area: 20.0

@@ -1,6 +1,6 @@
-# Primary config of a tuning by hand (stages/tune.py -m): the pipeline's config, the weights
-# tuned from (`weights`: tune.base's, `final`) and Hydra's Optuna sweeper (TPE) over the
-# weights of tune.max_weight. Each trial returns the objective on the training frames
+# Primary config of a tuning by hand (stages/tune.py -m): the pipeline's config and Hydra's
+# Optuna sweeper (TPE) over the weights of tune.max_weight (`weights` holds each trial's;
+# the others are tune.fixed_weight's). Each trial returns the objective on the training frames
 # (binpick/scoring/tuning.py); the best weights land in the sweep folder's
 # optimization_results.yaml. The tune stage of `dvc repro` runs the same search in-process,
 # once per fold (stages/tune.py says why).
@@ -9,7 +9,7 @@
 #   python stages/tune.py -m hydra.sweeper.n_trials=50 dataset=sileane dataset.root=/data/sileane/brick
 defaults:
   - config
-  - weights: final  # tune.base
+  - weights: final  # the trials override the weights of tune.max_weight
   - override hydra/sweeper: optuna
   - override hydra/job_logging: stdout
   - _self_

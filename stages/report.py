@@ -146,8 +146,8 @@ def draw_figures(config: Config, dataset: SileaneDataset | CaptureDataset, figur
         tuned = present[TUNED].per_frame
         misses = tuned.loc[tuned["best_pickable"] == 0, "frame_id"].tolist()
         panels = overlay_panels(dataset, tuned, misses[:TUNED_MISSES_SHOWN], cache_dir, proposer_hash, None)
-        save_figure(overlay_montage(panels, f"not pickable: cross-validated best mask ({TUNED}) vs topmost mask, "
-                                            f"{min(len(misses), TUNED_MISSES_SHOWN)} of {len(misses)} frames"),
+        save_figure(overlay_montage(panels, f"{TUNED} (cross-validated): its {len(misses)} not pickable\n"
+                                            f"choice(s), {len(panels)} shown, vs the topmost mask"),
                     figures / "tuned_not_pickable.png", dpi=90)
     ranked_path = results_dir(dataset_cfg.name, backend, ranked_name) / "ranked_candidates.csv"
     if ranked_path.is_file() and ranked_name in present:
@@ -176,12 +176,12 @@ def main(config: Config) -> None:
                         read_trials(trial_paths(dataset_cfg.name, backend, None)[0]))
     project_tables = {1: proposal_tables(config, out, frame_ids),
                       **choice_tables(config, out, results, unfiltered, picks, frame_ids)}
-    tuning = tuning_table(results, config.tune.base, report.bootstrap_resamples, report.seed)
+    tuning = tuning_table(results, config.tune.baseline, report.bootstrap_resamples, report.seed)
     write_both(tuning, display_table(tuning, "configuration", (*(m for m in TUNING_METRICS),
                                                                *(f"{m}_diff" for m in TUNING_METRICS)),
                                      ["frames_evaluated"]),
                out / "tuning", f"Best mask per configuration and the cross-validated tuned weights; difference to "
-                               f"{config.tune.base} with paired {percent_text(CONFIDENCE)} bootstrap intervals")
+                               f"{config.tune.baseline} with paired {percent_text(CONFIDENCE)} bootstrap intervals")
     clearing = bin_clearing_table({name: read_json(episode_paths(backend, name)[2])
                                    for name in config.episodes.configurations})
     write_both(clearing, clearing.round(3), out / "bin_clearing",
@@ -201,7 +201,7 @@ def main(config: Config) -> None:
                                prefilter_label(config.filter), config.proposals, len(frame_ids))
     folds = read_json(tune_paths(dataset_cfg.name, backend)["folds"])
     if folds is not None:
-        sections += tuning_section(out, config.tune.base, folds)
+        sections += tuning_section(out, config.tune.baseline, folds)
     page = report_page(dataset_cfg.name, backend, out, missing, border, report.overlay_configuration,
                        report.ranked_configuration, sections, config.episodes)
     (out / "README.md").write_text(page)

@@ -31,34 +31,28 @@ from omegaconf import DictConfig
 from binpick.core.compose import configure_logging, stage_config, to_config
 from binpick.core.config import Config
 from binpick.core.paths import tune_paths
-from binpick.scoring.features import read_proposer_features
-from binpick.scoring.scorer import WEIGHT_NAMES, Candidates, candidates, choices_summary, weight_vector
+from binpick.scoring.scorer import WEIGHT_NAMES, Candidates, choices_summary
 from binpick.scoring.tuning import (
     cross_validate,
     cross_validated_per_frame,
     cross_validated_rows,
     scene_folds,
+    trial_weights,
     tune_weights,
+    tuning_candidates,
     tuning_objective,
 )
 
 logger = logging.getLogger(__name__)
 
 
-def read_candidates(config: Config) -> tuple[Candidates, list[str]]:
-    """The candidates of `config`'s features table and each frame's scene."""
-    table, metadata = read_proposer_features(config)
-    return candidates(table, metadata["frames"], config.filter, config.area), [f["scene"] for f in metadata["frames"]]
-
-
 def main(config: Config) -> None:
     tune, start = config.tune, time.perf_counter()
-    c, scenes = read_candidates(config)
+    c, scenes = tuning_candidates(config)
     folds = scene_folds(scenes, tune.folds, tune.seed)
-    base = weight_vector(config.configurations[tune.base])
-    tunings = cross_validate(c, base, folds, tune)
+    tunings = cross_validate(c, folds, tune)
     fold_weights = np.array([t.weights for t in tunings])
-    everything = tune_weights(c, base, np.ones(len(c.frame_ids), dtype=bool), tune)
+    everything = tune_weights(c, np.ones(len(c.frame_ids), dtype=bool), tune)
     seconds = time.perf_counter() - start
     paths = tune_paths(config.dataset.name, config.proposals.backend)
     paths["weights"].parent.mkdir(parents=True, exist_ok=True)
@@ -70,8 +64,7 @@ def main(config: Config) -> None:
     paths["metrics"].write_text(json.dumps(summary, indent=1) + "\n")
     folds_record = [{"fold": k, "scenes": sorted(set(np.array(scenes)[folds == k].tolist())),
                      "weights": dict(zip(WEIGHT_NAMES, t.weights.tolist())), "training_objective": t.objective,
-                     "held_out_objective": tuning_objective(c, t.weights, folds == k, tune.pickable_share),
-                     "base_held_out_objective": tuning_objective(c, base, folds == k, tune.pickable_share)}
+                     "held_out_objective": tuning_objective(c, t.weights, folds == k, tune.pickable_share)}
                     for k, t in enumerate(tunings)]
     paths["folds"].write_text(json.dumps({"tune": asdict(tune), "folds": folds_record}, indent=1) + "\n")
     logger.info("tuned %d folds x %d trials and every frame in %.1f s: cross-validated best %s -> %s",
@@ -89,11 +82,12 @@ def hydra_app() -> None:
         config = to_config(cfg)
         key = repr((config.dataset, config.proposals, config.filter, config.area))
         if key not in loaded:
-            loaded[key] = read_candidates(config)
+            loaded[key] = tuning_candidates(config)
         c, scenes = loaded[key]
         frames = np.ones(len(c.frame_ids), dtype=bool) if config.tune.fold is None else \
             scene_folds(scenes, config.tune.folds, config.tune.seed) != config.tune.fold
-        return tuning_objective(c, weight_vector(config.weights), frames, config.tune.pickable_share)
+        searched = {f"weights.{name}": getattr(config.weights, name) for name in config.tune.max_weight}
+        return tuning_objective(c, trial_weights(config.tune, searched), frames, config.tune.pickable_share)
 
     trial()
 

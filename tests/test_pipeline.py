@@ -149,7 +149,7 @@ ALL_PICKS = {score.replace("score@", "pick@") for score in ALL_SCORES}
 ALL_TRIALS = {score.replace("score@", "trial@") for score in ALL_SCORES} | {"trial_oracle"}
 EPISODE_CONFIGURATIONS = ("final", "depth_only")  # `episodes.configurations` of conf/episodes/default.yaml
 ALL_EPISODES = {f"episodes@{c}" for c in EPISODE_CONFIGURATIONS}
-TUNE = {"tune"}  # reads the features, the candidates' settings and its base configuration (`tune.base`: final)
+TUNE = {"tune"}  # reads the features and the candidates' settings, not the weight configurations
 FRAME_READERS = ({"preview", "masks", "proposal_quality", "features", "report"} | ALL_SCORES | UNFILTERED_SCORES
                  | ALL_PICKS | ALL_TRIALS | TUNE)
 CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the changed value)
@@ -184,7 +184,7 @@ CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the
     "conf/executor/ray.yaml": ("max_retries: 3", "max_retries: 1", set()),
     **{f"conf/weights/{c}.yaml": ("depth: 30", "depth: 31",
                                   {f"score@{c}", "report"} | ({f"score_without_prefilter@{c}"} & UNFILTERED_SCORES)
-                                  | ({f"episodes@{c}"} & ALL_EPISODES) | (TUNE if c == "final" else set()))
+                                  | ({f"episodes@{c}"} & ALL_EPISODES))
        for c in CONFIGURATIONS},
 }
 
@@ -261,8 +261,7 @@ def test_a_sweep_runs_as_dvc_experiments_shown_with_their_metrics(pipeline_copy:
         assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
         ran = ran_stages(result.stdout)  # pick and trial rerun when the border weight changed the chosen masks
         assert ran - {"pick@final", "trial@final"} == {"score@final", "score_without_prefilter@final", "episodes@final",
-                                                    "tune", "report"}  # the episodes pick with the weights, tune
-                                                                       # starts from them
+                                                    "report"}  # the episodes pick with the weights
     shown = dvc("exp", "show", "--json", cwd=pipeline_copy)
     assert shown.returncode == 0, shown.stderr
     experiments = {e["name"]: e for row in json.loads(shown.stdout) for e in row.get("experiments") or []}

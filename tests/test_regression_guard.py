@@ -50,7 +50,7 @@ def test_a_planted_regression_fails_naming_the_metric(pipeline_copy: Path) -> No
         assert repro.returncode == 0, repro.stderr[-3000:]
         # area 0 changes the chosen masks of final: its pick stage reruns, its trial when the poses change
         assert ran_stages(repro.stdout) - {"trial@final"} == {"config", "score@final", "score_without_prefilter@final",
-                                                              "pick@final", "episodes@final", "tune", "report"}
+                                                              "pick@final", "episodes@final", "report"}
         result = check(pipeline_copy)
         assert result.returncode == 1
         assert "final/best.f1:" in result.stderr and "worse than the baseline" in result.stderr

@@ -26,13 +26,17 @@ from binpick.scoring.tuning import (
     scene_folds,
     tune_weights,
     tuning_objective,
-    weights_with,
+    trial_weights,
 )
 from tests.conftest import PROJECT, composed, run
 from tests.test_scoring import NO_FILTER, frame, row
 
 AREA = composed().area
 BASE = np.array([30, 0, 5, 1.5, 10, 0.5, 0.5, 0, 0], dtype=np.float64)  # final
+
+
+def with_border(weights: np.ndarray, border: float) -> np.ndarray:
+    return np.where(np.array(WEIGHT_NAMES) == "border", border, weights)
 
 
 def bricks_table(n_frames: int) -> tuple[pd.DataFrame, list[dict]]:
@@ -78,22 +82,22 @@ def test_the_objective_mixes_f1_and_the_pickable_rate_over_the_training_frames()
 def test_tuning_finds_weights_that_beat_the_base_and_reports_every_trial() -> None:
     c = candidates(*bricks_table(12), NO_FILTER, AREA)
     every = np.ones(12, dtype=bool)
-    without_border = weights_with(BASE, {"weights.border": 0.0})
-    every_brick = tuning_objective(c, weights_with(BASE, {"weights.border": 30.0}), every, 0.5)
-    assert tuning_objective(c, without_border, every, 0.5) < every_brick
-    tuning = tune_weights(c, without_border, every, tune_config(trials_per_fold=30, max_weight={"border": 30.0}))
+    every_brick = tuning_objective(c, with_border(BASE, 30.0), every, 0.5)
+    assert tuning_objective(c, with_border(BASE, 0.0), every, 0.5) < every_brick
+    fixed = {n: w for n, w in zip(WEIGHT_NAMES, BASE) if n != "border"}
+    tuning = tune_weights(c, every, tune_config(trials_per_fold=30, fixed_weight=fixed, max_weight={"border": 30.0}))
     assert tuning.objective == every_brick == tuning_objective(c, tuning.weights, every, 0.5)
     assert len(tuning.trial_objectives) == 30 and max(tuning.trial_objectives) == tuning.objective
-    assert np.array_equal(np.delete(tuning.weights, WEIGHT_NAMES.index("border")),
-                          np.delete(without_border, WEIGHT_NAMES.index("border")))
+    border = WEIGHT_NAMES.index("border")
+    assert np.array_equal(np.delete(tuning.weights, border), np.delete(BASE, border)) and tuning.weights[border] > 15
     with pytest.raises(ValueError, match="no evaluated frame"):
-        tune_weights(c, BASE, np.zeros(12, dtype=bool), tune_config(trials_per_fold=2))
+        tune_weights(c, np.zeros(12, dtype=bool), tune_config(trials_per_fold=2))
 
 
 def test_each_frame_is_chosen_with_the_weights_of_its_fold() -> None:
     c = candidates(*bricks_table(6), NO_FILTER, AREA)
     folds = np.array([0, 0, 1, 1, 0, 1])
-    fold_weights = np.array([weights_with(BASE, {"weights.border": 0.0}), BASE])
+    fold_weights = np.array([with_border(BASE, 0.0), BASE])
     rows = cross_validated_rows(c, folds, fold_weights)
     for i in range(6):
         assert rows[i] == best_rows(c, fold_weights[folds[i]])[i]
@@ -101,17 +105,19 @@ def test_each_frame_is_chosen_with_the_weights_of_its_fold() -> None:
     for i in range(6):
         expected = per_frame_table(c, fold_weights[folds[i]]).iloc[i]
         assert table.iloc[i].drop("fold").equals(expected) and table["fold"].iloc[i] == folds[i]
-    tunings = cross_validate(c, BASE, folds, tune_config(folds=2, trials_per_fold=3))
-    assert len(tunings) == 2
+    tunings = cross_validate(c, folds, tune_config(folds=2, trials_per_fold=3))
+    assert len(tunings) == 2 and all(t.weights[WEIGHT_NAMES.index("depth")] == 30 for t in tunings)
 
 
 def test_the_tune_config_is_checked_and_mirrors_the_sweeper_params() -> None:
     with pytest.raises(ConfigValueError, match="tune.max_weight"):
         tune_config(max_weight={"colour": 1.0})
+    with pytest.raises(ConfigValueError, match="every weight"):
+        tune_config(fixed_weight={"depth": 30.0, "border": 10.0})  # border both fixed and tuned
     with pytest.raises(ConfigValueError, match="tune.fold"):
         tune_config(fold=5)
-    with pytest.raises(ConfigValueError, match="tune.base"):
-        composed("tune.base=tuned")
+    with pytest.raises(ConfigValueError, match="tune.baseline"):
+        composed("tune.baseline=tuned")
     with initialize_config_dir(str(PROJECT / "conf"), version_base=None):
         cfg = compose(config_name="tune", return_hydra_config=True)
     params = OmegaConf.to_container(cfg.hydra.sweeper.params, resolve=True)
@@ -136,12 +142,12 @@ def test_the_stage_search_is_the_hydra_optuna_sweep_trial_by_trial(tmp_path: Pat
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     c = candidates(table, frames, config.filter, config.area)
     folds = scene_folds([f["scene"] for f in frames], config.tune.folds, config.tune.seed)
-    in_process = tune_weights(c, BASE, folds != 1, dataclasses.replace(config.tune, trials_per_fold=trials))
+    in_process = tune_weights(c, folds != 1, dataclasses.replace(config.tune, trials_per_fold=trials))
     swept = [dict(o.split("=") for o in yaml.safe_load((sweep / str(j) / ".hydra" / "overrides.yaml").read_text())
                   if o.startswith("weights.")) for j in range(trials)]
-    objectives = [tuning_objective(c, weights_with(BASE, {k: float(v) for k, v in s.items()}), folds != 1, 0.5)
+    objectives = [tuning_objective(c, trial_weights(config.tune, {k: float(v) for k, v in s.items()}), folds != 1, 0.5)
                   for s in swept]
     assert objectives == in_process.trial_objectives
     best = yaml.safe_load((sweep / "optimization_results.yaml").read_text())
-    assert weights_with(BASE, best["best_params"]).tolist() == in_process.weights.tolist()
+    assert trial_weights(config.tune, best["best_params"]).tolist() == in_process.weights.tolist()
     assert best["best_value"] == in_process.objective

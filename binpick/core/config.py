@@ -389,12 +389,13 @@ class EpisodesConfig:
 class TuneConfig:
     """Weights tuned on folds of scenes (binpick/scoring/tuning.py, conf/tune/default.yaml, conf/tune.yaml)."""
 
-    base: str = MISSING  # the configuration tuned from (weights outside max_weight keep its values) and compared with
+    baseline: str = MISSING  # the configuration the report compares `tuned` with (a key of configurations)
     folds: int = MISSING  # k: scenes are dealt into k folds, each evaluated with weights tuned on the others, >= 2
     trials_per_fold: int = MISSING  # TPE trials of each tuning, >= 1
     seed: int = MISSING  # of the fold split and of the TPE sampler
     pickable_share: float = MISSING  # objective = (1 - share) * mean F1 + share * pickable rate, in [0, 1]
-    max_weight: dict[str, float] = MISSING  # the weights tuned, each in [0, max]: keys of WeightsConfig
+    fixed_weight: dict[str, float] = MISSING  # the weights not tuned, at these values
+    max_weight: dict[str, float] = MISSING  # the weights tuned, each in [0, max]; with fixed_weight, every weight once
     fold: Optional[int] = MISSING  # a run by hand: tune on every fold but this one; null = on every frame
 
     def __post_init__(self) -> None:
@@ -402,9 +403,12 @@ class TuneConfig:
         require(self.trials_per_fold >= 1, "tune.trials_per_fold", f"must be >= 1, got {self.trials_per_fold}")
         require_fraction(self.pickable_share, "tune.pickable_share")
         names = [f.name for f in fields(WeightsConfig)]
-        require(len(self.max_weight) > 0 and set(self.max_weight) <= set(names), "tune.max_weight",
-                f"needs at least one weight, each one of {names}, got {list(self.max_weight)}")
+        require(len(self.max_weight) > 0 and sorted([*self.fixed_weight, *self.max_weight]) == sorted(names),
+                "tune.max_weight", f"with tune.fixed_weight, needs every weight of {names} once and at least one "
+                                   f"tuned, got {list(self.fixed_weight)} fixed and {list(self.max_weight)} tuned")
         require_positive(dict(self.max_weight), "tune.max_weight")
+        require(all(math.isfinite(v) and v >= 0 for v in self.fixed_weight.values()), "tune.fixed_weight",
+                f"must be finite and >= 0, got {dict(self.fixed_weight)}")
         require(self.fold is None or 0 <= self.fold < self.folds, "tune.fold",
                 f"must be null or in [0, {self.folds}), got {self.fold}")
 
@@ -475,8 +479,8 @@ class Config:
         for name in self.episodes.configurations:
             require(name in self.configurations, "episodes.configurations",
                     f"{name!r} is not a key of configurations {list(self.configurations)}")
-        require(self.tune.base in self.configurations, "tune.base",
-                f"{self.tune.base!r} is not one of the configurations {list(self.configurations)}")
+        require(self.tune.baseline in self.configurations, "tune.baseline",
+                f"{self.tune.baseline!r} is not one of the configurations {list(self.configurations)}")
         require(TUNED not in self.configurations, f"configurations.{TUNED}",
                 "the name is taken: the tune stage writes results/<dataset>/<backend>/tuned/")
         for name in self.without_prefilter:

@@ -386,13 +386,13 @@ FIGURES = (
 TUNING_METRICS = {"f1": "best_f1", "pickable_rate": "best_pickable"}  # tuning_table's metrics: per_frame.csv column
 
 
-def tuning_table(results: dict[str, ConfigurationResult], base: str, n_resamples: int, seed: int) -> pd.DataFrame:
+def tuning_table(results: dict[str, ConfigurationResult], baseline: str, n_resamples: int, seed: int) -> pd.DataFrame:
     """Each configuration's best-mask F1 and pickable rate (`TUNING_METRICS`) with intervals, and
-    the difference to configuration `base` on the same frames (`<metric>_diff`), with a paired
+    the difference to configuration `baseline` on the same frames (`<metric>_diff`), with a paired
     bootstrap interval: the frames are resampled together, so the interval is that of the
     mean per-frame difference. A configuration without results is a row marked `missing`."""
     rows = []
-    reference = results[base].per_frame
+    reference = results[baseline].per_frame
     for name, result in results.items():
         if result.per_frame is None or reference is None:
             rows.append({"configuration": name, "missing": True})
@@ -492,13 +492,13 @@ def bin_clearing_section(out: Path, overlay: str, episodes: EpisodesConfig) -> l
         f"{episodes.scenes} scenes, no intervals.", "", (out / "bin_clearing.md").read_text(), ""]
 
 
-def tuning_section(out: Path, base: str, tune: dict) -> list[str]:
+def tuning_section(out: Path, baseline: str, tune: dict) -> list[str]:
     """The page's section on the terms beyond the thesis and the tuned weights (`tune`: folds.json)."""
     settings = tune["tune"]
     return [
         "## Beyond the thesis: occlusion and separation terms, tuned weights", "",
         "Each configuration's best mask beside the tune stage's `tuned` weights, and the difference to "
-        f"`{base}` on the same frames with a paired bootstrap interval (frames resampled together). `tuned` is "
+        f"`{baseline}` on the same frames with a paired bootstrap interval (frames resampled together). `tuned` is "
         f"never in-sample: the scenes are dealt into {settings['folds']} folds and each fold's masks are chosen "
         f"with weights tuned on the other folds ({settings['trials_per_fold']} TPE trials, objective "
         f"{1 - settings['pickable_share']:g} x F1 + {settings['pickable_share']:g} x pickable rate on the training "

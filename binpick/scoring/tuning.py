@@ -10,9 +10,8 @@ ever reported on frames it was not tuned on:
   + s * pickable rate` of the best mask (s = `tune.pickable_share`; the pickable rate over
   the frames that define it, as the scorer's; with none, the objective is the mean F1).
 - *Search* (`tune_weights`): Optuna's TPE sampler (seeded), `tune.trials_per_fold` trials;
-  each trial draws the weights of `tune.max_weight` uniformly in [0, max] and keeps the
-  others at the base configuration's values; the best trial's weights win (the first on
-  ties). This is the computation Hydra's Optuna sweeper runs over conf/tune.yaml (same
+  each trial draws the weights of `tune.max_weight` uniformly in [0, max], the others are
+  `tune.fixed_weight`'s; the best trial's weights win (the first on ties). This is the computation Hydra's Optuna sweeper runs over conf/tune.yaml (same
   sampler, distributions and order; a test compares them trial by trial), without its
   per-trial composition of the whole configuration, which costs 80-150 ms a trial here.
 - *Cross-validation* (`cross_validate`): for each fold, weights tuned on the other folds;
@@ -25,8 +24,15 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from binpick.core.config import TuneConfig
-from binpick.scoring.scorer import WEIGHT_NAMES, Candidates, best_rows, per_frame_table, pickable
+from binpick.core.config import Config, TuneConfig
+from binpick.scoring.features import read_proposer_features
+from binpick.scoring.scorer import WEIGHT_NAMES, Candidates, best_rows, candidates, per_frame_table, pickable
+
+
+def tuning_candidates(config: Config) -> tuple[Candidates, list[str]]:
+    """The candidates of `config`'s features table (`read_proposer_features`) and each frame's scene."""
+    table, metadata = read_proposer_features(config)
+    return candidates(table, metadata["frames"], config.filter, config.area), [f["scene"] for f in metadata["frames"]]
 
 
 def scene_folds(scenes: list[str], k: int, seed: int) -> np.ndarray:
@@ -61,12 +67,11 @@ def search_space(max_weight: dict[str, float]) -> dict:
     return {f"weights.{name}": UniformDistribution(0.0, float(high)) for name, high in max_weight.items()}
 
 
-def weights_with(base: np.ndarray, params: dict[str, float]) -> np.ndarray:
-    """(9,) the base weights with the trial's `params` ({"weights.<name>": value}) put in."""
-    weights = np.array(base, dtype=np.float64)
-    for key, value in params.items():
-        weights[WEIGHT_NAMES.index(key.removeprefix("weights."))] = value
-    return weights
+def trial_weights(tune: TuneConfig, params: dict[str, float]) -> np.ndarray:
+    """(9,) in WEIGHT_NAMES order: `tune.fixed_weight`'s weights and a trial's `params`
+    ({"weights.<name>": value}, one per key of `tune.max_weight`)."""
+    values = dict(tune.fixed_weight) | {key.removeprefix("weights."): value for key, value in params.items()}
+    return np.array([float(values[name]) for name in WEIGHT_NAMES])
 
 
 @dataclass(frozen=True)
@@ -79,28 +84,28 @@ class Tuning:
     trial_objectives: list[float]
 
 
-def tune_weights(c: Candidates, base: np.ndarray, frames: np.ndarray, tune: TuneConfig) -> Tuning:
-    """TPE over `tune.max_weight` maximising `tuning_objective` on `frames` ((F,) bool), from `base` (9,).
+def tune_weights(c: Candidates, frames: np.ndarray, tune: TuneConfig) -> Tuning:
+    """TPE over `tune.max_weight` maximising `tuning_objective` on `frames` ((F,) bool).
 
     Raises ValueError when no training frame is evaluated (the objective is undefined)."""
     logging.getLogger("alembic").setLevel(logging.WARNING)  # optuna's storage backend logs its set-up at import
     import optuna
 
-    if np.isnan(tuning_objective(c, base, frames, tune.pickable_share)):
+    if not (c.evaluated & frames[c.candidate_frames]).any():
         raise ValueError("no evaluated frame to tune on (frames with ground truth and a candidate)")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=tune.seed), direction="maximize")
     space = search_space(tune.max_weight)
     for _ in range(tune.trials_per_fold):
         trial = study.ask(space)
-        study.tell(trial, tuning_objective(c, weights_with(base, trial.params), frames, tune.pickable_share))
+        study.tell(trial, tuning_objective(c, trial_weights(tune, trial.params), frames, tune.pickable_share))
     best = study.best_trial
-    return Tuning(weights_with(base, best.params), float(best.value), [float(t.value) for t in study.trials])
+    return Tuning(trial_weights(tune, best.params), float(best.value), [float(t.value) for t in study.trials])
 
 
-def cross_validate(c: Candidates, base: np.ndarray, folds: np.ndarray, tune: TuneConfig) -> list[Tuning]:
+def cross_validate(c: Candidates, folds: np.ndarray, tune: TuneConfig) -> list[Tuning]:
     """One tuning per fold k of `folds` ((F,) fold per frame): on every frame outside fold k."""
-    return [tune_weights(c, base, folds != k, tune) for k in range(tune.folds)]
+    return [tune_weights(c, folds != k, tune) for k in range(tune.folds)]
 
 
 def cross_validated_rows(c: Candidates, folds: np.ndarray, fold_weights: np.ndarray) -> np.ndarray:
