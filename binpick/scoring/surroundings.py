@@ -66,9 +66,9 @@ def outline_depth_steps(mask_u8: np.ndarray, depth_or_zero_m: np.ndarray) -> tup
     band_depth = band * depth_or_zero_m
     size = (2 * REFERENCE_HALF_WIDTH_PX + 1,) * 2
     depth_sum = cv2.boxFilter(band_depth, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
-    count = cv2.boxFilter((band_depth > 0).astype(np.float32), -1, size, normalize=False,
+    count = cv2.boxFilter((band_depth > 0).view(np.uint8), cv2.CV_16U, size, normalize=False,  # <= 625: no overflow
                           borderType=cv2.BORDER_CONSTANT)
-    ring &= count > 0.5
+    ring &= count > 0
     references = depth_sum[ring] / count[ring]
     return (depth_or_zero_m[ring] - references).astype(np.float64), references.astype(np.float64)
 
