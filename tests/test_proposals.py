@@ -14,7 +14,7 @@ from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame, Instance, Intrinsics
 from binpick.proposals.quality import best_proposal_per_instance, proposal_quality_tables, summarize
 from binpick.proposals.runner import build_proposer, propose_dataset, proposer_identity
-from binpick.proposals.records import validate_record
+from binpick.proposals.records import make_boxed_record, make_record, validate_record
 
 from tests.conftest import PROJECT, composed
 
@@ -43,6 +43,20 @@ def bricks_frame(rgb_value: int | None = 120, depth: bool = True) -> Frame:
 def geometric():
     config = composed("proposals=geometric").proposals
     return build_proposer(config), config
+
+
+@pytest.mark.parametrize("box", [(0, 5, 0, 4), (3, 7, 2, 6), (0, 7, 1, 3), (2, 7, 5, 6), (0, 7, 0, 6)])
+def test_a_record_made_in_its_box_is_the_record_of_the_whole_mask(box: tuple[int, int, int, int]) -> None:
+    top, bottom, left, right = box  # at the first pixel, inside, whole columns, at the last pixel, the image
+    rng = np.random.default_rng(right)
+    for fraction in (0.3, 0.7, 1.0):
+        mask = np.zeros((7, 6), bool)
+        mask[top:bottom, left:right] = rng.random((bottom - top, right - left)) < fraction
+        mask[top, left] = mask[bottom - 1, right - 1] = True
+        whole = make_record(mask, 0.5, 0.25, [[1, 2]], [0, 0, 6, 7], "geometric")
+        boxed = make_boxed_record(mask[top:bottom, left:right], (top, left), (7, 6), 0.5, 0.25, [[1, 2]], [0, 0, 6, 7],
+                                  "geometric")
+        assert boxed == whole and list(boxed) == list(whole)
 
 
 def test_geometric_recovers_isolated_objects_with_valid_records() -> None:

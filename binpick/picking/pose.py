@@ -75,25 +75,34 @@ class NoPose:
     reason: str
 
 
-def contact_pixel(valid: np.ndarray) -> tuple[tuple[int, int], float]:
-    """((u, v), distance in pixels) of the pixel of `valid` (H, W) bool farthest from any
-    invalid pixel or the image edge; `valid` must have a True pixel.
+def mask_window(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """(top, bottom, left, right) pixels, end exclusive, of the box of `mask` (H, W) bool; empty for an empty mask."""
+    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
+    return y, y + h, x, x + w
+
+
+def contact_pixel(valid: np.ndarray, top_left: tuple[int, int]) -> tuple[tuple[int, int], float]:
+    """((u, v), distance in pixels) of the pixel of a mask farthest from any pixel off it or
+    the image edge; the mask is `valid` (h, w) bool from pixel `top_left` (row, column) on
+    (False around it, all its True pixels in it), `valid` must have a True pixel.
 
     An elongated region has a ridge of such pixels (within RIDGE_TIE_PX of the largest
     distance): of those, the one nearest the ridge's centroid, the first in row-major order on ties.
     """
-    padded = np.pad(valid.astype(np.uint8), 1)  # the image edge counts as outline
+    padded = np.pad(valid.astype(np.uint8), 1)  # the pixels around it (or the image edge) count as outline
     distance = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
-    vs, us = np.nonzero(distance >= distance.max() - RIDGE_TIE_PX)
+    rows, columns = np.nonzero(distance >= distance.max() - RIDGE_TIE_PX)
+    vs, us = rows + top_left[0], columns + top_left[1]
     nearest = int(np.argmin((us - us.mean()) ** 2 + (vs - vs.mean()) ** 2))
-    u, v = int(us[nearest]), int(vs[nearest])
-    return (u, v), float(distance[v, u])
+    return (int(us[nearest]), int(vs[nearest])), float(distance[rows[nearest], columns[nearest]])
 
 
-def surface_part(frame: Frame, valid: np.ndarray, tolerance_m: float) -> np.ndarray:
-    """(H, W) bool: the largest part of `valid` (H, W) bool that lies on the dominant plane of
-    its points (module docstring, step 1); empty when no pixel is left."""
-    vs, us = np.nonzero(valid)
+def surface_part(frame: Frame, valid: np.ndarray, top_left: tuple[int, int], tolerance_m: float) -> np.ndarray:
+    """(h, w) bool: the largest part of a mask, `valid` (h, w) bool from pixel `top_left` (row,
+    column) on, that lies on the dominant plane of its points (module docstring, step 1);
+    empty when no pixel is left."""
+    rows, columns = np.nonzero(valid)
+    vs, us = rows + top_left[0], columns + top_left[1]
     margin = MEDIAN_PX // 2
     top, left = max(vs.min() - margin, 0), max(us.min() - margin, 0)
     window = frame.depth_m[top:vs.max() + margin + 1, left:us.max() + margin + 1]
@@ -103,7 +112,7 @@ def surface_part(frame: Frame, valid: np.ndarray, tolerance_m: float) -> np.ndar
     sample = points[rng.choice(len(points), min(len(points), RANSAC_POINTS), replace=False)]
     centroid, normal = fit_plane(sample[dominant_plane_inliers(sample, tolerance_m, rng)])
     on_plane = np.zeros_like(valid)
-    on_plane[vs, us] = np.abs((points - centroid) @ normal) <= tolerance_m
+    on_plane[rows, columns] = np.abs((points - centroid) @ normal) <= tolerance_m
     count, labels, stats, _ = cv2.connectedComponentsWithStats(on_plane.astype(np.uint8), connectivity=4)
     return labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA])) if count > 1 else on_plane
 
@@ -160,20 +169,25 @@ def to_world(camera_to_world: np.ndarray, point_m: np.ndarray, vectors: list[np.
 
 
 def pick_pose(frame: Frame, mask: np.ndarray, cfg: PickConfig) -> PickPose | NoPose:
-    """The suction pick pose of `mask` (H, W) bool on `frame` (module docstring), or why it has none."""
+    """The suction pick pose of `mask` (H, W) bool on `frame` (module docstring), or why it has
+    none; computed in the mask's box."""
+    mask = np.asarray(mask, dtype=bool)
+    top, bottom, left, right = mask_window(mask)
     depth = frame.depth_m
-    valid = np.asarray(mask, dtype=bool) & np.isfinite(depth) & (depth > 0)
+    window = depth[top:bottom, left:right]
+    valid = mask[top:bottom, left:right] & np.isfinite(window) & (window > 0)
     if valid.sum() < cfg.min_plane_points:
         return NoPose(f"too little valid depth: {int(valid.sum())} pixels of {int(np.count_nonzero(mask))} "
                       f"(a plane fit needs {cfg.min_plane_points})")
-    valid = surface_part(frame, valid, cfg.surface_tolerance_mm / 1000.0)
+    valid = surface_part(frame, valid, (top, left), cfg.surface_tolerance_mm / 1000.0)
     if valid.sum() < cfg.min_plane_points:
         return NoPose(f"no planar part of {cfg.min_plane_points} pixels: the largest has {int(valid.sum())} "
                       f"of the mask's {int(np.count_nonzero(mask))}")
-    (u, v), _ = contact_pixel(valid)
+    (u, v), _ = contact_pixel(valid, (top, left))
     k = frame.intrinsics
     radius_px = cfg.disc_radius_mm / 1000.0 * k.fx / float(depth[v, u])
     vs, us = np.nonzero(valid)
+    vs, us = vs + top, us + left
     near = (us - u) ** 2 + (vs - v) ** 2 <= radius_px ** 2
     if near.sum() < cfg.min_plane_points:
         return NoPose(f"too few valid-depth pixels within {cfg.disc_radius_mm:g} mm of the contact point: "

@@ -58,7 +58,7 @@ import numpy as np
 from binpick.core.depth import inpaint_missing_depth
 from binpick.core.config import GeometricConfig
 from binpick.core.frame import Frame, Intrinsics
-from binpick.proposals.records import MaskRecord, make_record
+from binpick.proposals.records import MaskRecord, make_boxed_record
 
 BACKEND = "geometric"
 COLOR_BLUR_PX = 1.5  # Gaussian sigma before colour gradients, pixels
@@ -166,7 +166,7 @@ def join_most_similar_neighbour(markers: np.ndarray, rgb: np.ndarray) -> np.ndar
     """
     h, w = markers.shape
     labels = markers.ravel().copy()
-    colour = rgb.reshape(-1, 3).astype(np.int32)
+    colour = rgb.reshape(-1, 3)
     ys, xs = np.nonzero(markers < 0)
     line = ys * w + xs
     neighbour_y = ys[:, None] + np.array([0, 0, 1, -1])
@@ -174,7 +174,8 @@ def join_most_similar_neighbour(markers: np.ndarray, rgb: np.ndarray) -> np.ndar
     inside = (neighbour_y >= 0) & (neighbour_y < h) & (neighbour_x >= 0) & (neighbour_x < w)
     neighbour = np.where(inside, neighbour_y * w + neighbour_x, line[:, None])  # (n, 4) flat indices
     far = np.iinfo(np.int32).max
-    difference = np.where(inside, np.abs(colour[neighbour] - colour[line][:, None]).sum(axis=2), far)
+    per_channel = colour[neighbour].astype(np.int32) - colour[line][:, None].astype(np.int32)  # (n, 4, 3)
+    difference = np.where(inside, np.abs(per_channel).sum(axis=2), far)
     rows = np.arange(len(line))
     for patient in (True, False):
         neighbour_label = labels[neighbour]
@@ -218,8 +219,14 @@ def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: 
     return markers
 
 
-def boundary_quality(labels: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """Per label (n + 1,) the mean of the 3x3-max edge strength along its outline; 0 with no outline."""
+def outline_strength(edges: np.ndarray) -> np.ndarray:
+    """(H, W): the edge strength `edges` (H, W) float32, each pixel's the maximum over its 3x3 neighbourhood."""
+    return cv2.dilate(edges, np.ones((3, 3), np.uint8))
+
+
+def boundary_quality(labels: np.ndarray, strength: np.ndarray) -> np.ndarray:
+    """Per label (n + 1,) of `labels` (H, W) the mean of `strength` (H, W; `outline_strength`)
+    along its outline; 0 with no outline."""
     n = int(labels.max())
     outline = np.zeros(labels.shape, dtype=bool)
     differs_x = labels[:, 1:] != labels[:, :-1]
@@ -228,7 +235,6 @@ def boundary_quality(labels: np.ndarray, edges: np.ndarray) -> np.ndarray:
     outline[:, :-1] |= differs_x
     outline[1:, :] |= differs_y
     outline[:-1, :] |= differs_y
-    strength = cv2.dilate(edges, np.ones((3, 3), np.uint8))
     total = np.bincount(labels[outline], weights=strength[outline], minlength=n + 1)
     count = np.bincount(labels[outline], minlength=n + 1)
     return np.where(count > 0, total / np.maximum(count, 1), 0.0)
@@ -242,8 +248,9 @@ def overlap_counts(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def outline_distance(labels: np.ndarray) -> np.ndarray:
-    """(H, W) float32 distance in pixels of each pixel to the nearest region outline."""
-    outline = cv2.morphologyEx(labels.astype(np.float32), cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)) > 0
+    """(H, W) float32 distance in pixels of each pixel to the nearest region outline of `labels`
+    (H, W): a label image as float32 (labels below 2**24 are exact), or a mask as uint8 0 and 1."""
+    outline = cv2.morphologyEx(labels, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)) > 0
     return cv2.distanceTransform((~outline).astype(np.uint8), cv2.DIST_L2, 3)
 
 
@@ -262,17 +269,31 @@ class Candidate:
     stability_score: float
 
 
-def stability_level(levels: list[np.ndarray], k: int) -> np.ndarray:
-    """The labels a region of level `k` is compared with for its stability: the next higher
-    threshold's, for the highest the next lower one's (itself when there is one level)."""
-    return levels[k + 1] if k + 1 < len(levels) else levels[k - 1] if k > 0 else levels[k]
+def stability_level(count: int, k: int) -> int:
+    """The level, of `count`, whose labels a region of level `k` is compared with for its stability:
+    the next higher threshold's, for the highest the next lower one's (itself when there is one level)."""
+    return k + 1 if k + 1 < count else k - 1 if k > 0 else k
 
 
-def stability_scores(levels: list[np.ndarray]) -> list[np.ndarray]:
-    """Per level, per label: IoU with the region of the next higher (last level: lower) threshold holding most of it."""
+def level_overlaps(levels: list[np.ndarray]) -> dict[tuple[int, int], np.ndarray]:
+    """`overlap_counts` of the levels (i, j) for every i != j, (j, i) as the transpose of (i, j),
+    and of a single level with itself (its `stability_level`)."""
+    if len(levels) == 1:
+        return {(0, 0): overlap_counts(levels[0], levels[0])}
+    overlaps = {}
+    for i in range(len(levels)):
+        for j in range(i + 1, len(levels)):
+            overlaps[(i, j)] = overlap_counts(levels[i], levels[j])
+            overlaps[(j, i)] = overlaps[(i, j)].T
+    return overlaps
+
+
+def stability_scores(overlaps: dict[tuple[int, int], np.ndarray], count: int) -> list[np.ndarray]:
+    """Per level of `count`, per label: IoU with the region of the next higher (last level: lower)
+    threshold holding most of it; `overlaps` are the levels' `level_overlaps`."""
     scores = []
-    for k, labels in enumerate(levels):
-        counts = overlap_counts(labels, stability_level(levels, k))
+    for k in range(count):
+        counts = overlaps[(k, stability_level(count, k))]
         best = counts.argmax(axis=1)
         intersection = counts[np.arange(len(best)), best]
         union = counts.sum(axis=1) + counts.sum(axis=0)[best] - intersection
@@ -280,10 +301,11 @@ def stability_scores(levels: list[np.ndarray]) -> list[np.ndarray]:
     return scores
 
 
-def non_max_suppression(candidates: list[Candidate], levels: list[np.ndarray], iou_threshold: float) -> list[Candidate]:
-    """Greedy mask-IoU NMS in order of predicted_iou (exact IoU from label co-occurrence)."""
+def non_max_suppression(candidates: list[Candidate], overlaps: dict[tuple[int, int], np.ndarray],
+                        iou_threshold: float) -> list[Candidate]:
+    """Greedy mask-IoU NMS in order of predicted_iou (exact IoU from label co-occurrence, the
+    levels' `level_overlaps`)."""
     order = sorted(candidates, key=lambda c: -c.predicted_iou)
-    overlaps = {(i, j): overlap_counts(levels[i], levels[j]) for i in range(len(levels)) for j in range(len(levels))}
     kept: list[Candidate] = []
     for candidate in order:
         duplicate = False
@@ -307,12 +329,14 @@ def occluded_part_pairs(labels: np.ndarray, depth_m: np.ndarray, depth_jump_m: f
     n = int(labels.max()) + 1
     area = np.bincount(labels.ravel(), minlength=n)
     mean_depth = np.bincount(labels.ravel(), weights=depth_m.ravel(), minlength=n) / np.maximum(area, 1)
-    a = np.concatenate([labels[:, :-1].ravel(), labels[:-1, :].ravel()])
-    b = np.concatenate([labels[:, 1:].ravel(), labels[1:, :].ravel()])
-    touching = a != b
-    pairs = np.unique(np.stack([np.minimum(a, b)[touching], np.maximum(a, b)[touching]], axis=1), axis=0)
+    keys = []  # p * n + q of each pair p < q of 4-neighbouring pixels' labels
+    for a, b in ((labels[:, :-1], labels[:, 1:]), (labels[:-1, :], labels[1:, :])):
+        touching = a != b
+        a, b = a[touching].astype(np.int64), b[touching].astype(np.int64)
+        keys.append(np.minimum(a, b) * n + np.maximum(a, b))
+    pairs = np.unique(np.concatenate(keys))
     neighbours: dict[int, set[int]] = {}
-    for p, q in pairs.tolist():
+    for p, q in zip((pairs // n).tolist(), (pairs % n).tolist()):
         neighbours.setdefault(p, set()).add(q)
         neighbours.setdefault(q, set()).add(p)
     found = set()
@@ -326,26 +350,33 @@ def occluded_part_pairs(labels: np.ndarray, depth_m: np.ndarray, depth_jump_m: f
     return sorted(found)
 
 
-def mask_stability(mask: np.ndarray, other: np.ndarray) -> float:
-    """IoU of `mask` (H, W) bool with the region of the label image `other` holding most of its pixels."""
-    inside = np.bincount(other[mask])
-    best = int(np.argmax(inside))
-    return float(inside[best] / (mask.sum() + (other == best).sum() - inside[best]))
-
-
 BoxedMask = tuple[np.ndarray, tuple[int, int, int, int], int]  # a mask within its box (top, bottom, left, right; end exclusive), its area
+
+
+def mask_stability(boxed: BoxedMask, other: np.ndarray, other_areas: np.ndarray) -> float:
+    """IoU of a boxed mask with the region of the label image `other` (H, W) holding most of its
+    pixels; `other_areas` are the areas of `other`'s labels, pixels."""
+    mask, (top, bottom, left, right), area = boxed
+    inside = np.bincount(other[top:bottom, left:right][mask])
+    best = int(np.argmax(inside))
+    return float(inside[best] / (area + other_areas[best] - inside[best]))
 
 
 def region_boxes(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per label of `labels` (H, W) int32: its box (n + 1, 4) as (top, bottom, left, right), end
     exclusive (an absent label's box is empty), and its area (n + 1,) in pixels."""
     n = int(labels.max()) + 1
-    v, u = np.indices(labels.shape)
-    boxes = np.stack([np.full(n, labels.shape[0]), np.zeros(n, int), np.full(n, labels.shape[1]), np.zeros(n, int)], 1)
-    np.minimum.at(boxes[:, 0], labels.ravel(), v.ravel())
-    np.maximum.at(boxes[:, 1], labels.ravel(), v.ravel() + 1)
-    np.minimum.at(boxes[:, 2], labels.ravel(), u.ravel())
-    np.maximum.at(boxes[:, 3], labels.ravel(), u.ravel() + 1)
+    h, w = labels.shape
+    starts = np.ones((h, w), dtype=bool)  # the first pixel of each run of one label along a row
+    starts[:, 1:] = labels[:, 1:] != labels[:, :-1]
+    start = np.flatnonzero(starts)
+    end = np.append(start[1:], h * w)  # exclusive; a row's last run ends where the next row starts
+    label, row = labels.ravel()[start], start // w
+    boxes = np.tile([h, 0, w, 0], (n, 1))
+    np.minimum.at(boxes[:, 0], label, row)
+    np.maximum.at(boxes[:, 1], label, row + 1)
+    np.minimum.at(boxes[:, 2], label, start - row * w)
+    np.maximum.at(boxes[:, 3], label, end - row * w)
     return boxes, np.bincount(labels.ravel(), minlength=n)
 
 
@@ -361,31 +392,70 @@ def window_iou(a: BoxedMask, b: BoxedMask) -> float:
     return intersection / (area_a + area_b - intersection)
 
 
-def occluded_part_records(levels: list[np.ndarray], edges: np.ndarray, depth_m: np.ndarray, cfg: GeometricConfig,
+def near_duplicate(boxed: BoxedMask, kept: list[BoxedMask], iou_threshold: float) -> bool:
+    """Whether a boxed mask's IoU with one of `kept` is above `iou_threshold`. Only the masks whose
+    IoU can be are compared: the IoU grows with the intersection, which is at most the boxes'
+    intersection and the smaller area (pixels)."""
+    if not kept:
+        return False
+    (top, bottom, left, right), area = boxed[1:]
+    (t, b, l, r), areas = np.array([box for _, box, _ in kept]).T, np.array([a for _, _, a in kept])
+    rows = np.maximum(np.minimum(b, bottom) - np.maximum(t, top), 0)
+    columns = np.maximum(np.minimum(r, right) - np.maximum(l, left), 0)
+    bound = np.minimum(np.minimum(rows * columns, areas), area)
+    possible = np.flatnonzero(bound / (area + areas - bound) > iou_threshold)
+    return any(window_iou(boxed, kept[i]) > iou_threshold for i in possible)
+
+
+def union_record(boxed: BoxedMask, strength: np.ndarray, stability: float) -> MaskRecord:
+    """The record of an occluded-part union (boxed), the whole image (H, W) being `strength`'s
+    (`outline_strength`); the boundary quality and interior point are computed in its box,
+    2 px wider, the same as on the whole image."""
+    h, w = strength.shape
+    mask, (top, bottom, left, right), _ = boxed
+    wide = max(top - 2, 0), min(bottom + 2, h), max(left - 2, 0), min(right + 2, w)
+    crop = np.zeros((wide[1] - wide[0], wide[3] - wide[2]), dtype=bool)
+    crop[top - wide[0]:bottom - wide[0], left - wide[2]:right - wide[2]] = mask
+    quality = float(boundary_quality(crop.view(np.uint8), strength[wide[0]:wide[1], wide[2]:wide[3]])[1])
+    x, y = interior_point(crop, outline_distance(crop.view(np.uint8)))
+    return make_boxed_record(mask, (top, left), (h, w), quality, stability, [[x + wide[2], y + wide[0]]],
+                             [0, 0, w, h], BACKEND)
+
+
+def occluded_part_records(levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.ndarray]],
+                          strength: np.ndarray, depth_m: np.ndarray, cfg: GeometricConfig,
                           area_range_px: tuple[float, float]) -> list[MaskRecord]:
-    """The records of the occluded-part unions of every level (module docstring, step 4); the
-    boundary quality and interior point are computed in the union's box, 2 px wider, the
-    same as on the whole image."""
-    h, w = edges.shape
+    """The records of the occluded-part unions of every level (module docstring, step 4);
+    `regions` are the levels' `region_boxes`, `strength` the frame's `outline_strength`."""
     records, kept = [], []
     for k, labels in enumerate(levels):
-        boxes, areas = region_boxes(labels)
+        boxes, areas = regions[k]
         for first, second in occluded_part_pairs(labels, depth_m, cfg.depth_jump_m, *area_range_px):
             (t1, b1, l1, r1), (t2, b2, l2, r2) = boxes[first], boxes[second]
             top, bottom, left, right = min(t1, t2), max(b1, b2), min(l1, l2), max(r1, r2)
             window = labels[top:bottom, left:right]
             boxed = ((window == first) | (window == second), (top, bottom, left, right), int(areas[first] + areas[second]))
-            if any(window_iou(boxed, other) > cfg.nms_iou for other in kept):
+            if near_duplicate(boxed, kept, cfg.nms_iou):
                 continue
             kept.append(boxed)
-            mask = np.zeros((h, w), dtype=bool)
-            mask[top:bottom, left:right] = boxed[0]
-            top, left, bottom, right = max(top - 2, 0), max(left - 2, 0), min(bottom + 2, h), min(right + 2, w)
-            crop = mask[top:bottom, left:right]
-            quality = float(boundary_quality(crop.astype(np.int32), edges[top:bottom, left:right])[1])
-            x, y = interior_point(crop, outline_distance(crop.astype(np.int32)))
-            records.append(make_record(mask, quality, mask_stability(mask, stability_level(levels, k)),
-                                       [[x + left, y + top]], [0, 0, w, h], BACKEND))
+            s = stability_level(len(levels), k)
+            records.append(union_record(boxed, strength, mask_stability(boxed, levels[s], regions[s][1])))
+    return records
+
+
+def region_records(levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.ndarray]],
+                   kept: list[Candidate]) -> list[MaskRecord]:
+    """The records of the regions `kept` (of `levels` (H, W) int32 with their `region_boxes`
+    `regions`), each made in its box."""
+    h, w = levels[0].shape
+    distances = {k: outline_distance(levels[k].astype(np.float32)) for k in {c.level for c in kept}}
+    records = []
+    for c in kept:
+        top, bottom, left, right = regions[c.level][0][c.label]
+        crop = levels[c.level][top:bottom, left:right] == c.label
+        x, y = interior_point(crop, distances[c.level][top:bottom, left:right])
+        records.append(make_boxed_record(crop, (top, left), (h, w), c.predicted_iou, c.stability_score,
+                                         [[x + left, y + top]], [0, 0, w, h], BACKEND))
     return records
 
 
@@ -402,26 +472,22 @@ class GeometricProposer:
         h, w = frame.shape
         depth = inpaint_missing_depth(frame.depth_m)
         edges = edge_map(frame, depth, cfg)
+        strength = outline_strength(edges)
         smooth_rgb = cv2.GaussianBlur(frame.rgb, (0, 0), COLOR_BLUR_PX)
         levels = [regions_below(edges, t, cfg.min_region_px, smooth_rgb) for t in sorted(cfg.thresholds)]
-        stabilities = stability_scores(levels)
+        regions = [region_boxes(labels) for labels in levels]
+        overlaps = level_overlaps(levels)
+        stabilities = stability_scores(overlaps, len(levels))
         min_area, max_area = cfg.min_area_fraction * h * w, cfg.max_area_fraction * h * w
         candidates = []
-        for k, labels in enumerate(levels):
-            areas = np.bincount(labels.ravel())
-            quality = boundary_quality(labels, edges)
+        for k, (labels, (_, areas)) in enumerate(zip(levels, regions)):
+            quality = boundary_quality(labels, strength)
             for label in np.nonzero((areas >= min_area) & (areas <= max_area))[0]:
                 if label == 0:
                     continue
                 candidates.append(Candidate(k, int(label), int(areas[label]), float(quality[label]),
                                             float(stabilities[k][label])))
-        kept = non_max_suppression(candidates, levels, cfg.nms_iou)
-        distances = {k: outline_distance(levels[k]) for k in {c.level for c in kept}}
-        records = []
-        for c in kept:
-            mask = levels[c.level] == c.label
-            records.append(make_record(mask, c.predicted_iou, c.stability_score,
-                                       [interior_point(mask, distances[c.level])], [0, 0, w, h], BACKEND))
+        records = region_records(levels, regions, non_max_suppression(candidates, overlaps, cfg.nms_iou))
         if np.isfinite(depth).all():
-            records += occluded_part_records(levels, edges, depth, cfg, (min_area, max_area))
+            records += occluded_part_records(levels, regions, strength, depth, cfg, (min_area, max_area))
         return records

@@ -18,7 +18,7 @@ import numpy as np
 from pycocotools import mask as mask_utils
 
 from binpick.core.config import PROPOSAL_BACKENDS
-from binpick.core.rle import encode_mask
+from binpick.core.rle import encode_boxed_mask, encode_mask
 
 
 class MaskRecord(TypedDict):
@@ -55,6 +55,25 @@ def make_record(mask: np.ndarray, predicted_iou: float, stability_score: float,
         segmentation=encode_mask(mask),
         area=int(mask.sum()),
         bbox=mask_bbox_xywh(mask),
+        predicted_iou=float(predicted_iou),
+        stability_score=float(stability_score),
+        point_coords=[[float(x), float(y)] for x, y in point_coords],
+        crop_box=[float(v) for v in crop_box],
+        backend=backend,
+    )
+
+
+def make_boxed_record(crop: np.ndarray, top_left: tuple[int, int], image_size: tuple[int, int], predicted_iou: float,
+                      stability_score: float, point_coords: list[list[float]], crop_box: list[float],
+                      backend: str) -> MaskRecord:
+    """`make_record` of the mask (H, W) = `image_size` that is `crop` (h, w) bool from pixel
+    `top_left` (row, column) on and False elsewhere, computed in the crop; `crop` must hold a
+    True pixel."""
+    x, y, width, height = mask_bbox_xywh(crop)
+    return MaskRecord(
+        segmentation=encode_boxed_mask(crop, top_left, image_size),
+        area=int(np.count_nonzero(crop)),
+        bbox=[float(x + top_left[1]), float(y + top_left[0]), width, height],
         predicted_iou=float(predicted_iou),
         stability_score=float(stability_score),
         point_coords=[[float(x), float(y)] for x, y in point_coords],
