@@ -72,7 +72,7 @@ from binpick.report.thesis import read_thesis_numbers, thesis_comparison
 from binpick.scoring.scorer import SUMMARY_METRICS, ranked_frame_id
 
 logger = logging.getLogger(__name__)
-TUNED_MISSES_SHOWN = 6  # frames of the figure of the tuned configuration's not pickable choices
+TUNED_WORST_SHOWN = 6  # frames of the figure of the tuned configuration's worst choices
 
 
 def write_both(table: pd.DataFrame, display: pd.DataFrame, stem: Path, caption: str) -> None:
@@ -144,11 +144,12 @@ def draw_figures(config: Config, dataset: SileaneDataset | CaptureDataset, figur
         save_figure(overlay_montage(panels, f"best mask ({overlay_name}) vs topmost mask"), figures / "overlays.png", dpi=90)
     if TUNED in present:
         tuned = present[TUNED].per_frame
-        misses = tuned.loc[tuned["best_pickable"] == 0, "frame_id"].tolist()
-        panels = overlay_panels(dataset, tuned, misses[:TUNED_MISSES_SHOWN], cache_dir, proposer_hash, None)
-        save_figure(overlay_montage(panels, f"{TUNED} (cross-validated): its {len(misses)} not pickable\n"
-                                            f"choice(s), {len(panels)} shown, vs the topmost mask"),
-                    figures / "tuned_not_pickable.png", dpi=90)
+        worst = tuned.sort_values(["best_pickable", "best_f1"], kind="stable").dropna(subset=["best_f1"])
+        panels = overlay_panels(dataset, tuned, worst["frame_id"].tolist()[:TUNED_WORST_SHOWN], cache_dir,
+                                proposer_hash, None)
+        save_figure(overlay_montage(panels, f"{TUNED} (cross-validated): its {int((tuned['best_pickable'] == 0).sum())} "
+                                            f"not pickable choices, then the lowest F1, vs the topmost mask"),
+                    figures / "tuned_worst.png", dpi=90)
     ranked_path = results_dir(dataset_cfg.name, backend, ranked_name) / "ranked_candidates.csv"
     if ranked_path.is_file() and ranked_name in present:
         frame_id = ranked_frame_id(config.output.ranked_frame, list(present[ranked_name].per_frame["frame_id"]))

@@ -378,8 +378,8 @@ FIGURES = (
                      "ground-truth objects outlined (thesis figures 18-21)."),
     ("ranked_candidates.png", "The top candidates of one frame under {ranked}, each term's weighted contribution (thesis figures 14-15)."),
     ("border_distance.png", "Distance of the chosen best masks to the image border per configuration (thesis figure 16)."),
-    ("tuned_not_pickable.png", "The frames whose cross-validated `tuned` mask is not pickable: that mask against the "
-                               "topmost mask."),
+    ("tuned_worst.png", "The cross-validated `tuned` masks that are not pickable, then those of lowest F1, against "
+                        "the topmost mask."),
 )
 
 

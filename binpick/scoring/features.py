@@ -42,7 +42,6 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
-from pycocotools import mask as mask_utils
 from tqdm import tqdm
 
 from binpick.core.config import Config
@@ -52,10 +51,12 @@ from binpick.core.evaluation import METRICS, PICKABLE_VISIBLE_FRACTION, instance
 from binpick.core.files import write_atomically
 from binpick.core.frame import Frame, Instance
 from binpick.core.paths import features_path
+from binpick.core.rle import decode_window
 from binpick.proposals.cache import config_hash, load_frame_proposals
 from binpick.proposals.records import MaskRecord
 from binpick.proposals.runner import proposer_identity
 from binpick.scoring.surroundings import (
+    SAMPLE_STRIDE_PX,
     SURROUNDINGS_PAD_PX,
     depth_or_zero,
     occlusion_score,
@@ -178,21 +179,23 @@ def sam_penalty(confidence: np.ndarray) -> np.ndarray:
     return 1.0 - np.asarray(confidence, dtype=np.float64)
 
 
-def padded_window(bbox_xywh: np.ndarray, image_size: tuple[int, int], pad_px: int) -> tuple[slice, slice]:
+def padded_window(bbox_xywh: np.ndarray, image_size: tuple[int, int], pad_px: int, align: int = 1) -> tuple[slice, slice]:
     """The (rows, columns) slices of an XYWH integer bbox (SAM's inclusive `x + w`, `y + h`)
-    grown by `pad_px` on every side and cut to the image."""
+    grown by `pad_px` on every side, its start moved back to a multiple of `align`, and cut
+    to the image."""
     x, y, w, h = (int(v) for v in bbox_xywh)
     height, width = image_size
-    return np.s_[max(y - pad_px, 0):min(y + h + 1 + pad_px, height), max(x - pad_px, 0):min(x + w + 1 + pad_px, width)]
+    top, left = max(y - pad_px, 0), max(x - pad_px, 0)
+    return np.s_[top - top % align:min(y + h + 1 + pad_px, height), left - left % align:min(x + w + 1 + pad_px, width)]
 
 
 def mask_measurements(frame: Frame, records: list[MaskRecord], bboxes: np.ndarray) -> dict[str, np.ndarray]:
     """Per record (N of them, none empty): depth median and std (m), inpainted flag, perimeter (px),
     occlusion and separation scores (`binpick.scoring.surroundings`, on the frame's own depth).
 
-    Each mask is decoded once and cut to its bbox (`bboxes`, (N, 4) XYWH integers), where
-    all its pixels lie (checked against the record's area), and to the bbox grown by the
-    surroundings' reach.
+    Each mask is decoded once, in its bbox (`bboxes`, (N, 4) XYWH integers) grown by the
+    surroundings' reach (`decode_window`); all its pixels lie in the bbox (checked against
+    the record's area).
     """
     n = len(records)
     measured = {name: np.empty(n) for name in ("depth_score", "depth_std_m", "perimeter_px", "occlusion_score",
@@ -200,9 +203,11 @@ def mask_measurements(frame: Frame, records: list[MaskRecord], bboxes: np.ndarra
     measured["depth_inpainted"] = np.zeros(n, dtype=bool)
     filled, surroundings_depth = None, depth_or_zero(frame.depth_m)
     for i, (record, bbox) in enumerate(zip(records, bboxes)):
-        full = mask_utils.decode(record["segmentation"])
+        window = padded_window(bbox, frame.shape, SURROUNDINGS_PAD_PX, SAMPLE_STRIDE_PX)
         crop = padded_window(bbox, frame.shape, 0)
-        mask_u8 = np.ascontiguousarray(full[crop])
+        around = decode_window(record["segmentation"], *window)
+        mask_u8 = np.ascontiguousarray(around[tuple(slice(c.start - w.start, c.stop - w.start)
+                                                    for c, w in zip(crop, window))])
         if cv2.countNonZero(mask_u8) != record["area"]:
             raise ValueError(f"frame {frame.frame_id}: bbox {record['bbox']} does not hold its "
                              f"record's mask of {record['area']} px")
@@ -215,8 +220,7 @@ def mask_measurements(frame: Frame, records: list[MaskRecord], bboxes: np.ndarra
             measured["depth_inpainted"][i] = True
         measured["depth_score"][i], measured["depth_std_m"][i] = depth_statistics(values)
         measured["perimeter_px"][i] = contour_perimeter_px(mask_u8)
-        window = padded_window(bbox, frame.shape, SURROUNDINGS_PAD_PX)
-        steps, references = outline_depth_steps(np.ascontiguousarray(full[window]), surroundings_depth[window])
+        steps, references = outline_depth_steps(around, surroundings_depth[window])
         measured["occlusion_score"][i] = occlusion_score(steps, references)
         measured["separation_score"][i] = separation_score(steps)
     return measured

@@ -5,7 +5,8 @@ depth just inside it. Definitions (depth in metres along the optical axis, pixel
 image the mask lives in):
 
 - *Ring*: the pixels outside the mask within `RING_PX` of it (a square neighbourhood:
-  a dilation by a `(2*RING_PX + 1)` square), inside the image, with valid depth.
+  a dilation by a `(2*RING_PX + 1)` square), inside the image, with valid depth. All of
+  this is measured on the pixels of even row and column (`SAMPLE_STRIDE_PX`).
 - *Inner reference* of a ring pixel: the mean valid depth of the mask's *inner band* (mask
   pixels within `INNER_BAND_PX` of its outline) in the `(2*REFERENCE_HALF_WIDTH_PX + 1)`
   square around the ring pixel, so each stretch of the outline is compared with the part
@@ -38,6 +39,7 @@ RING_PX = 8  # the ring reaches this far outside the mask (past the depth dropou
 INNER_BAND_PX = 4  # the inner band: mask pixels this close to the outline
 REFERENCE_HALF_WIDTH_PX = RING_PX + INNER_BAND_PX  # a ring pixel's reference window reaches the band
 SURROUNDINGS_PAD_PX = RING_PX + REFERENCE_HALF_WIDTH_PX  # crop padding that holds the ring and its references
+SAMPLE_STRIDE_PX = 2  # measured on every second pixel of every second row (even image coordinates)
 NOISE_SIGMA_AT_1M_M = 0.0015  # sigma(z) = 1.5 mm * (z / 1 m)^2
 MIN_MARGIN_M = 0.002
 SEPARATION_NORMALISER_M = 0.02  # a step of 2 cm or more is full separation
@@ -56,21 +58,27 @@ def depth_or_zero(depth_m: np.ndarray) -> np.ndarray:
 
 
 def outline_depth_steps(mask_u8: np.ndarray, depth_or_zero_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(steps, references) in metres, one per ring pixel with an inner reference (module docstring).
+    """(steps, references) in metres, one per ring sample with an inner reference (module docstring).
 
     `mask_u8` (h, w) uint8 0/1 and `depth_or_zero_m` (h, w) float32 metres, 0 = no depth
-    (`depth_or_zero`), cover the same window; pixels outside the window are outside the image.
+    (`depth_or_zero`), cover the same window of the image, which starts at even image
+    coordinates; pixels outside the window are outside the image. Every SAMPLE_STRIDE_PX-th
+    pixel of every SAMPLE_STRIDE_PX-th row is a sample, and the ring, band and reference
+    widths count samples (`RING_PX / SAMPLE_STRIDE_PX`, ...): a quarter of the work, the same
+    reach in pixels.
     """
-    ring = (cv2.dilate(mask_u8, np.ones((2 * RING_PX + 1,) * 2, np.uint8)) > mask_u8) & (depth_or_zero_m > 0)
-    band = mask_u8 - cv2.erode(mask_u8, np.ones((2 * INNER_BAND_PX + 1,) * 2, np.uint8))
-    band_depth = band * depth_or_zero_m
-    size = (2 * REFERENCE_HALF_WIDTH_PX + 1,) * 2
+    stride = SAMPLE_STRIDE_PX
+    mask, depth = np.ascontiguousarray(mask_u8[::stride, ::stride]), np.ascontiguousarray(depth_or_zero_m[::stride, ::stride])
+    ring = (cv2.dilate(mask, np.ones((2 * RING_PX // stride + 1,) * 2, np.uint8)) > mask) & (depth > 0)
+    band = mask - cv2.erode(mask, np.ones((2 * INNER_BAND_PX // stride + 1,) * 2, np.uint8))
+    band_depth = band * depth
+    size = (2 * REFERENCE_HALF_WIDTH_PX // stride + 1,) * 2
     depth_sum = cv2.boxFilter(band_depth, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
-    count = cv2.boxFilter((band_depth > 0).view(np.uint8), cv2.CV_16U, size, normalize=False,  # <= 625: no overflow
+    count = cv2.boxFilter((band_depth > 0).view(np.uint8), cv2.CV_16U, size, normalize=False,  # < 2**16: no overflow
                           borderType=cv2.BORDER_CONSTANT)
     ring &= count > 0
     references = depth_sum[ring] / count[ring]
-    return (depth_or_zero_m[ring] - references).astype(np.float64), references.astype(np.float64)
+    return (depth[ring] - references).astype(np.float64), references.astype(np.float64)
 
 
 def occlusion_score(steps_m: np.ndarray, references_m: np.ndarray) -> float:
