@@ -158,3 +158,27 @@ def test_proposer_identity_covers_config_and_code(monkeypatch: pytest.MonkeyPatc
             b"# edited" if self.as_posix().endswith(f"binpick/{e}") else b""))
         assert (proposer_identity(geometric_config) != identity) == changes_geometric, edited
         assert (proposer_identity(sam_config) != sam_identity) == changes_sam, edited
+
+
+def test_a_mask_decoded_in_a_window_is_the_decoded_mask_cut_to_it() -> None:
+    """`decode_window` reads the compressed counts back (`rle_counts`) and expands only the
+    window's columns: the same pixels as pycocotools' whole decode, for random and boxed
+    masks, long runs (multi-character and delta-coded counts) and empty windows."""
+    from pycocotools import mask as mask_utils
+
+    from binpick.core.rle import decode_window, encode_mask, rle_counts
+
+    rng = np.random.default_rng(0)
+    for case in range(200):
+        h, w = (int(v) for v in rng.integers(1, 90, 2))
+        mask = rng.random((h, w)) < rng.random()
+        if case % 2:
+            mask = np.zeros((h, w), bool)
+            top, left = rng.integers(0, h), rng.integers(0, w)
+            mask[top:rng.integers(top, h + 1), left:rng.integers(left, w + 1)] = True
+        rle = encode_mask(mask)
+        assert rle_counts(rle).sum() == h * w
+        rows, columns = (slice(*sorted(int(v) for v in rng.integers(0, n + 1, 2))) for n in (h, w))
+        window = decode_window(rle, rows, columns)
+        assert window.dtype == np.uint8 and window.flags.c_contiguous
+        np.testing.assert_array_equal(window, mask_utils.decode(rle)[rows, columns], err_msg=f"case {case}")
