@@ -80,10 +80,11 @@ def main() -> None:
     parser.add_argument("--grid", action="store_true", help="print the occlusion x separation grid on final")
     args = parser.parse_args()
     config = load_params(PROJECT / "params.yaml")
+    bricks = args.bricks or (config.synth.min_bricks, config.synth.max_bricks)
+    label = str(args.dataset) if args.dataset else f"seed {args.seed}, {bricks[0]}-{bricks[1]} bricks per scene"
     with tempfile.TemporaryDirectory() as folder:
         root = args.dataset
         if root is None:
-            bricks = args.bricks or (config.synth.min_bricks, config.synth.max_bricks)
             synth = dataclasses.replace(config.synth, seed=args.seed, min_bricks=bricks[0], max_bricks=bricks[1])
             root = Path(folder) / "synthetic"
             generate_dataset(synth, root)
@@ -93,7 +94,7 @@ def main() -> None:
     tuned = yaml.safe_load(tuned_file.read_text())
     configurations = {name: weight_vector(config.configurations[name]) for name in ("final", "final_occlusion_separation")}
     configurations[f"tuned on {config.dataset.name}"] = np.array([tuned[n] for n in WEIGHT_NAMES])
-    print(f"{root if args.dataset else f'seed {args.seed}, bricks {bricks}'}: {int(c.evaluated.sum())} evaluated frames "
+    print(f"{label}: {int(c.evaluated.sum())} evaluated frames "
           f"of {len(c.frame_ids)}, {len(c.mask_id)} candidates")
     print_rows(c, configurations, config.report.bootstrap_resamples, config.report.seed)
     if args.grid:

@@ -165,7 +165,10 @@ def main(config: Config) -> None:
     dataset = open_dataset(dataset_cfg)
     frame_ids = dataset.frame_ids
 
-    results = {name: read_configuration(results_dir(dataset_cfg.name, backend, name), name) for name in [*names, TUNED]}
+    results = {name: read_configuration(results_dir(dataset_cfg.name, backend, name), name) for name in names}
+    folds = read_json(tune_paths(dataset_cfg.name, backend)["folds"])
+    if folds is None or "skipped" not in folds:  # a tune stage that could not tune says why in the tuning section
+        results[TUNED] = read_configuration(results_dir(dataset_cfg.name, backend, TUNED), TUNED)
     unfiltered = {name: read_configuration(results_dir(dataset_cfg.name, backend, name, without_prefilter=True), name)
                   for name in config.without_prefilter}
     missing = [name for name, r in results.items() if r.metrics is None]
@@ -200,7 +203,6 @@ def main(config: Config) -> None:
 
     sections = thesis_sections(out, table2_frame_id(frame_ids, report.table2_frame), list(config.without_prefilter),
                                prefilter_label(config.filter), config.proposals, len(frame_ids))
-    folds = read_json(tune_paths(dataset_cfg.name, backend)["folds"])
     if folds is not None:
         sections += tuning_section(out, config.tune.baseline, folds)
     page = report_page(dataset_cfg.name, backend, out, missing, border, report.overlay_configuration,

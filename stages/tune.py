@@ -25,13 +25,14 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import yaml
 from omegaconf import DictConfig
 
 from binpick.core.compose import configure_logging, stage_config, to_config
 from binpick.core.config import Config
 from binpick.core.paths import tune_paths
-from binpick.scoring.scorer import WEIGHT_NAMES, Candidates, choices_summary
+from binpick.scoring.scorer import WEIGHT_NAMES, Candidates, choices_summary, per_frame_columns
 from binpick.scoring.tuning import (
     cross_validate,
     cross_validated_per_frame,
@@ -41,21 +42,27 @@ from binpick.scoring.tuning import (
     tune_weights,
     tuning_candidates,
     tuning_objective,
+    untunable_reason,
 )
 
 logger = logging.getLogger(__name__)
+UNTRACKED_TUNE_KEYS = ("baseline", "fold")  # what the stage does not read (dvc.yaml tracks the rest), so not written
 
 
 def main(config: Config) -> None:
     tune, start = config.tune, time.perf_counter()
     c, scenes = tuning_candidates(config)
+    paths = tune_paths(config.dataset.name, config.proposals.backend)
+    paths["weights"].parent.mkdir(parents=True, exist_ok=True)
+    reason = untunable_reason(c, scenes, tune)
+    if reason is not None:
+        write_skipped(paths, reason)
+        return
     folds = scene_folds(scenes, tune.folds, tune.seed)
     tunings = cross_validate(c, folds, tune)
     fold_weights = np.array([t.weights for t in tunings])
     everything = tune_weights(c, np.ones(len(c.frame_ids), dtype=bool), tune)
     seconds = time.perf_counter() - start
-    paths = tune_paths(config.dataset.name, config.proposals.backend)
-    paths["weights"].parent.mkdir(parents=True, exist_ok=True)
     paths["weights"].write_text(f"# Tuned on every frame of {config.dataset.name} ({config.proposals.backend}) by the "
                                 f"tune stage; reported only cross-validated (folds.json)\n"
                                 + yaml.safe_dump(dict(zip(WEIGHT_NAMES, everything.weights.tolist())), sort_keys=False))
@@ -66,9 +73,19 @@ def main(config: Config) -> None:
                      "weights": dict(zip(WEIGHT_NAMES, t.weights.tolist())), "training_objective": t.objective,
                      "held_out_objective": tuning_objective(c, t.weights, folds == k, tune.pickable_share)}
                     for k, t in enumerate(tunings)]
-    paths["folds"].write_text(json.dumps({"tune": asdict(tune), "folds": folds_record}, indent=1) + "\n")
+    settings = {key: value for key, value in asdict(tune).items() if key not in UNTRACKED_TUNE_KEYS}
+    paths["folds"].write_text(json.dumps({"tune": settings, "folds": folds_record}, indent=1) + "\n")
     logger.info("tuned %d folds x %d trials and every frame in %.1f s: cross-validated best %s -> %s",
                 tune.folds, tune.trials_per_fold, seconds, summary["best"], paths["metrics"].parent)
+
+
+def write_skipped(paths: dict[str, Path], reason: str) -> None:
+    """The stage's outputs when the data cannot be tuned on: each says why (the report shows it)."""
+    logger.warning("tune: not run: %s", reason)
+    paths["weights"].write_text(f"# not tuned: {reason}\n")
+    pd.DataFrame(columns=[*per_frame_columns(), "fold"]).to_csv(paths["per_frame"], index=False)
+    for key in ("metrics", "folds"):
+        paths[key].write_text(json.dumps({"skipped": reason}, indent=1) + "\n")
 
 
 def hydra_app() -> None:

@@ -2,6 +2,7 @@
 the stage's in-process search against Hydra's Optuna sweeper trial by trial, and the configs."""
 
 import dataclasses
+import json
 import sys
 from pathlib import Path
 
@@ -14,7 +15,8 @@ from omegaconf import OmegaConf
 from hydra import compose, initialize_config_dir
 
 from binpick.core.config import ConfigValueError, TuneConfig
-from binpick.core.paths import features_path
+from binpick.core.paths import features_path, tune_paths
+from binpick.report.tables import tuning_section
 from binpick.proposals.cache import config_hash
 from binpick.proposals.runner import proposer_identity
 from binpick.scoring.features import write_features
@@ -127,15 +129,34 @@ def test_the_tune_config_is_checked_and_mirrors_the_sweeper_params() -> None:
     assert cfg.hydra.sweeper.n_trials == tune.trials_per_fold and cfg.hydra.sweeper.sampler.seed == tune.seed
 
 
+def write_bricks_features(folder: Path, n_frames: int) -> tuple[pd.DataFrame, list[dict]]:
+    """`bricks_table(n_frames)` as the features stage's file of the default dataset and proposer in `folder`."""
+    config = composed()
+    table, frames = bricks_table(n_frames)
+    metadata = {"frames": frames, "proposer_hash": config_hash(proposer_identity(config.proposals))}
+    path = folder / features_path(config.dataset.name, config.proposals.backend)
+    path.parent.mkdir(parents=True)
+    write_features(path, table, metadata)
+    return table, frames
+
+
+def test_the_stage_says_why_when_the_scenes_are_fewer_than_the_folds(tmp_path: Path) -> None:
+    write_bricks_features(tmp_path, 8)  # two views per scene: 4 scenes, 5 folds
+    result = run([sys.executable, str(PROJECT / "stages" / "tune.py"), "--cross-validate", "tune.folds=5"], tmp_path)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    paths = {k: tmp_path / p for k, p in tune_paths("synthetic_bricks", "geometric").items()}
+    reason = "4 scene(s) cannot be dealt into 5 folds (tune.folds)"
+    assert json.loads(paths["metrics"].read_text()) == {"skipped": reason} == json.loads(paths["folds"].read_text())
+    assert pd.read_csv(paths["per_frame"]).empty and reason in paths["weights"].read_text()
+    (tmp_path / "tuning.md").write_text("|table|\n")
+    assert reason in "\n".join(tuning_section(tmp_path, "final", {"skipped": reason}))
+
+
 def test_the_stage_search_is_the_hydra_optuna_sweep_trial_by_trial(tmp_path: Path) -> None:
     """`stages/tune.py -m` (Hydra's Optuna sweeper, one job per trial) proposes the same weights
     in the same order and finds the same best as the stage's in-process search."""
     config = composed()
-    table, frames = bricks_table(10)
-    metadata = {"frames": frames, "proposer_hash": config_hash(proposer_identity(config.proposals))}
-    path = tmp_path / features_path(config.dataset.name, config.proposals.backend)
-    path.parent.mkdir(parents=True)
-    write_features(path, table, metadata)
+    table, frames = write_bricks_features(tmp_path, 10)
     trials, sweep = 12, tmp_path / "sweep"
     result = run([sys.executable, str(PROJECT / "stages" / "tune.py"), "-m", f"hydra.sweeper.n_trials={trials}",
                   f"hydra.sweep.dir={sweep}", "tune.fold=1"], tmp_path)

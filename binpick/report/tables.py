@@ -493,7 +493,13 @@ def bin_clearing_section(out: Path, overlay: str, episodes: EpisodesConfig) -> l
 
 
 def tuning_section(out: Path, baseline: str, tune: dict) -> list[str]:
-    """The page's section on the terms beyond the thesis and the tuned weights (`tune`: folds.json)."""
+    """The page's section on the terms beyond the thesis and the tuned weights (`tune`: folds.json,
+    which says why when the tune stage could not tune)."""
+    if "skipped" in tune:
+        return ["## Beyond the thesis: occlusion and separation terms, tuned weights", "",
+                f"Each configuration's best mask and the difference to `{baseline}` on the same frames (paired "
+                f"bootstrap). No `tuned` rows: the tune stage did not tune, {tune['skipped']}.", "",
+                (out / "tuning.md").read_text(), ""]
     settings = tune["tune"]
     return [
         "## Beyond the thesis: occlusion and separation terms, tuned weights", "",

@@ -35,6 +35,17 @@ def tuning_candidates(config: Config) -> tuple[Candidates, list[str]]:
     return candidates(table, metadata["frames"], config.filter, config.area), [f["scene"] for f in metadata["frames"]]
 
 
+def untunable_reason(c: Candidates, scenes: list[str], tune: TuneConfig) -> str | None:
+    """Why the frames cannot be tuned on in `tune.folds` folds (fewer distinct scenes than folds,
+    no evaluated frame), None when they can: a BOP scene's views count as one scene."""
+    distinct = len(set(scenes))
+    if distinct < tune.folds:
+        return f"{distinct} scene(s) cannot be dealt into {tune.folds} folds (tune.folds)"
+    if not c.evaluated.any():
+        return "no evaluated frame (ground truth and a candidate) to tune on"
+    return None
+
+
 def scene_folds(scenes: list[str], k: int, seed: int) -> np.ndarray:
     """(F,) the fold in [0, k) of each frame, from its scene (`scenes` (F,), one per frame).
 
