@@ -181,8 +181,7 @@ def main(config: Config) -> None:
     project_tables = {1: proposal_tables(config, out, frame_ids),
                       **choice_tables(config, out, results, unfiltered, picks, frame_ids)}
     tuning = tuning_table(results, config.tune.baseline, report.bootstrap_resamples, report.seed)
-    write_both(tuning, display_table(tuning, "configuration", (*(m for m in TUNING_METRICS),
-                                                               *(f"{m}_diff" for m in TUNING_METRICS)),
+    write_both(tuning, display_table(tuning, "configuration", (*TUNING_METRICS, *(f"{m}_diff" for m in TUNING_METRICS)),
                                      ["frames_evaluated"]),
                out / "tuning", f"Best mask per configuration and the cross-validated tuned weights; difference to "
                                f"{config.tune.baseline} with paired {percent_text(CONFIDENCE)} bootstrap intervals")

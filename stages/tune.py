@@ -10,8 +10,8 @@ then tunes once more on every frame: the `tuned` configuration a user deploys. W
 cross-validated choices, as the score stage writes them; the report's `tuned` rows).
 
 The stage runs Optuna's TPE in-process, the computation of Hydra's Optuna sweeper without
-its per-trial composition of the whole configuration (80-150 ms a trial on 2 cores: over two
-minutes for 5 folds of 200 trials). By hand, the Hydra app on conf/tune.yaml runs the sweeper:
+its per-trial composition of the whole configuration (about 280 ms a trial on 2 cores: over
+four minutes for 5 folds of 200 trials, benchmarks/tune_speed.py). By hand, the Hydra app on conf/tune.yaml runs the sweeper:
 
     python stages/tune.py -m                    # tune on every frame of the configured dataset
     python stages/tune.py -m tune.fold=2        # on every fold but fold 2

@@ -11,9 +11,10 @@ ever reported on frames it was not tuned on:
   the frames that define it, as the scorer's; with none, the objective is the mean F1).
 - *Search* (`tune_weights`): Optuna's TPE sampler (seeded), `tune.trials_per_fold` trials;
   each trial draws the weights of `tune.max_weight` uniformly in [0, max], the others are
-  `tune.fixed_weight`'s; the best trial's weights win (the first on ties). This is the computation Hydra's Optuna sweeper runs over conf/tune.yaml (same
-  sampler, distributions and order; a test compares them trial by trial), without its
-  per-trial composition of the whole configuration, which costs 80-150 ms a trial here.
+  `tune.fixed_weight`'s; the best trial's weights win (the first on ties). This is the
+  computation Hydra's Optuna sweeper runs over conf/tune.yaml (same sampler, distributions
+  and order; a test compares them trial by trial), without its per-trial composition of
+  the whole configuration, which costs about 280 ms a trial here (benchmarks/tune_speed.py).
 - *Cross-validation* (`cross_validate`): for each fold, weights tuned on the other folds;
   `cross_validated_rows` chooses each frame's mask with the weights of its fold.
 """
@@ -35,24 +36,29 @@ def tuning_candidates(config: Config) -> tuple[Candidates, list[str]]:
     return candidates(table, metadata["frames"], config.filter, config.area), [f["scene"] for f in metadata["frames"]]
 
 
-def untunable_reason(c: Candidates, scenes: list[str], tune: TuneConfig) -> str | None:
-    """Why the frames cannot be tuned on in `tune.folds` folds (fewer distinct scenes than folds,
-    no evaluated frame), None when they can: a BOP scene's views count as one scene."""
+NO_EVALUATED_FRAME = "no evaluated frame (ground truth and a candidate) to tune on"
+
+
+def too_few_scenes(scenes: list[str], k: int) -> str | None:
+    """Why `scenes` (one per frame) cannot be dealt into k folds; None when they can."""
     distinct = len(set(scenes))
-    if distinct < tune.folds:
-        return f"{distinct} scene(s) cannot be dealt into {tune.folds} folds (tune.folds)"
-    if not c.evaluated.any():
-        return "no evaluated frame (ground truth and a candidate) to tune on"
-    return None
+    return f"{distinct} scene(s) cannot be dealt into {k} folds (tune.folds)" if distinct < k else None
+
+
+def untunable_reason(c: Candidates, scenes: list[str], tune: TuneConfig) -> str | None:
+    """Why the frames cannot be tuned on in `tune.folds` folds (`too_few_scenes`, or no evaluated
+    frame), None when they can: a BOP scene's views count as one scene."""
+    return too_few_scenes(scenes, tune.folds) or (None if c.evaluated.any() else NO_EVALUATED_FRAME)
 
 
 def scene_folds(scenes: list[str], k: int, seed: int) -> np.ndarray:
     """(F,) the fold in [0, k) of each frame, from its scene (`scenes` (F,), one per frame).
 
-    Raises ValueError when there are fewer distinct scenes than folds."""
+    Raises ValueError when there are fewer distinct scenes than folds (`too_few_scenes`)."""
+    shortage = too_few_scenes(scenes, k)
+    if shortage is not None:
+        raise ValueError(shortage)
     distinct = list(dict.fromkeys(scenes))
-    if len(distinct) < k:
-        raise ValueError(f"{len(distinct)} scene(s) cannot be dealt into {k} folds (tune.folds)")
     order = np.random.default_rng(seed).permutation(len(distinct))
     fold_of_scene = {distinct[j]: position % k for position, j in enumerate(order)}
     return np.array([fold_of_scene[s] for s in scenes], dtype=np.int64)
@@ -103,7 +109,7 @@ def tune_weights(c: Candidates, frames: np.ndarray, tune: TuneConfig) -> Tuning:
     import optuna
 
     if not (c.evaluated & frames[c.candidate_frames]).any():
-        raise ValueError("no evaluated frame to tune on (frames with ground truth and a candidate)")
+        raise ValueError(NO_EVALUATED_FRAME)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=tune.seed), direction="maximize")
     space = search_space(tune.max_weight)
