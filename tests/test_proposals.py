@@ -115,6 +115,30 @@ def test_an_object_seen_on_both_sides_of_a_nearer_one_is_one_proposal() -> None:
     assert occluded_part_pairs(labels, depth_m, config.depth_jump_m, 10, 3000) == []  # the union too large
 
 
+def test_an_edge_band_pixel_with_measured_depth_joins_the_region_at_its_depth() -> None:
+    """Two regions, near (0.50 m, x < 10) and far (0.60 m), with a 4-px edge band between them that
+    the colour watershed gave to the near one. A band pixel that measured the far depth moves to
+    the far region; one with the same (inpainted) depth but no measurement stays, as does one at
+    the near depth."""
+    from binpick.core.depth import inpaint_missing_depth
+    from binpick.proposals.geometric import depth_band_relabel
+    raw = np.where(np.arange(20) < 10, 0.5, 0.6).astype(np.float32)[None, :].repeat(20, axis=0)
+    raw[12, 10] = 0.5
+    raw[5, 10] = np.nan  # no measurement: inpainted from its neighbours
+    depth_m = inpaint_missing_depth(raw)
+    depth_m[5, 10] = 0.6  # even where the inpainted depth matches the far side
+    frame = Frame("band", np.full((20, 20, 3), 90, np.uint8), raw, Intrinsics(20, 20, 20.0, 20.0, 10, 10), None)
+    measured = np.isfinite(frame.depth_m) & (frame.depth_m > 0)
+    labels = np.where(np.arange(20) < 12, 1, 2).astype(np.int32)[None, :].repeat(20, axis=0)
+    interior = np.ones((20, 20), bool)
+    interior[:, 8:12] = False  # the edge band, labelled 1
+    moved = depth_band_relabel(labels, interior, depth_m, measured, 0.008)
+    assert moved[10, 10] == 2 and (moved[:, 11] == 2).all()  # measured at the far depth
+    assert moved[5, 10] == 1 and moved[12, 10] == 1  # no measured depth; measured at the near depth
+    assert (moved[:, :10] == 1).all() and (moved[:, 12:] == 2).all()
+    assert depth_band_relabel(labels, interior, depth_m, np.zeros((20, 20), bool), 0.008) is labels
+
+
 def test_proposal_quality_table_from_the_cache(tmp_path: Path) -> None:
     frame = bricks_frame()
     propose, config = geometric()

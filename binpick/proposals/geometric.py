@@ -19,7 +19,12 @@ Per frame:
 2. A hierarchy: for each threshold `t` in `thresholds`, the regions are the 4-connected
    components of `E < t` of at least `min_region_px`, and every remaining pixel joins one
    by a marker watershed on the (lightly blurred) colour image; the watershed's one-pixel
-   lines join their most similar-coloured neighbouring region. Low
+   lines join their most similar-coloured neighbouring region. Last, where colour and
+   measured depth disagree, depth decides (`depth_band_relabel`): an edge-band pixel whose
+   depth the sensor measured (not inpainted) and that lies more than `depth_jump_m` from
+   every interior pixel of its region within `BAND_RADIUS_PX`, but at the depth of another
+   region's interior there, joins that region (the colour watershed puts a silhouette 2-3 px
+   inside the band beside a step on dark or low-contrast objects). Low
    thresholds give object parts (faces, the floor seen through a hole), high ones whole
    objects and merges of touching objects, walls and floor.
 3. Every region of every level whose area lies within the configured fractions of the
@@ -62,6 +67,23 @@ from binpick.proposals.records import MaskRecord, make_boxed_record
 
 BACKEND = "geometric"
 COLOR_BLUR_PX = 1.5  # Gaussian sigma before colour gradients, pixels
+# Edge-band relabelling by measured depth (`depth_band_relabel`): the disc, in pixels, in which
+# an edge-band pixel looks for region interiors at its own depth (about the width of the band
+# that the depth step and the crease cue mark beside a silhouette, 2 + 3 px, with a margin).
+BAND_RADIUS_PX = 6
+# Cost of a disc pixel's region for a band pixel: depth difference / depth_jump_m plus this
+# times distance / BAND_RADIUS_PX, so depth decides and distance only breaks near-ties.
+BAND_DISTANCE_WEIGHT = 0.1
+# Speed only (the result is the same): band pixels with an own-region interior pixel at their
+# depth this close (pixels) are set aside before the whole disc is sampled.
+BAND_FIRST_PASS_PX = 2
+_BAND_DY, _BAND_DX = (d.ravel() for d in np.mgrid[-BAND_RADIUS_PX:BAND_RADIUS_PX + 1,
+                                                   -BAND_RADIUS_PX:BAND_RADIUS_PX + 1])
+_BAND_R = np.hypot(_BAND_DY, _BAND_DX)
+_BAND_DISC = ((_BAND_R <= BAND_RADIUS_PX).reshape(2 * BAND_RADIUS_PX + 1, -1)).astype(np.uint8)
+_IN_DISC = (_BAND_R > 0) & (_BAND_R <= BAND_RADIUS_PX)  # the disc's offsets less the centre, row-major
+_BAND_DY, _BAND_DX, _BAND_R = _BAND_DY[_IN_DISC], _BAND_DX[_IN_DISC], _BAND_R[_IN_DISC]
+_BAND_DISTANCE_COST = (BAND_DISTANCE_WEIGHT * _BAND_R / BAND_RADIUS_PX).astype(np.float32)
 
 
 def depth_discontinuity(depth_m: np.ndarray, depth_jump_m: float, span_px: int, slope_px: int) -> np.ndarray:
@@ -189,7 +211,65 @@ def join_most_similar_neighbour(markers: np.ndarray, rgb: np.ndarray) -> np.ndar
     return labels.reshape(h, w)
 
 
-def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: np.ndarray) -> np.ndarray:
+def disc_samples(inner: np.ndarray, depth_m: np.ndarray, index: np.ndarray, z: np.ndarray,
+                 offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(n, k) interior labels (0: none) and (n, k) |depth difference| (m) at `k` disc `offsets`.
+
+    `inner` and `depth_m`: (H + 2R, W + 2R) arrays padded by R = `BAND_RADIUS_PX` (labels 0 in
+    the padding); `index` (n,) flat indices of the pixels in them, `z` (n,) their depths,
+    `offsets` (k,) flat offsets.
+    """
+    at = index[:, None] + offsets
+    return inner.ravel()[at], np.abs(depth_m.ravel()[at] - z[:, None])
+
+
+def depth_band_relabel(labels: np.ndarray, interior: np.ndarray, depth_m: np.ndarray, measured: np.ndarray,
+                       depth_jump_m: float) -> np.ndarray:
+    """Labels (H, W) int32 with edge-band pixels moved to the region their measured depth belongs to.
+
+    `labels` (H, W) int32 >= 1: every pixel's region; `interior` (H, W) bool: the pixels of the
+    regions' seed components (below the threshold), the rest is the edge band; `depth_m`
+    (H, W) float32 metres (inpainted, finite where there is depth); `measured` (H, W) bool: the
+    pixels whose depth the sensor measured (not inpainted). A band pixel with measured depth
+    whose own region's interior pixels within `BAND_RADIUS_PX` all differ from its depth by more
+    than `depth_jump_m`, while another region's interior within that disc holds a pixel of cost
+    (|depth difference| / `depth_jump_m` + `BAND_DISTANCE_WEIGHT` * distance / `BAND_RADIUS_PX`)
+    below 1, joins the region of the lowest-cost pixel (first in row-major offset order on a tie).
+    Only band pixels with another region's interior in their disc are examined (a morphological
+    minimum and maximum of the interior labels over the disc find them), and of those first the
+    ones with an own-region interior pixel at their depth within `BAND_FIRST_PASS_PX` are set aside.
+    Returns a new array (or `labels` itself when nothing moves).
+    """
+    r, w = BAND_RADIUS_PX, labels.shape[1]
+    inner = np.where(interior, labels, 0)
+    highest = cv2.dilate(inner.astype(np.float32), _BAND_DISC)
+    lowest = cv2.erode(np.where(interior, labels, np.inf).astype(np.float32), _BAND_DISC)
+    ys, xs = np.nonzero(~interior & measured & ((highest > labels) | (lowest < labels)))
+    if ys.size == 0:
+        return labels
+    inner_p = np.pad(inner, r)
+    depth_p = np.pad(np.nan_to_num(depth_m.astype(np.float32)), r)
+    offsets = (_BAND_DY * (w + 2 * r) + _BAND_DX).astype(np.int32)
+    index = ((ys + r) * (w + 2 * r) + xs + r).astype(np.int32)
+    own, z = labels[ys, xs], depth_m[ys, xs].astype(np.float32)
+    near = _BAND_R <= BAND_FIRST_PASS_PX  # first pass: an own-region pixel at the same depth close by keeps it
+    neighbour, difference = disc_samples(inner_p, depth_p, index, z, offsets[near])
+    keep = ((neighbour == own[:, None]) & (difference <= depth_jump_m)).any(axis=1)
+    ys, xs, index, own, z = ys[~keep], xs[~keep], index[~keep], own[~keep], z[~keep]
+    neighbour, difference = disc_samples(inner_p, depth_p, index, z, offsets)
+    alone = ~((neighbour == own[:, None]) & (difference <= depth_jump_m)).any(axis=1)
+    ys, xs, own, neighbour, difference = ys[alone], xs[alone], own[alone], neighbour[alone], difference[alone]
+    cost = np.where(neighbour > 0, difference / depth_jump_m + _BAND_DISTANCE_COST, np.inf)
+    rows, best = np.arange(ys.size), np.argmin(cost, axis=1)
+    move = (cost[rows, best] < 1.0) & (neighbour[rows, best] != own)
+    ys, xs, best_label = ys[move], xs[move], neighbour[rows, best][move]
+    out = labels.copy()
+    out[ys, xs] = best_label
+    return out
+
+
+def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: np.ndarray,
+                  depth_m: np.ndarray, measured: np.ndarray, depth_jump_m: float) -> np.ndarray:
     """Labels (H, W) int32 1..n: components of `edges < threshold` of at least `min_area_px`.
 
     Every other pixel (edge pixels and smaller components) joins a region by OpenCV's
@@ -197,6 +277,8 @@ def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: 
     regions in order of colour difference, so that an edge band joins the side it looks
     like (a brick's steep side face joins the brick, not the floor). The watershed's
     lines join a region by `join_most_similar_neighbour`, any left by their nearest region.
+    Last, edge-band pixels with measured depth (`measured` (H, W) bool; `depth_m` (H, W) the
+    inpainted depth, metres) move to the region at their depth (`depth_band_relabel`).
     """
     interior = (edges < threshold).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(interior, connectivity=4)
@@ -216,7 +298,7 @@ def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: 
         lut = np.zeros(nearest.max() + 1, dtype=np.int32)
         lut[nearest[~lines]] = markers[~lines]
         markers = lut[nearest]
-    return markers
+    return depth_band_relabel(markers, compact[labels] > 0, depth_m, measured, depth_jump_m)
 
 
 def outline_strength(edges: np.ndarray) -> np.ndarray:
@@ -474,7 +556,9 @@ class GeometricProposer:
         edges = edge_map(frame, depth, cfg)
         strength = outline_strength(edges)
         smooth_rgb = cv2.GaussianBlur(frame.rgb, (0, 0), COLOR_BLUR_PX)
-        levels = [regions_below(edges, t, cfg.min_region_px, smooth_rgb) for t in sorted(cfg.thresholds)]
+        measured = np.isfinite(frame.depth_m) & (frame.depth_m > 0)  # the sensor's own depth, not inpainted
+        levels = [regions_below(edges, t, cfg.min_region_px, smooth_rgb, depth, measured, cfg.depth_jump_m)
+                  for t in sorted(cfg.thresholds)]
         regions = [region_boxes(labels) for labels in levels]
         overlaps = level_overlaps(levels)
         stabilities = stability_scores(overlaps, len(levels))
