@@ -115,6 +115,32 @@ def test_an_object_seen_on_both_sides_of_a_nearer_one_is_one_proposal() -> None:
     assert occluded_part_pairs(labels, depth_m, config.depth_jump_m, 10, 3000) == []  # the union too large
 
 
+def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -> None:
+    """A near object (0.5 m, green) on a table (0.6 m, grey) with a table-coloured band of missing
+    depth on its left, as a depth sensor's shadow. Inpainted, the band is a ramp from table to
+    object with no depth edge; as seeds its pixels would join the object at every threshold.
+    Never seeds, they all join the table, the region of their colour."""
+    import cv2
+    from binpick.core.depth import inpaint_missing_depth
+    from binpick.proposals.geometric import COLOR_BLUR_PX, edge_map, regions_below
+    config = composed().proposals
+    rgb = np.full((40, 48, 3), 120, np.uint8)
+    raw = np.full((40, 48), 0.6, np.float32)
+    rgb[10:30, 24:36], raw[10:30, 24:36] = (40, 160, 60), 0.5
+    raw[10:30, 18:24] = np.nan
+    frame = Frame("shadow", rgb, raw, Intrinsics(48, 40, 50.0, 50.0, 24, 20), None)
+    depth_m = inpaint_missing_depth(raw)
+    edges, smooth = edge_map(frame, depth_m, config), cv2.GaussianBlur(rgb, (0, 0), COLOR_BLUR_PX)
+    measured = np.isfinite(raw)
+    for threshold in config.thresholds:
+        labels = regions_below(edges, threshold, config.min_region_px, smooth, depth_m, measured, config.depth_jump_m)
+        assert labels[20, 30] != labels[20, 5]
+        assert (labels[10:30, 18:24] == labels[20, 5]).all(), threshold
+        as_seeds = regions_below(edges, threshold, config.min_region_px, smooth, depth_m, np.ones_like(measured),
+                                 config.depth_jump_m)
+        assert (as_seeds[10:30, 18:24] == as_seeds[20, 30]).any(), threshold
+
+
 def test_an_edge_band_pixel_with_measured_depth_joins_the_region_at_its_depth() -> None:
     """Two regions, near (0.50 m, x < 10) and far (0.60 m), with a 4-px edge band between them that
     the colour watershed gave to the near one. A band pixel that measured the far depth moves to

@@ -17,7 +17,9 @@ Per frame:
    Missing depth is filled by Navier-Stokes inpainting first (`binpick.core.depth`), then
    smoothed by a bilateral filter (steps above `depth_jump_m` stay sharp).
 2. A hierarchy: for each threshold `t` in `thresholds`, the regions are the 4-connected
-   components of `E < t` of at least `min_region_px`, and every remaining pixel joins one
+   components of `E < t` of at least `min_region_px` among the pixels whose depth the sensor
+   measured (an inpainted shadow band is a ramp with no depth edge, which would join an
+   object to the table), and every remaining pixel joins one
    by a marker watershed on the (lightly blurred) colour image; the watershed's one-pixel
    lines join their most similar-coloured neighbouring region. Last, where colour and
    measured depth disagree, depth decides (`depth_band_relabel`): an edge-band pixel whose
@@ -270,9 +272,12 @@ def depth_band_relabel(labels: np.ndarray, interior: np.ndarray, depth_m: np.nda
 
 def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: np.ndarray,
                   depth_m: np.ndarray, measured: np.ndarray, depth_jump_m: float) -> np.ndarray:
-    """Labels (H, W) int32 1..n: components of `edges < threshold` of at least `min_area_px`.
+    """Labels (H, W) int32 1..n: components of `edges < threshold` of at least `min_area_px`,
+    of pixels with measured depth (`measured` (H, W) bool; all pixels when none has any).
 
-    Every other pixel (edge pixels and smaller components) joins a region by OpenCV's
+    A pixel without measured depth is never a seed: the inpainted depth there is a guess (a
+    sensor's shadow band beside an object becomes a smooth ramp from the object down to the
+    table, with no depth edge to stop a region), so colour decides its region. Every other pixel (edge pixels and smaller components) joins a region by OpenCV's
     marker watershed on the colour image (`rgb` (H, W, 3) uint8): flooding from the
     regions in order of colour difference, so that an edge band joins the side it looks
     like (a brick's steep side face joins the brick, not the floor). The watershed's
@@ -280,7 +285,7 @@ def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: 
     Last, edge-band pixels with measured depth (`measured` (H, W) bool; `depth_m` (H, W) the
     inpainted depth, metres) move to the region at their depth (`depth_band_relabel`).
     """
-    interior = (edges < threshold).astype(np.uint8)
+    interior = ((edges < threshold) & (measured | ~measured.any())).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(interior, connectivity=4)
     small = stats[:, cv2.CC_STAT_AREA] < min_area_px
     small[0] = True  # label 0: the pixels at or above the threshold
