@@ -113,6 +113,10 @@ def test_an_object_seen_on_both_sides_of_a_nearer_one_is_one_proposal() -> None:
     apart = np.where(labels == 3, 1.03, depth_m).astype(np.float32)  # the right side 3 cm farther: another object
     assert occluded_part_pairs(labels, apart, config.depth_jump_m, 10, H * W) == []
     assert occluded_part_pairs(labels, depth_m, config.depth_jump_m, 10, 3000) == []  # the union too large
+    shadow = (labels == 3) & (np.arange(W) < 100)  # a band of the right side the sensor did not measure
+    guessed = np.where(shadow, 0.95, depth_m)  # inpainted from the bar, it would pull the side's mean depth near
+    assert occluded_part_pairs(labels, guessed, config.depth_jump_m, 10, H * W) == []
+    assert occluded_part_pairs(labels, np.where(shadow, np.nan, depth_m), config.depth_jump_m, 10, H * W) == [(1, 3)]
 
 
 def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -> None:

@@ -36,7 +36,7 @@ Per frame:
    level. Per level, two regions that do not touch, both touch a region whose mean depth
    is nearer than theirs by more than `depth_jump_m`, and whose own mean depths differ by
    at most `depth_jump_m`, are one more candidate, their union (`occluded_part_pairs`; mean
-   depths on the inpainted depth), its `predicted_iou` the union's boundary quality, its
+   depths of the measured pixels, as the inpainted depth of a shadow band is a guess), its `predicted_iou` the union's boundary quality, its
    `stability_score` as for any region: the IoU with the region of the next threshold
    (`stability_scores`' choice of level) that holds most of it. A level holds both parts
    in one region only together with the object in front, so a union is mostly unstable
@@ -411,11 +411,16 @@ def non_max_suppression(candidates: list[Candidate], overlaps: dict[tuple[int, i
 def occluded_part_pairs(labels: np.ndarray, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float,
                         max_area_px: float) -> list[tuple[int, int]]:
     """Pairs (a, b), a < b, of regions of `labels` (H, W) int32 that may be one object seen on
-    both sides of a nearer one (module docstring, step 4); `depth_m` (H, W) finite metres.
-    Each part has at least `min_area_px` pixels, the two together at most `max_area_px`."""
+    both sides of a nearer one (module docstring, step 4); `depth_m` (H, W) metres, NaN where
+    the sensor measured none: a region's depth is the mean of its measured pixels (a region
+    without any is in no pair). Each part has at least `min_area_px` pixels, the two together
+    at most `max_area_px`."""
     n = int(labels.max()) + 1
     area = np.bincount(labels.ravel(), minlength=n)
-    mean_depth = np.bincount(labels.ravel(), weights=depth_m.ravel(), minlength=n) / np.maximum(area, 1)
+    measured = np.isfinite(depth_m).ravel()
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_depth = (np.bincount(labels.ravel()[measured], weights=depth_m.ravel()[measured], minlength=n)
+                      / np.bincount(labels.ravel()[measured], minlength=n))
     keys = []  # p * n + q of each pair p < q of 4-neighbouring pixels' labels
     for a, b in ((labels[:, :-1], labels[:, 1:]), (labels[:-1, :], labels[1:, :])):
         touching = a != b
@@ -513,7 +518,8 @@ def occluded_part_records(levels: list[np.ndarray], regions: list[tuple[np.ndarr
                           strength: np.ndarray, depth_m: np.ndarray, cfg: GeometricConfig,
                           area_range_px: tuple[float, float]) -> list[MaskRecord]:
     """The records of the occluded-part unions of every level (module docstring, step 4);
-    `regions` are the levels' `region_boxes`, `strength` the frame's `outline_strength`."""
+    `regions` are the levels' `region_boxes`, `strength` the frame's `outline_strength`,
+    `depth_m` the measured depth (NaN where none)."""
     records, kept = [], []
     for k, labels in enumerate(levels):
         boxes, areas = regions[k]
@@ -578,5 +584,6 @@ class GeometricProposer:
                                             float(stabilities[k][label])))
         records = region_records(levels, regions, non_max_suppression(candidates, overlaps, cfg.nms_iou))
         if np.isfinite(depth).all():
-            records += occluded_part_records(levels, regions, strength, depth, cfg, (min_area, max_area))
+            records += occluded_part_records(levels, regions, strength, np.where(measured, frame.depth_m, np.nan), cfg,
+                                             (min_area, max_area))
         return records
