@@ -3,6 +3,7 @@ dataset:
   format: sileane
   root: data/synthetic_bricks
   scenes: []
+  masks_on_depth_only: false
 synth:
   out_dir: data/synthetic_bricks
   format: sileane

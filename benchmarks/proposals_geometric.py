@@ -34,7 +34,7 @@ def main() -> None:
         records = propose(frame)
         seconds.append(time.perf_counter() - start)
         counts.append(len(records))
-        best_ious += [b.iou for b in best_proposal_per_instance(records, frame.instances or ())
+        best_ious += [b.iou for b in best_proposal_per_instance(records, frame.instances or (), frame.ground_truth_defined)
                       if b.visible_fraction is None or b.visible_fraction >= 0.5]
     print(f"{root}: {len(dataset)} frames of {frame.shape[1]}x{frame.shape[0]}, CPUs: {os.cpu_count()}")
     print(f"mean best IoU (instances >= 50 % visible, n={len(best_ious)}): {np.mean(best_ious):.3f}")

@@ -29,6 +29,28 @@ def test_reads_what_the_test_wrote(tiny_capture: Path) -> None:
     assert second.instances is None  # no mask file: no ground truth, not "no object"
 
 
+def test_masks_on_depth_only_leave_the_pixels_without_depth_undefined(tiny_capture: Path) -> None:
+    """Masks made on point clouds: the pixels without depth (the 3x3 corner) belong to no instance
+    and are void to the metrics; an instance with no pixel of depth is dropped."""
+    from binpick.core.evaluation import frame_pair_metrics
+    from binpick.core.rle import encode_mask
+    masks = np.zeros((TINY_H, TINY_W), dtype=np.uint8)
+    masks[0:10, 0:10], masks[0:2, 0:2] = 3, 4  # object 3 overlaps the corner without depth; object 4 lies in it
+    write_png(tiny_capture / "masks" / "frame_0000.png", masks)
+    plain = CaptureDataset(tiny_capture).load("frame_0000")
+    on_depth = CaptureDataset(tiny_capture, masks_on_depth_only=True).load("frame_0000")
+    assert plain.ground_truth_defined is None and [i.mask.sum() for i in plain.instances] == [96, 4]
+    assert (on_depth.ground_truth_defined == np.isfinite(on_depth.depth_m)).all()
+    (instance,) = on_depth.instances
+    assert instance.instance_id == 3 and instance.mask.sum() == 91 and not instance.mask[:3, :3].any()
+    square = np.zeros((TINY_H, TINY_W), bool)
+    square[0:10, 0:10] = True  # the object as the image shows it, corner included
+    void = frame_pair_metrics([encode_mask(square)], np.array([100]), on_depth.instances, on_depth.ground_truth_defined)
+    strict = frame_pair_metrics([encode_mask(square)], np.array([100]), on_depth.instances, None)
+    assert void.iou[0, 0] == pytest.approx(1.0) and strict.iou[0, 0] == pytest.approx(0.91)
+    assert void.precision[0, 0] == pytest.approx(1.0) and strict.recall[0, 0] == pytest.approx(1.0)
+
+
 def test_color_is_converted_from_bgr(tiny_capture: Path) -> None:
     rgb = np.zeros((TINY_H, TINY_W, 3), np.uint8)
     rgb[..., 0] = 200  # red

@@ -95,6 +95,7 @@ def test_root_must_be_given_for_user_datasets() -> None:
     ("report.overlay_configuration=nonexistent", "report.overlay_configuration"),
     ("report.bootstrap_resamples=0", "report.bootstrap_resamples"),
     ("synth.n_scenes=0", "synth.n_scenes"),
+    ("dataset.masks_on_depth_only=true", "dataset.masks_on_depth_only"),  # the default data is not a capture
     ("proposals=sam", None),  # valid: checkpoint null is the SAM loader's own clear error
 ])
 def test_out_of_range_values_are_refused_at_composition_naming_the_key(override: str, key: str | None) -> None:
@@ -151,12 +152,12 @@ def test_unknown_format_is_refused_and_every_format_has_a_loader() -> None:
     from binpick.data.datasets import LOADERS
 
     with pytest.raises(ConfigValueError, match="config value dataset.format: must be one of"):
-        DatasetConfig(name="x", format="hdf5", root=".", scenes=[])
+        DatasetConfig(name="x", format="hdf5", root=".", scenes=[], masks_on_depth_only=False)
     assert tuple(LOADERS) == DATASET_FORMATS
 
 
 def test_open_dataset_dispatches_on_format(tiny_sileane: Path) -> None:
-    assert isinstance(open_dataset(DatasetConfig("sileane", "sileane", str(tiny_sileane), [])), SileaneDataset)
+    assert isinstance(open_dataset(DatasetConfig("sileane", "sileane", str(tiny_sileane), [], False)), SileaneDataset)
 
 
 @pytest.mark.parametrize("kind", ["sileane", "capture"])

@@ -67,7 +67,7 @@ def test_geometric_recovers_isolated_objects_with_valid_records() -> None:
         validate_record(record, frame.shape)
         assert 0.0 <= record["predicted_iou"] <= 1.0 and 0.0 <= record["stability_score"] <= 1.0
         assert record["backend"] == "geometric"
-    best = best_proposal_per_instance(records, frame.instances)
+    best = best_proposal_per_instance(records, frame.instances, None)
     assert [round(b.iou, 2) for b in best] == [1.0, 1.0]
     # A whole object bounded by a depth step has a high boundary quality.
     assert min(records[b.proposal_index]["predicted_iou"] for b in best) > 0.5
@@ -81,7 +81,7 @@ def test_geometric_on_black_image_and_missing_depth(rgb_value, depth) -> None:
     for record in records:
         validate_record(record, frame.shape)
     if depth or rgb_value is not None:  # depth alone, or colour alone, still separates the blocks
-        assert min(b.iou for b in best_proposal_per_instance(records, frame.instances)) > 0.9
+        assert min(b.iou for b in best_proposal_per_instance(records, frame.instances, None)) > 0.9
     else:  # a black image without depth has no edge: one region, the whole image, above max_area_fraction
         assert records == []
 
@@ -103,7 +103,7 @@ def test_an_object_seen_on_both_sides_of_a_nearer_one_is_one_proposal() -> None:
                   (Instance(1, visible, 0.8), Instance(2, bar, 1.0)))
     propose, config = geometric()
     records = propose(frame)
-    best = best_proposal_per_instance(records, frame.instances)
+    best = best_proposal_per_instance(records, frame.instances, None)
     assert best[0].iou > 0.98 and best[1].iou > 0.95  # without the union the plate's best is one side, IoU 0.5
     union = records[best[0].proposal_index]
     assert union["predicted_iou"] > 0.5 and union["stability_score"] < 0.9  # no level holds it: the pre-filter drops it

@@ -54,6 +54,10 @@ class DatasetConfig:
     format: str = MISSING  # "sileane", "capture" or "bop"
     root: str = MISSING  # dataset folder (BOP: a split folder), relative to the project root or absolute
     scenes: list[int] = MISSING  # BOP scene ids to read, [] = every scene of the split; [] for the other formats
+    # Captures: the masks label only pixels with measured depth (annotated on point clouds, as
+    # the OSD captures are), so elsewhere the ground truth is undefined and the metrics ignore
+    # those pixels (`Frame.ground_truth_defined`); false for the other formats.
+    masks_on_depth_only: bool = MISSING
 
     def __post_init__(self) -> None:
         require_safe_name(self.name, "dataset.name")
@@ -61,6 +65,8 @@ class DatasetConfig:
                 f"must be one of {list(DATASET_FORMATS)}, got {self.format!r}")
         require(self.format == "bop" or not self.scenes, "dataset.scenes",
                 f"only a BOP dataset has scenes (format {self.format!r} needs []), got {list(self.scenes)}")
+        require(self.format == "capture" or not self.masks_on_depth_only, "dataset.masks_on_depth_only",
+                f"only a capture dataset's masks can label depth only (format {self.format!r} needs false)")
         require(all(scene >= 0 for scene in self.scenes) and len(set(self.scenes)) == len(self.scenes),
                 "dataset.scenes", f"must be distinct scene ids >= 0, got {list(self.scenes)}")
 

@@ -1,7 +1,8 @@
 """Mask metrics against ground truth (the thesis's evaluation protocol).
 
 IoU, precision `TP/(TP+FP)`, recall `TP/(TP+FN)` and F1 of a predicted mask against a
-ground-truth instance, computed on COCO RLEs with pycocotools.
+ground-truth instance, computed on COCO RLEs with pycocotools. Where a frame's ground truth
+labels only some pixels (`Frame.ground_truth_defined`), only those count.
 """
 
 from dataclasses import dataclass
@@ -48,5 +49,17 @@ def pair_metrics(predicted: list[dict], predicted_area_px: np.ndarray, ground_tr
     return PairMetrics(iou, precision, recall, f1)
 
 
-def instance_rles(instances: tuple[Instance, ...]) -> list[dict]:
-    return [encode_mask(instance.mask) for instance in instances]
+def frame_pair_metrics(predicted: list[dict], predicted_area_px: np.ndarray, instances: tuple[Instance, ...],
+                       defined: np.ndarray | None) -> PairMetrics:
+    """Metrics of N predicted masks (COCO RLEs, areas in pixels) against a frame's G instances.
+
+    With `defined` (H, W) bool (`Frame.ground_truth_defined`; the instances lie inside it),
+    each prediction is first cut to the defined pixels, so that the pixels the ground truth
+    does not label are neither true nor false positives (a void region).
+    """
+    if defined is not None and predicted:
+        region = encode_mask(defined)
+        predicted = [mask_utils.merge([rle, region], intersect=True) for rle in predicted]
+        predicted_area_px = np.array([mask_utils.area(rle) for rle in predicted])
+    return pair_metrics(predicted, predicted_area_px, [encode_mask(i.mask) for i in instances],
+                        np.array([i.mask.sum() for i in instances]))

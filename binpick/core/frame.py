@@ -53,7 +53,10 @@ class Frame:
     `camera_to_world` is the camera pose as a (4, 4) float64 homogeneous rigid transform,
     `p_world = camera_to_world @ [p_cam, 1]`, mapping camera-frame points in metres (x right,
     y down, z forward, as `Intrinsics.backproject` gives them) to the world frame; None
-    when the source gives no camera pose.
+    when the source gives no camera pose. `ground_truth_defined` marks the pixels that the
+    ground truth labels at all (object or background): a source annotated on its point
+    clouds, such as the OSD captures, labels only pixels with measured depth, and the metrics
+    ignore the others (a void region); None: every pixel is labelled.
     """
 
     frame_id: str
@@ -64,6 +67,7 @@ class Frame:
     depth_gt_m: np.ndarray | None = None  # (H, W) float32 metres, ideal depth when the source has it
     camera_to_world: np.ndarray | None = None  # (4, 4) float64, camera frame -> world frame (metres)
     scene_id: str | None = None  # the scene (one pile, several views) where the source groups frames; None: its own
+    ground_truth_defined: np.ndarray | None = None  # (H, W) bool, where the ground truth labels pixels; None: everywhere
 
     @property
     def scene(self) -> str:

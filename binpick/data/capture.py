@@ -7,7 +7,10 @@ Layout of a capture folder:
   (see "Lens distortion");
 - `color/NAME.png`: 8-bit colour (BGR as written by OpenCV) or single-channel image;
 - `depth/NAME.png`: uint16 depth in units of depth_scale, 0 = no depth;
-- `masks/NAME.png` (optional): uint8 or uint16 instance ids, 0 = background;
+- `masks/NAME.png` (optional): uint8 or uint16 instance ids, 0 = background; masks made on
+  point clouds (such as the OSD captures') label only the pixels with measured depth, and
+  the loader's `masks_on_depth_only` (`dataset.masks_on_depth_only`) says so: the pixels
+  without depth are then neither object nor background to the metrics;
 - `extrinsics.json` (optional): `{"camera_to_world": [[r11, r12, r13, tx], [r21, r22, r23, ty],
   [r31, r32, r33, tz], [0, 0, 0, 1]]}`, the camera pose as a 4x4 homogeneous rigid transform
   (rows, t in metres) mapping camera-frame points (x right, y down, z forward) to the world
@@ -33,7 +36,7 @@ import functools
 
 import json
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
@@ -180,10 +183,16 @@ def read_extrinsics_json(path: Path) -> np.ndarray:
 
 
 class CaptureDataset:
-    """Frames of a capture folder, loaded lazily; frame ids are the stems of `color/` and `depth/`."""
+    """Frames of a capture folder, loaded lazily; frame ids are the stems of `color/` and `depth/`.
 
-    def __init__(self, root: str | Path) -> None:
+    With `masks_on_depth_only`, the masks label only the pixels with measured depth (masks made
+    on point clouds): each frame's `ground_truth_defined` is its measured depth, and its
+    instances are cut to it (an instance with no measured pixel left is dropped).
+    """
+
+    def __init__(self, root: str | Path, masks_on_depth_only: bool = False) -> None:
         self.root = Path(root)
+        self.masks_on_depth_only = masks_on_depth_only
         if not self.root.is_dir():
             raise DatasetError(self.root, "dataset root does not exist or is not a folder")
         self.capture = read_intrinsics_json(self.root / INTRINSICS_FILE)
@@ -212,7 +221,13 @@ class CaptureDataset:
         if depth_path is None:
             raise DatasetError(self.root / "depth" / f"{frame_id}.png", f"frame '{frame_id}' has no depth image")
         mask_path = find_by_stem(self.root / "masks", frame_id) if (self.root / "masks").is_dir() else None
-        return capture_frame(frame_id, color_path, depth_path, self.capture, mask_path, self.camera_to_world)
+        frame = capture_frame(frame_id, color_path, depth_path, self.capture, mask_path, self.camera_to_world)
+        if not self.masks_on_depth_only or frame.instances is None:
+            return frame
+        measured = np.isfinite(frame.depth_m)
+        return replace(frame, ground_truth_defined=measured,
+                       instances=tuple(replace(i, mask=i.mask & measured) for i in frame.instances
+                                       if (i.mask & measured).any()))
 
 
 def capture_frame(frame_id: str, color_path: Path, depth_path: Path, capture: CaptureIntrinsics,

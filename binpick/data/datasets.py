@@ -18,10 +18,13 @@ def open_dataset(cfg: DatasetConfig) -> Dataset:
     """The dataset at `cfg.root` read with the loader of `cfg.format` (a BOP split: its `cfg.scenes`).
 
     Every loader offers `frame_ids`, `len()`, iteration over `Frame`s and `load(frame_id)`.
-    (`cfg.format` is one of them, and `cfg.scenes` empty for the others: the schema checks it.)
+    (`cfg.format` is one of them, and `cfg.scenes` empty and `cfg.masks_on_depth_only` false
+    for the others: the schema checks it.)
     """
     if cfg.format == "bop":
         return BopDataset(cfg.root, cfg.scenes)
+    if cfg.format == "capture":
+        return CaptureDataset(cfg.root, cfg.masks_on_depth_only)
     return LOADERS[cfg.format](cfg.root)
 
 

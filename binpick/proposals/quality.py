@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from binpick.core.evaluation import METRICS, instance_rles, pair_metrics
+from binpick.core.evaluation import METRICS, frame_pair_metrics
 from binpick.core.frame import Frame, Instance
 from binpick.proposals.cache import config_hash, load_frame_proposals
 from binpick.proposals.records import MaskRecord
@@ -34,10 +34,12 @@ class BestProposal:
     f1: float
 
 
-def best_proposal_per_instance(records: list[MaskRecord], instances: tuple[Instance, ...]) -> list[BestProposal]:
-    """Proposal quality (thesis Table 1): per ground-truth instance, the best IoU any proposal reaches."""
-    metrics = pair_metrics([r["segmentation"] for r in records], np.array([r["area"] for r in records]),
-                           instance_rles(instances), np.array([i.mask.sum() for i in instances]))
+def best_proposal_per_instance(records: list[MaskRecord], instances: tuple[Instance, ...],
+                               defined: np.ndarray | None) -> list[BestProposal]:
+    """Proposal quality (thesis Table 1): per ground-truth instance, the best IoU any proposal
+    reaches; on the pixels `defined` (H, W) bool only, where not None (`Frame.ground_truth_defined`)."""
+    metrics = frame_pair_metrics([r["segmentation"] for r in records], np.array([r["area"] for r in records]),
+                                 instances, defined)
     best = []
     for g, instance in enumerate(instances):
         if len(records) == 0:
@@ -65,7 +67,7 @@ def proposal_quality_tables(frame_ids: list[str], load_frame: Callable[[str], Fr
         cached = load_frame_proposals(cache_dir, frame, proposer_hash)
         frame_rows.append({"frame_id": frame_id, "proposals": len(cached.records),
                            "has_ground_truth": frame.has_ground_truth})
-        for best in best_proposal_per_instance(cached.records, frame.instances or ()):
+        for best in best_proposal_per_instance(cached.records, frame.instances or (), frame.ground_truth_defined):
             instance_rows.append({"frame_id": frame_id, "instance_id": best.instance_id,
                                   "visible_fraction": best.visible_fraction, "proposal_index": best.proposal_index,
                                   "iou": best.iou, "precision": best.precision, "recall": best.recall, "f1": best.f1})

@@ -22,7 +22,7 @@ One row per proposal (the thesis's per-mask terms; lower is better for every sco
   `sam_stability_score = 1 - stability_score`.
 - Evaluation ("Evaluation protocol"): the ground-truth instance of highest IoU with the mask
   (`gt_instance_id`, `gt_visible_fraction`) and the mask's `iou`, `precision`, `recall`, `f1`
-  against it. In a frame without ground truth the metrics are NaN; a mask that overlaps
+  against it, on the pixels the ground truth labels (`Frame.ground_truth_defined`). In a frame without ground truth the metrics are NaN; a mask that overlaps
   no instance (or a frame whose ground truth has no instance) gets metrics 0. In both
   cases `gt_instance_id` is -1 and `gt_visible_fraction` NaN.
 
@@ -47,7 +47,7 @@ from tqdm import tqdm
 from binpick.core.config import Config
 from binpick.core.depth import inpaint_missing_depth
 from binpick.core.errors import DatasetError
-from binpick.core.evaluation import METRICS, PICKABLE_VISIBLE_FRACTION, instance_rles, pair_metrics
+from binpick.core.evaluation import METRICS, PICKABLE_VISIBLE_FRACTION, frame_pair_metrics
 from binpick.core.files import write_atomically
 from binpick.core.frame import Frame, Instance
 from binpick.core.paths import features_path
@@ -226,9 +226,10 @@ def mask_measurements(frame: Frame, records: list[MaskRecord], bboxes: np.ndarra
     return measured
 
 
-def match_ground_truth(rles: list[dict], area_px: np.ndarray,
-                       instances: tuple[Instance, ...] | None) -> dict[str, np.ndarray]:
-    """Per mask: the instance of highest IoU and the mask's IoU, precision, recall, F1 against it.
+def match_ground_truth(rles: list[dict], area_px: np.ndarray, instances: tuple[Instance, ...] | None,
+                       defined: np.ndarray | None) -> dict[str, np.ndarray]:
+    """Per mask: the instance of highest IoU and the mask's IoU, precision, recall, F1 against it,
+    on the pixels `defined` (H, W) bool only where not None (`Frame.ground_truth_defined`).
 
     NaN metrics without ground truth; metrics 0 when the mask overlaps no instance. The
     instance id is -1 and the visible fraction NaN in both cases.
@@ -239,7 +240,7 @@ def match_ground_truth(rles: list[dict], area_px: np.ndarray,
         return unmatched | {m: np.full(n, np.nan) for m in METRICS}
     if not instances:
         return unmatched | {m: np.zeros(n) for m in METRICS}
-    metrics = pair_metrics(rles, area_px, instance_rles(instances), np.array([i.mask.sum() for i in instances]))
+    metrics = frame_pair_metrics(rles, area_px, instances, defined)
     best = np.argmax(metrics.iou, axis=1)
     rows = np.arange(n)
     matched = metrics.iou[rows, best] > 0
@@ -285,7 +286,7 @@ def frame_features(frame: Frame, records: list[MaskRecord], gt_mean_area_fractio
         "occlusion_score": measured["occlusion_score"], "separation_score": measured["separation_score"],
         "predicted_iou": predicted_iou, "stability_score": stability,
         "sam_iou_score": sam_penalty(predicted_iou), "sam_stability_score": sam_penalty(stability),
-        **match_ground_truth([r["segmentation"] for r in kept], area_px, frame.instances),
+        **match_ground_truth([r["segmentation"] for r in kept], area_px, frame.instances, frame.ground_truth_defined),
         "has_ground_truth": frame.has_ground_truth,
     }
     return pd.DataFrame(columns)[list(COLUMNS)].astype(COLUMNS), len(records) - len(kept)

@@ -57,7 +57,8 @@ def matched_instance(frame: Frame, mask: np.ndarray) -> int:
     """The ground-truth instance of highest IoU with `mask` (H, W) bool (-1: it overlaps none),
     as the features stage matches proposals."""
     rle = mask_utils.encode(np.asfortranarray(mask.astype(np.uint8)))
-    return int(match_ground_truth([rle], np.array([mask.sum()]), frame.instances)["gt_instance_id"][0])
+    return int(match_ground_truth([rle], np.array([mask.sum()]), frame.instances,
+                                  frame.ground_truth_defined)["gt_instance_id"][0])
 
 
 def try_frame(live: LiveScene, frame: Frame, picks: list[Pick], attempts_left: int, cfg: TrialConfig) -> list[dict]:

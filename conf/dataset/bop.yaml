@@ -8,3 +8,4 @@ name: bop
 format: bop
 root: ???
 scenes: []  # BOP scene ids (the folder names as numbers) to read; [] = every scene of the split
+masks_on_depth_only: false  # captures only (conf/dataset/capture.yaml)

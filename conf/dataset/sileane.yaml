@@ -4,3 +4,4 @@ name: sileane
 format: sileane
 root: ???
 scenes: []  # BOP scene ids only (conf/dataset/bop.yaml); this format has none
+masks_on_depth_only: false  # captures only (conf/dataset/capture.yaml)

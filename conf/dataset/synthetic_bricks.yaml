@@ -3,3 +3,4 @@ name: synthetic_bricks
 format: sileane
 root: ${synth.out_dir}  # where the synth stage writes it
 scenes: []  # BOP scene ids only (conf/dataset/bop.yaml); this format has none
+masks_on_depth_only: false  # captures only (conf/dataset/capture.yaml)
