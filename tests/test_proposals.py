@@ -121,28 +121,36 @@ def test_an_object_seen_on_both_sides_of_a_nearer_one_is_one_proposal() -> None:
 
 def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -> None:
     """A near object (0.5 m, green) on a table (0.6 m, grey) with a table-coloured band of missing
-    depth on its left, as a depth sensor's shadow. Inpainted, the band is a ramp from table to
-    object with no depth edge; as seeds its pixels would join the object at every threshold.
-    Never seeds, they all join the table, the region of their colour."""
+    depth on its left, as a depth sensor's shadow, and a hole inside the object (speckle).
+    Inpainted, the band is a ramp from table to object with no depth edge; as seeds its pixels
+    would join the object at the higher thresholds. Not seeds (measured depths on both of its sides),
+    they all join the table, the region of their colour; the hole inside one surface seeds."""
     import cv2
     from binpick.core.depth import inpaint_missing_depth
-    from binpick.proposals.geometric import COLOR_BLUR_PX, edge_map, regions_below
+    from binpick.proposals.geometric import COLOR_BLUR_PX, edge_map, regions_below, seed_pixels
     config = composed().proposals
-    rgb = np.full((40, 48, 3), 120, np.uint8)
-    raw = np.full((40, 48), 0.6, np.float32)
-    rgb[10:30, 24:36], raw[10:30, 24:36] = (40, 160, 60), 0.5
-    raw[10:30, 18:24] = np.nan
-    frame = Frame("shadow", rgb, raw, Intrinsics(48, 40, 50.0, 50.0, 24, 20), None)
+    rgb = np.full((60, 64, 3), 120, np.uint8)
+    raw = np.full((60, 64), 0.6, np.float32)
+    rgb[10:50, 24:52], raw[10:50, 24:52] = (40, 160, 60), 0.5
+    raw[10:50, 18:24] = np.nan
+    raw[28:31, 36:39] = np.nan  # speckle inside the object, farther than SHADOW_RADIUS_PX from the table
+    frame = Frame("shadow", rgb, raw, Intrinsics(64, 60, 50.0, 50.0, 32, 30), None)
     depth_m = inpaint_missing_depth(raw)
     edges, smooth = edge_map(frame, depth_m, config), cv2.GaussianBlur(rgb, (0, 0), COLOR_BLUR_PX)
     measured = np.isfinite(raw)
+    seeds = seed_pixels(raw, measured, config.depth_jump_m)
+    assert not seeds[10:50, 18:24].any() and seeds[28:31, 36:39].all() and seeds[measured].all()
+    assert seed_pixels(raw, np.zeros_like(measured), config.depth_jump_m).all()  # no depth at all: every pixel
+    joined_as_seeds = []
     for threshold in config.thresholds:
-        labels = regions_below(edges, threshold, config.min_region_px, smooth, depth_m, measured, config.depth_jump_m)
+        labels = regions_below(edges, threshold, config.min_region_px, smooth, depth_m, measured, seeds,
+                               config.depth_jump_m)
         assert labels[20, 30] != labels[20, 5]
-        assert (labels[10:30, 18:24] == labels[20, 5]).all(), threshold
-        as_seeds = regions_below(edges, threshold, config.min_region_px, smooth, depth_m, np.ones_like(measured),
-                                 config.depth_jump_m)
-        assert (as_seeds[10:30, 18:24] == as_seeds[20, 30]).any(), threshold
+        assert (labels[10:50, 18:24] == labels[20, 5]).all(), threshold
+        as_seeds = regions_below(edges, threshold, config.min_region_px, smooth, depth_m, measured,
+                                 np.ones_like(measured), config.depth_jump_m)
+        joined_as_seeds.append(bool((as_seeds[10:50, 18:24] == as_seeds[20, 30]).any()))
+    assert any(joined_as_seeds)
 
 
 def test_an_edge_band_pixel_with_measured_depth_joins_the_region_at_its_depth() -> None:

@@ -17,9 +17,10 @@ Per frame:
    Missing depth is filled by Navier-Stokes inpainting first (`binpick.core.depth`), then
    smoothed by a bilateral filter (steps above `depth_jump_m` stay sharp).
 2. A hierarchy: for each threshold `t` in `thresholds`, the regions are the 4-connected
-   components of `E < t` of at least `min_region_px` among the pixels whose depth the sensor
-   measured (an inpainted shadow band is a ramp with no depth edge, which would join an
-   object to the table), and every remaining pixel joins one
+   components of `E < t` of at least `min_region_px` among the seed pixels: those with
+   measured depth, and those whose missing depth lies inside one surface (`seed_pixels`: an
+   inpainted shadow band between an object and the table is a ramp with no depth edge,
+   which would join the two), and every remaining pixel joins one
    by a marker watershed on the (lightly blurred) colour image; the watershed's one-pixel
    lines join their most similar-coloured neighbouring region. Last, where colour and
    measured depth disagree, depth decides (`depth_band_relabel`): an edge-band pixel whose
@@ -86,6 +87,12 @@ _BAND_DISC = ((_BAND_R <= BAND_RADIUS_PX).reshape(2 * BAND_RADIUS_PX + 1, -1)).a
 _IN_DISC = (_BAND_R > 0) & (_BAND_R <= BAND_RADIUS_PX)  # the disc's offsets less the centre, row-major
 _BAND_DY, _BAND_DX, _BAND_R = _BAND_DY[_IN_DISC], _BAND_DX[_IN_DISC], _BAND_R[_IN_DISC]
 _BAND_DISTANCE_COST = (BAND_DISTANCE_WEIGHT * _BAND_R / BAND_RADIUS_PX).astype(np.float32)
+# Seeds (`seed_pixels`): a pixel without measured depth whose disc of this radius (pixels) holds
+# measured depths more than `depth_jump_m` apart lies in a band between two surfaces. A pixel
+# anywhere in a band up to twice as wide sees both sides: a Kinect's shadow beside a 0.3 m step
+# at 0.7 m is f b (1/z1 - 1/z2) = 525 px x 7.5 cm x 0.43 / m = 17 px wide.
+SHADOW_RADIUS_PX = 12
+_SHADOW_DISC = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * SHADOW_RADIUS_PX + 1, 2 * SHADOW_RADIUS_PX + 1))
 
 
 def depth_discontinuity(depth_m: np.ndarray, depth_jump_m: float, span_px: int, slope_px: int) -> np.ndarray:
@@ -270,14 +277,29 @@ def depth_band_relabel(labels: np.ndarray, interior: np.ndarray, depth_m: np.nda
     return out
 
 
-def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: np.ndarray,
-                  depth_m: np.ndarray, measured: np.ndarray, depth_jump_m: float) -> np.ndarray:
-    """Labels (H, W) int32 1..n: components of `edges < threshold` of at least `min_area_px`,
-    of pixels with measured depth (`measured` (H, W) bool; all pixels when none has any).
+def seed_pixels(depth_m: np.ndarray, measured: np.ndarray, depth_jump_m: float) -> np.ndarray:
+    """(H, W) bool: the pixels that may seed a region (module docstring, step 2).
 
-    A pixel without measured depth is never a seed: the inpainted depth there is a guess (a
-    sensor's shadow band beside an object becomes a smooth ramp from the object down to the
-    table, with no depth edge to stop a region), so colour decides its region. Every other pixel (edge pixels and smaller components) joins a region by OpenCV's
+    Those with measured depth (`measured` (H, W) bool; `depth_m` (H, W) metres there), and
+    those without whose inpainted depth can be trusted: the measured depths within
+    SHADOW_RADIUS_PX of them lie within `depth_jump_m` of each other (a hole in one surface,
+    such as the speckle of a dark or shiny face), or none is that near. A hole between two
+    surfaces (a sensor's shadow band beside an object) is not: inpainting fills it with a
+    smooth ramp from the object down to the table, with no depth edge to stop a region, so
+    colour decides its pixels' regions.
+    """
+    none = 1e6  # metres: stands for "no measured depth" in the minimum and maximum filters
+    nearest = cv2.erode(np.where(measured, depth_m, none).astype(np.float32), _SHADOW_DISC)
+    farthest = cv2.dilate(np.where(measured, depth_m, -none).astype(np.float32), _SHADOW_DISC)
+    return measured | ~(farthest - nearest > depth_jump_m)
+
+
+def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: np.ndarray,
+                  depth_m: np.ndarray, measured: np.ndarray, seeds: np.ndarray, depth_jump_m: float) -> np.ndarray:
+    """Labels (H, W) int32 1..n: components of `edges < threshold` of at least `min_area_px`
+    among the `seeds` (H, W) bool (`seed_pixels`).
+
+    Every other pixel (edge pixels, other pixels and smaller components) joins a region by OpenCV's
     marker watershed on the colour image (`rgb` (H, W, 3) uint8): flooding from the
     regions in order of colour difference, so that an edge band joins the side it looks
     like (a brick's steep side face joins the brick, not the floor). The watershed's
@@ -285,7 +307,7 @@ def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: 
     Last, edge-band pixels with measured depth (`measured` (H, W) bool; `depth_m` (H, W) the
     inpainted depth, metres) move to the region at their depth (`depth_band_relabel`).
     """
-    interior = ((edges < threshold) & (measured | ~measured.any())).astype(np.uint8)
+    interior = ((edges < threshold) & seeds).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(interior, connectivity=4)
     small = stats[:, cv2.CC_STAT_AREA] < min_area_px
     small[0] = True  # label 0: the pixels at or above the threshold
@@ -568,7 +590,8 @@ class GeometricProposer:
         strength = outline_strength(edges)
         smooth_rgb = cv2.GaussianBlur(frame.rgb, (0, 0), COLOR_BLUR_PX)
         measured = np.isfinite(frame.depth_m) & (frame.depth_m > 0)  # the sensor's own depth, not inpainted
-        levels = [regions_below(edges, t, cfg.min_region_px, smooth_rgb, depth, measured, cfg.depth_jump_m)
+        seeds = seed_pixels(frame.depth_m, measured, cfg.depth_jump_m)
+        levels = [regions_below(edges, t, cfg.min_region_px, smooth_rgb, depth, measured, seeds, cfg.depth_jump_m)
                   for t in sorted(cfg.thresholds)]
         regions = [region_boxes(labels) for labels in levels]
         overlaps = level_overlaps(levels)
