@@ -37,8 +37,8 @@ Per frame:
    level. Per level, two regions that do not touch, both touch a region whose mean depth
    is nearer than theirs by more than `depth_jump_m`, and whose own mean depths differ by
    at most `depth_jump_m`, are one more candidate, their union (`occluded_part_pairs`; mean
-   depths of the measured pixels, as the inpainted depth of a shadow band is a guess), its `predicted_iou` the union's boundary quality, its
-   `stability_score` as for any region: the IoU with the region of the next threshold
+   depths of the measured pixels, as the inpainted depth of a shadow band is a guess), its
+   `predicted_iou` the union's boundary quality, its `stability_score` as for any region: the IoU with the region of the next threshold
    (`stability_scores`' choice of level) that holds most of it. A level holds both parts
    in one region only together with the object in front, so a union is mostly unstable
    and the pre-filter keeps it from the scoring (unless the object in front is small); it
@@ -299,8 +299,8 @@ def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: 
     """Labels (H, W) int32 1..n: components of `edges < threshold` of at least `min_area_px`
     among the `seeds` (H, W) bool (`seed_pixels`).
 
-    Every other pixel (edge pixels, other pixels and smaller components) joins a region by OpenCV's
-    marker watershed on the colour image (`rgb` (H, W, 3) uint8): flooding from the
+    Every other pixel (edge pixels, pixels that may not seed, smaller components) joins a
+    region by OpenCV's marker watershed on the colour image (`rgb` (H, W, 3) uint8): flooding from the
     regions in order of colour difference, so that an edge band joins the side it looks
     like (a brick's steep side face joins the brick, not the floor). The watershed's
     lines join a region by `join_most_similar_neighbour`, any left by their nearest region.
