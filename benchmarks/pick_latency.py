@@ -2,7 +2,8 @@
 
 For every frame of a dataset folder (default: the embedded synthetic bricks, 640x480,
 after `make repro`): the wall time of loading the frame, then of `Picker` (built once, as a
-robot cell keeps it): proposals, features, score and the pick poses of the top-k
+robot cell keeps it) on the frame without its ground truth (as a cell's frames come, so
+the features step does not match masks to objects): proposals, features, score and the pick poses of the top-k
 candidates (default top-k 5, the command's default), with the default proposer and
 `final` weights. Prints the mean, median and max per step, end to end and after the
 proposals, against the goals (<= 1.0 s end to end, <= 0.2 s after proposals), and the
@@ -11,6 +12,7 @@ machine's CPU count. Run from the project root:
     python benchmarks/pick_latency.py [DATASET_ROOT]
 """
 
+import dataclasses
 import os
 import sys
 import time
@@ -36,7 +38,7 @@ def main() -> None:
         start = time.perf_counter()
         frame = dataset.load(frame_id)
         timings["load"].append(time.perf_counter() - start)
-        answer = picker(frame)
+        answer = picker(dataclasses.replace(frame, instances=None))
         for step in STEPS[1:]:
             timings[step].append(answer.timings_s[step])
     table = {step: np.array(values) for step, values in timings.items()}
