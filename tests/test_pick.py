@@ -129,6 +129,23 @@ def synthetic_frame(pipeline_copy: Path) -> Frame:
     return open_dataset_folder(pipeline_copy / "data" / "synthetic_bricks").load("brick_0_008")
 
 
+def test_the_pick_measures_only_masks_through_the_pre_filter_and_ranks_as_the_score_stage(synthetic_frame: Frame) -> None:
+    """The single-frame pick computes features for the masks the pre-filter keeps; its ranking
+    is that of the features of every mask, as the features and score stages compute them."""
+    from binpick.scoring.features import frame_entry, frame_features
+    from binpick.scoring.scorer import candidates, ranked_candidates, weight_vector
+    config = pick_config("final", "geometric", ["pick.top_k=5"])
+    picker = Picker(config, "final")
+    answer = picker(synthetic_frame)
+    records = picker.propose(synthetic_frame)
+    table, zero_area = frame_features(synthetic_frame, records, float("nan"))
+    every = candidates(table, [frame_entry(synthetic_frame, len(records), zero_area)], config.filter, config.area)
+    ranked = ranked_candidates(every, synthetic_frame.frame_id, weight_vector(config.weights), 5)
+    assert answer.candidates == len(every.mask_id) < len(records) / 2  # most masks never reach the scoring
+    assert [p.mask_id for p in answer.picks] == ranked["mask_id"].tolist()
+    assert [p.score for p in answer.picks] == pytest.approx(ranked["score"].tolist())
+
+
 def test_a_pick_answers_ranked_candidates_with_poses_and_valid_json(synthetic_frame: Frame) -> None:
     answer = Picker(pick_config("final", "geometric", ["pick.top_k=3"]), "final")(synthetic_frame)
     assert [p.rank for p in answer.picks] == [1, 2, 3] and answer.chosen is answer.picks[0]

@@ -23,7 +23,7 @@ from binpick.picking.pose import NoPose, PickPose, pick_pose
 from binpick.proposals.records import decode_mask
 from binpick.proposals.runner import build_proposer
 from binpick.scoring.features import frame_entry, frame_features
-from binpick.scoring.scorer import WEIGHT_NAMES, candidates, ranked_candidates, weight_vector
+from binpick.scoring.scorer import WEIGHT_NAMES, candidates, passes_prefilter, ranked_candidates, weight_vector
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"  # the project's conf/, whatever the working directory
 
@@ -105,7 +105,12 @@ class Picker:
         timings, start = {}, time.perf_counter()
         records = self.propose(frame)
         timings["proposals"] = time.perf_counter() - start
-        table, zero_area = frame_features(frame, records, math.nan)
+        # Only the masks through the pre-filter can be candidates: the others' features are not needed.
+        kept = np.nonzero(passes_prefilter(np.array([r["predicted_iou"] for r in records], dtype=np.float64),
+                                           np.array([r["stability_score"] for r in records], dtype=np.float64),
+                                           self.config.filter))[0]
+        table, zero_area = frame_features(frame, [records[i] for i in kept], math.nan)
+        table["mask_id"] = kept[table["mask_id"].to_numpy(dtype=np.int64)]  # the index in `records`
         timings["features"] = time.perf_counter() - start - sum(timings.values())
         c = candidates(table, [frame_entry(frame, len(records), zero_area)], self.config.filter, self.config.area)
         ranked = ranked_candidates(c, frame.frame_id, self.weights, self.config.pick.top_k)

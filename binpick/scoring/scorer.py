@@ -76,14 +76,22 @@ class Candidates:
         return self.has_ground_truth[self.candidate_frames]
 
 
-def candidate_rows(table: pd.DataFrame, frame_ids: list[str], filter_cfg: FilterConfig) -> pd.DataFrame:
-    """The rows of the features table that are candidates, in frame order then mask order, with
-    `_frame` the index of their frame in `frame_ids`."""
-    keep = table["depth_score"].notna()
+def passes_prefilter(predicted_iou: np.ndarray, stability_score: np.ndarray, filter_cfg: FilterConfig) -> np.ndarray:
+    """(N,) bool: the masks the pre-filter keeps, of `predicted_iou` and `stability_score` (N,)
+    each above its threshold in `filter_cfg` (None: no threshold)."""
+    keep = np.ones(len(predicted_iou), dtype=bool)
     if filter_cfg.predicted_iou_above is not None:
-        keep &= table["predicted_iou"] > filter_cfg.predicted_iou_above
+        keep &= np.asarray(predicted_iou) > filter_cfg.predicted_iou_above
     if filter_cfg.stability_score_above is not None:
-        keep &= table["stability_score"] > filter_cfg.stability_score_above
+        keep &= np.asarray(stability_score) > filter_cfg.stability_score_above
+    return keep
+
+
+def candidate_rows(table: pd.DataFrame, frame_ids: list[str], filter_cfg: FilterConfig) -> pd.DataFrame:
+    """The rows of the features table that are candidates (valid depth, through the pre-filter),
+    in frame order then mask order, with `_frame` the index of their frame in `frame_ids`."""
+    keep = table["depth_score"].notna().to_numpy() & passes_prefilter(
+        table["predicted_iou"].to_numpy(), table["stability_score"].to_numpy(), filter_cfg)
     unknown = sorted(set(table["frame_id"]) - set(frame_ids))
     if unknown:
         raise ValueError(f"features table has rows of frames its metadata does not list: {unknown[:5]}")
