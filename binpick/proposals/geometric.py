@@ -232,6 +232,13 @@ def disc_samples(inner: np.ndarray, depth_m: np.ndarray, index: np.ndarray, z: n
     return inner.ravel()[at], np.abs(depth_m.ravel()[at] - z[:, None])
 
 
+def own_region_at_depth(neighbour: np.ndarray, difference: np.ndarray, own: np.ndarray,
+                        depth_jump_m: float) -> np.ndarray:
+    """(n,) bool: whether any of the `disc_samples` (`neighbour` labels, `difference` metres, (n, k))
+    is an interior pixel of the pixel's own region `own` (n,) within `depth_jump_m` of its depth."""
+    return ((neighbour == own[:, None]) & (difference <= depth_jump_m)).any(axis=1)
+
+
 def depth_band_relabel(labels: np.ndarray, interior: np.ndarray, depth_m: np.ndarray, measured: np.ndarray,
                        depth_jump_m: float) -> np.ndarray:
     """Labels (H, W) int32 with edge-band pixels moved to the region their measured depth belongs to.
@@ -263,10 +270,10 @@ def depth_band_relabel(labels: np.ndarray, interior: np.ndarray, depth_m: np.nda
     own, z = labels[ys, xs], depth_m[ys, xs].astype(np.float32)
     near = _BAND_R <= BAND_FIRST_PASS_PX  # first pass: an own-region pixel at the same depth close by keeps it
     neighbour, difference = disc_samples(inner_p, depth_p, index, z, offsets[near])
-    keep = ((neighbour == own[:, None]) & (difference <= depth_jump_m)).any(axis=1)
+    keep = own_region_at_depth(neighbour, difference, own, depth_jump_m)
     ys, xs, index, own, z = ys[~keep], xs[~keep], index[~keep], own[~keep], z[~keep]
     neighbour, difference = disc_samples(inner_p, depth_p, index, z, offsets)
-    alone = ~((neighbour == own[:, None]) & (difference <= depth_jump_m)).any(axis=1)
+    alone = ~own_region_at_depth(neighbour, difference, own, depth_jump_m)
     ys, xs, own, neighbour, difference = ys[alone], xs[alone], own[alone], neighbour[alone], difference[alone]
     cost = np.where(neighbour > 0, difference / depth_jump_m + _BAND_DISTANCE_COST, np.inf)
     rows, best = np.arange(ys.size), np.argmin(cost, axis=1)
