@@ -119,6 +119,28 @@ def test_an_object_seen_on_both_sides_of_a_nearer_one_is_one_proposal() -> None:
     assert occluded_part_pairs(labels, np.where(shadow, np.nan, depth_m), config.depth_jump_m, 10, H * W) == [(1, 3)]
 
 
+def test_a_cup_seen_from_above_is_one_proposal_and_a_hole_onto_the_table_is_not_filled() -> None:
+    """A cup on a table (1.00 m) seen from above: a ring-shaped rim (0.90 m) around its farther
+    inside (0.95 m), of another colour; one proposal is the whole cup. A washer whose hole shows
+    the table (the inside at the table's depth) is not joined with its hole."""
+    v, u = np.mgrid[0:H, 0:W]
+    radius = np.hypot(v - 60, u - 80)
+    rim, inside = (radius >= 26) & (radius < 40), radius < 26
+    depth_m = np.where(rim, 0.90, np.where(inside, 0.95, 1.0)).astype(np.float32)
+    rgb = np.full((H, W, 3), 90, dtype=np.uint8)
+    rgb[rim], rgb[inside] = 200, 150
+    cup = rim | inside
+    frame = Frame("cup", rgb, depth_m, Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2), (Instance(1, cup, 1.0),))
+    propose, config = geometric()
+    assert best_proposal_per_instance(propose(frame), frame.instances, None)[0].iou > 0.95  # without the union: the rim, IoU 0.58
+    from binpick.proposals.geometric import cavity_groups
+    labels = np.where(rim, 2, np.where(inside, 3, 1)).astype(np.int32)
+    assert cavity_groups(labels, depth_m, config.depth_jump_m, 10, H * W) == [(3, 2)]  # the table is no cavity
+    washer = np.where(inside, 1.0, depth_m).astype(np.float32)  # the hole shows the table
+    assert cavity_groups(labels, washer, config.depth_jump_m, 10, H * W) == []
+    assert cavity_groups(labels, depth_m, config.depth_jump_m, 10, 2000) == []  # the union too large
+
+
 def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -> None:
     """A near object (0.5 m, green) on a table (0.6 m, grey) with a table-coloured band of missing
     depth on its left, as a depth sensor's shadow, and a hole inside the object (speckle).

@@ -45,6 +45,24 @@ Per frame:
    counts where every proposal does (proposal quality, the runs without the pre-filter). Near-duplicate unions (IoU above `nms_iou`) are dropped,
    the first kept; colour is not asked to agree, since the two sides of a box often carry
    different prints.
+5. Cavities: a concave object (cup, bowl, pot) seen from above is two regions, its inside
+   and its rim (with the outer wall), split by the rim's real depth step. The inside is the
+   one surface that its rim encloses in the image: a container's opening is a closed curve,
+   the rim, and the camera sees the inside through it, so the inside's outline runs along the
+   rim, which is nearer (the inside lies below the rim's plane); an object on a table is the
+   opposite, enclosed by a farther surface. Per level, a region (the cavity, at least the
+   smallest candidate's area) whose outline (its pixels on the image border included, since
+   what lies beyond is unseen) lies, for more than `CAVITY_ENCLOSED_FRACTION`, against regions
+   nearer than its mean depth by more than `depth_jump_m`, joins the fewest of those, longest
+   shared outline first, that hold that share (`cavity_groups`): one more candidate, scored
+   and de-duplicated as the occluded-part unions (in one list with them). Two checks keep it
+   to insides: the rim is nearer where it meets the cavity too (its measured pixels within
+   `BAND_RADIUS_PX` of it; a large slanted surface's mean depth says little about it), and the
+   cavity is not the surface around the group seen through a hole (a washer's hole shows the
+   table): its median distance from the plane fitted to the measured depth around the group
+   (`surrounding_plane`) is more than `depth_jump_m`. A hole that shows another object below
+   (a brick's hole over another brick) passes and is proposed filled, as is a patch of a
+   far surface that a nearer one encloses; the scoring chooses among them.
 
 The two confidence scores mean what SAM's mean:
 - `predicted_iou` (boundary quality, [0, 1]): the mean edge strength `E` (maximum over
@@ -93,6 +111,9 @@ _BAND_DISTANCE_COST = (BAND_DISTANCE_WEIGHT * _BAND_R / BAND_RADIUS_PX).astype(n
 # at 0.7 m is f b (1/z1 - 1/z2) = 525 px x 7.5 cm x 0.43 / m = 17 px wide.
 SHADOW_RADIUS_PX = 12
 _SHADOW_DISC = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * SHADOW_RADIUS_PX + 1, 2 * SHADOW_RADIUS_PX + 1))
+# Cavity unions (`cavity_groups`): a region is enclosed by nearer ones when they hold more than this
+# share of its outline, a majority; the image border counts against it (what lies beyond is unseen).
+CAVITY_ENCLOSED_FRACTION = 0.5
 
 
 def depth_discontinuity(depth_m: np.ndarray, depth_jump_m: float, span_px: int, slope_px: int) -> np.ndarray:
@@ -437,6 +458,29 @@ def non_max_suppression(candidates: list[Candidate], overlaps: dict[tuple[int, i
     return kept
 
 
+def region_depths(labels: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
+    """Per label (n + 1,) of `labels` (H, W) int32 the mean of `depth_m` (H, W) metres over its
+    pixels with a finite depth (NaN where the sensor measured none); NaN for a label without any."""
+    n = int(labels.max()) + 1
+    measured = np.isfinite(depth_m).ravel()
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (np.bincount(labels.ravel()[measured], weights=depth_m.ravel()[measured], minlength=n)
+                / np.bincount(labels.ravel()[measured], minlength=n))
+
+
+def region_adjacency(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pairs of 4-neighbouring regions of `labels` (H, W) int32: (m,) labels p, (m,) labels q > p,
+    and (m,) the length of their shared outline (4-neighbouring pixel pairs of the two)."""
+    n = int(labels.max()) + 1
+    keys = []  # p * n + q of each pair p < q of 4-neighbouring pixels' labels
+    for a, b in ((labels[:, :-1], labels[:, 1:]), (labels[:-1, :], labels[1:, :])):
+        touching = a != b
+        a, b = a[touching].astype(np.int64), b[touching].astype(np.int64)
+        keys.append(np.minimum(a, b) * n + np.maximum(a, b))
+    pairs, length = np.unique(np.concatenate(keys), return_counts=True)
+    return pairs // n, pairs % n, length
+
+
 def occluded_part_pairs(labels: np.ndarray, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float,
                         max_area_px: float) -> list[tuple[int, int]]:
     """Pairs (a, b), a < b, of regions of `labels` (H, W) int32 that may be one object seen on
@@ -444,20 +488,10 @@ def occluded_part_pairs(labels: np.ndarray, depth_m: np.ndarray, depth_jump_m: f
     the sensor measured none: a region's depth is the mean of its measured pixels (a region
     without any is in no pair). Each part has at least `min_area_px` pixels, the two together
     at most `max_area_px`."""
-    n = int(labels.max()) + 1
-    area = np.bincount(labels.ravel(), minlength=n)
-    measured = np.isfinite(depth_m).ravel()
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean_depth = (np.bincount(labels.ravel()[measured], weights=depth_m.ravel()[measured], minlength=n)
-                      / np.bincount(labels.ravel()[measured], minlength=n))
-    keys = []  # p * n + q of each pair p < q of 4-neighbouring pixels' labels
-    for a, b in ((labels[:, :-1], labels[:, 1:]), (labels[:-1, :], labels[1:, :])):
-        touching = a != b
-        a, b = a[touching].astype(np.int64), b[touching].astype(np.int64)
-        keys.append(np.minimum(a, b) * n + np.maximum(a, b))
-    pairs = np.unique(np.concatenate(keys))
+    area = np.bincount(labels.ravel())
+    mean_depth = region_depths(labels, depth_m)
     neighbours: dict[int, set[int]] = {}
-    for p, q in zip((pairs // n).tolist(), (pairs % n).tolist()):
+    for p, q in zip(*(side.tolist() for side in region_adjacency(labels)[:2])):
         neighbours.setdefault(p, set()).add(q)
         neighbours.setdefault(q, set()).add(p)
     found = set()
@@ -469,6 +503,82 @@ def occluded_part_pairs(labels: np.ndarray, depth_m: np.ndarray, depth_jump_m: f
                         and abs(mean_depth[first] - mean_depth[second]) <= depth_jump_m):
                     found.add((first, second))
     return sorted(found)
+
+
+def cavity_groups(labels: np.ndarray, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float,
+                  max_area_px: float) -> list[tuple[int, ...]]:
+    """Groups (c, r1, r2, ...), r1 < r2 < ..., of regions of `labels` (H, W) int32 that may be one
+    concave object: a region c (the cavity) of at least `min_area_px` pixels and the fewest
+    regions r (its rim), each with a mean depth nearer than c's by more than `depth_jump_m`, that
+    hold, longest shared outline first, more than `CAVITY_ENCLOSED_FRACTION` of c's outline (its
+    4-neighbouring pixel pairs with other regions plus its pixels on the image border); the
+    group together at most `max_area_px` pixels (module docstring, step 5). `depth_m` (H, W)
+    metres, NaN where the sensor measured none (a region without any is in no group)."""
+    boxes, area = region_boxes(labels)
+    mean_depth = region_depths(labels, depth_m)
+    p, q, length = region_adjacency(labels)
+    edge = np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
+    outline = (np.bincount(p, length, len(area)) + np.bincount(q, length, len(area))
+               + np.bincount(edge, minlength=len(area)))
+    inner, outer, shared = np.concatenate([p, q]), np.concatenate([q, p]), np.concatenate([length, length])
+    with np.errstate(invalid="ignore"):
+        nearer = (mean_depth[inner] - mean_depth[outer] > depth_jump_m) & (area[inner] >= min_area_px)
+    inner, outer, shared = inner[nearer], outer[nearer], shared[nearer]
+    order = np.lexsort((-shared, inner))  # by cavity, the longest shared outline first
+    inner, outer, shared = inner[order], outer[order], shared[order]
+    starts = np.flatnonzero(np.r_[True, inner[1:] != inner[:-1]]) if inner.size else np.zeros(0, int)
+    groups = []
+    for start, stop in zip(starts, np.r_[starts[1:], inner.size].astype(int)):
+        cavity = int(inner[start])
+        held = np.cumsum(shared[start:stop])
+        k = int(np.searchsorted(held, CAVITY_ENCLOSED_FRACTION * outline[cavity], side="right"))
+        if k < stop - start:
+            rim = outer[start:start + k + 1]
+            if (area[cavity] + area[rim].sum() <= max_area_px
+                    and inside_of_a_container(labels, depth_m, boxes, cavity, rim, depth_jump_m)):
+                groups.append((cavity, *sorted(rim.tolist())))
+    return groups
+
+
+def inside_of_a_container(labels: np.ndarray, depth_m: np.ndarray, boxes: np.ndarray, cavity: int, rim: np.ndarray,
+                          depth_jump_m: float) -> bool:
+    """Whether the region `cavity` of `labels` (H, W) int32 is the inside of a container whose rim
+    is the regions `rim` (module docstring, step 5): the rim's measured pixels within
+    `BAND_RADIUS_PX` of it are nearer than its mean depth by more than `depth_jump_m`, and it is
+    not the surface around the group seen through a hole: the median distance of its depths from
+    the plane of the measured pixels within `BAND_RADIUS_PX` around the group (`surrounding_plane`)
+    is more than `depth_jump_m`. `depth_m` (H, W) metres, NaN where the sensor measured none;
+    `boxes` (n + 1, 4) the regions' `region_boxes`."""
+    h, w = labels.shape
+    members = [cavity, *rim.tolist()]
+    top, bottom = max(boxes[members, 0].min() - BAND_RADIUS_PX, 0), min(boxes[members, 1].max() + BAND_RADIUS_PX, h)
+    left, right = max(boxes[members, 2].min() - BAND_RADIUS_PX, 0), min(boxes[members, 3].max() + BAND_RADIUS_PX, w)
+    window, z = labels[top:bottom, left:right], depth_m[top:bottom, left:right]
+    measured, inside = np.isfinite(z), window == cavity
+    group = np.isin(window, members)
+    beside_rim = (cv2.dilate(inside.view(np.uint8), _BAND_DISC) > 0) & group & ~inside & measured
+    cavity_depth = z[inside & measured]
+    if not beside_rim.any() or cavity_depth.mean() - z[beside_rim].mean() <= depth_jump_m:
+        return False
+    around = (cv2.dilate(group.view(np.uint8), _BAND_DISC) > 0) & ~group & measured
+    v, u = np.nonzero(inside & measured)
+    plane = surrounding_plane(*np.nonzero(around), z[around], depth_jump_m)
+    return plane is None or np.median(np.abs(cavity_depth - 1.0 / (plane @ [v, u, np.ones_like(v)]))) > depth_jump_m
+
+
+def surrounding_plane(v: np.ndarray, u: np.ndarray, z: np.ndarray, depth_jump_m: float) -> np.ndarray | None:
+    """(3,) coefficients (a, b, c) of the plane 1 / depth = a v + b u + c (a plane's inverse depth is
+    affine in the pixel coordinates) fitted to pixels (v, u) (m,) of depths `z` (m,) metres by least
+    squares, then again to the pixels within `depth_jump_m` of the first fit (the surroundings may
+    include other objects); None with fewer than 3 pixels."""
+    points = np.column_stack([v, u, np.ones_like(v)]).astype(np.float64)
+    inlier = np.ones(len(z), dtype=bool)
+    for _ in range(2):
+        if inlier.sum() < 3:
+            return None
+        plane = np.linalg.lstsq(points[inlier], 1.0 / z[inlier], rcond=None)[0]
+        inlier = np.abs(z - 1.0 / (points @ plane)) <= depth_jump_m
+    return plane
 
 
 BoxedMask = tuple[np.ndarray, tuple[int, int, int, int], int]  # a mask within its box (top, bottom, left, right; end exclusive), its area
@@ -529,7 +639,7 @@ def near_duplicate(boxed: BoxedMask, kept: list[BoxedMask], iou_threshold: float
 
 
 def union_record(boxed: BoxedMask, strength: np.ndarray, stability: float) -> MaskRecord:
-    """The record of an occluded-part union (boxed), the whole image (H, W) being `strength`'s
+    """The record of an occluded-part or cavity union (boxed), the whole image (H, W) being `strength`'s
     (`outline_strength`); the boundary quality and interior point are computed in its box,
     2 px wider, the same as on the whole image."""
     h, w = strength.shape
@@ -543,20 +653,22 @@ def union_record(boxed: BoxedMask, strength: np.ndarray, stability: float) -> Ma
                              [0, 0, w, h], BACKEND)
 
 
-def occluded_part_records(levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.ndarray]],
-                          strength: np.ndarray, depth_m: np.ndarray, cfg: GeometricConfig,
-                          area_range_px: tuple[float, float]) -> list[MaskRecord]:
-    """The records of the occluded-part unions of every level (module docstring, step 4);
-    `regions` are the levels' `region_boxes`, `strength` the frame's `outline_strength`,
+def union_records(levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.ndarray]],
+                  strength: np.ndarray, depth_m: np.ndarray, cfg: GeometricConfig,
+                  area_range_px: tuple[float, float]) -> list[MaskRecord]:
+    """The records of the occluded-part and cavity unions of every level (module docstring, steps
+    4 and 5); `regions` are the levels' `region_boxes`, `strength` the frame's `outline_strength`,
     `depth_m` the measured depth (NaN where none)."""
     records, kept = [], []
     for k, labels in enumerate(levels):
         boxes, areas = regions[k]
-        for first, second in occluded_part_pairs(labels, depth_m, cfg.depth_jump_m, *area_range_px):
-            (t1, b1, l1, r1), (t2, b2, l2, r2) = boxes[first], boxes[second]
-            top, bottom, left, right = min(t1, t2), max(b1, b2), min(l1, l2), max(r1, r2)
-            window = labels[top:bottom, left:right]
-            boxed = ((window == first) | (window == second), (top, bottom, left, right), int(areas[first] + areas[second]))
+        groups = (occluded_part_pairs(labels, depth_m, cfg.depth_jump_m, *area_range_px)
+                  + cavity_groups(labels, depth_m, cfg.depth_jump_m, *area_range_px))
+        for group in groups:
+            members = list(group)
+            top, left = boxes[members, 0].min(), boxes[members, 2].min()
+            bottom, right = boxes[members, 1].max(), boxes[members, 3].max()
+            boxed = (np.isin(labels[top:bottom, left:right], members), (top, bottom, left, right), int(areas[members].sum()))
             if near_duplicate(boxed, kept, cfg.nms_iou):
                 continue
             kept.append(boxed)
@@ -614,6 +726,6 @@ class GeometricProposer:
                                             float(stabilities[k][label])))
         records = region_records(levels, regions, non_max_suppression(candidates, overlaps, cfg.nms_iou))
         if np.isfinite(depth).all():
-            records += occluded_part_records(levels, regions, strength, np.where(measured, frame.depth_m, np.nan), cfg,
-                                             (min_area, max_area))
+            records += union_records(levels, regions, strength, np.where(measured, frame.depth_m, np.nan), cfg,
+                                     (min_area, max_area))
         return records
