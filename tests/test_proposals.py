@@ -119,26 +119,34 @@ def test_an_object_seen_on_both_sides_of_a_nearer_one_is_one_proposal() -> None:
     assert occluded_part_pairs(labels, np.where(shadow, np.nan, depth_m), config.depth_jump_m, 10, H * W) == [(1, 3)]
 
 
-def test_a_cup_seen_from_above_is_one_proposal_and_a_hole_onto_the_table_is_not_filled() -> None:
-    """A cup on a table (1.00 m) seen from above: a ring-shaped rim (0.90 m) around its farther
-    inside (0.95 m), of another colour; one proposal is the whole cup. A washer whose hole shows
-    the table (the inside at the table's depth) is not joined with its hole."""
+def test_a_bowl_seen_from_above_is_one_proposal_and_a_hole_onto_a_flat_surface_is_not_filled() -> None:
+    """A bowl on a table (1.00 m) seen from above: a ring-shaped rim (0.90 m) around its farther,
+    curved inside (0.92 m at the lip to 0.97 m at the centre), of another colour; one proposal is
+    the whole bowl. A brick whose hole shows a flat surface (another brick's top, 0.95 m, level or
+    tilted by 1 mm per pixel), or the table (a washer), is not proposed filled: the cavity is planar."""
+    from binpick.proposals.geometric import cavity_groups
     v, u = np.mgrid[0:H, 0:W]
     radius = np.hypot(v - 60, u - 80)
     rim, inside = (radius >= 26) & (radius < 40), radius < 26
-    depth_m = np.where(rim, 0.90, np.where(inside, 0.95, 1.0)).astype(np.float32)
+    bowl = 0.92 + 0.05 * np.sqrt(np.clip(1 - (radius / 26) ** 2, 0, 1))
+    depth_m = np.where(rim, 0.90, np.where(inside, bowl, 1.0)).astype(np.float32)
     rgb = np.full((H, W, 3), 90, dtype=np.uint8)
     rgb[rim], rgb[inside] = 200, 150
-    cup = rim | inside
-    frame = Frame("cup", rgb, depth_m, Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2), (Instance(1, cup, 1.0),))
+    intrinsics = Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2)
     propose, config = geometric()
+    frame = Frame("bowl", rgb, depth_m, intrinsics, (Instance(1, rim | inside, 1.0),))
     assert best_proposal_per_instance(propose(frame), frame.instances, None)[0].iou > 0.95  # without the union: the rim, IoU 0.58
-    from binpick.proposals.geometric import cavity_groups
     labels = np.where(rim, 2, np.where(inside, 3, 1)).astype(np.int32)
     assert cavity_groups(labels, depth_m, config.depth_jump_m, 10, H * W) == [(3, 2)]  # the table is no cavity
-    washer = np.where(inside, 1.0, depth_m).astype(np.float32)  # the hole shows the table
-    assert cavity_groups(labels, washer, config.depth_jump_m, 10, H * W) == []
     assert cavity_groups(labels, depth_m, config.depth_jump_m, 10, 2000) == []  # the union too large
+    level = np.full((H, W), 0.95)
+    tilted = 1.0 / (1.0 / 0.95 + 0.001 * (u - 80) / 0.95**2)  # a plane: inverse depth affine in the pixel
+    for below in (level, tilted, np.ones((H, W))):
+        holed = np.where(inside, below, depth_m).astype(np.float32)
+        assert cavity_groups(labels, holed, config.depth_jump_m, 10, H * W) == []
+        frame = Frame("brick", rgb, holed, intrinsics, (Instance(1, rim | inside, 1.0), Instance(2, rim, 1.0)))
+        filled, brick = best_proposal_per_instance(propose(frame), frame.instances, None)
+        assert filled.iou < 0.6 and brick.iou > 0.95
 
 
 def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -> None:

@@ -55,14 +55,20 @@ Per frame:
    what lies beyond is unseen) lies, for more than `CAVITY_ENCLOSED_FRACTION`, against regions
    nearer than its mean depth by more than `depth_jump_m`, joins the fewest of those, longest
    shared outline first, that hold that share (`cavity_groups`): one more candidate, scored
-   and de-duplicated as the occluded-part unions (in one list with them). Two checks keep it
-   to insides: the rim is nearer where it meets the cavity too (its measured pixels within
-   `BAND_RADIUS_PX` of it; a large slanted surface's mean depth says little about it), and the
-   cavity is not the surface around the group seen through a hole (a washer's hole shows the
-   table): its median distance from the plane fitted to the measured depth around the group
-   (`surrounding_plane`) is more than `depth_jump_m`. A hole that shows another object below
-   (a brick's hole over another brick) passes and is proposed filled, as is a patch of a
-   far surface that a nearer one encloses; the scoring chooses among them.
+   and de-duplicated as the occluded-part unions (in one list with them). Three checks keep
+   it to insides. The cavity is not planar (`non_planar`: more than half of its measured
+   pixels lie farther than `CAVITY_RELIEF` * `depth_jump_m` from the plane fitted to them), as
+   a container's inside, walls and bottom or a bowl, is not, while a hole that shows a flat
+   surface below (a brick's hole over another brick) or a patch of a farther face that a
+   nearer one encloses (a tin's lid beside its mantle, a handle below a pot's wall) is. Its
+   median depth is farther than the rim's measured pixels within `BAND_RADIUS_PX` of it by
+   more than `depth_jump_m`: the rim is nearer where it meets the cavity too (a large slanted
+   surface's mean depth says little about it), and a region mostly at the rim's depth (a face
+   joined with the holes in it at a high threshold) is no inside. And it is not the surface
+   around the group seen through a hole (a washer's hole onto the table, its walls seen too):
+   its median distance from the plane fitted to the measured depth around the group
+   (`surrounding_plane`) is more than `depth_jump_m`. A container seen straight from above
+   whose flat bottom fills its opening is as planar as a hole and stays two regions.
 
 The two confidence scores mean what SAM's mean:
 - `predicted_iou` (boundary quality, [0, 1]): the mean edge strength `E` (maximum over
@@ -114,6 +120,15 @@ _SHADOW_DISC = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * SHADOW_RADIUS_P
 # Cavity unions (`cavity_groups`): a region is enclosed by nearer ones when they hold more than this
 # share of its outline, a majority; the image border counts against it (what lies beyond is unseen).
 CAVITY_ENCLOSED_FRACTION = 0.5
+# Cavity unions (`non_planar`): a cavity is curved when its median distance from its plane is more
+# than this times `depth_jump_m`. A plane's measured depths lie off it by the sensor's noise only (a
+# Kinect's sigma is about 1.5 mm at 1 m, so half of them within 0.67 sigma = 1 mm; `depth_jump_m`, a
+# full step of the edge map, is some 5 sigma), while a container's inside, walls and bottom or a
+# bowl, bends away from any one plane by a good part of its radius (the inner wall of a cup of 4 cm
+# radius seen obliquely: about 1 cm). Half a full step is 4 noise medians at 1 m; the noise's median
+# reaches it only at 2 m (sigma 6 mm), beyond a tabletop or bin camera's range.
+CAVITY_RELIEF = 0.5
+CAVITY_SAMPLE_STRIDE_PX = 2  # `non_planar` samples every second pixel of every second row: a quarter of the work
 
 
 def depth_discontinuity(depth_m: np.ndarray, depth_jump_m: float, span_px: int, slope_px: int) -> np.ndarray:
@@ -527,17 +542,46 @@ def cavity_groups(labels: np.ndarray, depth_m: np.ndarray, depth_jump_m: float, 
     order = np.lexsort((-shared, inner))  # by cavity, the longest shared outline first
     inner, outer, shared = inner[order], outer[order], shared[order]
     starts = np.flatnonzero(np.r_[True, inner[1:] != inner[:-1]]) if inner.size else np.zeros(0, int)
-    groups = []
+    enclosed = []  # (cavity, rim) of the groups within the area bound
     for start, stop in zip(starts, np.r_[starts[1:], inner.size].astype(int)):
         cavity = int(inner[start])
         held = np.cumsum(shared[start:stop])
         k = int(np.searchsorted(held, CAVITY_ENCLOSED_FRACTION * outline[cavity], side="right"))
-        if k < stop - start:
-            rim = outer[start:start + k + 1]
-            if (area[cavity] + area[rim].sum() <= max_area_px
-                    and inside_of_a_container(labels, depth_m, boxes, cavity, rim, depth_jump_m)):
-                groups.append((cavity, *sorted(rim.tolist())))
-    return groups
+        if k < stop - start and area[cavity] + area[outer[start:start + k + 1]].sum() <= max_area_px:
+            enclosed.append((cavity, outer[start:start + k + 1]))
+    curved = non_planar(labels, depth_m, np.array([cavity for cavity, _ in enclosed], dtype=np.int64), depth_jump_m)
+    return [(cavity, *sorted(rim.tolist())) for (cavity, rim), bent in zip(enclosed, curved)
+            if bent and inside_of_a_container(labels, depth_m, boxes, cavity, rim, depth_jump_m)]
+
+
+def non_planar(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, depth_jump_m: float) -> np.ndarray:
+    """(k,) bool: per region of `regions` (k,) (distinct labels of `labels` (H, W) int32), whether
+    more than half of its measured pixels (`depth_m` (H, W) metres, NaN where none) lie farther than
+    `CAVITY_RELIEF` * `depth_jump_m` from its plane, 1 / depth = a v + b u + c (a plane's inverse
+    depth is affine in the pixel coordinates v, u), fitted by least squares, then again to its
+    pixels within `depth_jump_m` of the first fit (a mixed pixel at an outline, a sensor outlier).
+    The pixels are sampled every `CAVITY_SAMPLE_STRIDE_PX` along rows and columns, and all regions
+    are fitted at once (per-region sums of the normal equations); a region without 3 sampled
+    measured pixels off one line fits its plane exactly, so is planar."""
+    lookup = np.full(int(labels.max()) + 1, -1, dtype=np.int64)
+    lookup[regions] = np.arange(len(regions))
+    step, k = CAVITY_SAMPLE_STRIDE_PX, len(regions)
+    index, sampled = lookup[labels[::step, ::step]], depth_m[::step, ::step]
+    rows, columns = np.nonzero((index >= 0) & np.isfinite(sampled))
+    which, z = index[rows, columns], sampled[rows, columns].astype(np.float64)
+    v, u, inverse = step * rows.astype(np.float64), step * columns.astype(np.float64), 1.0 / z
+    terms = (v * v, v * u, v, u * u, u, np.ones_like(v))
+    weight = np.ones_like(v)
+    for _ in range(2):
+        vv, vu, v1, uu, u1, n = (np.bincount(which, weight * term, k) for term in terms)
+        normal = np.stack([vv, vu, v1, vu, uu, u1, v1, u1, n], axis=1).reshape(-1, 3, 3)
+        moment = np.stack([np.bincount(which, weight * term * inverse, k) for term in (v, u, terms[-1])], axis=1)
+        a, b, c = (np.linalg.pinv(normal) @ moment[:, :, None])[:, :, 0].T
+        with np.errstate(divide="ignore"):
+            residual = np.abs(z - 1.0 / (a[which] * v + b[which] * u + c[which]))
+        weight = (residual <= depth_jump_m).astype(np.float64)
+    off = np.bincount(which, residual > CAVITY_RELIEF * depth_jump_m, k)
+    return off > 0.5 * np.bincount(which, minlength=k)
 
 
 def inside_of_a_container(labels: np.ndarray, depth_m: np.ndarray, boxes: np.ndarray, cavity: int, rim: np.ndarray,
@@ -558,7 +602,7 @@ def inside_of_a_container(labels: np.ndarray, depth_m: np.ndarray, boxes: np.nda
     group = np.isin(window, members)
     beside_rim = (cv2.dilate(inside.view(np.uint8), _BAND_DISC) > 0) & group & ~inside & measured
     cavity_depth = z[inside & measured]
-    if not beside_rim.any() or cavity_depth.mean() - z[beside_rim].mean() <= depth_jump_m:
+    if not beside_rim.any() or np.median(cavity_depth) - z[beside_rim].mean() <= depth_jump_m:
         return False
     around = (cv2.dilate(group.view(np.uint8), _BAND_DISC) > 0) & ~group & measured
     v, u = np.nonzero(inside & measured)
