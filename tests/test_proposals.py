@@ -107,16 +107,20 @@ def test_an_object_seen_on_both_sides_of_a_nearer_one_is_one_proposal() -> None:
     assert best[0].iou > 0.98 and best[1].iou > 0.95  # without the union the plate's best is one side, IoU 0.5
     union = records[best[0].proposal_index]
     assert union["predicted_iou"] > 0.5 and union["stability_score"] < 0.9  # no level holds it: the pre-filter drops it
-    from binpick.proposals.geometric import occluded_part_pairs
+    from binpick.proposals.geometric import occluded_part_pairs, region_boxes, region_graph
     labels = np.where(bar, 2, np.where(visible & (np.arange(W) < 70), 1, np.where(visible, 3, 4))).astype(np.int32)
-    assert occluded_part_pairs(labels, depth_m, config.depth_jump_m, 10, H * W) == [(1, 3)]
+
+    def pairs(depth: np.ndarray, max_area_px: float = H * W) -> list[tuple[int, int]]:
+        return occluded_part_pairs(region_graph(labels, depth, *region_boxes(labels)), config.depth_jump_m, 10, max_area_px)
+
+    assert pairs(depth_m) == [(1, 3)]
     apart = np.where(labels == 3, 1.03, depth_m).astype(np.float32)  # the right side 3 cm farther: another object
-    assert occluded_part_pairs(labels, apart, config.depth_jump_m, 10, H * W) == []
-    assert occluded_part_pairs(labels, depth_m, config.depth_jump_m, 10, 3000) == []  # the union too large
+    assert pairs(apart) == []
+    assert pairs(depth_m, 3000) == []  # the union too large
     shadow = (labels == 3) & (np.arange(W) < 100)  # a band of the right side the sensor did not measure
     guessed = np.where(shadow, 0.95, depth_m)  # inpainted from the bar, it would pull the side's mean depth near
-    assert occluded_part_pairs(labels, guessed, config.depth_jump_m, 10, H * W) == []
-    assert occluded_part_pairs(labels, np.where(shadow, np.nan, depth_m), config.depth_jump_m, 10, H * W) == [(1, 3)]
+    assert pairs(guessed) == []
+    assert pairs(np.where(shadow, np.nan, depth_m)) == [(1, 3)]
 
 
 def test_a_bowl_seen_from_above_is_one_proposal_and_a_hole_onto_a_flat_surface_is_not_filled() -> None:
@@ -124,7 +128,7 @@ def test_a_bowl_seen_from_above_is_one_proposal_and_a_hole_onto_a_flat_surface_i
     curved inside (0.92 m at the lip to 0.97 m at the centre), of another colour; one proposal is
     the whole bowl. A brick whose hole shows a flat surface (another brick's top, 0.95 m, level or
     tilted by 1 mm per pixel), or the table (a washer), is not proposed filled: the cavity is planar."""
-    from binpick.proposals.geometric import cavity_groups
+    from binpick.proposals.geometric import cavity_groups, region_boxes, region_graph
     v, u = np.mgrid[0:H, 0:W]
     radius = np.hypot(v - 60, u - 80)
     rim, inside = (radius >= 26) & (radius < 40), radius < 26
@@ -137,13 +141,17 @@ def test_a_bowl_seen_from_above_is_one_proposal_and_a_hole_onto_a_flat_surface_i
     frame = Frame("bowl", rgb, depth_m, intrinsics, (Instance(1, rim | inside, 1.0),))
     assert best_proposal_per_instance(propose(frame), frame.instances, None)[0].iou > 0.95  # without the union: the rim, IoU 0.58
     labels = np.where(rim, 2, np.where(inside, 3, 1)).astype(np.int32)
-    assert cavity_groups(labels, depth_m, config.depth_jump_m, 10, H * W) == [(3, 2)]  # the table is no cavity
-    assert cavity_groups(labels, depth_m, config.depth_jump_m, 10, 2000) == []  # the union too large
+
+    def groups(depth: np.ndarray, max_area_px: float = H * W) -> list[tuple[int, ...]]:
+        return cavity_groups(region_graph(labels, depth, *region_boxes(labels)), depth, config.depth_jump_m, 10, max_area_px)
+
+    assert groups(depth_m) == [(3, 2)]  # the table is no cavity
+    assert groups(depth_m, 2000) == []  # the union too large
     level = np.full((H, W), 0.95)
     tilted = 1.0 / (1.0 / 0.95 + 0.001 * (u - 80) / 0.95**2)  # a plane: inverse depth affine in the pixel
     for below in (level, tilted, np.ones((H, W))):
         holed = np.where(inside, below, depth_m).astype(np.float32)
-        assert cavity_groups(labels, holed, config.depth_jump_m, 10, H * W) == []
+        assert groups(holed) == []
         frame = Frame("brick", rgb, holed, intrinsics, (Instance(1, rim | inside, 1.0), Instance(2, rim, 1.0)))
         filled, brick = best_proposal_per_instance(propose(frame), frame.instances, None)
         assert filled.iou < 0.6 and brick.iou > 0.95

@@ -496,17 +496,33 @@ def region_adjacency(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     return pairs // n, pairs % n, length
 
 
-def occluded_part_pairs(labels: np.ndarray, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float,
+@dataclass(frozen=True)
+class RegionGraph:
+    """The regions of one level as the unions see them (module docstring, steps 4 and 5), computed
+    once for both (`region_graph`)."""
+
+    labels: np.ndarray  # (H, W) int32
+    boxes: np.ndarray  # (n + 1, 4) per label (`region_boxes`)
+    area: np.ndarray  # (n + 1,) per label, pixels
+    depth: np.ndarray  # (n + 1,) per label, the mean measured depth (`region_depths`), metres
+    adjacency: tuple[np.ndarray, np.ndarray, np.ndarray]  # `region_adjacency`
+
+
+def region_graph(labels: np.ndarray, depth_m: np.ndarray, boxes: np.ndarray, area: np.ndarray) -> RegionGraph:
+    """The `RegionGraph` of `labels` (H, W) int32 with their `region_boxes` `boxes` and `area`;
+    `depth_m` (H, W) metres, NaN where the sensor measured none."""
+    return RegionGraph(labels, boxes, area, region_depths(labels, depth_m), region_adjacency(labels))
+
+
+def occluded_part_pairs(graph: RegionGraph, depth_jump_m: float, min_area_px: float,
                         max_area_px: float) -> list[tuple[int, int]]:
-    """Pairs (a, b), a < b, of regions of `labels` (H, W) int32 that may be one object seen on
-    both sides of a nearer one (module docstring, step 4); `depth_m` (H, W) metres, NaN where
-    the sensor measured none: a region's depth is the mean of its measured pixels (a region
-    without any is in no pair). Each part has at least `min_area_px` pixels, the two together
-    at most `max_area_px`."""
-    area = np.bincount(labels.ravel())
-    mean_depth = region_depths(labels, depth_m)
+    """Pairs (a, b), a < b, of regions of a level (`graph`) that may be one object seen on both
+    sides of a nearer one (module docstring, step 4): a region's depth is the mean of its measured
+    pixels (a region without any is in no pair). Each part has at least `min_area_px` pixels, the
+    two together at most `max_area_px`."""
+    area, mean_depth = graph.area, graph.depth
     neighbours: dict[int, set[int]] = {}
-    for p, q in zip(*(side.tolist() for side in region_adjacency(labels)[:2])):
+    for p, q in zip(*(side.tolist() for side in graph.adjacency[:2])):
         neighbours.setdefault(p, set()).add(q)
         neighbours.setdefault(q, set()).add(p)
     found = set()
@@ -520,18 +536,17 @@ def occluded_part_pairs(labels: np.ndarray, depth_m: np.ndarray, depth_jump_m: f
     return sorted(found)
 
 
-def cavity_groups(labels: np.ndarray, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float,
+def cavity_groups(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float,
                   max_area_px: float) -> list[tuple[int, ...]]:
-    """Groups (c, r1, r2, ...), r1 < r2 < ..., of regions of `labels` (H, W) int32 that may be one
+    """Groups (c, r1, r2, ...), r1 < r2 < ..., of regions of a level (`graph`) that may be one
     concave object: a region c (the cavity) of at least `min_area_px` pixels and the fewest
     regions r (its rim), each with a mean depth nearer than c's by more than `depth_jump_m`, that
     hold, longest shared outline first, more than `CAVITY_ENCLOSED_FRACTION` of c's outline (its
     4-neighbouring pixel pairs with other regions plus its pixels on the image border); the
     group together at most `max_area_px` pixels (module docstring, step 5). `depth_m` (H, W)
     metres, NaN where the sensor measured none (a region without any is in no group)."""
-    boxes, area = region_boxes(labels)
-    mean_depth = region_depths(labels, depth_m)
-    p, q, length = region_adjacency(labels)
+    labels, boxes, area, mean_depth = graph.labels, graph.boxes, graph.area, graph.depth
+    p, q, length = graph.adjacency
     edge = np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
     outline = (np.bincount(p, length, len(area)) + np.bincount(q, length, len(area))
                + np.bincount(edge, minlength=len(area)))
@@ -706,8 +721,9 @@ def union_records(levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.n
     records, kept = [], []
     for k, labels in enumerate(levels):
         boxes, areas = regions[k]
-        groups = (occluded_part_pairs(labels, depth_m, cfg.depth_jump_m, *area_range_px)
-                  + cavity_groups(labels, depth_m, cfg.depth_jump_m, *area_range_px))
+        graph = region_graph(labels, depth_m, boxes, areas)
+        groups = (occluded_part_pairs(graph, cfg.depth_jump_m, *area_range_px)
+                  + cavity_groups(graph, depth_m, cfg.depth_jump_m, *area_range_px))
         for group in groups:
             members = list(group)
             top, left = boxes[members, 0].min(), boxes[members, 2].min()
