@@ -60,7 +60,7 @@ Per frame:
    pixels lie farther than `CAVITY_RELIEF` * `depth_jump_m` from the plane fitted to them), as
    a container's inside, walls and bottom or a bowl, is not, while a hole that shows a flat
    surface below (a brick's hole over another brick) or a patch of a farther face that a
-   nearer one encloses (a tin's lid beside its mantle, a handle below a pot's wall) is. Its
+   nearer one encloses (a tin's lid beside its mantle, a handle beside an upturned pot) is. Its
    median depth is farther than the rim's measured pixels within `BAND_RADIUS_PX` of it by
    more than `depth_jump_m`: the rim is nearer where it meets the cavity too (a large slanted
    surface's mean depth says little about it), and a region mostly at the rim's depth (a face
@@ -543,8 +543,9 @@ def cavity_groups(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, 
     regions r (its rim), each with a mean depth nearer than c's by more than `depth_jump_m`, that
     hold, longest shared outline first, more than `CAVITY_ENCLOSED_FRACTION` of c's outline (its
     4-neighbouring pixel pairs with other regions plus its pixels on the image border); the
-    group together at most `max_area_px` pixels (module docstring, step 5). `depth_m` (H, W)
-    metres, NaN where the sensor measured none (a region without any is in no group)."""
+    group together at most `max_area_px` pixels, and kept where the cavity is `non_planar` and
+    `inside_of_a_container` (module docstring, step 5). `depth_m` (H, W) metres, NaN where the
+    sensor measured none (a region without any is in no group)."""
     labels, boxes, area, mean_depth = graph.labels, graph.boxes, graph.area, graph.depth
     p, q, length = graph.adjacency
     edge = np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
@@ -603,7 +604,7 @@ def inside_of_a_container(labels: np.ndarray, depth_m: np.ndarray, boxes: np.nda
                           depth_jump_m: float) -> bool:
     """Whether the region `cavity` of `labels` (H, W) int32 is the inside of a container whose rim
     is the regions `rim` (module docstring, step 5): the rim's measured pixels within
-    `BAND_RADIUS_PX` of it are nearer than its mean depth by more than `depth_jump_m`, and it is
+    `BAND_RADIUS_PX` of it are nearer than its median depth by more than `depth_jump_m`, and it is
     not the surface around the group seen through a hole: the median distance of its depths from
     the plane of the measured pixels within `BAND_RADIUS_PX` around the group (`surrounding_plane`)
     is more than `depth_jump_m`. `depth_m` (H, W) metres, NaN where the sensor measured none;
