@@ -45,6 +45,30 @@ Per frame:
    counts where every proposal does (proposal quality, the runs without the pre-filter). Near-duplicate unions (IoU above `nms_iou`) are dropped,
    the first kept; colour is not asked to agree, since the two sides of a box often carry
    different prints.
+5. Cavities: a concave object (cup, bowl, pot) seen from above is two regions, its inside
+   and its rim (with the outer wall), split by the rim's real depth step. The inside is the
+   one surface that its rim encloses in the image: a container's opening is a closed curve,
+   the rim, and the camera sees the inside through it, so the inside's outline runs along the
+   rim, which is nearer (the inside lies below the rim's plane); an object on a table is the
+   opposite, enclosed by a farther surface. Per level, a region (the cavity, at least the
+   smallest candidate's area) whose outline (its pixels on the image border included, since
+   what lies beyond is unseen) lies, for more than `CAVITY_ENCLOSED_FRACTION`, against regions
+   nearer than its mean depth by more than `depth_jump_m`, joins the fewest of those, longest
+   shared outline first, that hold that share (`cavity_groups`): one more candidate, scored
+   and de-duplicated as the occluded-part unions (in one list with them). Three checks keep
+   it to insides. The cavity is not planar (`non_planar`: more than half of its measured
+   pixels lie farther than `CAVITY_RELIEF` * `depth_jump_m` from the plane fitted to them), as
+   a container's inside, walls and bottom or a bowl, is not, while a hole that shows a flat
+   surface below (a brick's hole over another brick) or a patch of a farther face that a
+   nearer one encloses (a tin's lid beside its mantle, a handle beside an upturned pot) is. Its
+   median depth is farther than the rim's measured pixels within `BAND_RADIUS_PX` of it by
+   more than `depth_jump_m`: the rim is nearer where it meets the cavity too (a large slanted
+   surface's mean depth says little about it), and a region mostly at the rim's depth (a face
+   joined with the holes in it at a high threshold) is no inside. And it is not the surface
+   around the group seen through a hole (a washer's hole onto the table, its walls seen too):
+   its median distance from the plane fitted to the measured depth around the group
+   (`surrounding_plane`) is more than `depth_jump_m`. A container seen straight from above
+   whose flat bottom fills its opening is as planar as a hole and stays two regions.
 
 The two confidence scores mean what SAM's mean:
 - `predicted_iou` (boundary quality, [0, 1]): the mean edge strength `E` (maximum over
@@ -93,6 +117,18 @@ _BAND_DISTANCE_COST = (BAND_DISTANCE_WEIGHT * _BAND_R / BAND_RADIUS_PX).astype(n
 # at 0.7 m is f b (1/z1 - 1/z2) = 525 px x 7.5 cm x 0.43 / m = 17 px wide.
 SHADOW_RADIUS_PX = 12
 _SHADOW_DISC = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * SHADOW_RADIUS_PX + 1, 2 * SHADOW_RADIUS_PX + 1))
+# Cavity unions (`cavity_groups`): a region is enclosed by nearer ones when they hold more than this
+# share of its outline, a majority; the image border counts against it (what lies beyond is unseen).
+CAVITY_ENCLOSED_FRACTION = 0.5
+# Cavity unions (`non_planar`): a cavity is curved when its median distance from its plane is more
+# than this times `depth_jump_m`. A plane's measured depths lie off it by the sensor's noise only (a
+# Kinect's sigma is about 1.5 mm at 1 m, so half of them within 0.67 sigma = 1 mm; `depth_jump_m`, a
+# full step of the edge map, is some 5 sigma), while a container's inside, walls and bottom or a
+# bowl, bends away from any one plane by a good part of its radius (the inner wall of a cup of 4 cm
+# radius seen obliquely: about 1 cm). Half a full step is 4 noise medians at 1 m; the noise's median
+# reaches it only at 2 m (sigma 6 mm), beyond a tabletop or bin camera's range.
+CAVITY_RELIEF = 0.5
+CAVITY_SAMPLE_STRIDE_PX = 2  # `non_planar` samples every second pixel of every second row: a quarter of the work
 
 
 def depth_discontinuity(depth_m: np.ndarray, depth_jump_m: float, span_px: int, slope_px: int) -> np.ndarray:
@@ -437,27 +473,56 @@ def non_max_suppression(candidates: list[Candidate], overlaps: dict[tuple[int, i
     return kept
 
 
-def occluded_part_pairs(labels: np.ndarray, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float,
-                        max_area_px: float) -> list[tuple[int, int]]:
-    """Pairs (a, b), a < b, of regions of `labels` (H, W) int32 that may be one object seen on
-    both sides of a nearer one (module docstring, step 4); `depth_m` (H, W) metres, NaN where
-    the sensor measured none: a region's depth is the mean of its measured pixels (a region
-    without any is in no pair). Each part has at least `min_area_px` pixels, the two together
-    at most `max_area_px`."""
+def region_depths(labels: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
+    """Per label (n + 1,) of `labels` (H, W) int32 the mean of `depth_m` (H, W) metres over its
+    pixels with a finite depth (NaN where the sensor measured none); NaN for a label without any."""
     n = int(labels.max()) + 1
-    area = np.bincount(labels.ravel(), minlength=n)
     measured = np.isfinite(depth_m).ravel()
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean_depth = (np.bincount(labels.ravel()[measured], weights=depth_m.ravel()[measured], minlength=n)
-                      / np.bincount(labels.ravel()[measured], minlength=n))
+        return (np.bincount(labels.ravel()[measured], weights=depth_m.ravel()[measured], minlength=n)
+                / np.bincount(labels.ravel()[measured], minlength=n))
+
+
+def region_adjacency(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pairs of 4-neighbouring regions of `labels` (H, W) int32: (m,) labels p, (m,) labels q > p,
+    and (m,) the length of their shared outline (4-neighbouring pixel pairs of the two)."""
+    n = int(labels.max()) + 1
     keys = []  # p * n + q of each pair p < q of 4-neighbouring pixels' labels
     for a, b in ((labels[:, :-1], labels[:, 1:]), (labels[:-1, :], labels[1:, :])):
         touching = a != b
         a, b = a[touching].astype(np.int64), b[touching].astype(np.int64)
         keys.append(np.minimum(a, b) * n + np.maximum(a, b))
-    pairs = np.unique(np.concatenate(keys))
+    pairs, length = np.unique(np.concatenate(keys), return_counts=True)
+    return pairs // n, pairs % n, length
+
+
+@dataclass(frozen=True)
+class RegionGraph:
+    """The regions of one level as the unions see them (module docstring, steps 4 and 5), computed
+    once for both (`region_graph`)."""
+
+    labels: np.ndarray  # (H, W) int32
+    boxes: np.ndarray  # (n + 1, 4) per label (`region_boxes`)
+    area: np.ndarray  # (n + 1,) per label, pixels
+    depth: np.ndarray  # (n + 1,) per label, the mean measured depth (`region_depths`), metres
+    adjacency: tuple[np.ndarray, np.ndarray, np.ndarray]  # `region_adjacency`
+
+
+def region_graph(labels: np.ndarray, depth_m: np.ndarray, boxes: np.ndarray, area: np.ndarray) -> RegionGraph:
+    """The `RegionGraph` of `labels` (H, W) int32 with their `region_boxes` `boxes` and `area`;
+    `depth_m` (H, W) metres, NaN where the sensor measured none."""
+    return RegionGraph(labels, boxes, area, region_depths(labels, depth_m), region_adjacency(labels))
+
+
+def occluded_part_pairs(graph: RegionGraph, depth_jump_m: float, min_area_px: float,
+                        max_area_px: float) -> list[tuple[int, int]]:
+    """Pairs (a, b), a < b, of regions of a level (`graph`) that may be one object seen on both
+    sides of a nearer one (module docstring, step 4): a region's depth is the mean of its measured
+    pixels (a region without any is in no pair). Each part has at least `min_area_px` pixels, the
+    two together at most `max_area_px`."""
+    area, mean_depth = graph.area, graph.depth
     neighbours: dict[int, set[int]] = {}
-    for p, q in zip((pairs // n).tolist(), (pairs % n).tolist()):
+    for p, q in zip(*(side.tolist() for side in graph.adjacency[:2])):
         neighbours.setdefault(p, set()).add(q)
         neighbours.setdefault(q, set()).add(p)
     found = set()
@@ -469,6 +534,111 @@ def occluded_part_pairs(labels: np.ndarray, depth_m: np.ndarray, depth_jump_m: f
                         and abs(mean_depth[first] - mean_depth[second]) <= depth_jump_m):
                     found.add((first, second))
     return sorted(found)
+
+
+def cavity_groups(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float,
+                  max_area_px: float) -> list[tuple[int, ...]]:
+    """Groups (c, r1, r2, ...), r1 < r2 < ..., of regions of a level (`graph`) that may be one
+    concave object: a region c (the cavity) of at least `min_area_px` pixels and the fewest
+    regions r (its rim), each with a mean depth nearer than c's by more than `depth_jump_m`, that
+    hold, longest shared outline first, more than `CAVITY_ENCLOSED_FRACTION` of c's outline (its
+    4-neighbouring pixel pairs with other regions plus its pixels on the image border); the
+    group together at most `max_area_px` pixels, and kept where the cavity is `non_planar` and
+    `inside_of_a_container` (module docstring, step 5). `depth_m` (H, W) metres, NaN where the
+    sensor measured none (a region without any is in no group)."""
+    labels, boxes, area, mean_depth = graph.labels, graph.boxes, graph.area, graph.depth
+    p, q, length = graph.adjacency
+    edge = np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
+    outline = (np.bincount(p, length, len(area)) + np.bincount(q, length, len(area))
+               + np.bincount(edge, minlength=len(area)))
+    inner, outer, shared = np.concatenate([p, q]), np.concatenate([q, p]), np.concatenate([length, length])
+    with np.errstate(invalid="ignore"):
+        nearer = (mean_depth[inner] - mean_depth[outer] > depth_jump_m) & (area[inner] >= min_area_px)
+    inner, outer, shared = inner[nearer], outer[nearer], shared[nearer]
+    order = np.lexsort((-shared, inner))  # by cavity, the longest shared outline first
+    inner, outer, shared = inner[order], outer[order], shared[order]
+    starts = np.flatnonzero(np.r_[True, inner[1:] != inner[:-1]]) if inner.size else np.zeros(0, int)
+    enclosed = []  # (cavity, rim) of the groups within the area bound
+    for start, stop in zip(starts, np.r_[starts[1:], inner.size].astype(int)):
+        cavity = int(inner[start])
+        held = np.cumsum(shared[start:stop])
+        k = int(np.searchsorted(held, CAVITY_ENCLOSED_FRACTION * outline[cavity], side="right"))
+        if k < stop - start and area[cavity] + area[outer[start:start + k + 1]].sum() <= max_area_px:
+            enclosed.append((cavity, outer[start:start + k + 1]))
+    curved = non_planar(labels, depth_m, np.array([cavity for cavity, _ in enclosed], dtype=np.int64), depth_jump_m)
+    return [(cavity, *sorted(rim.tolist())) for (cavity, rim), bent in zip(enclosed, curved)
+            if bent and inside_of_a_container(labels, depth_m, boxes, cavity, rim, depth_jump_m)]
+
+
+def non_planar(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, depth_jump_m: float) -> np.ndarray:
+    """(k,) bool: per region of `regions` (k,) (distinct labels of `labels` (H, W) int32), whether
+    more than half of its measured pixels (`depth_m` (H, W) metres, NaN where none) lie farther than
+    `CAVITY_RELIEF` * `depth_jump_m` from its plane, 1 / depth = a v + b u + c (a plane's inverse
+    depth is affine in the pixel coordinates v, u), fitted by least squares, then again to its
+    pixels within `depth_jump_m` of the first fit (a mixed pixel at an outline, a sensor outlier).
+    The pixels are sampled every `CAVITY_SAMPLE_STRIDE_PX` along rows and columns, and all regions
+    are fitted at once (per-region sums of the normal equations); a region without 3 sampled
+    measured pixels off one line fits its plane exactly, so is planar."""
+    lookup = np.full(int(labels.max()) + 1, -1, dtype=np.int64)
+    lookup[regions] = np.arange(len(regions))
+    step, k = CAVITY_SAMPLE_STRIDE_PX, len(regions)
+    index, sampled = lookup[labels[::step, ::step]], depth_m[::step, ::step]
+    rows, columns = np.nonzero((index >= 0) & np.isfinite(sampled))
+    which, z = index[rows, columns], sampled[rows, columns].astype(np.float64)
+    v, u, inverse = step * rows.astype(np.float64), step * columns.astype(np.float64), 1.0 / z
+    terms = (v * v, v * u, v, u * u, u, np.ones_like(v))
+    weight = np.ones_like(v)
+    for _ in range(2):
+        vv, vu, v1, uu, u1, n = (np.bincount(which, weight * term, k) for term in terms)
+        normal = np.stack([vv, vu, v1, vu, uu, u1, v1, u1, n], axis=1).reshape(-1, 3, 3)
+        moment = np.stack([np.bincount(which, weight * term * inverse, k) for term in (v, u, terms[-1])], axis=1)
+        a, b, c = (np.linalg.pinv(normal) @ moment[:, :, None])[:, :, 0].T
+        with np.errstate(divide="ignore"):
+            residual = np.abs(z - 1.0 / (a[which] * v + b[which] * u + c[which]))
+        weight = (residual <= depth_jump_m).astype(np.float64)
+    off = np.bincount(which, residual > CAVITY_RELIEF * depth_jump_m, k)
+    return off > 0.5 * np.bincount(which, minlength=k)
+
+
+def inside_of_a_container(labels: np.ndarray, depth_m: np.ndarray, boxes: np.ndarray, cavity: int, rim: np.ndarray,
+                          depth_jump_m: float) -> bool:
+    """Whether the region `cavity` of `labels` (H, W) int32 is the inside of a container whose rim
+    is the regions `rim` (module docstring, step 5): the rim's measured pixels within
+    `BAND_RADIUS_PX` of it are nearer than its median depth by more than `depth_jump_m`, and it is
+    not the surface around the group seen through a hole: the median distance of its depths from
+    the plane of the measured pixels within `BAND_RADIUS_PX` around the group (`surrounding_plane`)
+    is more than `depth_jump_m`. `depth_m` (H, W) metres, NaN where the sensor measured none;
+    `boxes` (n + 1, 4) the regions' `region_boxes`."""
+    h, w = labels.shape
+    members = [cavity, *rim.tolist()]
+    top, bottom = max(boxes[members, 0].min() - BAND_RADIUS_PX, 0), min(boxes[members, 1].max() + BAND_RADIUS_PX, h)
+    left, right = max(boxes[members, 2].min() - BAND_RADIUS_PX, 0), min(boxes[members, 3].max() + BAND_RADIUS_PX, w)
+    window, z = labels[top:bottom, left:right], depth_m[top:bottom, left:right]
+    measured, inside = np.isfinite(z), window == cavity
+    group = np.isin(window, members)
+    beside_rim = (cv2.dilate(inside.view(np.uint8), _BAND_DISC) > 0) & group & ~inside & measured
+    cavity_depth = z[inside & measured]
+    if not beside_rim.any() or np.median(cavity_depth) - z[beside_rim].mean() <= depth_jump_m:
+        return False
+    around = (cv2.dilate(group.view(np.uint8), _BAND_DISC) > 0) & ~group & measured
+    v, u = np.nonzero(inside & measured)
+    plane = surrounding_plane(*np.nonzero(around), z[around], depth_jump_m)
+    return plane is None or np.median(np.abs(cavity_depth - 1.0 / (plane @ [v, u, np.ones_like(v)]))) > depth_jump_m
+
+
+def surrounding_plane(v: np.ndarray, u: np.ndarray, z: np.ndarray, depth_jump_m: float) -> np.ndarray | None:
+    """(3,) coefficients (a, b, c) of the plane 1 / depth = a v + b u + c (a plane's inverse depth is
+    affine in the pixel coordinates) fitted to pixels (v, u) (m,) of depths `z` (m,) metres by least
+    squares, then again to the pixels within `depth_jump_m` of the first fit (the surroundings may
+    include other objects); None with fewer than 3 pixels."""
+    points = np.column_stack([v, u, np.ones_like(v)]).astype(np.float64)
+    inlier = np.ones(len(z), dtype=bool)
+    for _ in range(2):
+        if inlier.sum() < 3:
+            return None
+        plane = np.linalg.lstsq(points[inlier], 1.0 / z[inlier], rcond=None)[0]
+        inlier = np.abs(z - 1.0 / (points @ plane)) <= depth_jump_m
+    return plane
 
 
 BoxedMask = tuple[np.ndarray, tuple[int, int, int, int], int]  # a mask within its box (top, bottom, left, right; end exclusive), its area
@@ -529,7 +699,7 @@ def near_duplicate(boxed: BoxedMask, kept: list[BoxedMask], iou_threshold: float
 
 
 def union_record(boxed: BoxedMask, strength: np.ndarray, stability: float) -> MaskRecord:
-    """The record of an occluded-part union (boxed), the whole image (H, W) being `strength`'s
+    """The record of an occluded-part or cavity union (boxed), the whole image (H, W) being `strength`'s
     (`outline_strength`); the boundary quality and interior point are computed in its box,
     2 px wider, the same as on the whole image."""
     h, w = strength.shape
@@ -543,20 +713,23 @@ def union_record(boxed: BoxedMask, strength: np.ndarray, stability: float) -> Ma
                              [0, 0, w, h], BACKEND)
 
 
-def occluded_part_records(levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.ndarray]],
-                          strength: np.ndarray, depth_m: np.ndarray, cfg: GeometricConfig,
-                          area_range_px: tuple[float, float]) -> list[MaskRecord]:
-    """The records of the occluded-part unions of every level (module docstring, step 4);
-    `regions` are the levels' `region_boxes`, `strength` the frame's `outline_strength`,
+def union_records(levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.ndarray]],
+                  strength: np.ndarray, depth_m: np.ndarray, cfg: GeometricConfig,
+                  area_range_px: tuple[float, float]) -> list[MaskRecord]:
+    """The records of the occluded-part and cavity unions of every level (module docstring, steps
+    4 and 5); `regions` are the levels' `region_boxes`, `strength` the frame's `outline_strength`,
     `depth_m` the measured depth (NaN where none)."""
     records, kept = [], []
     for k, labels in enumerate(levels):
         boxes, areas = regions[k]
-        for first, second in occluded_part_pairs(labels, depth_m, cfg.depth_jump_m, *area_range_px):
-            (t1, b1, l1, r1), (t2, b2, l2, r2) = boxes[first], boxes[second]
-            top, bottom, left, right = min(t1, t2), max(b1, b2), min(l1, l2), max(r1, r2)
-            window = labels[top:bottom, left:right]
-            boxed = ((window == first) | (window == second), (top, bottom, left, right), int(areas[first] + areas[second]))
+        graph = region_graph(labels, depth_m, boxes, areas)
+        groups = (occluded_part_pairs(graph, cfg.depth_jump_m, *area_range_px)
+                  + cavity_groups(graph, depth_m, cfg.depth_jump_m, *area_range_px))
+        for group in groups:
+            members = list(group)
+            top, left = boxes[members, 0].min(), boxes[members, 2].min()
+            bottom, right = boxes[members, 1].max(), boxes[members, 3].max()
+            boxed = (np.isin(labels[top:bottom, left:right], members), (top, bottom, left, right), int(areas[members].sum()))
             if near_duplicate(boxed, kept, cfg.nms_iou):
                 continue
             kept.append(boxed)
@@ -614,6 +787,6 @@ class GeometricProposer:
                                             float(stabilities[k][label])))
         records = region_records(levels, regions, non_max_suppression(candidates, overlaps, cfg.nms_iou))
         if np.isfinite(depth).all():
-            records += occluded_part_records(levels, regions, strength, np.where(measured, frame.depth_m, np.nan), cfg,
-                                             (min_area, max_area))
+            records += union_records(levels, regions, strength, np.where(measured, frame.depth_m, np.nan), cfg,
+                                     (min_area, max_area))
         return records
