@@ -157,6 +157,27 @@ def test_a_bowl_seen_from_above_is_one_proposal_and_a_hole_onto_a_flat_surface_i
         assert filled.iou < 0.6 and brick.iou > 0.95
 
 
+def test_a_curved_hollow_among_a_pile_of_nearer_objects_is_no_container() -> None:
+    """A curved, farther region (0.95-0.98 m) enclosed on more than half its outline by three nearer
+    bars (0.90 m) that reach far past it: every test of a cavity holds but its group's outline is
+    not convex, as a container's silhouette is, so it is no cavity union."""
+    from binpick.proposals.geometric import (CAVITY_MIN_SOLIDITY, cavity_groups, non_planar, region_boxes,
+                                             region_graph, solidity)
+    v, u = np.mgrid[0:H, 0:W]
+    labels = np.ones((H, W), dtype=np.int32)  # the table
+    labels[:, 40:60] = 2  # a bar along the hollow's left side and far beyond it
+    labels[20:40, 40:160] = 3  # one along its top, out to the image's right edge
+    labels[80:100, 60:80] = 4  # one along part of its bottom
+    hollow = (v >= 40) & (v < 80) & (u >= 60) & (u < 100)
+    labels[hollow] = 5
+    depth_m = np.where(labels == 1, 1.0, 0.90)
+    depth_m = np.where(hollow, 0.95 + 0.03 * (1 - ((v - 60) ** 2 + (u - 80) ** 2) / 800.0), depth_m).astype(np.float32)
+    graph = region_graph(labels, depth_m, *region_boxes(labels))
+    assert non_planar(labels, depth_m, np.array([5]), 0.008).tolist() == [True]
+    assert solidity(np.isin(labels, [2, 3, 4, 5])) < CAVITY_MIN_SOLIDITY < solidity(hollow)
+    assert cavity_groups(graph, depth_m, 0.008, 10, H * W) == []
+
+
 def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -> None:
     """A near object (0.5 m, green) on a table (0.6 m, grey) with a table-coloured band of missing
     depth on its left, as a depth sensor's shadow, and a hole inside the object (speckle).

@@ -55,7 +55,7 @@ Per frame:
    what lies beyond is unseen) lies, for more than `CAVITY_ENCLOSED_FRACTION`, against regions
    nearer than its mean depth by more than `depth_jump_m`, joins the fewest of those, longest
    shared outline first, that hold that share (`cavity_groups`): one more candidate, scored
-   and de-duplicated as the occluded-part unions (in one list with them). Three checks keep
+   and de-duplicated as the occluded-part unions (in one list with them). Four checks keep
    it to insides. The cavity is not planar (`non_planar`: more than half of its measured
    pixels lie farther than `CAVITY_RELIEF` * `depth_jump_m` from the plane fitted to them), as
    a container's inside, walls and bottom or a bowl, is not, while a hole that shows a flat
@@ -64,9 +64,12 @@ Per frame:
    median depth is farther than the rim's measured pixels within `BAND_RADIUS_PX` of it by
    more than `depth_jump_m`: the rim is nearer where it meets the cavity too (a large slanted
    surface's mean depth says little about it), and a region mostly at the rim's depth (a face
-   joined with the holes in it at a high threshold) is no inside. And it is not the surface
-   around the group seen through a hole (a washer's hole onto the table, its walls seen too):
-   its median distance from the plane fitted to the measured depth around the group
+   joined with the holes in it at a high threshold) is no inside. The group's outline is
+   convex, as a container's silhouette is (its `solidity`, area over its convex hull's, at
+   least `CAVITY_MIN_SOLIDITY`), while a lower object that a pile of nearer ones encloses
+   makes a group that reaches out along them. And it is not the surface around the group
+   seen through a hole (a washer's hole onto the table, its walls seen too): its median
+   distance from the plane fitted to the measured depth around the group
    (`surrounding_plane`) is more than `depth_jump_m`. A container seen straight from above
    whose flat bottom fills its opening is as planar as a hole and stays two regions.
 
@@ -129,6 +132,10 @@ CAVITY_ENCLOSED_FRACTION = 0.5
 # reaches it only at 2 m (sigma 6 mm), beyond a tabletop or bin camera's range.
 CAVITY_RELIEF = 0.5
 CAVITY_SAMPLE_STRIDE_PX = 2  # `non_planar` samples every second pixel of every second row: a quarter of the work
+# Cavity unions (`inside_of_a_container`): a container's silhouette, its rim and wall seen from any side,
+# is convex; the group's area is at least this share of its convex hull's (a real outline's ragged
+# pixels and a handle cost a few per cent; a pile of objects around a lower one far more).
+CAVITY_MIN_SOLIDITY = 0.9
 
 
 def depth_discontinuity(depth_m: np.ndarray, depth_jump_m: float, span_px: int, slope_px: int) -> np.ndarray:
@@ -604,8 +611,9 @@ def inside_of_a_container(labels: np.ndarray, depth_m: np.ndarray, boxes: np.nda
                           depth_jump_m: float) -> bool:
     """Whether the region `cavity` of `labels` (H, W) int32 is the inside of a container whose rim
     is the regions `rim` (module docstring, step 5): the rim's measured pixels within
-    `BAND_RADIUS_PX` of it are nearer than its median depth by more than `depth_jump_m`, and it is
-    not the surface around the group seen through a hole: the median distance of its depths from
+    `BAND_RADIUS_PX` of it are nearer than its median depth by more than `depth_jump_m`, the group's
+    `solidity` is at least `CAVITY_MIN_SOLIDITY`, and the cavity is not the surface around the group
+    seen through a hole: the median distance of its depths from
     the plane of the measured pixels within `BAND_RADIUS_PX` around the group (`surrounding_plane`)
     is more than `depth_jump_m`. `depth_m` (H, W) metres, NaN where the sensor measured none;
     `boxes` (n + 1, 4) the regions' `region_boxes`."""
@@ -620,10 +628,22 @@ def inside_of_a_container(labels: np.ndarray, depth_m: np.ndarray, boxes: np.nda
     cavity_depth = z[inside & measured]
     if not beside_rim.any() or np.median(cavity_depth) - z[beside_rim].mean() <= depth_jump_m:
         return False
+    if solidity(group) < CAVITY_MIN_SOLIDITY:
+        return False
     around = (cv2.dilate(group.view(np.uint8), _BAND_DISC) > 0) & ~group & measured
     v, u = np.nonzero(inside & measured)
     plane = surrounding_plane(*np.nonzero(around), z[around], depth_jump_m)
     return plane is None or np.median(np.abs(cavity_depth - 1.0 / (plane @ [v, u, np.ones_like(v)]))) > depth_jump_m
+
+
+def solidity(mask: np.ndarray) -> float:
+    """The area of `mask` (h, w) bool, in pixels, over that of the convex hull of its outlines (1 for a
+    convex shape); 0 for an empty mask."""
+    contours, _ = cv2.findContours(mask.view(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return 0.0
+    hull_px = cv2.contourArea(cv2.convexHull(np.concatenate(contours)))
+    return float(np.count_nonzero(mask) / max(hull_px, 1.0))
 
 
 def surrounding_plane(v: np.ndarray, u: np.ndarray, z: np.ndarray, depth_jump_m: float) -> np.ndarray | None:
