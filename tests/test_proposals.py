@@ -178,6 +178,46 @@ def test_a_curved_hollow_among_a_pile_of_nearer_objects_is_no_container() -> Non
     assert cavity_groups(graph, depth_m, 0.008, 10, H * W) == []
 
 
+def test_a_fragment_at_an_object_outline_belongs_to_it_but_a_hole_onto_a_farther_surface_does_not() -> None:
+    """An object (0.90 m) on a table (1.00 m), with small regions (fragments, fewer pixels than the
+    smallest candidate): one at its outline and at its depth, sharing most of its outline with it,
+    joins it; one inside it but 3 cm farther (a surface seen through a hole) stays, as does one that
+    shares only half of its outline with the object, and a region as large as a candidate."""
+    from binpick.proposals.geometric import with_fragments
+    labels = np.ones((H, W), dtype=np.int32)
+    labels[30:90, 40:120] = 2
+    depth_m = np.where(labels == 2, 0.90, 1.0).astype(np.float32)
+    labels[30:36, 60:66] = 3  # at the object's top outline: 6 of its 24 outline pairs face the table
+    labels[50:56, 60:66], depth_m[50:56, 60:66] = 4, 0.93  # a hole onto a farther surface
+    labels[60:66, 117:123] = 5  # across the object's right outline: half on the table
+    labels[70:82, 70:82] = 6  # 144 pixels, as large as the smallest candidate here
+    depth_m[labels == 5] = 0.90
+    out = with_fragments(labels, 144, depth_m, 0.008)
+    assert (out[30:36, 60:66] == 2).all()
+    assert (out[50:56, 60:66] == 4).all() and (out[60:66, 117:123] == 5).all() and (out[70:82, 70:82] == 6).all()
+    assert (out[labels != 3] == labels[labels != 3]).all()
+    depth_m[np.isin(labels, [3, 4])] = np.nan  # no measured depth: the depth cannot tell, the outline decides
+    assert (with_fragments(labels, 144, depth_m, 0.008)[np.isin(labels, [3, 4])] == 2).all()
+
+
+def test_an_object_with_a_piece_its_edges_cut_off_is_one_proposal() -> None:
+    """A block (0.96 m) on a floor (1.0 m) with a knob on its outline 2 cm nearer (0.94 m): depth
+    steps cut the knob off at every threshold, a region too small to be a candidate; the block's
+    best proposal includes it (without the knob: IoU 0.84)."""
+    frame = bricks_frame()
+    knob = np.zeros((H, W), bool)
+    knob[20:36, 38:54] = True  # on the first block's top outline: 16 of its 64 outline pairs face the floor
+    depth_m = frame.depth_m.copy()
+    depth_m[knob] = 0.94
+    frame = replace(frame, depth_m=depth_m)
+    _, config = geometric()
+    config = replace(config, min_area_fraction=0.015)  # the smallest candidate 288 pixels, more than the knob's 256
+    propose = build_proposer(config)
+    assert knob.sum() < config.min_area_fraction * H * W
+    block = best_proposal_per_instance(propose(frame), frame.instances, None)[0]
+    assert block.iou > 0.98
+
+
 def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -> None:
     """A near object (0.5 m, green) on a table (0.6 m, grey) with a table-coloured band of missing
     depth on its left, as a depth sensor's shadow, and a hole inside the object (speckle).

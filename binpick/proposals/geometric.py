@@ -30,9 +30,19 @@ Per frame:
    inside the band beside a step on dark or low-contrast objects). Low
    thresholds give object parts (faces, the floor seen through a hole), high ones whole
    objects and merges of touching objects, walls and floor.
-3. Every region of every level whose area lies within the configured fractions of the
-   image is a candidate; near-duplicates (mask IoU above `nms_iou`, common between
-   neighbouring levels) are dropped greedily in order of `predicted_iou`.
+3. Fragments: a region smaller than the smallest candidate (`min_area_fraction` of the image)
+   is no proposal of its own, but on real depth and colour strong edges cut such pieces out of
+   an object's outline (the tip of a pot's handle, the strip where a tin lying on its side
+   meets the table), and every proposal of the object then lacks them. A fragment that
+   shares more than `ENCLOSED_FRACTION` of its outline with one larger region belongs to it
+   (`with_fragments`), unless it lies farther than that region's measured pixels beside it
+   by more than `depth_jump_m`: then it is a surface seen through a small hole. Every region
+   of every level, fragments included, whose area lies within the configured fractions of
+   the image is a candidate; near-duplicates (mask IoU above `nms_iou`, common between
+   neighbouring levels) are dropped greedily in order of `predicted_iou`. The unions below
+   are found among the regions as the thresholds cut them (a fragment beside the nearer
+   object, joined with one part of an occluded object, would make the two parts touch) and
+   take their fragments into their masks.
 4. Occluded parts: an object seen on both sides of a nearer one is two regions of every
    level. Per level, two regions that do not touch, both touch a region whose mean depth
    is nearer than theirs by more than `depth_jump_m`, and whose own mean depths differ by
@@ -52,7 +62,7 @@ Per frame:
    rim, which is nearer (the inside lies below the rim's plane); an object on a table is the
    opposite, enclosed by a farther surface. Per level, a region (the cavity, at least the
    smallest candidate's area) whose outline (its pixels on the image border included, since
-   what lies beyond is unseen) lies, for more than `CAVITY_ENCLOSED_FRACTION`, against regions
+   what lies beyond is unseen) lies, for more than `ENCLOSED_FRACTION`, against regions
    nearer than its mean depth by more than `depth_jump_m`, joins the fewest of those, longest
    shared outline first, that hold that share (`cavity_groups`): one more candidate, scored
    and de-duplicated as the occluded-part unions (in one list with them). Four checks keep
@@ -120,9 +130,10 @@ _BAND_DISTANCE_COST = (BAND_DISTANCE_WEIGHT * _BAND_R / BAND_RADIUS_PX).astype(n
 # at 0.7 m is f b (1/z1 - 1/z2) = 525 px x 7.5 cm x 0.43 / m = 17 px wide.
 SHADOW_RADIUS_PX = 12
 _SHADOW_DISC = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * SHADOW_RADIUS_PX + 1, 2 * SHADOW_RADIUS_PX + 1))
-# Cavity unions (`cavity_groups`): a region is enclosed by nearer ones when they hold more than this
-# share of its outline, a majority; the image border counts against it (what lies beyond is unseen).
-CAVITY_ENCLOSED_FRACTION = 0.5
+# A region is enclosed by others (a fragment by its region, `with_fragments`; a cavity by nearer ones,
+# `cavity_groups`) when they hold more than this share of its outline, a majority; the image border
+# counts against it (what lies beyond is unseen).
+ENCLOSED_FRACTION = 0.5
 # Cavity unions (`non_planar`): a cavity is curved when its median distance from its plane is more
 # than this times `depth_jump_m`. A plane's measured depths lie off it by the sensor's noise only (a
 # Kinect's sigma is about 1.5 mm at 1 m, so half of them within 0.67 sigma = 1 mm; `depth_jump_m`, a
@@ -543,21 +554,62 @@ def occluded_part_pairs(graph: RegionGraph, depth_jump_m: float, min_area_px: fl
     return sorted(found)
 
 
+def outline_lengths(labels: np.ndarray, adjacency: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+    """Per label (n + 1,) of `labels` (H, W) int32 the length of its outline: its 4-neighbouring
+    pixel pairs with other regions (`adjacency`, the `region_adjacency` of `labels`) plus its
+    pixels on the image border (what lies beyond is unseen)."""
+    p, q, length = adjacency
+    n = int(labels.max()) + 1
+    edge = np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
+    return np.bincount(p, length, n) + np.bincount(q, length, n) + np.bincount(edge, minlength=n)
+
+
+def with_fragments(labels: np.ndarray, min_area_px: float, depth_m: np.ndarray, depth_jump_m: float) -> np.ndarray:
+    """`labels` (H, W) int32 with each fragment relabelled as the region it belongs to (module
+    docstring, step 3): a region of fewer than `min_area_px` pixels that shares more than
+    `ENCLOSED_FRACTION` of its outline (`outline_lengths`) with one region of at least
+    `min_area_px`, and whose median depth is not farther than that region's measured pixels within
+    `BAND_RADIUS_PX` of it by more than `depth_jump_m`; `depth_m` (H, W) metres, NaN where the sensor
+    measured none (a fragment or a border without any stays as it is)."""
+    adjacency = region_adjacency(labels)
+    p, q, length = adjacency
+    area = np.bincount(labels.ravel())
+    inner, outer, shared = np.concatenate([p, q]), np.concatenate([q, p]), np.concatenate([length, length])
+    pairs = (area[inner] < min_area_px) & (area[outer] >= min_area_px)
+    inner, outer, shared = inner[pairs], outer[pairs], shared[pairs]
+    order = np.lexsort((-shared, inner))  # by fragment, the longest shared outline first
+    first = order[np.r_[True, inner[order][1:] != inner[order][:-1]]] if order.size else order
+    enclosed = shared[first] > ENCLOSED_FRACTION * outline_lengths(labels, adjacency)[inner[first]]
+    fragments, hosts = inner[first][enclosed], outer[first][enclosed]
+    boxes, _ = region_boxes(labels)
+    h, w = labels.shape
+    lookup = np.arange(len(area), dtype=labels.dtype)
+    for fragment, host in zip(fragments.tolist(), hosts.tolist()):
+        top, bottom, left, right = boxes[fragment]
+        top, left = max(top - BAND_RADIUS_PX, 0), max(left - BAND_RADIUS_PX, 0)
+        bottom, right = min(bottom + BAND_RADIUS_PX, h), min(right + BAND_RADIUS_PX, w)
+        window, z = labels[top:bottom, left:right], depth_m[top:bottom, left:right]
+        own, measured = window == fragment, np.isfinite(z)
+        beside = (cv2.dilate(own.view(np.uint8), _BAND_DISC) > 0) & (window == host) & measured
+        if (own & measured).any() and beside.any() and np.median(z[own & measured]) - np.median(z[beside]) > depth_jump_m:
+            continue  # a farther surface seen through a small hole in the host
+        lookup[fragment] = host
+    return lookup[labels]
+
+
 def cavity_groups(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float,
                   max_area_px: float) -> list[tuple[int, ...]]:
     """Groups (c, r1, r2, ...), r1 < r2 < ..., of regions of a level (`graph`) that may be one
     concave object: a region c (the cavity) of at least `min_area_px` pixels and the fewest
     regions r (its rim), each with a mean depth nearer than c's by more than `depth_jump_m`, that
-    hold, longest shared outline first, more than `CAVITY_ENCLOSED_FRACTION` of c's outline (its
+    hold, longest shared outline first, more than `ENCLOSED_FRACTION` of c's outline (its
     4-neighbouring pixel pairs with other regions plus its pixels on the image border); the
     group together at most `max_area_px` pixels, and kept where the cavity is `non_planar` and
     `inside_of_a_container` (module docstring, step 5). `depth_m` (H, W) metres, NaN where the
     sensor measured none (a region without any is in no group)."""
     labels, boxes, area, mean_depth = graph.labels, graph.boxes, graph.area, graph.depth
     p, q, length = graph.adjacency
-    edge = np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
-    outline = (np.bincount(p, length, len(area)) + np.bincount(q, length, len(area))
-               + np.bincount(edge, minlength=len(area)))
+    outline = outline_lengths(labels, graph.adjacency)
     inner, outer, shared = np.concatenate([p, q]), np.concatenate([q, p]), np.concatenate([length, length])
     with np.errstate(invalid="ignore"):
         nearer = (mean_depth[inner] - mean_depth[outer] > depth_jump_m) & (area[inner] >= min_area_px)
@@ -569,7 +621,7 @@ def cavity_groups(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, 
     for start, stop in zip(starts, np.r_[starts[1:], inner.size].astype(int)):
         cavity = int(inner[start])
         held = np.cumsum(shared[start:stop])
-        k = int(np.searchsorted(held, CAVITY_ENCLOSED_FRACTION * outline[cavity], side="right"))
+        k = int(np.searchsorted(held, ENCLOSED_FRACTION * outline[cavity], side="right"))
         if k < stop - start and area[cavity] + area[outer[start:start + k + 1]].sum() <= max_area_px:
             enclosed.append((cavity, outer[start:start + k + 1]))
     curved = non_planar(labels, depth_m, np.array([cavity for cavity, _ in enclosed], dtype=np.int64), depth_jump_m)
@@ -733,16 +785,18 @@ def union_record(boxed: BoxedMask, strength: np.ndarray, stability: float) -> Ma
                              [0, 0, w, h], BACKEND)
 
 
-def union_records(levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.ndarray]],
+def union_records(grouped: list[np.ndarray], levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.ndarray]],
                   strength: np.ndarray, depth_m: np.ndarray, cfg: GeometricConfig,
                   area_range_px: tuple[float, float]) -> list[MaskRecord]:
     """The records of the occluded-part and cavity unions of every level (module docstring, steps
-    4 and 5); `regions` are the levels' `region_boxes`, `strength` the frame's `outline_strength`,
-    `depth_m` the measured depth (NaN where none)."""
+    4 and 5): found among the regions of `grouped` (each level's labels before `with_fragments`),
+    their masks of the same labels in `levels` (after it, fragments included); `regions` are
+    `levels`' `region_boxes`, `strength` the frame's `outline_strength`, `depth_m` the measured
+    depth (NaN where none)."""
     records, kept = [], []
     for k, labels in enumerate(levels):
         boxes, areas = regions[k]
-        graph = region_graph(labels, depth_m, boxes, areas)
+        graph = region_graph(grouped[k], depth_m, *region_boxes(grouped[k]))
         groups = (occluded_part_pairs(graph, cfg.depth_jump_m, *area_range_px)
                   + cavity_groups(graph, depth_m, cfg.depth_jump_m, *area_range_px))
         for group in groups:
@@ -791,12 +845,14 @@ class GeometricProposer:
         smooth_rgb = cv2.GaussianBlur(frame.rgb, (0, 0), COLOR_BLUR_PX)
         measured = np.isfinite(frame.depth_m) & (frame.depth_m > 0)  # the sensor's own depth, not inpainted
         seeds = seed_pixels(frame.depth_m, measured, cfg.depth_jump_m)
-        levels = [regions_below(edges, t, cfg.min_region_px, smooth_rgb, depth, measured, seeds, cfg.depth_jump_m)
-                  for t in sorted(cfg.thresholds)]
+        grouped = [regions_below(edges, t, cfg.min_region_px, smooth_rgb, depth, measured, seeds, cfg.depth_jump_m)
+                   for t in sorted(cfg.thresholds)]
+        min_area, max_area = cfg.min_area_fraction * h * w, cfg.max_area_fraction * h * w
+        measured_depth = np.where(measured, frame.depth_m, np.nan)
+        levels = [with_fragments(labels, min_area, measured_depth, cfg.depth_jump_m) for labels in grouped]
         regions = [region_boxes(labels) for labels in levels]
         overlaps = level_overlaps(levels)
         stabilities = stability_scores(overlaps, len(levels))
-        min_area, max_area = cfg.min_area_fraction * h * w, cfg.max_area_fraction * h * w
         candidates = []
         for k, (labels, (_, areas)) in enumerate(zip(levels, regions)):
             quality = boundary_quality(labels, strength)
@@ -807,6 +863,5 @@ class GeometricProposer:
                                             float(stabilities[k][label])))
         records = region_records(levels, regions, non_max_suppression(candidates, overlaps, cfg.nms_iou))
         if np.isfinite(depth).all():
-            records += union_records(levels, regions, strength, np.where(measured, frame.depth_m, np.nan), cfg,
-                                     (min_area, max_area))
+            records += union_records(grouped, levels, regions, strength, measured_depth, cfg, (min_area, max_area))
         return records
