@@ -35,7 +35,7 @@ Per frame:
    an object's outline (the tip of a pot's handle, the strip where a tin lying on its side
    meets the table), and every proposal of the object then lacks them. A fragment that
    shares more than `ENCLOSED_FRACTION` of its outline with one larger region belongs to it
-   (`with_fragments`), unless it lies farther than that region's measured pixels beside it
+   (`fragment_hosts`), unless it lies farther than that region's measured pixels beside it
    by more than `depth_jump_m`: then it is a surface seen through a small hole. Every region
    of every level, fragments included, whose area lies within the configured fractions of
    the image is a candidate; near-duplicates (mask IoU above `nms_iou`, common between
@@ -130,7 +130,7 @@ _BAND_DISTANCE_COST = (BAND_DISTANCE_WEIGHT * _BAND_R / BAND_RADIUS_PX).astype(n
 # at 0.7 m is f b (1/z1 - 1/z2) = 525 px x 7.5 cm x 0.43 / m = 17 px wide.
 SHADOW_RADIUS_PX = 12
 _SHADOW_DISC = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * SHADOW_RADIUS_PX + 1, 2 * SHADOW_RADIUS_PX + 1))
-# A region is enclosed by others (a fragment by its region, `with_fragments`; a cavity by nearer ones,
+# A region is enclosed by others (a fragment by its region, `fragment_hosts`; a cavity by nearer ones,
 # `cavity_groups`) when they hold more than this share of its outline, a majority; the image border
 # counts against it (what lies beyond is unseen).
 ENCLOSED_FRACTION = 0.5
@@ -564,13 +564,13 @@ def outline_lengths(labels: np.ndarray, adjacency: tuple[np.ndarray, np.ndarray,
     return np.bincount(p, length, n) + np.bincount(q, length, n) + np.bincount(edge, minlength=n)
 
 
-def with_fragments(labels: np.ndarray, min_area_px: float, depth_m: np.ndarray, depth_jump_m: float) -> np.ndarray:
-    """`labels` (H, W) int32 with each fragment relabelled as the region it belongs to (module
-    docstring, step 3): a region of fewer than `min_area_px` pixels that shares more than
+def fragment_hosts(labels: np.ndarray, min_area_px: float, depth_m: np.ndarray, depth_jump_m: float) -> np.ndarray:
+    """Per label (n + 1,) of `labels` (H, W) int32 the region it belongs to: itself, or for a
+    fragment (module docstring, step 3) the region that holds it. A fragment is a region of fewer than `min_area_px` pixels that shares more than
     `ENCLOSED_FRACTION` of its outline (`outline_lengths`) with one region of at least
     `min_area_px`, and whose median depth is not farther than that region's measured pixels within
     `BAND_RADIUS_PX` of it by more than `depth_jump_m`; `depth_m` (H, W) metres, NaN where the sensor
-    measured none (a fragment or a border without any stays as it is)."""
+    measured none (a fragment or a border without any decides by its outline alone)."""
     adjacency = region_adjacency(labels)
     p, q, length = adjacency
     area = np.bincount(labels.ravel())
@@ -594,7 +594,7 @@ def with_fragments(labels: np.ndarray, min_area_px: float, depth_m: np.ndarray, 
         if (own & measured).any() and beside.any() and np.median(z[own & measured]) - np.median(z[beside]) > depth_jump_m:
             continue  # a farther surface seen through a small hole in the host
         lookup[fragment] = host
-    return lookup[labels]
+    return lookup
 
 
 def cavity_groups(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float,
@@ -785,22 +785,23 @@ def union_record(boxed: BoxedMask, strength: np.ndarray, stability: float) -> Ma
                              [0, 0, w, h], BACKEND)
 
 
-def union_records(grouped: list[np.ndarray], levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.ndarray]],
-                  strength: np.ndarray, depth_m: np.ndarray, cfg: GeometricConfig,
-                  area_range_px: tuple[float, float]) -> list[MaskRecord]:
+def union_records(cut: list[np.ndarray], hosts: list[np.ndarray], levels: list[np.ndarray],
+                  regions: list[tuple[np.ndarray, np.ndarray]], strength: np.ndarray, depth_m: np.ndarray,
+                  cfg: GeometricConfig, area_range_px: tuple[float, float]) -> list[MaskRecord]:
     """The records of the occluded-part and cavity unions of every level (module docstring, steps
-    4 and 5): found among the regions of `grouped` (each level's labels before `with_fragments`),
-    their masks of the same labels in `levels` (after it, fragments included); `regions` are
-    `levels`' `region_boxes`, `strength` the frame's `outline_strength`, `depth_m` the measured
-    depth (NaN where none)."""
+    4 and 5): found among the regions of `cut` (each level's labels as the threshold cuts them),
+    each union's mask its regions and the fragments they hold (`hosts`, each level's
+    `fragment_hosts`); `levels` are the levels' labels with the fragments joined and `regions`
+    their `region_boxes` (for the stability), `strength` the frame's `outline_strength`,
+    `depth_m` the measured depth (NaN where none)."""
     records, kept = [], []
-    for k, labels in enumerate(levels):
-        boxes, areas = regions[k]
-        graph = region_graph(grouped[k], depth_m, *region_boxes(grouped[k]))
+    for k, labels in enumerate(cut):
+        boxes, areas = region_boxes(labels)
+        graph = region_graph(labels, depth_m, boxes, areas)
         groups = (occluded_part_pairs(graph, cfg.depth_jump_m, *area_range_px)
                   + cavity_groups(graph, depth_m, cfg.depth_jump_m, *area_range_px))
         for group in groups:
-            members = list(group)
+            members = np.flatnonzero(np.isin(hosts[k], group) | np.isin(np.arange(len(areas)), group)).tolist()
             top, left = boxes[members, 0].min(), boxes[members, 2].min()
             bottom, right = boxes[members, 1].max(), boxes[members, 3].max()
             boxed = (np.isin(labels[top:bottom, left:right], members), (top, bottom, left, right), int(areas[members].sum()))
@@ -845,11 +846,12 @@ class GeometricProposer:
         smooth_rgb = cv2.GaussianBlur(frame.rgb, (0, 0), COLOR_BLUR_PX)
         measured = np.isfinite(frame.depth_m) & (frame.depth_m > 0)  # the sensor's own depth, not inpainted
         seeds = seed_pixels(frame.depth_m, measured, cfg.depth_jump_m)
-        grouped = [regions_below(edges, t, cfg.min_region_px, smooth_rgb, depth, measured, seeds, cfg.depth_jump_m)
-                   for t in sorted(cfg.thresholds)]
+        cut = [regions_below(edges, t, cfg.min_region_px, smooth_rgb, depth, measured, seeds, cfg.depth_jump_m)
+               for t in sorted(cfg.thresholds)]
         min_area, max_area = cfg.min_area_fraction * h * w, cfg.max_area_fraction * h * w
         measured_depth = np.where(measured, frame.depth_m, np.nan)
-        levels = [with_fragments(labels, min_area, measured_depth, cfg.depth_jump_m) for labels in grouped]
+        hosts = [fragment_hosts(labels, min_area, measured_depth, cfg.depth_jump_m) for labels in cut]
+        levels = [lookup[labels] for lookup, labels in zip(hosts, cut)]
         regions = [region_boxes(labels) for labels in levels]
         overlaps = level_overlaps(levels)
         stabilities = stability_scores(overlaps, len(levels))
@@ -863,5 +865,5 @@ class GeometricProposer:
                                             float(stabilities[k][label])))
         records = region_records(levels, regions, non_max_suppression(candidates, overlaps, cfg.nms_iou))
         if np.isfinite(depth).all():
-            records += union_records(grouped, levels, regions, strength, measured_depth, cfg, (min_area, max_area))
+            records += union_records(cut, hosts, levels, regions, strength, measured_depth, cfg, (min_area, max_area))
         return records
