@@ -183,7 +183,7 @@ def test_a_fragment_at_an_object_outline_belongs_to_it_but_a_hole_onto_a_farther
     smallest candidate): one at its outline and at its depth, sharing most of its outline with it,
     joins it; one inside it but 3 cm farther (a surface seen through a hole) stays, as does one that
     shares only half of its outline with the object, and a region as large as a candidate."""
-    from binpick.proposals.geometric import fragment_hosts
+    from binpick.proposals.geometric import fragment_hosts, region_boxes
     labels = np.ones((H, W), dtype=np.int32)
     labels[30:90, 40:120] = 2
     depth_m = np.where(labels == 2, 0.90, 1.0).astype(np.float32)
@@ -192,12 +192,12 @@ def test_a_fragment_at_an_object_outline_belongs_to_it_but_a_hole_onto_a_farther
     labels[60:66, 117:123] = 5  # across the object's right outline: half on the table
     labels[70:82, 70:82] = 6  # 144 pixels, as large as the smallest candidate here
     depth_m[labels == 5] = 0.90
-    out = fragment_hosts(labels, 144, depth_m, 0.008)[labels]
+    out = fragment_hosts(labels, region_boxes(labels), 144, depth_m, 0.008)[labels]
     assert (out[30:36, 60:66] == 2).all()
     assert (out[50:56, 60:66] == 4).all() and (out[60:66, 117:123] == 5).all() and (out[70:82, 70:82] == 6).all()
     assert (out[labels != 3] == labels[labels != 3]).all()
     depth_m[np.isin(labels, [3, 4])] = np.nan  # no measured depth: the depth cannot tell, the outline decides
-    assert (fragment_hosts(labels, 144, depth_m, 0.008)[[3, 4]] == 2).all()
+    assert (fragment_hosts(labels, region_boxes(labels), 144, depth_m, 0.008)[[3, 4]] == 2).all()
 
 
 def test_an_object_with_a_piece_its_edges_cut_off_is_one_proposal() -> None:

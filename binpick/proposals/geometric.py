@@ -564,16 +564,18 @@ def outline_lengths(labels: np.ndarray, adjacency: tuple[np.ndarray, np.ndarray,
     return np.bincount(p, length, n) + np.bincount(q, length, n) + np.bincount(edge, minlength=n)
 
 
-def fragment_hosts(labels: np.ndarray, min_area_px: float, depth_m: np.ndarray, depth_jump_m: float) -> np.ndarray:
+def fragment_hosts(labels: np.ndarray, regions: tuple[np.ndarray, np.ndarray], min_area_px: float,
+                   depth_m: np.ndarray, depth_jump_m: float) -> np.ndarray:
     """Per label (n + 1,) of `labels` (H, W) int32 the region it belongs to: itself, or for a
-    fragment (module docstring, step 3) the region that holds it. A fragment is a region of fewer than `min_area_px` pixels that shares more than
-    `ENCLOSED_FRACTION` of its outline (`outline_lengths`) with one region of at least
-    `min_area_px`, and whose median depth is not farther than that region's measured pixels within
-    `BAND_RADIUS_PX` of it by more than `depth_jump_m`; `depth_m` (H, W) metres, NaN where the sensor
-    measured none (a fragment or a border without any decides by its outline alone)."""
+    fragment (module docstring, step 3) the region that holds it. A fragment is a region of fewer
+    than `min_area_px` pixels that shares more than `ENCLOSED_FRACTION` of its outline
+    (`outline_lengths`) with one region of at least `min_area_px`, and whose median depth is not
+    farther than that region's measured pixels within `BAND_RADIUS_PX` of it by more than
+    `depth_jump_m`. `regions` are the labels' `region_boxes`; `depth_m` (H, W) metres, NaN where
+    the sensor measured none (a fragment or a border without any decides by its outline alone)."""
     adjacency = region_adjacency(labels)
     p, q, length = adjacency
-    area = np.bincount(labels.ravel())
+    boxes, area = regions
     inner, outer, shared = np.concatenate([p, q]), np.concatenate([q, p]), np.concatenate([length, length])
     pairs = (area[inner] < min_area_px) & (area[outer] >= min_area_px)
     inner, outer, shared = inner[pairs], outer[pairs], shared[pairs]
@@ -581,7 +583,6 @@ def fragment_hosts(labels: np.ndarray, min_area_px: float, depth_m: np.ndarray, 
     first = order[np.r_[True, inner[order][1:] != inner[order][:-1]]] if order.size else order
     enclosed = shared[first] > ENCLOSED_FRACTION * outline_lengths(labels, adjacency)[inner[first]]
     fragments, hosts = inner[first][enclosed], outer[first][enclosed]
-    boxes, _ = region_boxes(labels)
     h, w = labels.shape
     lookup = np.arange(len(area), dtype=labels.dtype)
     for fragment, host in zip(fragments.tolist(), hosts.tolist()):
@@ -665,10 +666,10 @@ def inside_of_a_container(labels: np.ndarray, depth_m: np.ndarray, boxes: np.nda
     is the regions `rim` (module docstring, step 5): the rim's measured pixels within
     `BAND_RADIUS_PX` of it are nearer than its median depth by more than `depth_jump_m`, the group's
     `solidity` is at least `CAVITY_MIN_SOLIDITY`, and the cavity is not the surface around the group
-    seen through a hole: the median distance of its depths from
-    the plane of the measured pixels within `BAND_RADIUS_PX` around the group (`surrounding_plane`)
-    is more than `depth_jump_m`. `depth_m` (H, W) metres, NaN where the sensor measured none;
-    `boxes` (n + 1, 4) the regions' `region_boxes`."""
+    seen through a hole: the median distance of its depths from the plane of the measured pixels
+    within `BAND_RADIUS_PX` around the group (`surrounding_plane`) is more than `depth_jump_m`.
+    `depth_m` (H, W) metres, NaN where the sensor measured none; `boxes` (n + 1, 4) the regions'
+    `region_boxes`."""
     h, w = labels.shape
     members = [cavity, *rim.tolist()]
     top, bottom = max(boxes[members, 0].min() - BAND_RADIUS_PX, 0), min(boxes[members, 1].max() + BAND_RADIUS_PX, h)
@@ -785,18 +786,18 @@ def union_record(boxed: BoxedMask, strength: np.ndarray, stability: float) -> Ma
                              [0, 0, w, h], BACKEND)
 
 
-def union_records(cut: list[np.ndarray], hosts: list[np.ndarray], levels: list[np.ndarray],
-                  regions: list[tuple[np.ndarray, np.ndarray]], strength: np.ndarray, depth_m: np.ndarray,
-                  cfg: GeometricConfig, area_range_px: tuple[float, float]) -> list[MaskRecord]:
+def union_records(cut: list[np.ndarray], cut_regions: list[tuple[np.ndarray, np.ndarray]], hosts: list[np.ndarray],
+                  levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.ndarray]], strength: np.ndarray,
+                  depth_m: np.ndarray, cfg: GeometricConfig, area_range_px: tuple[float, float]) -> list[MaskRecord]:
     """The records of the occluded-part and cavity unions of every level (module docstring, steps
-    4 and 5): found among the regions of `cut` (each level's labels as the threshold cuts them),
-    each union's mask its regions and the fragments they hold (`hosts`, each level's
-    `fragment_hosts`); `levels` are the levels' labels with the fragments joined and `regions`
-    their `region_boxes` (for the stability), `strength` the frame's `outline_strength`,
-    `depth_m` the measured depth (NaN where none)."""
+    4 and 5): found among the regions of `cut` (each level's labels as the threshold cuts them,
+    `cut_regions` their `region_boxes`), each union's mask its regions and the fragments they hold
+    (`hosts`, each level's `fragment_hosts`); `levels` are the levels' labels with the fragments
+    joined and `regions` their `region_boxes` (for the stability), `strength` the frame's
+    `outline_strength`, `depth_m` the measured depth (NaN where none)."""
     records, kept = [], []
     for k, labels in enumerate(cut):
-        boxes, areas = region_boxes(labels)
+        boxes, areas = cut_regions[k]
         graph = region_graph(labels, depth_m, boxes, areas)
         groups = (occluded_part_pairs(graph, cfg.depth_jump_m, *area_range_px)
                   + cavity_groups(graph, depth_m, cfg.depth_jump_m, *area_range_px))
@@ -850,7 +851,9 @@ class GeometricProposer:
                for t in sorted(cfg.thresholds)]
         min_area, max_area = cfg.min_area_fraction * h * w, cfg.max_area_fraction * h * w
         measured_depth = np.where(measured, frame.depth_m, np.nan)
-        hosts = [fragment_hosts(labels, min_area, measured_depth, cfg.depth_jump_m) for labels in cut]
+        cut_regions = [region_boxes(labels) for labels in cut]
+        hosts = [fragment_hosts(labels, boxes, min_area, measured_depth, cfg.depth_jump_m)
+                 for labels, boxes in zip(cut, cut_regions)]
         levels = [lookup[labels] for lookup, labels in zip(hosts, cut)]
         regions = [region_boxes(labels) for labels in levels]
         overlaps = level_overlaps(levels)
@@ -865,5 +868,6 @@ class GeometricProposer:
                                             float(stabilities[k][label])))
         records = region_records(levels, regions, non_max_suppression(candidates, overlaps, cfg.nms_iou))
         if np.isfinite(depth).all():
-            records += union_records(cut, hosts, levels, regions, strength, measured_depth, cfg, (min_area, max_area))
+            records += union_records(cut, cut_regions, hosts, levels, regions, strength, measured_depth, cfg,
+                                     (min_area, max_area))
         return records
