@@ -157,6 +157,38 @@ def test_a_bowl_seen_from_above_is_one_proposal_and_a_hole_onto_a_flat_surface_i
         assert filled.iou < 0.6 and brick.iou > 0.95
 
 
+def test_a_bowl_seen_obliquely_is_one_proposal_but_a_dome_behind_a_nearer_object_is_not() -> None:
+    """A bowl seen obliquely: its inside (an ellipse, the rim tilted away from the camera, the
+    inside curving 4 cm farther) meets its nearer front wall (0.92 m) along less than half of its
+    outline, so no cavity union forms; the inside lies below its outline and the two are one
+    proposal. The same outline around a dome (curving 2 cm towards the camera) is no inside."""
+    from binpick.proposals.geometric import (below_their_outlines, cavity_groups, front_wall_pairs, outline_lengths,
+                                             region_boxes, region_graph)
+    v, u = np.mgrid[0:H, 0:W]
+    opening, below = ((v - 50) / 22.0) ** 2 + ((u - 80) / 38.0) ** 2, ((v - 64) / 22.0) ** 2 + ((u - 80) / 38.0) ** 2
+    inside = opening < 1
+    wall = (below < 1) & ~inside & (v > 56)
+    rim = 0.95 + 0.0005 * (50 - v)  # the rim's plane, its far side farther
+    depth_m = np.where(inside, rim + 0.04 * np.clip(1 - opening, 0, 1), np.where(wall, 0.92, 1.0)).astype(np.float32)
+    rgb = np.full((H, W, 3), 90, dtype=np.uint8)
+    rgb[inside], rgb[wall] = 150, 200
+    frame = Frame("oblique bowl", rgb, depth_m, Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2),
+                  (Instance(1, inside | wall, 1.0),))
+    propose, config = geometric()
+    assert best_proposal_per_instance(propose(frame), frame.instances, None)[0].iou > 0.94  # the inside alone: 0.71
+    labels = np.where(inside, 2, np.where(wall, 3, 1)).astype(np.int32)
+    graph = region_graph(labels, depth_m, *region_boxes(labels))
+    p, q, length = graph.adjacency
+    assert length[(p == 2) & (q == 3)].sum() < 0.5 * outline_lengths(labels, graph.adjacency)[2]
+    assert cavity_groups(graph, depth_m, 0.008, 10, H * W) == []
+    assert front_wall_pairs(graph, depth_m, 0.008, 10, H * W, set()) == [(2, 3)]
+    assert front_wall_pairs(graph, depth_m, 0.008, 10, H * W, {2}) == []  # the inside of a cavity union
+    dome = np.where(inside, rim + 0.03 - 0.02 * np.clip(1 - opening, 0, 1), depth_m).astype(np.float32)
+    assert below_their_outlines(labels, dome, np.array([2]), 0.008).tolist() == [False]
+    assert below_their_outlines(labels, depth_m, np.array([1, 2, 3]), 0.008).tolist() == [False, True, False]
+    assert front_wall_pairs(region_graph(labels, dome, *region_boxes(labels)), dome, 0.008, 10, H * W, set()) == []
+
+
 def test_a_curved_hollow_among_a_pile_of_nearer_objects_is_no_container() -> None:
     """A curved, farther region (0.95-0.98 m) enclosed on more than half its outline by three nearer
     bars (0.90 m) that reach far past it: every test of a cavity holds but its group's outline is

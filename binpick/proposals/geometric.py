@@ -80,8 +80,18 @@ Per frame:
    makes a group that reaches out along them. And it is not the surface around the group
    seen through a hole (a washer's hole onto the table, its walls seen too): its median
    distance from the plane fitted to the measured depth around the group
-   (`surrounding_plane`) is more than `depth_jump_m`. A container seen straight from above
+   (`inverse_depth_plane`) is more than `depth_jump_m`. A container seen straight from above
    whose flat bottom fills its opening is as planar as a hole and stays two regions.
+   Seen obliquely, a container's front wall hides the near part of its rim, and the inside
+   runs on into the far rim without a step: the inside's outline meets the nearer front wall
+   along less than half of it, and the two stay apart at every level. So, per level, a region
+   that is no cavity union's inside, but that is curved and lies below its own outline (more
+   than half of its pixels at least 3 px inside it lie farther than the plane fitted to its
+   outline by more than `depth_jump_m`: `below_their_outlines`; a bowl's inside curves away
+   from the camera, the faces of a brick or a tin towards it), and a nearer neighbour that
+   passes the checks of a rim above (`inside_of_a_container`) are one more candidate
+   (`front_wall_pairs`). These are de-duplicated after every other union, so that where a
+   level's rim does enclose the inside, that union is kept rather than its part.
 
 The two confidence scores mean what SAM's mean:
 - `predicted_iou` (boundary quality, [0, 1]): the mean edge strength `E` (maximum over
@@ -143,6 +153,12 @@ ENCLOSED_FRACTION = 0.5
 # reaches it only at 2 m (sigma 6 mm), beyond a tabletop or bin camera's range.
 CAVITY_RELIEF = 0.5
 CAVITY_SAMPLE_STRIDE_PX = 2  # `non_planar` samples every second pixel of every second row: a quarter of the work
+# Oblique containers (`below_their_outlines`): a region's interior, the pixels this far (pixels) inside
+# its outline, clear of the mixed pixels along it.
+CONCAVITY_INSET_PX = 3
+# Oblique containers (`front_wall_pairs`): a front wall runs along the near side of the inside's outline,
+# a good part of it (a fifth to a third of the development bowl's), not a corner: at least this share.
+FRONT_WALL_MIN_SHARE = 0.1
 # Cavity unions (`inside_of_a_container`): a container's silhouette, its rim and wall seen from any side,
 # is convex; the group's area is at least this share of its convex hull's (a real outline's ragged
 # pixels and a handle cost a few per cent; a pile of objects around a lower one far more).
@@ -630,34 +646,105 @@ def cavity_groups(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, 
             if bent and inside_of_a_container(labels, depth_m, boxes, cavity, rim, depth_jump_m)]
 
 
-def non_planar(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, depth_jump_m: float) -> np.ndarray:
-    """(k,) bool: per region of `regions` (k,) (distinct labels of `labels` (H, W) int32), whether
-    more than half of its measured pixels (`depth_m` (H, W) metres, NaN where none) lie farther than
-    `CAVITY_RELIEF` * `depth_jump_m` from its plane, 1 / depth = a v + b u + c (a plane's inverse
-    depth is affine in the pixel coordinates v, u), fitted by least squares, then again to its
-    pixels within `depth_jump_m` of the first fit (a mixed pixel at an outline, a sensor outlier).
-    The pixels are sampled every `CAVITY_SAMPLE_STRIDE_PX` along rows and columns, and all regions
-    are fitted at once (per-region sums of the normal equations); a region without 3 sampled
-    measured pixels off one line fits its plane exactly, so is planar."""
-    lookup = np.full(int(labels.max()) + 1, -1, dtype=np.int64)
-    lookup[regions] = np.arange(len(regions))
-    step, k = CAVITY_SAMPLE_STRIDE_PX, len(regions)
-    index, sampled = lookup[labels[::step, ::step]], depth_m[::step, ::step]
-    rows, columns = np.nonzero((index >= 0) & np.isfinite(sampled))
-    which, z = index[rows, columns], sampled[rows, columns].astype(np.float64)
-    v, u, inverse = step * rows.astype(np.float64), step * columns.astype(np.float64), 1.0 / z
+def front_wall_pairs(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float,
+                     max_area_px: float, enclosed: set[int]) -> list[tuple[int, int]]:
+    """Pairs (c, f) of regions of a level (`graph`) that may be a container seen obliquely (module
+    docstring, step 5): c (the inside, at least `min_area_px` pixels, not one of the level's
+    `enclosed` cavities) lies `below_their_outlines` and is `non_planar`, and f, a neighbour whose mean
+    depth is nearer than c's by more than `depth_jump_m` and that holds at least
+    `FRONT_WALL_MIN_SHARE` of c's outline (`outline_lengths`), is its front wall by the checks of
+    `inside_of_a_container`; the two together at most `max_area_px` pixels. `depth_m` (H, W)
+    metres, NaN where the sensor measured none."""
+    labels, boxes, area, mean_depth = graph.labels, graph.boxes, graph.area, graph.depth
+    p, q, length = graph.adjacency
+    inner, outer, shared = np.concatenate([p, q]), np.concatenate([q, p]), np.concatenate([length, length])
+    with np.errstate(invalid="ignore"):
+        nearer = ((mean_depth[inner] - mean_depth[outer] > depth_jump_m) & (area[inner] >= min_area_px)
+                  & (area[inner] + area[outer] <= max_area_px) & ~np.isin(inner, list(enclosed))
+                  & (shared >= FRONT_WALL_MIN_SHARE * outline_lengths(labels, graph.adjacency)[inner]))
+    inner, outer = inner[nearer], outer[nearer]
+    candidates = np.unique(inner)
+    concave = candidates[below_their_outlines(labels, depth_m, candidates, depth_jump_m)]
+    insides = set(concave[non_planar(labels, depth_m, concave, depth_jump_m)].tolist())
+    return [(c, f) for c, f in zip(inner.tolist(), outer.tolist())
+            if c in insides and inside_of_a_container(labels, depth_m, boxes, c, np.array([f]), depth_jump_m)]
+
+
+def region_planes(which: np.ndarray, v: np.ndarray, u: np.ndarray, z: np.ndarray, k: int,
+                  depth_jump_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per region (k,) the coefficients a, b, c of its plane 1 / depth = a v + b u + c (a plane's
+    inverse depth is affine in the pixel coordinates v, u), fitted by least squares to its pixels
+    (m,): region index `which` in [0, k), pixel row `v`, column `u`, depth `z` metres; then again to
+    the pixels within `depth_jump_m` of the first fit (a mixed pixel at an outline, a sensor
+    outlier). All regions are fitted at once (per-region sums of the normal equations); a region
+    without 3 pixels off one line fits its plane exactly."""
+    inverse = 1.0 / z
     terms = (v * v, v * u, v, u * u, u, np.ones_like(v))
     weight = np.ones_like(v)
-    for _ in range(2):
+    for refit in range(2):
         vv, vu, v1, uu, u1, n = (np.bincount(which, weight * term, k) for term in terms)
         normal = np.stack([vv, vu, v1, vu, uu, u1, v1, u1, n], axis=1).reshape(-1, 3, 3)
         moment = np.stack([np.bincount(which, weight * term * inverse, k) for term in (v, u, terms[-1])], axis=1)
         a, b, c = (np.linalg.pinv(normal) @ moment[:, :, None])[:, :, 0].T
-        with np.errstate(divide="ignore"):
-            residual = np.abs(z - 1.0 / (a[which] * v + b[which] * u + c[which]))
-        weight = (residual <= depth_jump_m).astype(np.float64)
+        if not refit:
+            with np.errstate(divide="ignore"):
+                weight = (np.abs(z - 1.0 / (a[which] * v + b[which] * u + c[which])) <= depth_jump_m).astype(np.float64)
+    return a, b, c
+
+
+def region_pixels(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, pixels: np.ndarray,
+                  step: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(which, v, u, z) of the measured pixels of `regions` (k,) (distinct labels of `labels` (H, W)
+    int32) among `pixels` (H, W) bool, sampled every `step` along rows and columns: the index of each
+    one's region in `regions`, its row and column (float64) and depth (metres, `depth_m` (H, W), NaN
+    where none)."""
+    lookup = np.full(int(labels.max()) + 1, -1, dtype=np.int64)
+    lookup[regions] = np.arange(len(regions))
+    sampled = depth_m[::step, ::step]
+    rows, columns = np.nonzero(pixels[::step, ::step] & np.isfinite(sampled))
+    index = lookup[labels[::step, ::step][rows, columns]]
+    ours = index >= 0
+    rows, columns = rows[ours], columns[ours]
+    return (index[ours], step * rows.astype(np.float64), step * columns.astype(np.float64),
+            sampled[rows, columns].astype(np.float64))
+
+
+def non_planar(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, depth_jump_m: float) -> np.ndarray:
+    """(k,) bool: per region of `regions` (k,) (distinct labels of `labels` (H, W) int32), whether
+    more than half of its measured pixels (`depth_m` (H, W) metres, NaN where none) lie farther than
+    `CAVITY_RELIEF` * `depth_jump_m` from its plane (`region_planes`). The pixels are sampled every
+    `CAVITY_SAMPLE_STRIDE_PX` along rows and columns; a region without 3 sampled measured pixels off
+    one line fits its plane exactly, so is planar."""
+    k = len(regions)
+    which, v, u, z = region_pixels(labels, depth_m, regions, np.ones(labels.shape, bool), CAVITY_SAMPLE_STRIDE_PX)
+    a, b, c = region_planes(which, v, u, z, k, depth_jump_m)
+    with np.errstate(divide="ignore"):
+        residual = np.abs(z - 1.0 / (a[which] * v + b[which] * u + c[which]))
     off = np.bincount(which, residual > CAVITY_RELIEF * depth_jump_m, k)
     return off > 0.5 * np.bincount(which, minlength=k)
+
+
+def below_their_outlines(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, depth_jump_m: float) -> np.ndarray:
+    """(k,) bool: per region of `regions` (k,) (distinct labels of `labels` (H, W) int32), whether it
+    is concave as seen from the camera: more than half of its measured pixels at least
+    `CONCAVITY_INSET_PX` inside its outline (sampled every `CAVITY_SAMPLE_STRIDE_PX`) lie farther
+    than the plane of its outline's measured pixels (those with another region in their 3 x 3
+    neighbourhood; `region_planes`) by more than `depth_jump_m`. `depth_m` (H, W) metres, NaN where
+    the sensor measured none; False for a region with fewer than 3 of either."""
+    k = len(regions)
+    level = labels.astype(np.float32)  # OpenCV's minimum and maximum filters; labels are far below 2 ** 24
+    square = np.ones((3, 3), np.uint8)
+    outline = cv2.erode(level, square) != cv2.dilate(level, square)
+    inset = np.ones((2 * CONCAVITY_INSET_PX + 1,) * 2, np.uint8)
+    interior = cv2.erode(level, inset) == cv2.dilate(level, inset)
+    which, v, u, z = region_pixels(labels, depth_m, regions, outline)
+    a, b, c = region_planes(which, v, u, z, k, depth_jump_m)
+    enough = np.bincount(which, minlength=k) >= 3
+    which, v, u, z = region_pixels(labels, depth_m, regions, interior, CAVITY_SAMPLE_STRIDE_PX)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        farther = z - 1.0 / (a[which] * v + b[which] * u + c[which]) > depth_jump_m
+    count = np.bincount(which, minlength=k)
+    return enough & (count >= 3) & (np.bincount(which, farther, k) > 0.5 * count)
 
 
 def inside_of_a_container(labels: np.ndarray, depth_m: np.ndarray, boxes: np.ndarray, cavity: int, rim: np.ndarray,
@@ -667,7 +754,7 @@ def inside_of_a_container(labels: np.ndarray, depth_m: np.ndarray, boxes: np.nda
     `BAND_RADIUS_PX` of it are nearer than its median depth by more than `depth_jump_m`, the group's
     `solidity` is at least `CAVITY_MIN_SOLIDITY`, and the cavity is not the surface around the group
     seen through a hole: the median distance of its depths from the plane of the measured pixels
-    within `BAND_RADIUS_PX` around the group (`surrounding_plane`) is more than `depth_jump_m`.
+    within `BAND_RADIUS_PX` around the group (`inverse_depth_plane`) is more than `depth_jump_m`.
     `depth_m` (H, W) metres, NaN where the sensor measured none; `boxes` (n + 1, 4) the regions'
     `region_boxes`."""
     h, w = labels.shape
@@ -685,7 +772,7 @@ def inside_of_a_container(labels: np.ndarray, depth_m: np.ndarray, boxes: np.nda
         return False
     around = (cv2.dilate(group.view(np.uint8), _BAND_DISC) > 0) & ~group & measured
     v, u = np.nonzero(inside & measured)
-    plane = surrounding_plane(*np.nonzero(around), z[around], depth_jump_m)
+    plane = inverse_depth_plane(*np.nonzero(around), z[around], depth_jump_m)
     return plane is None or np.median(np.abs(cavity_depth - 1.0 / (plane @ [v, u, np.ones_like(v)]))) > depth_jump_m
 
 
@@ -699,11 +786,11 @@ def solidity(mask: np.ndarray) -> float:
     return float(np.count_nonzero(mask) / max(hull_px, 1.0))
 
 
-def surrounding_plane(v: np.ndarray, u: np.ndarray, z: np.ndarray, depth_jump_m: float) -> np.ndarray | None:
+def inverse_depth_plane(v: np.ndarray, u: np.ndarray, z: np.ndarray, depth_jump_m: float) -> np.ndarray | None:
     """(3,) coefficients (a, b, c) of the plane 1 / depth = a v + b u + c (a plane's inverse depth is
     affine in the pixel coordinates) fitted to pixels (v, u) (m,) of depths `z` (m,) metres by least
-    squares, then again to the pixels within `depth_jump_m` of the first fit (the surroundings may
-    include other objects); None with fewer than 3 pixels."""
+    squares, then again to the pixels within `depth_jump_m` of the first fit (the surroundings of a
+    group may include other objects, an outline mixed pixels); None with fewer than 3 pixels."""
     points = np.column_stack([v, u, np.ones_like(v)]).astype(np.float64)
     inlier = np.ones(len(z), dtype=bool)
     for _ in range(2):
@@ -795,22 +882,26 @@ def union_records(cut: list[np.ndarray], cut_regions: list[tuple[np.ndarray, np.
     (`hosts`, each level's `fragment_hosts`); `levels` are the levels' labels with the fragments
     joined and `regions` their `region_boxes` (for the stability), `strength` the frame's
     `outline_strength`, `depth_m` the measured depth (NaN where none)."""
-    records, kept = [], []
+    groups = []  # (pass, level, group): the front-wall pairs after every other union
     for k, labels in enumerate(cut):
+        graph = region_graph(labels, depth_m, *cut_regions[k])
+        cavities = cavity_groups(graph, depth_m, cfg.depth_jump_m, *area_range_px)
+        groups += [(0, k, group) for group in occluded_part_pairs(graph, cfg.depth_jump_m, *area_range_px) + cavities]
+        groups += [(1, k, pair) for pair in front_wall_pairs(graph, depth_m, cfg.depth_jump_m, *area_range_px,
+                                                             {group[0] for group in cavities})]
+    records, kept = [], []
+    for _, k, group in sorted(groups, key=lambda entry: entry[:2]):
         boxes, areas = cut_regions[k]
-        graph = region_graph(labels, depth_m, boxes, areas)
-        groups = (occluded_part_pairs(graph, cfg.depth_jump_m, *area_range_px)
-                  + cavity_groups(graph, depth_m, cfg.depth_jump_m, *area_range_px))
-        for group in groups:
-            members = np.flatnonzero(np.isin(hosts[k], group) | np.isin(np.arange(len(areas)), group)).tolist()
-            top, left = boxes[members, 0].min(), boxes[members, 2].min()
-            bottom, right = boxes[members, 1].max(), boxes[members, 3].max()
-            boxed = (np.isin(labels[top:bottom, left:right], members), (top, bottom, left, right), int(areas[members].sum()))
-            if near_duplicate(boxed, kept, cfg.nms_iou):
-                continue
-            kept.append(boxed)
-            s = stability_level(len(levels), k)
-            records.append(union_record(boxed, strength, mask_stability(boxed, levels[s], regions[s][1])))
+        labels = cut[k]
+        members = np.flatnonzero(np.isin(hosts[k], group) | np.isin(np.arange(len(areas)), group)).tolist()
+        top, left = boxes[members, 0].min(), boxes[members, 2].min()
+        bottom, right = boxes[members, 1].max(), boxes[members, 3].max()
+        boxed = (np.isin(labels[top:bottom, left:right], members), (top, bottom, left, right), int(areas[members].sum()))
+        if near_duplicate(boxed, kept, cfg.nms_iou):
+            continue
+        kept.append(boxed)
+        s = stability_level(len(levels), k)
+        records.append(union_record(boxed, strength, mask_stability(boxed, levels[s], regions[s][1])))
     return records
 
 
