@@ -700,12 +700,9 @@ def region_pixels(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, 
     where none)."""
     lookup = np.full(int(labels.max()) + 1, -1, dtype=np.int64)
     lookup[regions] = np.arange(len(regions))
-    sampled = depth_m[::step, ::step]
-    rows, columns = np.nonzero(pixels[::step, ::step] & np.isfinite(sampled))
-    index = lookup[labels[::step, ::step][rows, columns]]
-    ours = index >= 0
-    rows, columns = rows[ours], columns[ours]
-    return (index[ours], step * rows.astype(np.float64), step * columns.astype(np.float64),
+    index, sampled = lookup[labels[::step, ::step]], depth_m[::step, ::step]
+    rows, columns = np.nonzero((index >= 0) & pixels[::step, ::step] & np.isfinite(sampled))
+    return (index[rows, columns], step * rows.astype(np.float64), step * columns.astype(np.float64),
             sampled[rows, columns].astype(np.float64))
 
 
@@ -727,17 +724,17 @@ def non_planar(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, dep
 def below_their_outlines(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, depth_jump_m: float) -> np.ndarray:
     """(k,) bool: per region of `regions` (k,) (distinct labels of `labels` (H, W) int32), whether it
     is concave as seen from the camera: more than half of its measured pixels at least
-    `CONCAVITY_INSET_PX` inside its outline (sampled every `CAVITY_SAMPLE_STRIDE_PX`) lie farther
-    than the plane of its outline's measured pixels (those with another region in their 3 x 3
-    neighbourhood; `region_planes`) by more than `depth_jump_m`. `depth_m` (H, W) metres, NaN where
-    the sensor measured none; False for a region with fewer than 3 of either."""
+    `CONCAVITY_INSET_PX` inside its outline lie farther than the plane of its outline's measured
+    pixels (those with another region in their 3 x 3 neighbourhood; `region_planes`) by more than
+    `depth_jump_m`, both sampled every `CAVITY_SAMPLE_STRIDE_PX` along rows and columns. `depth_m`
+    (H, W) metres, NaN where the sensor measured none; False for a region with fewer than 3 of either."""
     k = len(regions)
     level = labels.astype(np.float32)  # OpenCV's minimum and maximum filters; labels are far below 2 ** 24
     square = np.ones((3, 3), np.uint8)
     outline = cv2.erode(level, square) != cv2.dilate(level, square)
     inset = np.ones((2 * CONCAVITY_INSET_PX + 1,) * 2, np.uint8)
     interior = cv2.erode(level, inset) == cv2.dilate(level, inset)
-    which, v, u, z = region_pixels(labels, depth_m, regions, outline)
+    which, v, u, z = region_pixels(labels, depth_m, regions, outline, CAVITY_SAMPLE_STRIDE_PX)
     a, b, c = region_planes(which, v, u, z, k, depth_jump_m)
     enough = np.bincount(which, minlength=k) >= 3
     which, v, u, z = region_pixels(labels, depth_m, regions, interior, CAVITY_SAMPLE_STRIDE_PX)
