@@ -886,11 +886,15 @@ def union_records(cut: list[np.ndarray], cut_regions: list[tuple[np.ndarray, np.
         groups += [(0, k, group) for group in occluded_part_pairs(graph, cfg.depth_jump_m, *area_range_px) + cavities]
         groups += [(1, k, pair) for pair in front_wall_pairs(graph, depth_m, cfg.depth_jump_m, *area_range_px,
                                                              {group[0] for group in cavities})]
+    held = [{} for _ in cut]  # per level: region -> the fragments it holds
+    for k, lookup in enumerate(hosts):
+        for fragment in np.flatnonzero(lookup != np.arange(len(lookup))).tolist():
+            held[k].setdefault(int(lookup[fragment]), []).append(fragment)
     records, kept = [], []
     for _, k, group in sorted(groups, key=lambda entry: entry[:2]):
         boxes, areas = cut_regions[k]
         labels = cut[k]
-        members = np.flatnonzero(np.isin(hosts[k], group) | np.isin(np.arange(len(areas)), group)).tolist()
+        members = sorted({*group, *(fragment for region in group for fragment in held[k].get(region, ()))})
         top, left = boxes[members, 0].min(), boxes[members, 2].min()
         bottom, right = boxes[members, 1].max(), boxes[members, 3].max()
         boxed = (np.isin(labels[top:bottom, left:right], members), (top, bottom, left, right), int(areas[members].sum()))
