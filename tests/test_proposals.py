@@ -86,9 +86,9 @@ def test_geometric_on_black_image_and_missing_depth(rgb_value, depth) -> None:
         assert records == []
 
 
-def test_an_object_seen_on_both_sides_of_a_nearer_one_is_one_proposal() -> None:
-    """A far plate (1.00 m, 4 cm tall) crossed by a nearer bar (0.95 m): the plate's two visible
-    sides are one ground-truth object, and one proposal is their union."""
+def crossed_plate() -> tuple[Frame, np.ndarray, np.ndarray]:
+    """A far plate (1.00 m, 4 cm tall) crossed by a nearer bar (0.95 m): the frame (the plate's two
+    visible sides one ground-truth object, the bar another), the bar's mask and the visible plate's."""
     depth_m = np.full((H, W), 1.04, dtype=np.float32)
     rgb = np.full((H, W, 3), 90, dtype=np.uint8)
     plate = np.zeros((H, W), bool)
@@ -101,17 +101,24 @@ def test_an_object_seen_on_both_sides_of_a_nearer_one_is_one_proposal() -> None:
     visible = plate & ~bar
     frame = Frame("crossed", rgb, depth_m, Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2),
                   (Instance(1, visible, 0.8), Instance(2, bar, 1.0)))
+    return frame, bar, visible
+
+
+def test_an_object_seen_on_both_sides_of_a_nearer_one_is_one_proposal() -> None:
+    """The crossed plate's two visible sides are one ground-truth object, and one proposal is their union."""
+    frame, bar, visible = crossed_plate()
+    depth_m = frame.depth_m
     propose, config = geometric()
     records = propose(frame)
     best = best_proposal_per_instance(records, frame.instances, None)
     assert best[0].iou > 0.98 and best[1].iou > 0.95  # without the union the plate's best is one side, IoU 0.5
     union = records[best[0].proposal_index]
     assert union["predicted_iou"] > 0.5 and union["stability_score"] < 0.9  # no level holds it: the pre-filter drops it
-    from binpick.proposals.geometric import occluded_part_pairs, region_boxes, region_graph
+    from binpick.proposals.geometric import occluded_part_pairs, region_graph
     labels = np.where(bar, 2, np.where(visible & (np.arange(W) < 70), 1, np.where(visible, 3, 4))).astype(np.int32)
 
     def pairs(depth: np.ndarray, max_area_px: float = H * W) -> list[tuple[int, int]]:
-        return occluded_part_pairs(region_graph(labels, depth, *region_boxes(labels)), config.depth_jump_m, 10, max_area_px)
+        return occluded_part_pairs(region_graph(labels, depth), config.depth_jump_m, 10, max_area_px)
 
     assert pairs(depth_m) == [(1, 3)]
     apart = np.where(labels == 3, 1.03, depth_m).astype(np.float32)  # the right side 3 cm farther: another object
@@ -123,12 +130,32 @@ def test_an_object_seen_on_both_sides_of_a_nearer_one_is_one_proposal() -> None:
     assert pairs(np.where(shadow, np.nan, depth_m)) == [(1, 3)]
 
 
+def test_the_levels_side_by_side_on_threads_give_the_records_of_one_thread() -> None:
+    """The proposer runs the edge map's cues and the hierarchy's levels on as many threads as OpenCV
+    may use (`on_threads`); on one thread (a worker process with one core) the records are the same,
+    the union of the crossed plate's two sides among them."""
+    import cv2
+
+    propose, _ = geometric()
+    frame, _, _ = crossed_plate()
+    threads = cv2.getNumThreads()
+    try:
+        cv2.setNumThreads(4)
+        side_by_side = propose(frame)
+        cv2.setNumThreads(1)
+        one_thread = propose(frame)
+    finally:
+        cv2.setNumThreads(threads)
+    assert best_proposal_per_instance(side_by_side, frame.instances, None)[0].iou > 0.98
+    assert side_by_side == one_thread
+
+
 def test_a_bowl_seen_from_above_is_one_proposal_and_a_hole_onto_a_flat_surface_is_not_filled() -> None:
     """A bowl on a table (1.00 m) seen from above: a ring-shaped rim (0.90 m) around its farther,
     curved inside (0.92 m at the lip to 0.97 m at the centre), of another colour; one proposal is
     the whole bowl. A brick whose hole shows a flat surface (another brick's top, 0.95 m, level or
     tilted by 1 mm per pixel), or the table (a washer), is not proposed filled: the cavity is planar."""
-    from binpick.proposals.geometric import cavity_groups, region_boxes, region_graph
+    from binpick.proposals.geometric import cavity_groups, region_graph
     v, u = np.mgrid[0:H, 0:W]
     radius = np.hypot(v - 60, u - 80)
     rim, inside = (radius >= 26) & (radius < 40), radius < 26
@@ -143,7 +170,7 @@ def test_a_bowl_seen_from_above_is_one_proposal_and_a_hole_onto_a_flat_surface_i
     labels = np.where(rim, 2, np.where(inside, 3, 1)).astype(np.int32)
 
     def groups(depth: np.ndarray, max_area_px: float = H * W) -> list[tuple[int, ...]]:
-        return cavity_groups(region_graph(labels, depth, *region_boxes(labels)), depth, config.depth_jump_m, 10, max_area_px)
+        return cavity_groups(region_graph(labels, depth), depth, config.depth_jump_m, 10, max_area_px)
 
     assert groups(depth_m) == [(3, 2)]  # the table is no cavity
     assert groups(depth_m, 2000) == []  # the union too large
@@ -162,8 +189,7 @@ def test_a_bowl_seen_obliquely_is_one_proposal_but_a_dome_behind_a_nearer_object
     inside curving 4 cm farther) meets its nearer front wall (0.92 m) along less than half of its
     outline, so no cavity union forms; the inside lies below its outline and the two are one
     proposal. The same outline around a dome (curving 2 cm towards the camera) is no inside."""
-    from binpick.proposals.geometric import (below_their_outlines, cavity_groups, front_wall_pairs, outline_lengths,
-                                             region_boxes, region_graph)
+    from binpick.proposals.geometric import below_their_outlines, cavity_groups, front_wall_pairs, region_graph
     v, u = np.mgrid[0:H, 0:W]
     opening, below = ((v - 50) / 22.0) ** 2 + ((u - 80) / 38.0) ** 2, ((v - 64) / 22.0) ** 2 + ((u - 80) / 38.0) ** 2
     inside = opening < 1
@@ -177,24 +203,23 @@ def test_a_bowl_seen_obliquely_is_one_proposal_but_a_dome_behind_a_nearer_object
     propose, config = geometric()
     assert best_proposal_per_instance(propose(frame), frame.instances, None)[0].iou > 0.94  # the inside alone: 0.71
     labels = np.where(inside, 2, np.where(wall, 3, 1)).astype(np.int32)
-    graph = region_graph(labels, depth_m, *region_boxes(labels))
+    graph = region_graph(labels, depth_m)
     p, q, length = graph.adjacency
-    assert length[(p == 2) & (q == 3)].sum() < 0.5 * outline_lengths(labels, graph.adjacency)[2]
+    assert length[(p == 2) & (q == 3)].sum() < 0.5 * graph.outline[2]
     assert cavity_groups(graph, depth_m, 0.008, 10, H * W) == []
     assert front_wall_pairs(graph, depth_m, 0.008, 10, H * W, set()) == [(2, 3)]
     assert front_wall_pairs(graph, depth_m, 0.008, 10, H * W, {2}) == []  # the inside of a cavity union
     dome = np.where(inside, rim + 0.03 - 0.02 * np.clip(1 - opening, 0, 1), depth_m).astype(np.float32)
     assert below_their_outlines(labels, dome, np.array([2]), 0.008).tolist() == [False]
     assert below_their_outlines(labels, depth_m, np.array([1, 2, 3]), 0.008).tolist() == [False, True, False]
-    assert front_wall_pairs(region_graph(labels, dome, *region_boxes(labels)), dome, 0.008, 10, H * W, set()) == []
+    assert front_wall_pairs(region_graph(labels, dome), dome, 0.008, 10, H * W, set()) == []
 
 
 def test_a_curved_hollow_among_a_pile_of_nearer_objects_is_no_container() -> None:
     """A curved, farther region (0.95-0.98 m) enclosed on more than half its outline by three nearer
     bars (0.90 m) that reach far past it: every test of a cavity holds but its group's outline is
     not convex, as a container's silhouette is, so it is no cavity union."""
-    from binpick.proposals.geometric import (CAVITY_MIN_SOLIDITY, cavity_groups, non_planar, region_boxes,
-                                             region_graph, solidity)
+    from binpick.proposals.geometric import CAVITY_MIN_SOLIDITY, cavity_groups, non_planar, region_graph, solidity
     v, u = np.mgrid[0:H, 0:W]
     labels = np.ones((H, W), dtype=np.int32)  # the table
     labels[:, 40:60] = 2  # a bar along the hollow's left side and far beyond it
@@ -204,7 +229,7 @@ def test_a_curved_hollow_among_a_pile_of_nearer_objects_is_no_container() -> Non
     labels[hollow] = 5
     depth_m = np.where(labels == 1, 1.0, 0.90)
     depth_m = np.where(hollow, 0.95 + 0.03 * (1 - ((v - 60) ** 2 + (u - 80) ** 2) / 800.0), depth_m).astype(np.float32)
-    graph = region_graph(labels, depth_m, *region_boxes(labels))
+    graph = region_graph(labels, depth_m)
     assert non_planar(labels, depth_m, np.array([5]), 0.008).tolist() == [True]
     assert solidity(np.isin(labels, [2, 3, 4, 5])) < CAVITY_MIN_SOLIDITY < solidity(hollow)
     assert cavity_groups(graph, depth_m, 0.008, 10, H * W) == []
@@ -215,7 +240,7 @@ def test_a_fragment_at_an_object_outline_belongs_to_it_but_a_hole_onto_a_farther
     smallest candidate): one at its outline and at its depth, sharing most of its outline with it,
     joins it; one inside it but 3 cm farther (a surface seen through a hole) stays, as does one that
     shares only half of its outline with the object, and a region as large as a candidate."""
-    from binpick.proposals.geometric import fragment_hosts, region_boxes
+    from binpick.proposals.geometric import fragment_hosts, region_graph
     labels = np.ones((H, W), dtype=np.int32)
     labels[30:90, 40:120] = 2
     depth_m = np.where(labels == 2, 0.90, 1.0).astype(np.float32)
@@ -224,12 +249,12 @@ def test_a_fragment_at_an_object_outline_belongs_to_it_but_a_hole_onto_a_farther
     labels[60:66, 117:123] = 5  # across the object's right outline: half on the table
     labels[70:82, 70:82] = 6  # 144 pixels, as large as the smallest candidate here
     depth_m[labels == 5] = 0.90
-    out = fragment_hosts(labels, region_boxes(labels), 144, depth_m, 0.008)[labels]
+    out = fragment_hosts(region_graph(labels, depth_m), 144, depth_m, 0.008)[labels]
     assert (out[30:36, 60:66] == 2).all()
     assert (out[50:56, 60:66] == 4).all() and (out[60:66, 117:123] == 5).all() and (out[70:82, 70:82] == 6).all()
     assert (out[labels != 3] == labels[labels != 3]).all()
     depth_m[np.isin(labels, [3, 4])] = np.nan  # no measured depth: the depth cannot tell, the outline decides
-    assert (fragment_hosts(labels, region_boxes(labels), 144, depth_m, 0.008)[[3, 4]] == 2).all()
+    assert (fragment_hosts(region_graph(labels, depth_m), 144, depth_m, 0.008)[[3, 4]] == 2).all()
 
 
 def test_an_object_with_a_piece_its_edges_cut_off_is_one_proposal() -> None:

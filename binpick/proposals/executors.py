@@ -100,9 +100,10 @@ class SerialExecutor:
 
 
 def limit_threads(threads: int) -> None:
-    """Run OpenCV, and torch when the proposer loaded it, on `threads` threads each: with one
-    worker per core their own thread pools would only compete for the cores (about 5 % of a
-    geometric frame on 2 cores). Results do not depend on it (tests/test_executors.py)."""
+    """Run OpenCV (and with it the geometric proposer's own threads,
+    `binpick.proposals.geometric.on_threads`), and torch when the proposer loaded it, on `threads`
+    threads each: with one worker per core their own thread pools would only compete for the cores
+    (about 5 % of a geometric frame on 2 cores). Results do not depend on it (tests/test_executors.py)."""
     import cv2
 
     cv2.setNumThreads(threads)

@@ -93,6 +93,9 @@ Per frame:
    (`front_wall_pairs`). These are de-duplicated after every other union, so that where a
    level's rim does enclose the inside, that union is kept rather than its part.
 
+The edge map's three cues, and then the levels of the hierarchy (steps 2 and 3, and the unions of
+steps 4 and 5), are computed side by side on threads (`on_threads`); the records are the same on one.
+
 The two confidence scores mean what SAM's mean:
 - `predicted_iou` (boundary quality, [0, 1]): the mean edge strength `E` (maximum over
   each pixel's 3x3 neighbourhood) along the region's outline, image border excluded. A
@@ -105,7 +108,10 @@ The two confidence scores mean what SAM's mean:
   SAM's stability is the IoU of a mask binarised at two offsets of its threshold.
 """
 
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import TypeVar
 
 import cv2
 import numpy as np
@@ -124,8 +130,9 @@ BAND_RADIUS_PX = 6
 # Cost of a disc pixel's region for a band pixel: depth difference / depth_jump_m plus this
 # times distance / BAND_RADIUS_PX, so depth decides and distance only breaks near-ties.
 BAND_DISTANCE_WEIGHT = 0.1
-# Speed only (the result is the same): band pixels with an own-region interior pixel at their
-# depth this close (pixels) are set aside before the whole disc is sampled.
+# Speed only (the result is the same): the disc is sampled ring by ring, first out to this radius
+# (pixels), then one pixel wider each time, and the band pixels with an own-region interior pixel at
+# their depth in a ring are set aside before the next.
 BAND_FIRST_PASS_PX = 2
 _BAND_DY, _BAND_DX = (d.ravel() for d in np.mgrid[-BAND_RADIUS_PX:BAND_RADIUS_PX + 1,
                                                    -BAND_RADIUS_PX:BAND_RADIUS_PX + 1])
@@ -134,6 +141,8 @@ _BAND_DISC = ((_BAND_R <= BAND_RADIUS_PX).reshape(2 * BAND_RADIUS_PX + 1, -1)).a
 _IN_DISC = (_BAND_R > 0) & (_BAND_R <= BAND_RADIUS_PX)  # the disc's offsets less the centre, row-major
 _BAND_DY, _BAND_DX, _BAND_R = _BAND_DY[_IN_DISC], _BAND_DX[_IN_DISC], _BAND_R[_IN_DISC]
 _BAND_DISTANCE_COST = (BAND_DISTANCE_WEIGHT * _BAND_R / BAND_RADIUS_PX).astype(np.float32)
+_BAND_RINGS = [(_BAND_R > inner) & (_BAND_R <= outer) for inner, outer in  # (k,) bool masks of the disc's offsets
+               zip((0, *range(BAND_FIRST_PASS_PX, BAND_RADIUS_PX)), range(BAND_FIRST_PASS_PX, BAND_RADIUS_PX + 1))]
 # Seeds (`seed_pixels`): a pixel without measured depth whose disc of this radius (pixels) holds
 # measured depths more than `depth_jump_m` apart lies in a band between two surfaces. A pixel
 # anywhere in a band up to twice as wide sees both sides: a Kinect's shadow beside a 0.3 m step
@@ -163,6 +172,22 @@ FRONT_WALL_MIN_SHARE = 0.1
 # is convex; the group's area is at least this share of its convex hull's (a real outline's ragged
 # pixels and a handle cost a few per cent; a pile of objects around a lower one far more).
 CAVITY_MIN_SOLIDITY = 0.9
+
+
+Item, Result = TypeVar("Item"), TypeVar("Result")
+
+
+def on_threads(function: Callable[[Item], Result], items: Sequence[Item]) -> list[Result]:
+    """`[function(item) for item in items]` for independent items (the cues of the edge map, the
+    levels of the hierarchy), side by side on as many threads as OpenCV may use
+    (`cv2.getNumThreads()`: the machine's cores, or a worker process's share of them,
+    `binpick.proposals.executors.limit_threads`). Their work is mostly OpenCV and NumPy calls, which
+    release the GIL; the result is the same as one after the other."""
+    threads = min(len(items), cv2.getNumThreads())
+    if threads <= 1:
+        return [function(item) for item in items]
+    with ThreadPoolExecutor(threads) as pool:
+        return list(pool.map(function, items))
 
 
 def depth_discontinuity(depth_m: np.ndarray, depth_jump_m: float, span_px: int, slope_px: int) -> np.ndarray:
@@ -244,15 +269,14 @@ def color_edges(rgb: np.ndarray, contrast: float) -> np.ndarray:
 def edge_map(frame: Frame, depth: np.ndarray, cfg: GeometricConfig) -> np.ndarray:
     """The combined edge strength (H, W) float32 in [0, 1] of a frame and its inpainted depth
     (H, W) metres (`inpaint_missing_depth`); all-missing depth leaves colour edges only."""
-    edges = cfg.color_edge_weight * color_edges(frame.rgb, cfg.color_contrast)
+    cues = [lambda: cfg.color_edge_weight * color_edges(frame.rgb, cfg.color_contrast)]
     if np.isfinite(depth).all():
         # Edge-preserving smoothing: sensor noise is averaged out within a surface, steps
         # larger than `depth_jump_m` are kept sharp.
-        depth = cv2.bilateralFilter(depth, -1, cfg.depth_jump_m, cfg.normal_smoothing_px)
-        edges = np.maximum(edges, depth_discontinuity(depth, cfg.depth_jump_m, cfg.depth_jump_span_px,
-                                                      cfg.depth_slope_px))
-        edges = np.maximum(edges, crease_strength(depth, frame.intrinsics, cfg))
-    return edges.astype(np.float32)
+        smooth = cv2.bilateralFilter(depth, -1, cfg.depth_jump_m, cfg.normal_smoothing_px)
+        cues += [lambda: depth_discontinuity(smooth, cfg.depth_jump_m, cfg.depth_jump_span_px, cfg.depth_slope_px),
+                 lambda: crease_strength(smooth, frame.intrinsics, cfg)]
+    return np.maximum.reduce(on_threads(lambda cue: cue(), cues)).astype(np.float32)
 
 
 def join_most_similar_neighbour(markers: np.ndarray, rgb: np.ndarray) -> np.ndarray:
@@ -322,8 +346,8 @@ def depth_band_relabel(labels: np.ndarray, interior: np.ndarray, depth_m: np.nda
     (|depth difference| / `depth_jump_m` + `BAND_DISTANCE_WEIGHT` * distance / `BAND_RADIUS_PX`)
     below 1, joins the region of the lowest-cost pixel (first in row-major offset order on a tie).
     Only band pixels with another region's interior in their disc are examined (a morphological
-    minimum and maximum of the interior labels over the disc find them), and of those first the
-    ones with an own-region interior pixel at their depth within `BAND_FIRST_PASS_PX` are set aside.
+    minimum and maximum of the interior labels over the disc find them), ring by ring (`_BAND_RINGS`):
+    those with an own-region interior pixel at their depth in a ring are set aside before the next.
     Returns a new array (or `labels` itself when nothing moves).
     """
     r, w = BAND_RADIUS_PX, labels.shape[1]
@@ -338,13 +362,10 @@ def depth_band_relabel(labels: np.ndarray, interior: np.ndarray, depth_m: np.nda
     offsets = (_BAND_DY * (w + 2 * r) + _BAND_DX).astype(np.int32)
     index = ((ys + r) * (w + 2 * r) + xs + r).astype(np.int32)
     own, z = labels[ys, xs], depth_m[ys, xs].astype(np.float32)
-    near = _BAND_R <= BAND_FIRST_PASS_PX  # first pass: an own-region pixel at the same depth close by keeps it
-    neighbour, difference = disc_samples(inner_p, depth_p, index, z, offsets[near])
-    keep = own_region_at_depth(neighbour, difference, own, depth_jump_m)
-    ys, xs, index, own, z = ys[~keep], xs[~keep], index[~keep], own[~keep], z[~keep]
+    for ring in _BAND_RINGS:  # an own-region pixel at the same depth within the disc keeps a pixel's region
+        alone = ~own_region_at_depth(*disc_samples(inner_p, depth_p, index, z, offsets[ring]), own, depth_jump_m)
+        ys, xs, index, own, z = ys[alone], xs[alone], index[alone], own[alone], z[alone]
     neighbour, difference = disc_samples(inner_p, depth_p, index, z, offsets)
-    alone = ~own_region_at_depth(neighbour, difference, own, depth_jump_m)
-    ys, xs, own, neighbour, difference = ys[alone], xs[alone], own[alone], neighbour[alone], difference[alone]
     cost = np.where(neighbour > 0, difference / depth_jump_m + _BAND_DISTANCE_COST, np.inf)
     rows, best = np.arange(ys.size), np.argmin(cost, axis=1)
     move = (cost[rows, best] < 1.0) & (neighbour[rows, best] != own)
@@ -532,20 +553,27 @@ def region_adjacency(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
 
 @dataclass(frozen=True)
 class RegionGraph:
-    """The regions of one level as the unions see them (module docstring, steps 4 and 5), computed
-    once for both (`region_graph`)."""
+    """The regions of one level as the threshold cuts them, as the fragments and the unions see them
+    (module docstring, steps 3 to 5), computed once for all (`region_graph`)."""
 
     labels: np.ndarray  # (H, W) int32
     boxes: np.ndarray  # (n + 1, 4) per label (`region_boxes`)
     area: np.ndarray  # (n + 1,) per label, pixels
     depth: np.ndarray  # (n + 1,) per label, the mean measured depth (`region_depths`), metres
     adjacency: tuple[np.ndarray, np.ndarray, np.ndarray]  # `region_adjacency`
+    # Each pair of `adjacency` both ways: (2m,) labels a, (2m,) their neighbours b, (2m,) shared outline length
+    neighbours: tuple[np.ndarray, np.ndarray, np.ndarray]
+    outline: np.ndarray  # (n + 1,) per label, `outline_lengths`
 
 
-def region_graph(labels: np.ndarray, depth_m: np.ndarray, boxes: np.ndarray, area: np.ndarray) -> RegionGraph:
-    """The `RegionGraph` of `labels` (H, W) int32 with their `region_boxes` `boxes` and `area`;
-    `depth_m` (H, W) metres, NaN where the sensor measured none."""
-    return RegionGraph(labels, boxes, area, region_depths(labels, depth_m), region_adjacency(labels))
+def region_graph(labels: np.ndarray, depth_m: np.ndarray) -> RegionGraph:
+    """The `RegionGraph` of `labels` (H, W) int32; `depth_m` (H, W) metres, NaN where the sensor
+    measured none."""
+    adjacency = region_adjacency(labels)
+    p, q, length = adjacency
+    return RegionGraph(labels, *region_boxes(labels), region_depths(labels, depth_m), adjacency,
+                       (np.concatenate([p, q]), np.concatenate([q, p]), np.concatenate([length, length])),
+                       outline_lengths(labels, adjacency))
 
 
 def occluded_part_pairs(graph: RegionGraph, depth_jump_m: float, min_area_px: float,
@@ -556,9 +584,8 @@ def occluded_part_pairs(graph: RegionGraph, depth_jump_m: float, min_area_px: fl
     two together at most `max_area_px`."""
     area, mean_depth = graph.area, graph.depth
     neighbours: dict[int, set[int]] = {}
-    for p, q in zip(*(side.tolist() for side in graph.adjacency[:2])):
-        neighbours.setdefault(p, set()).add(q)
-        neighbours.setdefault(q, set()).add(p)
+    for a, b in zip(*(side.tolist() for side in graph.neighbours[:2])):
+        neighbours.setdefault(a, set()).add(b)
     found = set()
     for nearer, around in neighbours.items():
         behind = sorted(r for r in around if mean_depth[r] - mean_depth[nearer] > depth_jump_m and area[r] >= min_area_px)
@@ -580,35 +607,30 @@ def outline_lengths(labels: np.ndarray, adjacency: tuple[np.ndarray, np.ndarray,
     return np.bincount(p, length, n) + np.bincount(q, length, n) + np.bincount(edge, minlength=n)
 
 
-def fragment_hosts(labels: np.ndarray, regions: tuple[np.ndarray, np.ndarray], min_area_px: float,
-                   depth_m: np.ndarray, depth_jump_m: float) -> np.ndarray:
-    """Per label (n + 1,) of `labels` (H, W) int32 the region it belongs to: itself, or for a
+def fragment_hosts(graph: RegionGraph, min_area_px: float, depth_m: np.ndarray, depth_jump_m: float) -> np.ndarray:
+    """Per label (n + 1,) of a level's regions (`graph`) the region it belongs to: itself, or for a
     fragment (module docstring, step 3) the region that holds it. A fragment is a region of fewer
     than `min_area_px` pixels that shares more than `ENCLOSED_FRACTION` of its outline
     (`outline_lengths`) with one region of at least `min_area_px`, and whose median depth is not
     farther than that region's measured pixels within `BAND_RADIUS_PX` of it by more than
-    `depth_jump_m`. `regions` are the labels' `region_boxes`; `depth_m` (H, W) metres, NaN where
-    the sensor measured none (a fragment or a border without any decides by its outline alone)."""
-    adjacency = region_adjacency(labels)
-    p, q, length = adjacency
-    boxes, area = regions
-    inner, outer, shared = np.concatenate([p, q]), np.concatenate([q, p]), np.concatenate([length, length])
+    `depth_jump_m`. `depth_m` (H, W) metres, NaN where the sensor measured none (a fragment or a
+    border without any decides by its outline alone)."""
+    labels, boxes, area = graph.labels, graph.boxes, graph.area
+    inner, outer, shared = graph.neighbours
     pairs = (area[inner] < min_area_px) & (area[outer] >= min_area_px)
     inner, outer, shared = inner[pairs], outer[pairs], shared[pairs]
     order = np.lexsort((-shared, inner))  # by fragment, the longest shared outline first
     first = order[np.r_[True, inner[order][1:] != inner[order][:-1]]] if order.size else order
-    enclosed = shared[first] > ENCLOSED_FRACTION * outline_lengths(labels, adjacency)[inner[first]]
+    enclosed = shared[first] > ENCLOSED_FRACTION * graph.outline[inner[first]]
     fragments, hosts = inner[first][enclosed], outer[first][enclosed]
-    h, w = labels.shape
     lookup = np.arange(len(area), dtype=labels.dtype)
     for fragment, host in zip(fragments.tolist(), hosts.tolist()):
-        top, bottom, left, right = boxes[fragment]
-        top, left = max(top - BAND_RADIUS_PX, 0), max(left - BAND_RADIUS_PX, 0)
-        bottom, right = min(bottom + BAND_RADIUS_PX, h), min(right + BAND_RADIUS_PX, w)
-        window, z = labels[top:bottom, left:right], depth_m[top:bottom, left:right]
-        own, measured = window == fragment, np.isfinite(z)
-        beside = (cv2.dilate(own.view(np.uint8), _BAND_DISC) > 0) & (window == host) & measured
-        if (own & measured).any() and beside.any() and np.median(z[own & measured]) - np.median(z[beside]) > depth_jump_m:
+        window = band_window(boxes, [fragment], labels.shape)
+        z, labels_near = depth_m[window], labels[window]
+        own, measured = labels_near == fragment, np.isfinite(z)
+        host_beside = beside(own, labels_near == host, measured)
+        if ((own & measured).any() and host_beside.any()
+                and np.median(z[own & measured]) - np.median(z[host_beside]) > depth_jump_m):
             continue  # a farther surface seen through a small hole in the host
         lookup[fragment] = host
     return lookup
@@ -624,10 +646,8 @@ def cavity_groups(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, 
     group together at most `max_area_px` pixels, and kept where the cavity is `non_planar` and
     `inside_of_a_container` (module docstring, step 5). `depth_m` (H, W) metres, NaN where the
     sensor measured none (a region without any is in no group)."""
-    labels, boxes, area, mean_depth = graph.labels, graph.boxes, graph.area, graph.depth
-    p, q, length = graph.adjacency
-    outline = outline_lengths(labels, graph.adjacency)
-    inner, outer, shared = np.concatenate([p, q]), np.concatenate([q, p]), np.concatenate([length, length])
+    labels, boxes, area, mean_depth, outline = graph.labels, graph.boxes, graph.area, graph.depth, graph.outline
+    inner, outer, shared = graph.neighbours
     with np.errstate(invalid="ignore"):
         nearer = (mean_depth[inner] - mean_depth[outer] > depth_jump_m) & (area[inner] >= min_area_px)
     inner, outer, shared = inner[nearer], outer[nearer], shared[nearer]
@@ -656,12 +676,11 @@ def front_wall_pairs(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: floa
     `inside_of_a_container`; the two together at most `max_area_px` pixels. `depth_m` (H, W)
     metres, NaN where the sensor measured none."""
     labels, boxes, area, mean_depth = graph.labels, graph.boxes, graph.area, graph.depth
-    p, q, length = graph.adjacency
-    inner, outer, shared = np.concatenate([p, q]), np.concatenate([q, p]), np.concatenate([length, length])
+    inner, outer, shared = graph.neighbours
     with np.errstate(invalid="ignore"):
         nearer = ((mean_depth[inner] - mean_depth[outer] > depth_jump_m) & (area[inner] >= min_area_px)
                   & (area[inner] + area[outer] <= max_area_px) & ~np.isin(inner, list(enclosed))
-                  & (shared >= FRONT_WALL_MIN_SHARE * outline_lengths(labels, graph.adjacency)[inner]))
+                  & (shared >= FRONT_WALL_MIN_SHARE * graph.outline[inner]))
     inner, outer = inner[nearer], outer[nearer]
     candidates = np.unique(inner)
     concave = candidates[below_their_outlines(labels, depth_m, candidates, depth_jump_m)]
@@ -692,16 +711,17 @@ def region_planes(which: np.ndarray, v: np.ndarray, u: np.ndarray, z: np.ndarray
     return a, b, c
 
 
-def region_pixels(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, pixels: np.ndarray,
+def region_pixels(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, pixels: np.ndarray | None,
                   step: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(which, v, u, z) of the measured pixels of `regions` (k,) (distinct labels of `labels` (H, W)
-    int32) among `pixels` (H, W) bool, sampled every `step` along rows and columns: the index of each
-    one's region in `regions`, its row and column (float64) and depth (metres, `depth_m` (H, W), NaN
-    where none)."""
+    int32) among `pixels` (H, W) bool (None: all), sampled every `step` along rows and columns: the
+    index of each one's region in `regions`, its row and column (float64) and depth (metres,
+    `depth_m` (H, W), NaN where none)."""
     lookup = np.full(int(labels.max()) + 1, -1, dtype=np.int64)
     lookup[regions] = np.arange(len(regions))
     index, sampled = lookup[labels[::step, ::step]], depth_m[::step, ::step]
-    rows, columns = np.nonzero((index >= 0) & pixels[::step, ::step] & np.isfinite(sampled))
+    among = (index >= 0) & np.isfinite(sampled)
+    rows, columns = np.nonzero(among if pixels is None else among & pixels[::step, ::step])
     return (index[rows, columns], step * rows.astype(np.float64), step * columns.astype(np.float64),
             sampled[rows, columns].astype(np.float64))
 
@@ -713,7 +733,7 @@ def non_planar(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, dep
     `CAVITY_SAMPLE_STRIDE_PX` along rows and columns; a region without 3 sampled measured pixels off
     one line fits its plane exactly, so is planar."""
     k = len(regions)
-    which, v, u, z = region_pixels(labels, depth_m, regions, np.ones(labels.shape, bool), CAVITY_SAMPLE_STRIDE_PX)
+    which, v, u, z = region_pixels(labels, depth_m, regions, None, CAVITY_SAMPLE_STRIDE_PX)
     a, b, c = region_planes(which, v, u, z, k, depth_jump_m)
     with np.errstate(divide="ignore"):
         residual = np.abs(z - 1.0 / (a[which] * v + b[which] * u + c[which]))
@@ -754,23 +774,36 @@ def inside_of_a_container(labels: np.ndarray, depth_m: np.ndarray, boxes: np.nda
     within `BAND_RADIUS_PX` around the group (`inverse_depth_plane`) is more than `depth_jump_m`.
     `depth_m` (H, W) metres, NaN where the sensor measured none; `boxes` (n + 1, 4) the regions'
     `region_boxes`."""
-    h, w = labels.shape
     members = [cavity, *rim.tolist()]
-    top, bottom = max(boxes[members, 0].min() - BAND_RADIUS_PX, 0), min(boxes[members, 1].max() + BAND_RADIUS_PX, h)
-    left, right = max(boxes[members, 2].min() - BAND_RADIUS_PX, 0), min(boxes[members, 3].max() + BAND_RADIUS_PX, w)
-    window, z = labels[top:bottom, left:right], depth_m[top:bottom, left:right]
-    measured, inside = np.isfinite(z), window == cavity
-    group = np.isin(window, members)
-    beside_rim = (cv2.dilate(inside.view(np.uint8), _BAND_DISC) > 0) & group & ~inside & measured
+    window = band_window(boxes, members, labels.shape)
+    z, labels_near = depth_m[window], labels[window]
+    measured, inside = np.isfinite(z), labels_near == cavity
+    group = np.isin(labels_near, members)
+    rim_beside = beside(inside, group & ~inside, measured)
     cavity_depth = z[inside & measured]
-    if not beside_rim.any() or np.median(cavity_depth) - z[beside_rim].mean() <= depth_jump_m:
+    if not rim_beside.any() or np.median(cavity_depth) - z[rim_beside].mean() <= depth_jump_m:
         return False
     if solidity(group) < CAVITY_MIN_SOLIDITY:
         return False
-    around = (cv2.dilate(group.view(np.uint8), _BAND_DISC) > 0) & ~group & measured
+    around = beside(group, ~group, measured)
     v, u = np.nonzero(inside & measured)
     plane = inverse_depth_plane(*np.nonzero(around), z[around], depth_jump_m)
     return plane is None or np.median(np.abs(cavity_depth - 1.0 / (plane @ [v, u, np.ones_like(v)]))) > depth_jump_m
+
+
+def band_window(boxes: np.ndarray, members: list[int], shape: tuple[int, int]) -> tuple[slice, slice]:
+    """The window (rows, columns) of an image of `shape` (H, W) that holds the regions `members` (their
+    `region_boxes` in `boxes` (n + 1, 4)) and every pixel within `BAND_RADIUS_PX` of them."""
+    h, w = shape
+    top, bottom = max(boxes[members, 0].min() - BAND_RADIUS_PX, 0), min(boxes[members, 1].max() + BAND_RADIUS_PX, h)
+    left, right = max(boxes[members, 2].min() - BAND_RADIUS_PX, 0), min(boxes[members, 3].max() + BAND_RADIUS_PX, w)
+    return slice(top, bottom), slice(left, right)
+
+
+def beside(region: np.ndarray, others: np.ndarray, measured: np.ndarray) -> np.ndarray:
+    """(h, w) bool: the pixels of `others` (h, w) bool with measured depth (`measured` (h, w) bool)
+    within `BAND_RADIUS_PX` of `region` (h, w) bool."""
+    return (cv2.dilate(region.view(np.uint8), _BAND_DISC) > 0) & others & measured
 
 
 def solidity(mask: np.ndarray) -> float:
@@ -828,6 +861,17 @@ def region_boxes(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return boxes, np.bincount(labels.ravel(), minlength=n)
 
 
+def joined_boxes(graph: RegionGraph, lookup: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The `region_boxes` of `lookup[graph.labels]` (a level with its fragments joined; `lookup` (n + 1,)
+    its `fragment_hosts`) from those of `graph`, per label of `graph`: each region's box spans its
+    fragments' boxes, its area adds theirs up, and a joined fragment's box is empty (its area 0)."""
+    h, w = graph.labels.shape
+    boxes = np.tile([h, 0, w, 0], (len(lookup), 1))
+    for column, at in zip(range(4), (np.minimum.at, np.maximum.at, np.minimum.at, np.maximum.at)):
+        at(boxes[:, column], lookup, graph.boxes[:, column])
+    return boxes, np.bincount(lookup, weights=graph.area, minlength=len(lookup)).astype(graph.area.dtype)
+
+
 def window_iou(a: BoxedMask, b: BoxedMask) -> float:
     """IoU of two boxed masks, their intersection counted in the boxes' intersection only."""
     (mask_a, (t_a, b_a, l_a, r_a), area_a), (mask_b, (t_b, b_b, l_b, r_b), area_b) = a, b
@@ -870,30 +914,35 @@ def union_record(boxed: BoxedMask, strength: np.ndarray, stability: float) -> Ma
                              [0, 0, w, h], BACKEND)
 
 
-def union_records(cut: list[np.ndarray], cut_regions: list[tuple[np.ndarray, np.ndarray]], hosts: list[np.ndarray],
-                  levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.ndarray]], strength: np.ndarray,
-                  depth_m: np.ndarray, cfg: GeometricConfig, area_range_px: tuple[float, float]) -> list[MaskRecord]:
+def level_unions(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float,
+                 area_range_px: tuple[float, float]) -> list[tuple[int, tuple[int, ...]]]:
+    """The unions of one level's regions (`graph`; module docstring, steps 4 and 5), each as (pass,
+    group): pass 0 the `occluded_part_pairs` and `cavity_groups`, pass 1 the `front_wall_pairs`
+    (de-duplicated after every other union). `depth_m` (H, W) metres, NaN where none."""
+    cavities = cavity_groups(graph, depth_m, depth_jump_m, *area_range_px)
+    first = occluded_part_pairs(graph, depth_jump_m, *area_range_px) + cavities
+    front_walls = front_wall_pairs(graph, depth_m, depth_jump_m, *area_range_px, {group[0] for group in cavities})
+    return [(0, group) for group in first] + [(1, pair) for pair in front_walls]
+
+
+def union_records(cut: list[RegionGraph], hosts: list[np.ndarray], levels: list[np.ndarray],
+                  regions: list[tuple[np.ndarray, np.ndarray]], strength: np.ndarray, depth_m: np.ndarray,
+                  cfg: GeometricConfig, area_range_px: tuple[float, float]) -> list[MaskRecord]:
     """The records of the occluded-part and cavity unions of every level (module docstring, steps
-    4 and 5): found among the regions of `cut` (each level's labels as the threshold cuts them,
-    `cut_regions` their `region_boxes`), each union's mask its regions and the fragments they hold
-    (`hosts`, each level's `fragment_hosts`); `levels` are the levels' labels with the fragments
-    joined and `regions` their `region_boxes` (for the stability), `strength` the frame's
-    `outline_strength`, `depth_m` the measured depth (NaN where none)."""
-    groups = []  # (pass, level, group): the front-wall pairs after every other union
-    for k, labels in enumerate(cut):
-        graph = region_graph(labels, depth_m, *cut_regions[k])
-        cavities = cavity_groups(graph, depth_m, cfg.depth_jump_m, *area_range_px)
-        groups += [(0, k, group) for group in occluded_part_pairs(graph, cfg.depth_jump_m, *area_range_px) + cavities]
-        groups += [(1, k, pair) for pair in front_wall_pairs(graph, depth_m, cfg.depth_jump_m, *area_range_px,
-                                                             {group[0] for group in cavities})]
+    4 and 5): found among the regions of `cut` (each level's regions as the threshold cuts them),
+    each union's mask its regions and the fragments they hold (`hosts`, each level's
+    `fragment_hosts`); `levels` are the levels' labels with the fragments joined and `regions`
+    their `region_boxes` (for the stability), `strength` the frame's `outline_strength`, `depth_m`
+    the measured depth (NaN where none)."""
+    found = on_threads(lambda graph: level_unions(graph, depth_m, cfg.depth_jump_m, area_range_px), cut)
+    groups = [(order, k, group) for k, unions in enumerate(found) for order, group in unions]
     held = [{} for _ in cut]  # per level: region -> the fragments it holds
     for k, lookup in enumerate(hosts):
         for fragment in np.flatnonzero(lookup != np.arange(len(lookup))).tolist():
             held[k].setdefault(int(lookup[fragment]), []).append(fragment)
     records, kept = [], []
     for _, k, group in sorted(groups, key=lambda entry: entry[:2]):
-        boxes, areas = cut_regions[k]
-        labels = cut[k]
+        labels, boxes, areas = cut[k].labels, cut[k].boxes, cut[k].area
         members = sorted({*group, *(fragment for region in group for fragment in held[k].get(region, ()))})
         top, left = boxes[members, 0].min(), boxes[members, 2].min()
         bottom, right = boxes[members, 1].max(), boxes[members, 3].max()
@@ -939,15 +988,18 @@ class GeometricProposer:
         smooth_rgb = cv2.GaussianBlur(frame.rgb, (0, 0), COLOR_BLUR_PX)
         measured = np.isfinite(frame.depth_m) & (frame.depth_m > 0)  # the sensor's own depth, not inpainted
         seeds = seed_pixels(frame.depth_m, measured, cfg.depth_jump_m)
-        cut = [regions_below(edges, t, cfg.min_region_px, smooth_rgb, depth, measured, seeds, cfg.depth_jump_m)
-               for t in sorted(cfg.thresholds)]
-        min_area, max_area = cfg.min_area_fraction * h * w, cfg.max_area_fraction * h * w
         measured_depth = np.where(measured, frame.depth_m, np.nan)
-        cut_regions = [region_boxes(labels) for labels in cut]
-        hosts = [fragment_hosts(labels, boxes, min_area, measured_depth, cfg.depth_jump_m)
-                 for labels, boxes in zip(cut, cut_regions)]
-        levels = [lookup[labels] for lookup, labels in zip(hosts, cut)]
-        regions = [region_boxes(labels) for labels in levels]
+        min_area, max_area = cfg.min_area_fraction * h * w, cfg.max_area_fraction * h * w
+
+        def level(threshold: float) -> tuple[RegionGraph, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+            """The level's regions as the threshold cuts them, their `fragment_hosts`, and the level's
+            labels with the fragments joined and their `region_boxes`."""
+            graph = region_graph(regions_below(edges, threshold, cfg.min_region_px, smooth_rgb, depth, measured,
+                                               seeds, cfg.depth_jump_m), measured_depth)
+            lookup = fragment_hosts(graph, min_area, measured_depth, cfg.depth_jump_m)
+            return graph, lookup, lookup[graph.labels], joined_boxes(graph, lookup)
+
+        cut, hosts, levels, regions = map(list, zip(*on_threads(level, sorted(cfg.thresholds))))
         overlaps = level_overlaps(levels)
         stabilities = stability_scores(overlaps, len(levels))
         candidates = []
@@ -960,6 +1012,5 @@ class GeometricProposer:
                                             float(stabilities[k][label])))
         records = region_records(levels, regions, non_max_suppression(candidates, overlaps, cfg.nms_iou))
         if np.isfinite(depth).all():
-            records += union_records(cut, cut_regions, hosts, levels, regions, strength, measured_depth, cfg,
-                                     (min_area, max_area))
+            records += union_records(cut, hosts, levels, regions, strength, measured_depth, cfg, (min_area, max_area))
         return records
