@@ -239,8 +239,9 @@ def test_a_fragment_at_an_object_outline_belongs_to_it_but_a_hole_onto_a_farther
     """An object (0.90 m) on a table (1.00 m), with small regions (fragments, fewer pixels than the
     smallest candidate): one at its outline and at its depth, sharing most of its outline with it,
     joins it; one inside it but 3 cm farther (a surface seen through a hole) stays, as does one that
-    shares only half of its outline with the object, and a region as large as a candidate."""
-    from binpick.proposals.geometric import fragment_hosts, region_graph
+    shares only half of its outline with the object, and a region as large as a candidate. The level's
+    boxes with the fragments joined (`joined_boxes`) are those of its joined labels."""
+    from binpick.proposals.geometric import fragment_hosts, joined_boxes, region_boxes, region_graph
     labels = np.ones((H, W), dtype=np.int32)
     labels[30:90, 40:120] = 2
     depth_m = np.where(labels == 2, 0.90, 1.0).astype(np.float32)
@@ -255,6 +256,13 @@ def test_a_fragment_at_an_object_outline_belongs_to_it_but_a_hole_onto_a_farther
     assert (out[labels != 3] == labels[labels != 3]).all()
     depth_m[np.isin(labels, [3, 4])] = np.nan  # no measured depth: the depth cannot tell, the outline decides
     assert (fragment_hosts(region_graph(labels, depth_m), 144, depth_m, 0.008)[[3, 4]] == 2).all()
+    graph = region_graph(labels, depth_m)
+    lookup = fragment_hosts(graph, 144, depth_m, 0.008)
+    boxes, area = joined_boxes(graph, lookup)  # per label of the cut level, derived without a pass over the image
+    expected_boxes, expected_area = region_boxes(lookup[labels])
+    n = len(expected_area)
+    assert np.array_equal(boxes[:n], expected_boxes) and np.array_equal(area[:n], expected_area)
+    assert (area[n:] == 0).all() and area[3] == area[4] == 0 and area[2] == np.isin(labels, [2, 3, 4]).sum()
 
 
 def test_an_object_with_a_piece_its_edges_cut_off_is_one_proposal() -> None:
