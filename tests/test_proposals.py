@@ -153,8 +153,9 @@ def test_the_levels_side_by_side_on_threads_give_the_records_of_one_thread() -> 
 def test_a_bowl_seen_from_above_is_one_proposal_and_a_hole_onto_a_flat_surface_is_not_filled() -> None:
     """A bowl on a table (1.00 m) seen from above: a ring-shaped rim (0.90 m) around its farther,
     curved inside (0.92 m at the lip to 0.97 m at the centre), of another colour; one proposal is
-    the whole bowl. A brick whose hole shows a flat surface (another brick's top, 0.95 m, level or
-    tilted by 1 mm per pixel), or the table (a washer), is not proposed filled: the cavity is planar."""
+    the whole bowl, and stable. A brick whose hole shows a flat surface (another brick's top,
+    0.95 m, level or tilted by 1 mm per pixel), or the table (a washer), is not proposed filled:
+    the cavity is planar."""
     from binpick.proposals.geometric import cavity_groups, region_graph
     v, u = np.mgrid[0:H, 0:W]
     radius = np.hypot(v - 60, u - 80)
@@ -166,7 +167,12 @@ def test_a_bowl_seen_from_above_is_one_proposal_and_a_hole_onto_a_flat_surface_i
     intrinsics = Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2)
     propose, config = geometric()
     frame = Frame("bowl", rgb, depth_m, intrinsics, (Instance(1, rim | inside, 1.0),))
-    assert best_proposal_per_instance(propose(frame), frame.instances, None)[0].iou > 0.95  # without the union: the rim, IoU 0.58
+    records = propose(frame)
+    whole = best_proposal_per_instance(records, frame.instances, None)[0]
+    assert whole.iou > 0.95  # without the union: the rim, IoU 0.58
+    # Every level forms the same union, so it is as stable as a region that no threshold moves
+    # (as a region's, its stability would be 0.58, its IoU with the rim, below SAM's 0.9 pre-filter).
+    assert records[whole.proposal_index]["stability_score"] > composed("filter=sam_confidence").filter.stability_score_above
     labels = np.where(rim, 2, np.where(inside, 3, 1)).astype(np.int32)
 
     def groups(depth: np.ndarray, max_area_px: float = H * W) -> list[tuple[int, ...]]:

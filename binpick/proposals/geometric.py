@@ -92,6 +92,12 @@ Per frame:
    passes the checks of a rim above (`inside_of_a_container`) are one more candidate
    (`front_wall_pairs`). These are de-duplicated after every other union, so that where a
    level's rim does enclose the inside, that union is kept rather than its part.
+   A container's union (a cavity group or a front-wall pair) is the whole object, which every
+   level cuts in two at its rim's depth step; when the threshold moves, the next level forms
+   the same union again. So its `stability_score` is the larger of a region's (above) and its
+   IoU with the container unions of the next level (`union_stability`): stable as long as the
+   cut is, it can pass the pre-filter as a whole object should, while an occluded-part union,
+   an object lying under a nearer one, keeps a region's.
 
 The edge map's three cues, and then the levels of the hierarchy (steps 2 and 3, and the unions of
 steps 4 and 5), are computed side by side on threads (`on_threads`); the records are the same on one.
@@ -915,14 +921,26 @@ def union_record(boxed: BoxedMask, strength: np.ndarray, stability: float) -> Ma
 
 
 def level_unions(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float,
-                 area_range_px: tuple[float, float]) -> list[tuple[int, tuple[int, ...]]]:
+                 area_range_px: tuple[float, float]) -> list[tuple[int, tuple[int, ...], bool]]:
     """The unions of one level's regions (`graph`; module docstring, steps 4 and 5), each as (pass,
-    group): pass 0 the `occluded_part_pairs` and `cavity_groups`, pass 1 the `front_wall_pairs`
-    (de-duplicated after every other union). `depth_m` (H, W) metres, NaN where none."""
+    group, container): pass 0 the `occluded_part_pairs` and `cavity_groups`, pass 1 the
+    `front_wall_pairs` (de-duplicated after every other union); `container` for the cavity groups
+    and front-wall pairs. `depth_m` (H, W) metres, NaN where none."""
     cavities = cavity_groups(graph, depth_m, depth_jump_m, *area_range_px)
-    first = occluded_part_pairs(graph, depth_jump_m, *area_range_px) + cavities
+    occluded = occluded_part_pairs(graph, depth_jump_m, *area_range_px)
     front_walls = front_wall_pairs(graph, depth_m, depth_jump_m, *area_range_px, {group[0] for group in cavities})
-    return [(0, group) for group in first] + [(1, pair) for pair in front_walls]
+    return ([(0, group, False) for group in occluded] + [(0, group, True) for group in cavities]
+            + [(1, pair, True) for pair in front_walls])
+
+
+def union_stability(boxed: BoxedMask, container: bool, next_level: np.ndarray, next_areas: np.ndarray,
+                    next_containers: list[BoxedMask]) -> float:
+    """The `stability_score` of a union (boxed) of one level (module docstring, steps 4 and 5): its
+    `mask_stability` with the next level's labels `next_level` (H, W) (their areas `next_areas`,
+    pixels), and for a `container` the larger of that and its IoU with the next level's container
+    unions `next_containers`."""
+    region = mask_stability(boxed, next_level, next_areas)
+    return max([region] + [window_iou(boxed, other) for other in next_containers]) if container else region
 
 
 def union_records(cut: list[RegionGraph], hosts: list[np.ndarray], levels: list[np.ndarray],
@@ -935,23 +953,28 @@ def union_records(cut: list[RegionGraph], hosts: list[np.ndarray], levels: list[
     their `region_boxes` (for the stability), `strength` the frame's `outline_strength`, `depth_m`
     the measured depth (NaN where none)."""
     found = on_threads(lambda graph: level_unions(graph, depth_m, cfg.depth_jump_m, area_range_px), cut)
-    groups = [(order, k, group) for k, unions in enumerate(found) for order, group in unions]
+    groups = [(order, k, group, container) for k, unions in enumerate(found) for order, group, container in unions]
     held = [{} for _ in cut]  # per level: region -> the fragments it holds
     for k, lookup in enumerate(hosts):
         for fragment in np.flatnonzero(lookup != np.arange(len(lookup))).tolist():
             held[k].setdefault(int(lookup[fragment]), []).append(fragment)
-    records, kept = [], []
-    for _, k, group in sorted(groups, key=lambda entry: entry[:2]):
+    unions = []  # (level, container, boxed mask), in de-duplication order
+    for _, k, group, container in sorted(groups, key=lambda entry: entry[:2]):
         labels, boxes, areas = cut[k].labels, cut[k].boxes, cut[k].area
         members = sorted({*group, *(fragment for region in group for fragment in held[k].get(region, ()))})
         top, left = boxes[members, 0].min(), boxes[members, 2].min()
         bottom, right = boxes[members, 1].max(), boxes[members, 3].max()
-        boxed = (np.isin(labels[top:bottom, left:right], members), (top, bottom, left, right), int(areas[members].sum()))
+        unions.append((k, container, (np.isin(labels[top:bottom, left:right], members), (top, bottom, left, right),
+                                      int(areas[members].sum()))))
+    containers = [[boxed for level, container, boxed in unions if level == k and container] for k in range(len(cut))]
+    records, kept = [], []
+    for k, container, boxed in unions:
         if near_duplicate(boxed, kept, cfg.nms_iou):
             continue
         kept.append(boxed)
         s = stability_level(len(levels), k)
-        records.append(union_record(boxed, strength, mask_stability(boxed, levels[s], regions[s][1])))
+        records.append(union_record(boxed, strength, union_stability(boxed, container, levels[s], regions[s][1],
+                                                                     containers[s])))
     return records
 
 
