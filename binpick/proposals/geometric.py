@@ -849,6 +849,17 @@ def mask_stability(boxed: BoxedMask, other: np.ndarray, other_areas: np.ndarray)
     return float(inside[best] / (area + other_areas[best] - inside[best]))
 
 
+def spanning_boxes(owner: np.ndarray, parts: np.ndarray, n: int, shape: tuple[int, int]) -> np.ndarray:
+    """(n, 4) boxes (top, bottom, left, right; end exclusive) of n labels in an image of `shape`
+    (H, W), each spanning the boxes `parts` (m, 4) that `owner` (m,) gives it; a label given
+    none has the empty box (H, 0, W, 0)."""
+    h, w = shape
+    boxes = np.tile([h, 0, w, 0], (n, 1))
+    for column, at in zip(range(4), (np.minimum.at, np.maximum.at, np.minimum.at, np.maximum.at)):
+        at(boxes[:, column], owner, parts[:, column])
+    return boxes
+
+
 def region_boxes(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per label of `labels` (H, W) int32: its box (n + 1, 4) as (top, bottom, left, right), end
     exclusive (an absent label's box is empty), and its area (n + 1,) in pixels."""
@@ -859,22 +870,15 @@ def region_boxes(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     start = np.flatnonzero(starts)
     end = np.append(start[1:], h * w)  # exclusive; a row's last run ends where the next row starts
     label, row = labels.ravel()[start], start // w
-    boxes = np.tile([h, 0, w, 0], (n, 1))
-    np.minimum.at(boxes[:, 0], label, row)
-    np.maximum.at(boxes[:, 1], label, row + 1)
-    np.minimum.at(boxes[:, 2], label, start - row * w)
-    np.maximum.at(boxes[:, 3], label, end - row * w)
-    return boxes, np.bincount(labels.ravel(), minlength=n)
+    runs = np.column_stack([row, row + 1, start - row * w, end - row * w])  # each run's box
+    return spanning_boxes(label, runs, n, (h, w)), np.bincount(labels.ravel(), minlength=n)
 
 
 def joined_boxes(graph: RegionGraph, lookup: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The `region_boxes` of `lookup[graph.labels]` (a level with its fragments joined; `lookup` (n + 1,)
     its `fragment_hosts`) from those of `graph`, per label of `graph`: each region's box spans its
     fragments' boxes, its area adds theirs up, and a joined fragment's box is empty (its area 0)."""
-    h, w = graph.labels.shape
-    boxes = np.tile([h, 0, w, 0], (len(lookup), 1))
-    for column, at in zip(range(4), (np.minimum.at, np.maximum.at, np.minimum.at, np.maximum.at)):
-        at(boxes[:, column], lookup, graph.boxes[:, column])
+    boxes = spanning_boxes(lookup, graph.boxes, len(lookup), graph.labels.shape)
     return boxes, np.bincount(lookup, weights=graph.area, minlength=len(lookup)).astype(graph.area.dtype)
 
 
@@ -933,14 +937,14 @@ def level_unions(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float,
             + [(1, pair, True) for pair in front_walls])
 
 
-def union_stability(boxed: BoxedMask, container: bool, next_level: np.ndarray, next_areas: np.ndarray,
-                    next_containers: list[BoxedMask]) -> float:
-    """The `stability_score` of a union (boxed) of one level (module docstring, steps 4 and 5): its
-    `mask_stability` with the next level's labels `next_level` (H, W) (their areas `next_areas`,
-    pixels), and for a `container` the larger of that and its IoU with the next level's container
-    unions `next_containers`."""
-    region = mask_stability(boxed, next_level, next_areas)
-    return max([region] + [window_iou(boxed, other) for other in next_containers]) if container else region
+def union_stability(boxed: BoxedMask, next_level: np.ndarray, next_areas: np.ndarray,
+                    next_unions: list[BoxedMask]) -> float:
+    """The `stability_score` of a union (boxed) of one level (module docstring, steps 4 and 5): the
+    larger of its `mask_stability` with the next level's labels `next_level` (H, W) (their areas
+    `next_areas`, pixels) and its IoU with the unions of the next level it may be found again as,
+    `next_unions` (for a container union the next level's container unions; none for an
+    occluded-part union)."""
+    return max([mask_stability(boxed, next_level, next_areas)] + [window_iou(boxed, other) for other in next_unions])
 
 
 def union_records(cut: list[RegionGraph], hosts: list[np.ndarray], levels: list[np.ndarray],
@@ -973,8 +977,8 @@ def union_records(cut: list[RegionGraph], hosts: list[np.ndarray], levels: list[
             continue
         kept.append(boxed)
         s = stability_level(len(levels), k)
-        records.append(union_record(boxed, strength, union_stability(boxed, container, levels[s], regions[s][1],
-                                                                     containers[s])))
+        records.append(union_record(boxed, strength, union_stability(boxed, levels[s], regions[s][1],
+                                                                     containers[s] if container else [])))
     return records
 
 
