@@ -192,6 +192,7 @@ stages:
       params:
         - dataset
         - proposals
+        - pick.surface_tolerance_mm
         - pick.disc_radius_mm
         - pick.min_plane_points
       outs:

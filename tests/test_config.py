@@ -2,6 +2,7 @@
 conf/; every stage takes any dataset through the same overrides."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -11,7 +12,8 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, MissingMandatoryValue, ValidationError
 
-from binpick.core.compose import compose_conf, load_params, merge_conf_edit, params_text, refresh_params, to_config
+from binpick.core.compose import (INTERPOLATED_KEYS, ParamsRecomposed, compose_conf, load_params, merge_conf_edit,
+                                  params_text, refresh_params, to_config)
 from binpick.core.config import DATASET_FORMATS, PROPOSAL_SCHEMAS, ConfigValueError, DatasetConfig
 from binpick.data.datasets import open_dataset
 from binpick.data.sileane import SileaneDataset
@@ -146,6 +148,25 @@ def test_refresh_keeps_experiment_overrides_and_carries_conf_edits(composed_befo
     assert load_params(params).filter.predicted_iou_above is None
     assert changed == (["report.seed"] if composed_before else [])
     assert composed_path.read_text() == params_text(compose_conf())
+
+
+def test_the_keys_dvc_yaml_interpolates_are_the_ones_the_config_stage_watches() -> None:
+    """Stage names and paths come from them (the configuration list apart, checked on its own)."""
+    used = set(re.findall(r"\$\{([\w.]+)\}", (PROJECT / "dvc.yaml").read_text())) - {"item", "key"}
+    assert used - {"configurations"} == set(INTERPOLATED_KEYS)
+
+
+def test_a_conf_edit_of_an_interpolated_key_stops_the_running_repro(tmp_path: Path,
+                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """DVC resolved dvc.yaml's stage list before the config stage ran: it must start again."""
+    monkeypatch.chdir(PROJECT)
+    params, composed_path = tmp_path / "params.yaml", tmp_path / "conf_composed.yaml"
+    old_conf = ["episodes.configurations=[final]"]  # the episodes of one configuration when params.yaml was composed
+    params.write_text(params_text(compose_conf(old_conf)))
+    composed_path.write_text(params_text(compose_conf(old_conf)))
+    with pytest.raises(ParamsRecomposed, match="episodes.configurations"):
+        refresh_params(params, composed_path)
+    assert load_params(params).episodes.configurations == ["final", "depth_only"]  # written before it stops
 
 
 def test_unknown_format_is_refused_and_every_format_has_a_loader() -> None:

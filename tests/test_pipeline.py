@@ -113,6 +113,20 @@ def test_dvc_yaml_outputs_are_the_paths_the_library_writes() -> None:
     assert {str(p) for p in library} <= outs
 
 
+def test_the_stages_that_pose_track_every_pick_setting_the_pose_reads() -> None:
+    import inspect
+    import re
+
+    from binpick.picking import pose
+
+    read = {f"pick.{key}" for key in re.findall(r"\bcfg\.(\w+)", inspect.getsource(pose))}
+    assert "pick.surface_tolerance_mm" in read
+    stages = yaml.safe_load((PROJECT / "dvc.yaml").read_text())["stages"]
+    for name in ("pick", "trial_oracle", "episodes"):
+        params = set(stages[name].get("do", stages[name])["params"])
+        assert "pick" in params or read <= params, (name, read - params)
+
+
 def test_stage_code_dependencies_are_the_package_folders_it_imports(packages_read: dict[str, set[str]]) -> None:
     stages = yaml.safe_load((PROJECT / "dvc.yaml").read_text())["stages"]
     for name, stage in stages.items():

@@ -96,7 +96,7 @@ def run_stage(main: Callable[[Config], None], script: str) -> None:
 
 CONF_COMPOSED = Path("data") / "conf_composed.yaml"  # what conf/ composed to at the last refresh (config stage output)
 INTERPOLATED_KEYS = ("dataset.name", "dataset.root", "proposals.backend", "synth.out_dir",  # dvc.yaml uses them,
-                     "without_prefilter")  # and the configuration names
+                     "without_prefilter", "episodes.configurations")  # and the configuration names
 MISSING_VALUE = object()  # a key absent from one side of `merge_conf_edit`
 
 
