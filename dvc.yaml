@@ -269,6 +269,7 @@ stages:
         - binpick/scoring
         - binpick/synth
         - binpick/trial
+        - models  # a SAM backend's checkpoint: the episodes propose live
       params:
         - synth
         - proposals
@@ -305,6 +306,7 @@ stages:
     params:
       - dataset
       - proposals
+      - filter  # Table 5 and the report's text name the pre-filter
       - report
       - output
       - configurations

@@ -181,7 +181,7 @@ CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the
     "conf/proposals/sam_prompted.yaml": ("max_prompts: 256", "max_prompts: 128", set()),
     # the runs without the pre-filter do not read its thresholds
     "conf/filter/sam_confidence.yaml": ("predicted_iou_above: 0.8", "predicted_iou_above: 0.7",
-                                        ALL_SCORES | ALL_EPISODES | TUNE),
+                                        ALL_SCORES | ALL_EPISODES | TUNE | {"report"}),  # Table 5 names it
     "conf/filter/none.yaml": ("stability_score_above: null", "stability_score_above: 0.5", set()),
     "conf/area/range.yaml": ("mode: range", "mode: upper_limit", ALL_SCORES | UNFILTERED_SCORES | ALL_EPISODES | TUNE),
     "conf/area/upper_limit.yaml": ("mode: upper_limit", "mode: range", set()),
@@ -252,11 +252,11 @@ def test_dvc_commands_run_without_an_activated_environment(tmp_path: Path) -> No
     assert result.returncode == 0 and result.stdout == "ok\n"
 
 
-def test_a_checkpoint_is_a_tracked_dependency_that_reaches_the_masks_stage(pipeline_copy: Path) -> None:
+def test_a_checkpoint_is_a_tracked_dependency_that_reaches_the_stages_that_propose(pipeline_copy: Path) -> None:
     checkpoint = pipeline_copy / "models" / "sam_vit_b_01ec64.pth"
     checkpoint.write_bytes(b"not a checkpoint")
     try:
-        assert stale(pipeline_copy) == {"masks"}
+        assert stale(pipeline_copy) == {"masks"} | ALL_EPISODES  # the episodes propose live
         result = dvc("exp", "run", "--temp", "-S", "proposals=sam",
                      "-S", "proposals.checkpoint=models/sam_vit_b_01ec64.pth", cwd=pipeline_copy)
         assert result.returncode != 0

@@ -1,7 +1,9 @@
 """Proposal backends through the config (`build_proposer`), the geometric backend on hard frames,
 the proposal-quality table, and the masks and proposal_quality stages on any dataset."""
 
+import hashlib
 import json
+import os
 import subprocess
 import sys
 from dataclasses import asdict, replace
@@ -382,14 +384,31 @@ def test_proposer_identity_covers_config_and_code(monkeypatch: pytest.MonkeyPatc
     assert identity["config"] == asdict(geometric_config)
     assert proposer_identity(replace(geometric_config, nms_iou=0.5)) != identity
     real_read = Path.read_bytes
-    for edited, changes_geometric, changes_sam in (("core/depth.py", True, False), ("proposals/records.py", True, True),
-                                                   ("core/rle.py", True, True),
+    for edited, changes_geometric, changes_sam in (("core/depth.py", True, True), ("proposals/records.py", True, True),
+                                                   ("core/rle.py", True, True), ("core/frame.py", True, True),
                                                    ("proposals/geometric.py", True, False),
-                                                   ("proposals/sam.py", False, True)):
+                                                   ("proposals/sam.py", False, True),
+                                                   ("core/config.py", False, False),  # its values are hashed
+                                                   ("core/paths.py", False, False)):  # only config.py imports it
         monkeypatch.setattr(Path, "read_bytes", lambda self, e=edited: real_read(self) + (
             b"# edited" if self.as_posix().endswith(f"binpick/{e}") else b""))
         assert (proposer_identity(geometric_config) != identity) == changes_geometric, edited
         assert (proposer_identity(sam_config) != sam_identity) == changes_sam, edited
+
+
+def test_a_new_checkpoint_at_the_same_path_is_a_new_proposer(tmp_path: Path) -> None:
+    checkpoint = tmp_path / "sam_vit_b_01ec64.pth"
+    config = replace(composed("proposals=sam").proposals, checkpoint=str(checkpoint))
+    absent = proposer_identity(config)
+    assert "checkpoint_sha256" not in absent  # nothing to hash: loading it fails with its own error
+    checkpoint.write_bytes(b"weights one")
+    first = proposer_identity(config)
+    checkpoint.write_bytes(b"weights two")
+    os.utime(checkpoint, ns=(1, 1))  # a new modification time, however coarse the file system's clock
+    second = proposer_identity(config)
+    assert first["checkpoint_sha256"] == hashlib.sha256(b"weights one").hexdigest()
+    assert second["checkpoint_sha256"] == hashlib.sha256(b"weights two").hexdigest()
+    assert first["config"] == second["config"] and first["code_sha256"] == second["code_sha256"]
 
 
 def test_a_mask_decoded_in_a_window_is_the_decoded_mask_cut_to_it() -> None:
