@@ -18,7 +18,7 @@ import numpy as np
 from binpick.core.compose import load_params
 from binpick.scoring.features import read_features
 from binpick.core.paths import features_path
-from binpick.scoring.scorer import candidates, many_weights_f1
+from binpick.scoring.scorer import WEIGHT_NAMES, candidates, many_weights_f1
 
 PROJECT = Path(__file__).resolve().parent.parent
 N_VECTORS = 100_000
@@ -28,7 +28,7 @@ def main() -> None:
     config = load_params(PROJECT / "params.yaml")
     table, metadata = read_features(PROJECT / features_path(config.dataset.name, config.proposals.backend))
     c = candidates(table, metadata["frames"], config.filter, config.area)
-    weights = np.random.default_rng(0).uniform(0, 30, (N_VECTORS, 7))
+    weights = np.random.default_rng(0).uniform(0, 30, (N_VECTORS, len(WEIGHT_NAMES)))
     start = time.perf_counter()
     f1 = many_weights_f1(c, weights)
     seconds = time.perf_counter() - start
