@@ -202,6 +202,13 @@ def test_the_command_names_the_bad_file_in_one_line(tmp_path: Path) -> None:
     assert result.stderr.count("\n") == 1 and "i.json" in result.stderr and "missing key" in result.stderr
     result = pick_command("--dataset", str(tmp_path), "--frame", "x", cwd=tmp_path)
     assert result.returncode == 2 and "not a dataset folder" in result.stderr
+    result = pick_command("--color", "c.png", "--depth", "d.png", cwd=tmp_path)  # no intrinsics: a usage error
+    assert result.returncode == 2 and "give --color, --depth and --intrinsics" in result.stderr
+    result = pick_command("--dataset", str(tmp_path), "--color", "c.png", "--frame", "x", cwd=tmp_path)
+    assert result.returncode == 2 and "not both" in result.stderr
+    result = pick_command("--dataset", str(tmp_path / "absent"), "--frame", "x", cwd=tmp_path)
+    assert result.returncode == 2 and result.stderr.count("\n") == 1
+    assert "absent" in result.stderr and "does not exist" in result.stderr
 
 
 @pytest.mark.parametrize("folder, frame", [("sileane_real_clutter", "sileane_real_clutter"),

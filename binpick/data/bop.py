@@ -48,6 +48,7 @@ from binpick.data.checks import (
     require_finite,
     require_fraction,
     require_positive,
+    require_folder,
     require_positive_integer,
     require_rotation,
 )
@@ -211,8 +212,7 @@ class BopDataset:
 
     def __init__(self, root: str | Path, scenes: Sequence[int] = ()) -> None:
         self.root = Path(root)
-        if not self.root.is_dir():
-            raise DatasetError(self.root, "dataset root does not exist or is not a folder")
+        require_folder(self.root)
         if (self.root / SCENE_CAMERA_FILE).is_file():
             raise DatasetError(self.root, f"is a BOP scene folder (it holds {SCENE_CAMERA_FILE}): give the split "
                                           f"folder that holds it, {self.root.parent}, and pick scenes with dataset.scenes")

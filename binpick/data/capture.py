@@ -44,7 +44,8 @@ import numpy as np
 
 from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame, Instance, Intrinsics
-from binpick.data.checks import checked_intrinsics, require_finite, require_positive, require_rotation
+from binpick.data.checks import (checked_intrinsics, require_finite, require_folder, require_positive,
+                                  require_rotation)
 from binpick.data.images import depth_from_units, find_by_stem, png_stems, read_depth_png, read_rgb, read_single_channel
 from binpick.data.textfiles import read_json
 
@@ -193,8 +194,7 @@ class CaptureDataset:
     def __init__(self, root: str | Path, masks_on_depth_only: bool = False) -> None:
         self.root = Path(root)
         self.masks_on_depth_only = masks_on_depth_only
-        if not self.root.is_dir():
-            raise DatasetError(self.root, "dataset root does not exist or is not a folder")
+        require_folder(self.root)
         self.capture = read_intrinsics_json(self.root / INTRINSICS_FILE)
         extrinsics = self.root / EXTRINSICS_FILE
         self.camera_to_world = read_extrinsics_json(extrinsics) if extrinsics.exists() else None

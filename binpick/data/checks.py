@@ -17,6 +17,12 @@ from binpick.core.frame import Intrinsics
 MAX_FRAME_PIXELS = 4_000_000
 
 
+def require_folder(root: Path) -> None:
+    """DatasetError naming `root` unless it is a folder (a dataset root)."""
+    if not root.is_dir():
+        raise DatasetError(root, "dataset root does not exist or is not a folder")
+
+
 def require_number(path: Path, key: str, value: object, expected: str, accept: Callable[[float], bool]) -> float:
     """`value` as a float when it is a number (not a bool) that `accept`s; else DatasetError
     "KEY must be EXPECTED, got VALUE"."""

@@ -8,6 +8,7 @@ from binpick.core.config import DatasetConfig
 from binpick.core.errors import DatasetError
 from binpick.data.bop import SCENE_CAMERA_FILE, SCENE_FOLDER, BopDataset
 from binpick.data.capture import INTRINSICS_FILE, CaptureDataset
+from binpick.data.checks import require_folder
 from binpick.data.sileane import CAMERA_PARAMS_FILE, SileaneDataset
 
 LOADERS = {"sileane": SileaneDataset, "capture": CaptureDataset, "bop": BopDataset}  # one per binpick.core.config.DATASET_FORMATS
@@ -37,10 +38,11 @@ def open_dataset_folder(root: str | Path) -> Dataset:
     """A dataset folder read with the loader its files call for: `camera_params.txt` (Siléane),
     `intrinsics.json` (capture) or scene folders with `scene_camera.json` (a BOP split, every scene)."""
     root = Path(root)
+    require_folder(root)
     for marker, fmt in ((CAMERA_PARAMS_FILE, "sileane"), (INTRINSICS_FILE, "capture")):
         if (root / marker).is_file():
             return LOADERS[fmt](root)
-    if root.is_dir() and is_bop_split(root):
+    if is_bop_split(root):
         return BopDataset(root)
     raise DatasetError(root, f"not a dataset folder: neither {CAMERA_PARAMS_FILE} (Siléane) nor {INTRINSICS_FILE} "
                              f"(capture) is in it, nor a scene folder with {SCENE_CAMERA_FILE} (a BOP split)")

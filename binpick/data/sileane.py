@@ -22,6 +22,7 @@ from binpick.core.frame import Frame, Instance, Intrinsics
 from binpick.data.checks import (
     checked_intrinsics,
     require_finite,
+    require_folder,
     require_fraction,
     require_integer,
     require_non_negative,
@@ -228,8 +229,7 @@ class SileaneDataset:
 
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
-        if not self.root.is_dir():
-            raise DatasetError(self.root, "dataset root does not exist or is not a folder")
+        require_folder(self.root)
         self.camera = read_camera_params(self.root / CAMERA_PARAMS_FILE)
         self.flat = not (self.root / "rgb").is_dir()
         if self.flat:

@@ -9,7 +9,8 @@ Loose files are read as one frame of a capture folder (`binpick.data.capture`: c
 uint16 depth PNG in units of the intrinsics' `depth_scale`); `--dataset` opens a Siléane
 or capture folder (its format detected). The JSON (`binpick.picking.answer`) goes to
 `--out`, else to stdout. Bad input ends with one line naming the file and the problem (exit
-status 2); "nothing to pick" is an answer (exit status 0, `status` says so).
+status 2), a wrong combination of arguments with argparse's usage error (exit status 2 too);
+"nothing to pick" is an answer (exit status 0, `status` says so).
 """
 
 import argparse
@@ -47,23 +48,33 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def load_frame(args: argparse.Namespace) -> Frame:
+def input_problem(args: argparse.Namespace) -> str | None:
+    """What is wrong with the combination of input arguments, or None."""
     loose = (args.color, args.depth, args.intrinsics)
+    if args.dataset is not None and (any(x is not None for x in loose) or args.frame is None):
+        return "give --dataset DIR --frame ID, or --color, --depth and --intrinsics, not both"
+    if args.dataset is None and any(x is None for x in loose):
+        return "give --color, --depth and --intrinsics (or --dataset DIR --frame ID)"
+    return None
+
+
+def load_frame(args: argparse.Namespace) -> Frame:
+    """The frame the arguments name (`input_problem` is None for them)."""
     if args.dataset is not None:
-        if any(x is not None for x in loose) or args.frame is None:
-            raise SystemExit("give --dataset DIR --frame ID, or --color, --depth and --intrinsics, not both")
         dataset = open_dataset_folder(args.dataset)
         if args.frame not in dataset.frame_ids:
             raise DatasetError(args.dataset, f"no frame {args.frame!r} (frames: {', '.join(dataset.frame_ids[:5])}"
                                              f"{', ...' if len(dataset.frame_ids) > 5 else ''})")
         return dataset.load(args.frame)
-    if any(x is None for x in loose):
-        raise SystemExit("give --color, --depth and --intrinsics (or --dataset DIR --frame ID)")
     return read_capture_frame(args.color, args.depth, args.intrinsics, args.extrinsics)
 
 
 def main(argv: list[str]) -> int:
-    args = parser().parse_args(argv)
+    command = parser()
+    args = command.parse_args(argv)
+    problem = input_problem(args)
+    if problem is not None:
+        command.error(problem)  # argparse's usage error: the usage line, the problem, exit status 2
     try:
         start = time.perf_counter()
         frame = load_frame(args)
@@ -79,7 +90,9 @@ def main(argv: list[str]) -> int:
     if args.out is None:
         print(text)
     else:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(text + "\n")
     if args.overlay is not None:
+        args.overlay.parent.mkdir(parents=True, exist_ok=True)
         cv2.imwrite(str(args.overlay), cv2.cvtColor(overlay_image(frame, answer), cv2.COLOR_RGB2BGR))
     return 0
