@@ -13,7 +13,7 @@ import dataclasses
 import json
 import logging
 
-from binpick.core.compose import configure_logging, load_params
+from binpick.core.compose import bad_input_in_one_line, configure_logging, load_params
 from binpick.core.paths import episode_paths
 from binpick.picking.picker import Picker
 from binpick.trial.episodes import episode_summary, run_episodes
@@ -39,4 +39,5 @@ def main(name: str) -> None:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description="The episodes stage as DVC runs it (see dvc.yaml).")
     parser.add_argument("--configuration", required=True, help="a key of `configurations` in params.yaml")
-    main(parser.parse_args().configuration)
+    with bad_input_in_one_line("episodes"):
+        main(parser.parse_args().configuration)

@@ -15,7 +15,7 @@ import logging
 
 import pandas as pd
 
-from binpick.core.compose import configure_logging, load_params
+from binpick.core.compose import bad_input_in_one_line, configure_logging, load_params
 from binpick.core.paths import features_path, pick_paths, proposals_dir, results_dir
 from binpick.data.datasets import open_dataset
 from binpick.picking.evaluation import chosen_pick_poses, ground_truth_geometry, pick_summary
@@ -51,4 +51,5 @@ def main(name: str) -> None:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description="The pick stage as DVC runs it (see dvc.yaml).")
     parser.add_argument("--configuration", required=True, help="a key of `configurations` in params.yaml")
-    main(parser.parse_args().configuration)
+    with bad_input_in_one_line("pick"):
+        main(parser.parse_args().configuration)

@@ -31,8 +31,8 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from binpick.core.compose import configure_logging, load_params, to_config
-from binpick.core.config import Config, FilterConfig, WeightsConfig
+from binpick.core.compose import bad_input_in_one_line, configure_logging, load_params, to_config
+from binpick.core.config import Config, ConfigValueError, FilterConfig, WeightsConfig
 from binpick.core.paths import results_dir
 from binpick.scoring.features import read_proposer_features
 from binpick.scoring.scorer import (
@@ -75,11 +75,12 @@ def hydra_app() -> None:
 
     @hydra.main(version_base="1.3", config_path="../conf", config_name="score")
     def main(cfg: DictConfig) -> None:
-        config = to_config(cfg)
-        if config.weights is None:
-            raise ValueError("no weights selected: give weights=<name> (conf/weights/)")
-        score(config, config.weights, HydraConfig.get().runtime.choices.get("weights", "weights"),
-              Path(HydraConfig.get().runtime.output_dir))
+        with bad_input_in_one_line("score"):
+            config = to_config(cfg)
+            if config.weights is None:
+                raise ConfigValueError("weights: none selected: give weights=<name> (conf/weights/)")
+            score(config, config.weights, HydraConfig.get().runtime.choices.get("weights", "weights"),
+                  Path(HydraConfig.get().runtime.output_dir))
 
     main()
 
@@ -90,7 +91,7 @@ def pipeline_configuration(name: str, without_prefilter: bool) -> None:
     configure_logging()
     config = load_params()
     if name not in config.configurations:
-        raise ValueError(f"params.yaml: no weight configuration {name!r} in configurations "
+        raise ConfigValueError(f"params.yaml: no weight configuration {name!r} in configurations "
                          f"({', '.join(config.configurations)})")
     if without_prefilter:
         config = replace(config, filter=FilterConfig(predicted_iou_above=None, stability_score_above=None))
@@ -104,6 +105,7 @@ if __name__ == "__main__":
         parser.add_argument("--configuration", required=True, help="a key of `configurations` in params.yaml")
         parser.add_argument("--without-prefilter", action="store_true", help="every proposal a candidate")
         args = parser.parse_args()
-        pipeline_configuration(args.configuration, args.without_prefilter)
+        with bad_input_in_one_line("score"):
+            pipeline_configuration(args.configuration, args.without_prefilter)
     else:
         hydra_app()

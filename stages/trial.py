@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from binpick.core.compose import configure_logging, load_params
+from binpick.core.compose import bad_input_in_one_line, configure_logging, load_params
 from binpick.core.paths import pick_paths, trial_figure_path, trial_paths
 from binpick.data.datasets import open_dataset, spread_frame_ids
 from binpick.picking.evaluation import ground_truth_geometry, read_pick_poses
@@ -71,4 +71,5 @@ if __name__ == "__main__":
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument("--configuration", help="a key of `configurations` in params.yaml")
     group.add_argument("--oracle", action="store_true", help="the oracle's picks")
-    main(parser.parse_args().configuration)
+    with bad_input_in_one_line("trial"):
+        main(parser.parse_args().configuration)

@@ -29,7 +29,7 @@ import pandas as pd
 import yaml
 from omegaconf import DictConfig
 
-from binpick.core.compose import configure_logging, stage_config, to_config
+from binpick.core.compose import bad_input_in_one_line, configure_logging, stage_config, to_config
 from binpick.core.config import Config
 from binpick.core.paths import tune_paths
 from binpick.scoring.scorer import WEIGHT_NAMES, Candidates, choices_summary, per_frame_columns
@@ -96,10 +96,11 @@ def hydra_app() -> None:
 
     @hydra.main(version_base="1.3", config_path="../conf", config_name="tune")
     def trial(cfg: DictConfig) -> float:
-        config = to_config(cfg)
-        key = repr((config.dataset, config.proposals, config.filter, config.area))
-        if key not in loaded:
-            loaded[key] = tuning_candidates(config)
+        with bad_input_in_one_line("tune"):
+            config = to_config(cfg)
+            key = repr((config.dataset, config.proposals, config.filter, config.area))
+            if key not in loaded:
+                loaded[key] = tuning_candidates(config)
         c, scenes = loaded[key]
         frames = np.ones(len(c.frame_ids), dtype=bool) if config.tune.fold is None else \
             scene_folds(scenes, config.tune.folds, config.tune.seed) != config.tune.fold
@@ -112,6 +113,7 @@ def hydra_app() -> None:
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--cross-validate"]:  # then Hydra overrides, as the other stages take them by hand
         configure_logging()
-        main(stage_config(sys.argv[2:], Path(__file__).resolve().parents[1] / "conf"))
+        with bad_input_in_one_line("tune"):
+            main(stage_config(sys.argv[2:], Path(__file__).resolve().parents[1] / "conf"))
     else:
         hydra_app()

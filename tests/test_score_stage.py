@@ -81,7 +81,21 @@ def test_features_from_another_proposer_configuration_are_refused(workdir) -> No
 def test_negative_weight_is_refused(workdir) -> None:
     work, data = workdir
     result = stage("score", *data, "weights.area=-5", "hydra.run.dir=out/neg", cwd=work)
-    assert result.returncode != 0 and "config value weights.area: must be finite and >= 0, got -5.0" in result.stderr
+    assert result.returncode == 2 and result.stderr.count("\n") == 1
+    assert "score: error: config value weights.area: must be finite and >= 0, got -5.0" in result.stderr
+
+
+@pytest.mark.parametrize("name, arguments", [("score", ["weights=final"]), ("tune", ["-m", "hydra.sweeper.n_trials=1"]),
+                                             ("tune", ["--cross-validate"])])
+def test_a_missing_features_table_ends_the_run_in_one_line(name: str, arguments: list[str], tmp_path: Path) -> None:
+    """By hand (a Hydra app, a sweep) or as DVC runs it: bad input is one line, not a traceback."""
+    if arguments == ["--cross-validate"]:
+        (tmp_path / "params.yaml").write_text(OmegaConf.to_yaml(compose_conf([], conf_dir=PROJECT / "conf")))
+    result = stage(name, *arguments, cwd=tmp_path)
+    assert result.returncode == 2
+    errors = [line for line in result.stderr.splitlines() if "error" in line.lower() or "Traceback" in line]
+    assert errors == [f"{name}: error: data/features/synthetic_bricks/geometric.parquet: no features file; "
+                      "run the features stage"]
 
 
 def test_the_dvc_stage_scores_a_configuration_of_params_yaml(workdir) -> None:

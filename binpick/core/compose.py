@@ -12,13 +12,15 @@ Paths are relative to the project root, the working directory of every stage.
 
 import logging
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
 from binpick.core.config import EXECUTOR_SCHEMAS, PROPOSAL_SCHEMAS, Config, ConfigValueError
+from binpick.core.errors import DatasetError
 from binpick.core.paths import MODELS
 
 logger = logging.getLogger(__name__)
@@ -87,11 +89,25 @@ def configure_logging() -> None:
                         format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
 
 
+@contextmanager
+def bad_input_in_one_line(program: str) -> Iterator[None]:
+    """Bad input (a DatasetError, whose message names the file, or a ConfigValueError, which names
+    the key) ends the program with that one line on stderr, "PROGRAM: error: ...", and exit
+    status 2, not a traceback; any other error is a bug and keeps its traceback."""
+    try:
+        yield
+    except (DatasetError, ConfigValueError) as error:
+        print(f"{program}: error: {error}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
 def run_stage(main: Callable[[Config], None], script: str) -> None:
     """Run a stage script's `main` on its configuration (`stage_config` of its command-line
-    arguments, `conf/` beside the script's `stages/` folder), logging to stdout."""
+    arguments, `conf/` beside the script's `stages/` folder), logging to stdout; bad input in
+    one line (`bad_input_in_one_line`)."""
     configure_logging()
-    main(stage_config(sys.argv[1:], Path(script).resolve().parents[1] / CONF_DIR))
+    with bad_input_in_one_line(Path(script).stem):
+        main(stage_config(sys.argv[1:], Path(script).resolve().parents[1] / CONF_DIR))
 
 
 CONF_COMPOSED = Path("data") / "conf_composed.yaml"  # what conf/ composed to at the last refresh (config stage output)

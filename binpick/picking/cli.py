@@ -15,13 +15,12 @@ status 2), a wrong combination of arguments with argparse's usage error (exit st
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 import cv2
 
-from binpick.core.config import ConfigValueError
+from binpick.core.compose import bad_input_in_one_line
 from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame
 from binpick.data.capture import read_capture_frame
@@ -75,15 +74,12 @@ def main(argv: list[str]) -> int:
     problem = input_problem(args)
     if problem is not None:
         command.error(problem)  # argparse's usage error: the usage line, the problem, exit status 2
-    try:
+    with bad_input_in_one_line("pick"):
         start = time.perf_counter()
         frame = load_frame(args)
         loaded = time.perf_counter() - start
         config = pick_config(args.weights, args.proposals, [f"pick.top_k={args.top_k}", *args.overrides])
         answer = Picker(config, args.weights)(frame)
-    except (DatasetError, ConfigValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
     result = answer_json(answer)
     result["timings_s"] = {"load": loaded, **answer.timings_s, "total": loaded + sum(answer.timings_s.values())}
     text = json.dumps(result, indent=1)
