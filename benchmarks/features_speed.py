@@ -10,7 +10,6 @@ frame and the machine's CPU count. Run from the project root:
 """
 
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from binpick.core.compose import load_params
 from binpick.proposals.runner import build_proposer
 from binpick.proposals.records import MaskRecord, make_record
 from binpick.data.sileane import SileaneDataset
+from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 PROJECT = Path(__file__).resolve().parent.parent
 PROPOSALS_PER_FRAME = 400
@@ -50,7 +50,7 @@ def padded_proposals(frame: Frame, records: list[MaskRecord], rng: np.random.Gen
 
 
 def main() -> None:
-    root = Path(sys.argv[1]) if len(sys.argv) > 1 else PROJECT / "data" / "synthetic_bricks"
+    root = benchmark_arguments(__doc__, dataset_root=True).root
     propose = build_proposer(load_params(PROJECT / "params.yaml").proposals)  # the pipeline's proposer
     dataset = SileaneDataset(root)
     a_gt = gt_mean_area_fraction(dataset)

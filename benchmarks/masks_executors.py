@@ -30,6 +30,7 @@ from binpick.core.config import Config, RayExecutorConfig
 from binpick.data.datasets import open_dataset
 from binpick.proposals.executors import FrameExecutor, ProcessExecutor, RayExecutor, SerialExecutor, available_cores
 from binpick.proposals.runner import build_proposer, propose_dataset, proposer_identity
+from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 PROJECT = Path(__file__).resolve().parent.parent
 RAY_CPUS = 2
@@ -81,7 +82,7 @@ def timed_run(name: str, executor: FrameExecutor, slots: int, config: Config, sc
 
 
 def main() -> None:
-    config = to_config(compose_conf(sys.argv[1:], conf_dir=PROJECT / "conf"))
+    config = to_config(compose_conf(benchmark_arguments(__doc__, overrides=True).overrides, conf_dir=PROJECT / "conf"))
     root = Path(config.dataset.root)
     if not root.is_dir():
         sys.exit(f"{root}: no dataset; run `dvc repro` or `stages/py stages/synth.py` first")

@@ -19,7 +19,6 @@ project root:
 
 import dataclasses
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -28,6 +27,7 @@ from tqdm import tqdm
 
 from binpick.data.datasets import open_dataset_folder
 from binpick.picking.picker import Picker, pick_config
+from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 PROJECT = Path(__file__).resolve().parent.parent
 STEPS = ("load", "proposals", "features", "score", "pose")
@@ -36,7 +36,7 @@ PASSES = 3
 
 
 def main() -> None:
-    root = Path(sys.argv[1]) if len(sys.argv) > 1 else PROJECT / "data" / "synthetic_bricks"
+    root = benchmark_arguments(__doc__, dataset_root=True).root
     dataset = open_dataset_folder(root)
     picker = Picker(pick_config("final", "geometric"), "final")
     start = time.perf_counter()

@@ -20,6 +20,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 PROJECT = Path(__file__).resolve().parents[1]
 DVC = [sys.executable, "-m", "dvc"]
@@ -69,6 +70,7 @@ def sweep() -> None:
 
 
 def main() -> None:
+    benchmark_arguments(__doc__)
     status = dvc("status", "--json")
     if json.loads(status.stdout or "{}"):
         sys.exit("the workspace is not up to date: run `dvc repro` (make repro) first")

@@ -9,7 +9,6 @@ project root after `dvc repro` has written the data (or give a Siléane folder):
 """
 
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -20,12 +19,13 @@ from binpick.proposals.quality import best_proposal_per_instance
 from binpick.core.compose import load_params
 from binpick.proposals.runner import build_proposer
 from binpick.data.sileane import SileaneDataset
+from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 PROJECT = Path(__file__).resolve().parent.parent
 
 
 def main() -> None:
-    root = Path(sys.argv[1]) if len(sys.argv) > 1 else PROJECT / "data" / "synthetic_bricks"
+    root = benchmark_arguments(__doc__, dataset_root=True).root
     propose = build_proposer(load_params(PROJECT / "params.yaml").proposals)  # the pipeline's proposer
     dataset = SileaneDataset(root)
     seconds, counts, best_ious = [], [], []

@@ -19,12 +19,14 @@ from binpick.core.compose import load_params
 from binpick.scoring.features import read_features
 from binpick.core.paths import features_path
 from binpick.scoring.scorer import WEIGHT_NAMES, candidates, many_weights_f1
+from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 PROJECT = Path(__file__).resolve().parent.parent
 N_VECTORS = 100_000
 
 
 def main() -> None:
+    benchmark_arguments(__doc__)
     config = load_params(PROJECT / "params.yaml")
     table, metadata = read_features(PROJECT / features_path(config.dataset.name, config.proposals.backend))
     c = candidates(table, metadata["frames"], config.filter, config.area)

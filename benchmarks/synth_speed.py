@@ -11,11 +11,13 @@ from pathlib import Path
 
 from binpick.core.compose import load_params
 from binpick.synth.generator import generate_dataset
+from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 PROJECT = Path(__file__).resolve().parent.parent
 
 
 def main() -> None:
+    benchmark_arguments(__doc__)
     synth = load_params(PROJECT / "params.yaml").synth
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()

@@ -20,11 +20,13 @@ from binpick.core.paths import pick_paths
 from binpick.data.datasets import open_dataset
 from binpick.picking.evaluation import ground_truth_geometry
 from binpick.trial.evaluation import frame_trials, pose_picks
+from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 GOAL_PER_PICK_S = 2.0
 
 
 def main() -> None:
+    benchmark_arguments(__doc__)
     config = load_params()
     dataset = open_dataset(config.dataset)
     object_poses, mesh = ground_truth_geometry(dataset)

@@ -1,0 +1,21 @@
+"""The command line of a benchmark script: `--help` prints the script's docstring and exits, so
+that asking a benchmark what it does never runs it (some edit the project or queue DVC
+experiments)."""
+
+import argparse
+from pathlib import Path
+
+DEFAULT_ROOT = Path(__file__).resolve().parents[1] / "data" / "synthetic_bricks"  # the embedded default
+
+
+def benchmark_arguments(doc: str, dataset_root: bool = False, overrides: bool = False) -> argparse.Namespace:
+    """Parse the command line of the script documented by `doc` (its module docstring): no
+    arguments, or an optional dataset folder (`root`, default the embedded synthetic bricks),
+    or Hydra overrides of conf/config.yaml (`overrides`, a list)."""
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    if dataset_root:
+        parser.add_argument("root", nargs="?", type=Path, default=DEFAULT_ROOT,
+                            help="a dataset folder (default: data/synthetic_bricks, after `make repro`)")
+    if overrides:
+        parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/config.yaml")
+    return parser.parse_args()
