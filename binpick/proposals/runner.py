@@ -48,6 +48,7 @@ from binpick.proposals.executors import (
 
 logger = logging.getLogger(__name__)
 
+PACKAGE = Path(__file__).resolve().parents[1]  # binpick/, which the backends' source paths are relative to
 BACKEND_MODULES = {  # the module of each backend, relative to binpick/
     "geometric": "proposals/geometric.py",
     "sam": "proposals/sam.py",
@@ -61,23 +62,22 @@ def backend_sources(module: str) -> tuple[str, ...]:
     """The files, relative to binpick/, whose code decides the proposals of the backend in `module`:
     the module and every binpick module it imports, directly or through another (imports inside
     functions included), less VALUE_ONLY_SOURCES and what only they import; sorted."""
-    package = Path(__file__).resolve().parents[1]
     found, todo = set(), [module]
     while todo:
         name = todo.pop()
         if name in found or name in VALUE_ONLY_SOURCES:
             continue
         found.add(name)
-        for node in ast.walk(ast.parse((package / name).read_text(), filename=name)):
+        for node in ast.walk(ast.parse((PACKAGE / name).read_text(), filename=name)):
             if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("binpick."):
                 base = node.module.removeprefix("binpick.").replace(".", "/")
-                imported = [f"{base}/{a.name}.py" for a in node.names] if (package / base).is_dir() else [f"{base}.py"]
+                imported = [f"{base}/{a.name}.py" for a in node.names] if (PACKAGE / base).is_dir() else [f"{base}.py"]
             elif isinstance(node, ast.Import):
                 imported = [a.name.removeprefix("binpick.").replace(".", "/") + ".py" for a in node.names
                             if a.name.startswith("binpick.")]
             else:
                 continue
-            todo += [i for i in imported if (package / i).is_file()]
+            todo += [i for i in imported if (PACKAGE / i).is_file()]
     return tuple(sorted(found))
 
 
@@ -85,11 +85,8 @@ def backend_sources(module: str) -> tuple[str, ...]:
 def file_sha256(path: Path, size: int, mtime_ns: int) -> str:
     """SHA-256 of the file at `path`, computed once per size and modification time (a checkpoint
     is hundreds of megabytes, and several stages ask)."""
-    digest = hashlib.sha256()
     with open(path, "rb") as stream:
-        for block in iter(lambda: stream.read(1 << 24), b""):
-            digest.update(block)
-    return digest.hexdigest()
+        return hashlib.file_digest(stream, "sha256").hexdigest()
 
 
 def proposer_identity(config: ProposalsConfig) -> dict:
@@ -99,10 +96,9 @@ def proposer_identity(config: ProposalsConfig) -> dict:
     that a code change invalidates the cache as a configuration change does, and for SAM the
     SHA-256 of the checkpoint file when it exists (a new model at the same path is a new proposer).
     """
-    package = Path(__file__).resolve().parents[1]
     digest = hashlib.sha256()
     for name in backend_sources(BACKEND_MODULES[config.backend]):
-        digest.update((package / name).read_bytes())
+        digest.update((PACKAGE / name).read_bytes())
     identity = {"config": asdict(config), "code_sha256": digest.hexdigest()}
     checkpoint = Path(config.checkpoint).expanduser() if getattr(config, "checkpoint", None) else None
     if checkpoint is not None and checkpoint.is_file():
