@@ -1,11 +1,12 @@
-"""The command line of a benchmark script: `--help` prints the script's docstring and exits, so
+"""The project root and the command line of a benchmark script: `--help` prints the script's docstring and exits, so
 that asking a benchmark what it does never runs it (some edit the project or queue DVC
 experiments)."""
 
 import argparse
 from pathlib import Path
 
-DEFAULT_ROOT = Path(__file__).resolve().parents[1] / "data" / "synthetic_bricks"  # the embedded default
+PROJECT = Path(__file__).resolve().parents[1]  # the project root, which the benchmarks read and run in
+DEFAULT_ROOT = PROJECT / "data" / "synthetic_bricks"  # the embedded default
 
 
 def benchmark_arguments(doc: str, dataset_root: bool = False, overrides: bool = False) -> argparse.Namespace:

@@ -11,7 +11,6 @@ frame and the machine's CPU count. Run from the project root:
 
 import os
 import time
-from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
@@ -22,9 +21,8 @@ from binpick.core.compose import load_params
 from binpick.proposals.runner import build_proposer
 from binpick.proposals.records import MaskRecord, make_record
 from binpick.data.sileane import SileaneDataset
-from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
+from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 
-PROJECT = Path(__file__).resolve().parent.parent
 PROPOSALS_PER_FRAME = 400
 
 

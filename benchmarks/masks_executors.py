@@ -30,9 +30,8 @@ from binpick.core.config import Config, RayExecutorConfig
 from binpick.data.datasets import open_dataset
 from binpick.proposals.executors import FrameExecutor, ProcessExecutor, RayExecutor, SerialExecutor, available_cores
 from binpick.proposals.runner import build_proposer, propose_dataset, proposer_identity
-from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
+from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 
-PROJECT = Path(__file__).resolve().parent.parent
 RAY_CPUS = 2
 ROUNDS = 3  # each executor runs this many times; the fastest run counts, of those on a quiet machine if any
 QUIET = 0.05  # a run is on a quiet machine when other programs used less than this share of the cores meanwhile

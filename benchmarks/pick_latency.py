@@ -20,7 +20,6 @@ project root:
 import dataclasses
 import os
 import time
-from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
@@ -29,7 +28,6 @@ from binpick.data.datasets import open_dataset_folder
 from binpick.picking.picker import Picker, pick_config
 from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 
-PROJECT = Path(__file__).resolve().parent.parent
 STEPS = ("load", "proposals", "features", "score", "pose")
 GOAL_TOTAL_S, GOAL_AFTER_PROPOSALS_S = 1.0, 0.2
 PASSES = 3

@@ -20,9 +20,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
+from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 
-PROJECT = Path(__file__).resolve().parents[1]
 DVC = [sys.executable, "-m", "dvc"]
 ENV = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")  # queue workers run `dvc`
 WEIGHTS = PROJECT / "conf" / "weights" / "final.yaml"

@@ -10,7 +10,6 @@ project root after `dvc repro` has written the data (or give a Siléane folder):
 
 import os
 import time
-from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
@@ -19,9 +18,8 @@ from binpick.proposals.quality import best_proposal_per_instance
 from binpick.core.compose import load_params
 from binpick.proposals.runner import build_proposer
 from binpick.data.sileane import SileaneDataset
-from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
+from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 
-PROJECT = Path(__file__).resolve().parent.parent
 
 
 def main() -> None:

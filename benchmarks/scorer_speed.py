@@ -11,7 +11,6 @@ import os
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -19,9 +18,8 @@ from binpick.core.compose import load_params
 from binpick.scoring.features import read_features
 from binpick.core.paths import features_path
 from binpick.scoring.scorer import WEIGHT_NAMES, candidates, many_weights_f1
-from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
+from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 
-PROJECT = Path(__file__).resolve().parent.parent
 N_VECTORS = 100_000
 
 

@@ -11,9 +11,8 @@ from pathlib import Path
 
 from binpick.core.compose import load_params
 from binpick.synth.generator import generate_dataset
-from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
+from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 
-PROJECT = Path(__file__).resolve().parent.parent
 
 
 def main() -> None:

@@ -33,8 +33,8 @@ from binpick.report.tables import bootstrap_mean
 from binpick.scoring.features import frame_entry, frame_features, gt_mean_area_fraction
 from binpick.scoring.scorer import WEIGHT_NAMES, best_rows, candidates, pickable, weight_vector
 from binpick.synth.generator import generate_dataset
+from arguments import PROJECT  # benchmarks/arguments.py, beside this script
 
-PROJECT = Path(__file__).resolve().parent.parent
 GRID = (0, 1, 2, 4, 8)  # occlusion and separation weights of --grid
 
 

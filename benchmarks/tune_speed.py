@@ -16,14 +16,13 @@ import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
 from binpick.core.compose import load_params
 from binpick.scoring.tuning import cross_validate, cross_validated_rows, scene_folds, tune_weights, tuning_candidates
+from arguments import PROJECT  # benchmarks/arguments.py, beside this script
 
-PROJECT = Path(__file__).resolve().parent.parent
 
 GOAL_S = 60.0
 

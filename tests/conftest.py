@@ -20,6 +20,8 @@ from binpick.data.sileane import GroundTruthObject, SileaneCamera, SileaneScene,
 PROJECT = Path(__file__).resolve().parents[1]
 SHARED_REAL_FRAME = PROJECT.parent / "shared" / "fixtures" / "sileane_real_clutter"
 TINY_W, TINY_H = 32, 24
+THESIS_CONFIGURATIONS = ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
+                         "depth_var_area_shape_border", "final")  # the thesis's six weight configurations
 
 
 BIN = Path(sys.executable).parent  # the environment's dvc and python

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-PROJECT = Path(__file__).resolve().parents[1]
+from tests.conftest import PROJECT
+
 MODULES = sorted([*(PROJECT / "binpick").glob("*/[!_]*.py"), *(PROJECT / "stages").glob("*.py")])
 MAX_FUNCTION_LINES = 60
 # Used only by a benchmark, which is the documented way to measure it (README, "Performance").
@@ -41,3 +42,26 @@ def test_every_top_level_helper_is_used_by_the_code_not_only_by_tests() -> None:
     assert not unused, f"helpers used by no code (only by tests, or not at all): {unused}"
     for name, benchmark in BENCHMARK_ONLY.items():
         assert re.search(rf"\b{name}\b", (PROJECT / benchmark).read_text()), f"{benchmark} no longer uses {name}"
+
+
+def module_constants(path: Path) -> list[tuple[str, str]]:
+    """The (name, value's source) of each upper-case name a module assigns at its top level."""
+    return [(node.targets[0].id, ast.unparse(node.value)) for node in ast.parse(path.read_text()).body
+            if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name)
+            and node.targets[0].id.isupper()]
+
+
+# The code that imports from one place: the library and its stage scripts; the tests (from tests.conftest);
+# the benchmark scripts (from benchmarks/arguments.py). Each holds one project root, for example.
+CODE_FAMILIES = {"library and stages": ("binpick", "stages"), "tests": ("tests",), "benchmarks": ("benchmarks",)}
+
+
+@pytest.mark.parametrize("folders", CODE_FAMILIES.values(), ids=CODE_FAMILIES.keys())
+def test_no_constant_is_defined_twice(folders: tuple[str, ...]) -> None:
+    defined: dict[tuple[str, str], list[str]] = {}
+    for path in sorted(p for folder in folders for p in (PROJECT / folder).rglob("*.py")):
+        for constant in module_constants(path):
+            defined.setdefault(constant, []).append(str(path.relative_to(PROJECT)))
+    assert len(defined) > 10, "is the module list right?"
+    twice = {f"{name} = {value}": paths for (name, value), paths in defined.items() if len(paths) > 1}
+    assert not twice, f"constants defined in more than one module (import them from one): {twice}"

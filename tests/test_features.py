@@ -35,9 +35,8 @@ from binpick.core.frame import Frame, Instance, Intrinsics
 from binpick.proposals.cache import cache_path, config_hash, frame_content_hash, write_cached
 from binpick.proposals.records import decode_mask, make_record
 from binpick.proposals.runner import proposer_identity
-from tests.conftest import composed
+from tests.conftest import PROJECT, composed
 
-PROJECT = Path(__file__).resolve().parents[1]
 H, W = 60, 80
 PROPOSER_KEY = {"config": {"backend": "geometric"}, "code_sha256": "test"}
 

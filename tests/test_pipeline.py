@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tests.conftest import PROJECT, dvc, run
+from tests.conftest import PROJECT, THESIS_CONFIGURATIONS, dvc, run
 
 RESTORED = ("params.yaml", "dvc.lock", "data/conf_composed.yaml")  # what the config stage rewrites
 
@@ -154,8 +154,6 @@ def test_editing_a_library_module_makes_exactly_its_importers_stale(pipeline_cop
             assert stale(pipeline_copy) == expected, relative
 
 
-THESIS_CONFIGURATIONS = ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
-                         "depth_var_area_shape_border", "final")
 CONFIGURATIONS = (*THESIS_CONFIGURATIONS, "final_occlusion_separation")  # `configurations` of conf/config.yaml
 ALL_SCORES = {f"score@{c}" for c in CONFIGURATIONS}
 UNFILTERED_SCORES = {"score_without_prefilter@final"}  # `without_prefilter` of conf/config.yaml

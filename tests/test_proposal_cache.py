@@ -22,8 +22,9 @@ from binpick.proposals.records import MaskRecord, make_record
 from binpick.proposals.runner import propose_dataset
 from binpick.scoring.features import write_features
 
+from tests.conftest import PROJECT
+
 H, W = 24, 32
-PROJECT = Path(__file__).resolve().parents[1]
 CONFIG = {"backend": "geometric", "k": 1}
 
 

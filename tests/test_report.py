@@ -39,9 +39,8 @@ from binpick.scoring.scorer import (
     score_summary,
     weight_vector,
 )
-from tests.conftest import composed
+from tests.conftest import PROJECT, composed
 
-PROJECT = Path(__file__).resolve().parents[1]
 EPISODES = composed().episodes
 
 

@@ -14,7 +14,8 @@ from omegaconf import OmegaConf
 
 from binpick.core.compose import compose_conf
 
-PROJECT = Path(__file__).resolve().parents[1]
+from tests.conftest import PROJECT
+
 
 
 def stage(name: str, *overrides: str, cwd: Path) -> subprocess.CompletedProcess:

@@ -23,12 +23,10 @@ from binpick.scoring.scorer import (
     weight_vector,
 )
 
-from tests.conftest import PROJECT, composed
+from tests.conftest import PROJECT, THESIS_CONFIGURATIONS, composed
 
 NO_FILTER = composed("filter=none").filter
 SAM_FILTER = composed("filter=sam_confidence").filter
-THESIS_CONFIGURATIONS = ["depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
-                         "depth_var_area_shape_border", "final"]
 
 
 def row(frame_id: str, mask_id: int, depth: float, area: float = 0.0, border: float = 0.0, iou: float = 0.5,

@@ -14,6 +14,7 @@ import pandas as pd
 import pytest
 
 from binpick.core.config import ConfigValueError, FilterConfig
+from binpick.core.evaluation import METRICS
 from binpick.report.tables import (
     ConfigurationResult,
     prefilter_label,
@@ -27,7 +28,6 @@ from binpick.report.thesis import THESIS, THIS_RUN, read_thesis_numbers, thesis_
 from tests.conftest import PROJECT
 
 METHOD = PROJECT.parent / "shared" / "METHOD.md"
-METRICS = ["iou", "precision", "recall", "f1"]
 
 
 def pipeline_tables(copy: Path) -> tuple[dict[str, pd.DataFrame], Path]:

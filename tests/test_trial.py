@@ -20,7 +20,7 @@ from binpick.trial.suction import (
     run_trials,
     static_surroundings,
 )
-from tests.conftest import PROJECT, composed
+from tests.conftest import composed
 from tests.test_mesh import unit_cube
 
 CFG: TrialConfig = composed().trial

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from binpick.core.compose import compose_conf, to_config
+from binpick.core.compose import CONF_DIR, compose_conf, to_config
 from binpick.core.config import Config, FilterConfig
 from binpick.core.frame import Frame
 from binpick.picking.pose import NoPose, PickPose, pick_pose
@@ -25,7 +25,7 @@ from binpick.proposals.runner import build_proposer
 from binpick.scoring.features import frame_entry, frame_features
 from binpick.scoring.scorer import WEIGHT_NAMES, candidates, passes_prefilter, ranked_candidates, weight_vector
 
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"  # the project's conf/, whatever the working directory
+PROJECT_CONF_DIR = Path(__file__).resolve().parents[2] / CONF_DIR  # the project's conf/, whatever the working directory
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,7 @@ def pick_config(weights: str = "final", proposals: str = "geometric", overrides:
     """The configuration of a single-frame pick: conf/score.yaml with `weights`, `proposals`
     (config group names) and further Hydra `overrides` (e.g. `pick.top_k=3`)."""
     return to_config(compose_conf([f"weights={weights}", f"proposals={proposals}", *overrides],
-                                  config_name="score", conf_dir=CONF_DIR))
+                                  config_name="score", conf_dir=PROJECT_CONF_DIR))
 
 
 def configuration_summary(config: Config, weights_name: str) -> dict:

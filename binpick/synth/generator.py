@@ -73,7 +73,8 @@ SCENARIO = 0
 HOLE_SEGMENTS = 24  # polygon sides of a hole (before the cell corners' rays are added)
 WALL_THICKNESS_M = 0.02
 BASE_THICKNESS_M = 0.01  # bin floor plate; the table top lies this far below the bin floor
-TIME_STEP_S = 1.0 / 240.0
+TIME_STEP_S = 1.0 / 240.0  # the physics step, seconds (pybullet's default); the pick trial steps by it too
+GRAVITY_M_S2 = 9.81
 STEPS_PER_DROP = 36  # physics steps between two bricks of the pile
 SETTLE_CHECK_STEPS = 24  # steps between two rest checks
 SETTLE_MAX_STEPS = 720
@@ -567,7 +568,7 @@ def build_scene(config: SynthConfig, index: int, silhouettes: _SilhouetteRendere
     mesh = silhouettes.mesh
     rng = np.random.default_rng([config.seed, index])
     client = p.connect(p.DIRECT)
-    p.setGravity(0, 0, -9.81, physicsClientId=client)
+    p.setGravity(0, 0, -GRAVITY_M_S2, physicsClientId=client)
     p.setTimeStep(TIME_STEP_S, physicsClientId=client)
     brick_hue = rng.uniform()
     build_bin(client, config, rng, brick_hue)

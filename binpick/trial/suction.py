@@ -38,10 +38,8 @@ from binpick.core.config import SynthConfig, TrialConfig
 from binpick.core.depth import inpaint_missing_depth
 from binpick.core.frame import Frame
 from binpick.data.mesh import Pose, TriangleMesh, matrix_to_quaternion_xyzw
-from binpick.synth.generator import FRICTION, brick_collision_shape, build_bin
+from binpick.synth.generator import FRICTION, GRAVITY_M_S2, TIME_STEP_S, brick_collision_shape, build_bin
 
-TIME_STEP_S = 1.0 / 240.0
-GRAVITY_M_S2 = 9.81
 HEIGHTFIELD_CELL_M = 0.004  # cell size of the static surroundings' height field, metres
 RING_PX = 5  # width of the ring around a hole whose farthest surface fills it, pixels
 FLOOR_BAND_M = 0.01  # ... the ring's pixels within this of its farthest value are that surface
