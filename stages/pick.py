@@ -9,13 +9,13 @@ frames (with, for Siléane folders, the object poses and `mesh.ply`); writes
 `pick_poses.csv` (binpick/picking/evaluation.py) and `pick_metrics.json` beside the results.
 """
 
-import argparse
 import json
 import logging
 
 import pandas as pd
 
-from binpick.core.compose import bad_input_in_one_line, configure_logging, load_params
+from binpick.core.compose import configuration_parser, run_configuration_stage
+from binpick.core.config import Config
 from binpick.core.paths import features_path, pick_paths, proposals_dir, results_dir
 from binpick.data.datasets import open_dataset
 from binpick.picking.evaluation import chosen_pick_poses, ground_truth_geometry, pick_summary
@@ -26,11 +26,9 @@ from binpick.scoring.features import read_features
 logger = logging.getLogger(__name__)
 
 
-def main(name: str) -> None:
-    configure_logging()
-    config = load_params()
+def main(config: Config, configuration: str) -> None:
     dataset_name, backend = config.dataset.name, config.proposals.backend
-    folder = results_dir(dataset_name, backend, name)
+    folder = results_dir(dataset_name, backend, configuration)
     per_frame = pd.read_csv(folder / "chosen_masks.csv", dtype={"frame_id": str})
     table, _ = read_features(features_path(dataset_name, backend))
     matched = table.set_index(["frame_id", "mask_id"])["gt_instance_id"]
@@ -40,16 +38,13 @@ def main(name: str) -> None:
     poses = chosen_pick_poses(per_frame, matched, dataset.load,
                               lambda frame: load_frame_proposals(cache, frame, proposer_hash).records,
                               object_poses, mesh, config.pick)
-    poses_csv, metrics_json = pick_paths(dataset_name, backend, name)
+    poses_csv, metrics_json = pick_paths(dataset_name, backend, configuration)
     poses.to_csv(poses_csv, index=False)
     summary = pick_summary(poses)
     metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
-    logger.info("%s: pick poses of %d chosen masks (%s) -> %s; best mask: %s", name, len(poses),
+    logger.info("%s: pick poses of %d chosen masks (%s) -> %s; best mask: %s", configuration, len(poses),
                 "with a mesh" if mesh is not None else "no mesh: no surface errors", poses_csv, summary["best"])
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description="The pick stage as DVC runs it (see dvc.yaml).")
-    parser.add_argument("--configuration", required=True, help="a key of `configurations` in params.yaml")
-    with bad_input_in_one_line("pick"):
-        main(parser.parse_args().configuration)
+    run_configuration_stage(main, configuration_parser("pick"))

@@ -22,7 +22,6 @@ chosen mask ids) and `ranked_candidates.csv` (the top
 candidates of one frame with each weighted term).
 """
 
-import argparse
 import json
 import logging
 import sys
@@ -31,7 +30,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from binpick.core.compose import bad_input_in_one_line, configure_logging, load_params, to_config
+from binpick.core.compose import bad_input_in_one_line, configuration_parser, run_configuration_stage, to_config
 from binpick.core.config import Config, ConfigValueError, FilterConfig, WeightsConfig
 from binpick.core.paths import results_dir
 from binpick.scoring.features import read_proposer_features
@@ -85,27 +84,19 @@ def hydra_app() -> None:
     main()
 
 
-def pipeline_configuration(name: str, without_prefilter: bool) -> None:
-    """The DVC stage: configuration `name` of params.yaml into its results folder; with
+def pipeline_configuration(config: Config, configuration: str, without_prefilter: bool) -> None:
+    """The DVC stage: `configuration` of params.yaml into its results folder; with
     `without_prefilter`, every proposal a candidate (the `filter` params are not read)."""
-    configure_logging()
-    config = load_params()
-    if name not in config.configurations:
-        raise ConfigValueError(f"params.yaml: no weight configuration {name!r} in configurations "
-                         f"({', '.join(config.configurations)})")
     if without_prefilter:
         config = replace(config, filter=FilterConfig(predicted_iou_above=None, stability_score_above=None))
-    score(config, config.configurations[name], name,
-          results_dir(config.dataset.name, config.proposals.backend, name, without_prefilter))
+    score(config, config.configurations[configuration], configuration,
+          results_dir(config.dataset.name, config.proposals.backend, configuration, without_prefilter))
 
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--configuration"]:
-        parser = argparse.ArgumentParser(description="The score stage as DVC runs it (see dvc.yaml).")
-        parser.add_argument("--configuration", required=True, help="a key of `configurations` in params.yaml")
-        parser.add_argument("--without-prefilter", action="store_true", help="every proposal a candidate")
-        args = parser.parse_args()
-        with bad_input_in_one_line("score"):
-            pipeline_configuration(args.configuration, args.without_prefilter)
+        stage = configuration_parser("score")
+        stage.add_argument("--without-prefilter", action="store_true", help="every proposal a candidate")
+        run_configuration_stage(pipeline_configuration, stage)
     else:
         hydra_app()

@@ -12,14 +12,14 @@ without a mesh and object poses (captures) has no trials: the files say why. The
 generator's own bin (`synth` params), other Siléane data in the surroundings their depth shows.
 """
 
-import argparse
 import json
 import logging
 from pathlib import Path
 
 import pandas as pd
 
-from binpick.core.compose import bad_input_in_one_line, configure_logging, load_params
+from binpick.core.compose import configuration_parser, run_configuration_stage
+from binpick.core.config import Config
 from binpick.core.paths import pick_paths, trial_figure_path, trial_paths
 from binpick.data.datasets import open_dataset, spread_frame_ids
 from binpick.picking.evaluation import ground_truth_geometry, read_pick_poses
@@ -29,47 +29,40 @@ from binpick.trial.evaluation import TRIAL_COLUMNS, chosen_mask_trials, lift_pan
 logger = logging.getLogger(__name__)
 
 
-def main(name: str | None) -> None:
-    configure_logging()
-    config = load_params()
+def main(config: Config, configuration: str | None, oracle: bool) -> None:
     dataset_name, backend = config.dataset.name, config.proposals.backend
     dataset = open_dataset(config.dataset)
     object_poses, mesh = ground_truth_geometry(dataset)
     generator = config.synth if Path(config.dataset.root) == Path(config.synth.out_dir) else None
-    trials_csv, metrics_json = trial_paths(dataset_name, backend, name)
+    trials_csv, metrics_json = trial_paths(dataset_name, backend, configuration)
     trials_csv.parent.mkdir(parents=True, exist_ok=True)
     if mesh is None:
         skipped = (f"{config.dataset.root}: no mesh.ply and object poses, so no object can be simulated (a trial "
                    f"needs a Siléane-format folder with both)")
-        logger.warning("%s: no pick trials: %s", name or "oracle", skipped)
+        logger.warning("%s: no pick trials: %s", configuration or "oracle", skipped)
         pd.DataFrame(columns=TRIAL_COLUMNS).to_csv(trials_csv, index=False)
         metrics_json.write_text(json.dumps({"skipped": skipped}, indent=1) + "\n")
-        if name is not None:
-            save_figure(lift_figure([], name, skipped), trial_figure_path(dataset_name, name))
+        if configuration is not None:
+            save_figure(lift_figure([], configuration, skipped), trial_figure_path(dataset_name, configuration))
         return
-    if name is None:
+    if oracle:
         trials = oracle_trials(dataset.frame_ids, dataset.load, object_poses, mesh, generator, config.pick,
                                config.trial)
     else:
-        poses_csv = pick_paths(dataset_name, backend, name)[0]
+        poses_csv = pick_paths(dataset_name, backend, configuration)[0]
         poses = read_pick_poses(poses_csv)
         if poses is None:
             raise FileNotFoundError(f"{poses_csv}: no pick poses; run the pick stage first (dvc repro)")
         trials = chosen_mask_trials(poses, dataset.load, object_poses, mesh, generator, config.trial)
         frame_ids = spread_frame_ids(list(dict.fromkeys(poses["frame_id"])), config.trial.figure_frames)
-        save_figure(lift_figure(lift_panels(poses, frame_ids, dataset.load, object_poses, mesh, generator,
-                                            config.trial), name), trial_figure_path(dataset_name, name))
+        panels = lift_panels(poses, frame_ids, dataset.load, object_poses, mesh, generator, config.trial)
+        save_figure(lift_figure(panels, configuration), trial_figure_path(dataset_name, configuration))
     trials.to_csv(trials_csv, index=False)
     summary = trial_summary(trials)
     metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
-    logger.info("%s: %d pick trials (%s) -> %s; %s", name or "oracle", len(trials),
+    logger.info("%s: %d pick trials (%s) -> %s; %s", configuration or "oracle", len(trials),
                 "the generator's bin" if generator is not None else "surroundings from depth", trials_csv, summary)
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description="The trial stage as DVC runs it (see dvc.yaml).")
-    group = parser.add_mutually_exclusive_group(required=True)
-    group.add_argument("--configuration", help="a key of `configurations` in params.yaml")
-    group.add_argument("--oracle", action="store_true", help="the oracle's picks")
-    with bad_input_in_one_line("trial"):
-        main(parser.parse_args().configuration)
+    run_configuration_stage(main, configuration_parser("trial", ("--oracle", "the oracle's picks")))

@@ -21,7 +21,6 @@ from binpick.proposals.cache import cache_path, config_hash, frame_content_hash,
 from binpick.proposals.records import MaskRecord, make_record
 from binpick.proposals.runner import propose_dataset
 from binpick.scoring.features import write_features
-
 from tests.conftest import PROJECT
 
 H, W = 24, 32

@@ -13,9 +13,7 @@ import yaml
 from omegaconf import OmegaConf
 
 from binpick.core.compose import compose_conf
-
 from tests.conftest import PROJECT
-
 
 
 def stage(name: str, *overrides: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -107,5 +105,14 @@ def test_the_dvc_stage_scores_a_configuration_of_params_yaml(workdir) -> None:
     assert result.returncode == 0, result.stderr[-2000:]
     frames = pd.read_csv(work / "results/synthetic_bricks/geometric/final/per_frame.csv")
     assert (frames["best_border_weighted"] == 4 * frames["best_border_term"]).all()
-    missing = stage("score", "--configuration", "tuned", cwd=work)
-    assert missing.returncode != 0 and "no weight configuration 'tuned'" in missing.stderr
+
+
+@pytest.mark.parametrize("name", ["score", "pick", "trial", "episodes"])
+def test_an_unknown_configuration_ends_a_dvc_stage_in_one_line(name: str, tmp_path: Path) -> None:
+    """The stages that DVC runs once per weight configuration check the name against params.yaml."""
+    (tmp_path / "params.yaml").write_text(OmegaConf.to_yaml(compose_conf([], conf_dir=PROJECT / "conf")))
+    result = stage(name, "--configuration", "tuned", cwd=tmp_path)
+    assert result.returncode == 2, result.stderr[-2000:]
+    errors = [line for line in result.stderr.splitlines() if "error" in line.lower() or "Traceback" in line]
+    assert len(errors) == 1 and errors[0].startswith(
+        f"{name}: error: params.yaml: no weight configuration 'tuned' in configurations (depth_only, depth_var, ")
