@@ -189,6 +189,7 @@ stages:
         - data/features/${dataset.name}/${proposals.backend}.parquet
         - data/proposals/${dataset.name}/${proposals.backend}
         - ${dataset.root}
+        - ${dataset.models}  # the object mesh: BOP keeps it beside the split
       params:
         - dataset
         - proposals
@@ -218,6 +219,7 @@ stages:
         - binpick/trial
         - results/${dataset.name}/${proposals.backend}/${key}/pick_poses.csv
         - ${dataset.root}
+        - ${dataset.models}
       params:
         - dataset
         - synth
@@ -242,6 +244,7 @@ stages:
       - binpick/synth
       - binpick/trial
       - ${dataset.root}
+      - ${dataset.models}
     params:
       - dataset
       - synth

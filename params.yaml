@@ -4,6 +4,7 @@ dataset:
   root: data/synthetic_bricks
   scenes: []
   masks_on_depth_only: false
+  models: data/synthetic_bricks
 synth:
   out_dir: data/synthetic_bricks
   format: sileane

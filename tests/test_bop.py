@@ -158,12 +158,24 @@ def test_the_bop_dataset_option_composes_and_opens(split: Path) -> None:
     dataset = open_dataset(config.dataset)
     assert isinstance(dataset, BopDataset) and len(dataset) == CONFIG.n_scenes
     assert isinstance(open_dataset_folder(split), BopDataset)
+    assert Path(config.dataset.models).resolve() == (split.parent / "models").resolve() == dataset.models.resolve()
     with pytest.raises(ConfigValueError, match="config value dataset[.]scenes: only a BOP dataset has scenes"):
         composed("dataset=sileane", f"dataset.root={split}", "dataset.scenes=[1]")
     with pytest.raises(ConfigValueError, match="config value dataset[.]scenes: must be distinct"):
         composed("dataset=bop", f"dataset.root={split}", "dataset.scenes=[1,1]")
     with pytest.raises(ConfigValueError, match="config value synth[.]format"):
         composed("synth.format=tiff")
+
+
+def test_the_meshes_are_read_where_dataset_models_says(split: Path, tmp_path: Path) -> None:
+    """The folder DVC tracks for the pick and trial stages is the one the loader reads."""
+    shutil.move(split.parent / "models", tmp_path / "meshes")
+    moved = composed("dataset=bop", f"dataset.root={split}", f"dataset.models={tmp_path / 'meshes'}").dataset
+    assert ground_truth_geometry(open_dataset(moved))[1] is not None
+    assert ground_truth_geometry(open_dataset(composed("dataset=bop", f"dataset.root={split}").dataset))[1] is None
+    with pytest.raises(ConfigValueError, match="config value dataset[.]models: only a BOP dataset keeps its models "
+                                               "outside its root [(]format 'sileane' needs dataset.root"):
+        composed("dataset=sileane", f"dataset.root={split}", f"dataset.models={tmp_path / 'meshes'}")
 
 
 def test_gray_jpeg_images_and_hidden_objects(split: Path) -> None:

@@ -173,12 +173,12 @@ def test_unknown_format_is_refused_and_every_format_has_a_loader() -> None:
     from binpick.data.datasets import LOADERS
 
     with pytest.raises(ConfigValueError, match="config value dataset.format: must be one of"):
-        DatasetConfig(name="x", format="hdf5", root=".", scenes=[], masks_on_depth_only=False)
+        DatasetConfig(name="x", format="hdf5", root=".", scenes=[], masks_on_depth_only=False, models=".")
     assert tuple(LOADERS) == DATASET_FORMATS
 
 
 def test_open_dataset_dispatches_on_format(tiny_sileane: Path) -> None:
-    assert isinstance(open_dataset(DatasetConfig("sileane", "sileane", str(tiny_sileane), [], False)), SileaneDataset)
+    assert isinstance(open_dataset(DatasetConfig("sileane", "sileane", str(tiny_sileane), [], False, str(tiny_sileane))), SileaneDataset)
 
 
 @pytest.mark.parametrize("kind", ["sileane", "capture"])

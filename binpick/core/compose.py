@@ -141,7 +141,7 @@ def run_configuration_stage(main: Callable[..., None], parser: argparse.Argument
         main(config, **vars(arguments))
 
 CONF_COMPOSED = Path("data") / "conf_composed.yaml"  # what conf/ composed to at the last refresh (config stage output)
-INTERPOLATED_KEYS = ("dataset.name", "dataset.root", "proposals.backend", "synth.out_dir",  # dvc.yaml uses them,
+INTERPOLATED_KEYS = ("dataset.name", "dataset.root", "dataset.models", "proposals.backend", "synth.out_dir",  # dvc.yaml uses them,
                      "without_prefilter", "episodes.configurations")  # and the configuration names
 MISSING_VALUE = object()  # a key absent from one side of `merge_conf_edit`
 

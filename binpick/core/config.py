@@ -58,9 +58,16 @@ class DatasetConfig:
     # the OSD captures are), so elsewhere the ground truth is undefined and the metrics ignore
     # those pixels (`Frame.ground_truth_defined`); false for the other formats.
     masks_on_depth_only: bool = MISSING
+    # The object models that the pick and trial stages read, which DVC tracks for them: a BOP
+    # split's `models/` folder beside it (`<root>/../models`); the other formats keep theirs in
+    # the root (Siléane: `mesh.ply`; captures have none), so there it is the root.
+    models: str = MISSING
 
     def __post_init__(self) -> None:
         require_safe_name(self.name, "dataset.name")
+        require(self.format == "bop" or self.models == self.root, "dataset.models",
+                f"only a BOP dataset keeps its models outside its root (format {self.format!r} needs dataset.root, "
+                f"{self.root!r}), got {self.models!r}")
         require(self.format in DATASET_FORMATS, "dataset.format",
                 f"must be one of {list(DATASET_FORMATS)}, got {self.format!r}")
         require(self.format == "bop" or not self.scenes, "dataset.scenes",

@@ -208,15 +208,16 @@ def frame_name(scene_id: int, im_id: int) -> str:
 
 
 class BopDataset:
-    """Frames of a BOP split folder (every scene, or those of `scenes`), loaded lazily (module docstring)."""
+    """Frames of a BOP split folder (every scene, or those of `scenes`), loaded lazily, and the meshes of its
+    objects in `models` (by default the `models/` folder beside the split; module docstring)."""
 
-    def __init__(self, root: str | Path, scenes: Sequence[int] = ()) -> None:
+    def __init__(self, root: str | Path, scenes: Sequence[int] = (), models: str | Path | None = None) -> None:
         self.root = Path(root)
         require_folder(self.root)
         if (self.root / SCENE_CAMERA_FILE).is_file():
             raise DatasetError(self.root, f"is a BOP scene folder (it holds {SCENE_CAMERA_FILE}): give the split "
                                           f"folder that holds it, {self.root.parent}, and pick scenes with dataset.scenes")
-        self.models = self.root.parent / MODELS_FOLDER
+        self.models = Path(models) if models is not None else self.root.parent / MODELS_FOLDER  # BOP's layout
         available = sorted(int(p.name) for p in self.root.iterdir() if p.is_dir() and SCENE_FOLDER.fullmatch(p.name))
         if not available:
             splits = sorted(p.name for p in self.root.iterdir() if p.is_dir() and p.name != MODELS_FOLDER)

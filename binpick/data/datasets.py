@@ -23,7 +23,7 @@ def open_dataset(cfg: DatasetConfig) -> Dataset:
     for the others: the schema checks it.)
     """
     if cfg.format == "bop":
-        return BopDataset(cfg.root, cfg.scenes)
+        return BopDataset(cfg.root, cfg.scenes, cfg.models)
     if cfg.format == "capture":
         return CaptureDataset(cfg.root, cfg.masks_on_depth_only)
     return LOADERS[cfg.format](cfg.root)
