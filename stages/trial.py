@@ -8,13 +8,13 @@ frames, the ground-truth object poses and `mesh.ply`; writes `trial.csv` and
 `trial_metrics.json` (binpick/trial/evaluation.py) beside the configuration's results, or
 in `results/<dataset>/oracle/`; for a configuration also the figure of `trial.figure_frames`
 frames' picks before and after the lift, `reports/<dataset>/trial_lifts_<name>.png`. Data
-without a mesh and object poses (captures) has no trials: the files say why. The project's synthetic scenes are rebuilt in the
-generator's own bin (`synth` params), other Siléane data in the surroundings their depth shows.
+without a mesh and object poses (captures) has no trials: the files say why. The project's synthetic scenes (the
+generator's output, in either format) are rebuilt in the generator's own bin (`synth` params), other data in
+the surroundings their depth shows.
 """
 
 import json
 import logging
-from pathlib import Path
 
 import pandas as pd
 
@@ -24,7 +24,8 @@ from binpick.core.paths import pick_paths, trial_figure_path, trial_paths
 from binpick.data.datasets import open_dataset, spread_frame_ids
 from binpick.picking.evaluation import ground_truth_geometry, read_pick_poses
 from binpick.report.figures import lift_figure, save_figure
-from binpick.trial.evaluation import TRIAL_COLUMNS, chosen_mask_trials, lift_panels, oracle_trials, trial_summary
+from binpick.trial.evaluation import (TRIAL_COLUMNS, chosen_mask_trials, generator_scenes, lift_panels, oracle_trials,
+                                     trial_summary)
 
 logger = logging.getLogger(__name__)
 
@@ -33,7 +34,7 @@ def main(config: Config, configuration: str | None, oracle: bool) -> None:
     dataset_name, backend = config.dataset.name, config.proposals.backend
     dataset = open_dataset(config.dataset)
     object_poses, mesh = ground_truth_geometry(dataset)
-    generator = config.synth if Path(config.dataset.root) == Path(config.synth.out_dir) else None
+    generator = generator_scenes(config.dataset, config.synth)
     trials_csv, metrics_json = trial_paths(dataset_name, backend, configuration)
     trials_csv.parent.mkdir(parents=True, exist_ok=True)
     if mesh is None:

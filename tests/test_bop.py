@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 import pytest
 
-from binpick.core.config import ConfigValueError
+from binpick.core.config import ConfigValueError, SynthConfig
 from binpick.core.errors import DatasetError
 from binpick.data.bop import DEPTH_SCALE_MM, MM_PER_M, BopDataset, bounding_box
 from binpick.data.datasets import open_dataset, open_dataset_folder
@@ -24,6 +24,7 @@ from binpick.data.mesh import read_ply
 from binpick.data.sileane import MESH_FILE, SileaneDataset
 from binpick.picking.evaluation import ground_truth_geometry
 from binpick.synth.generator import BOP_SPLIT, generate_dataset
+from binpick.trial.evaluation import oracle_trials
 from tests.conftest import composed
 from tests.test_synth import rasterize
 
@@ -96,6 +97,26 @@ def test_the_pick_and_trial_stages_get_the_same_ground_truth_from_both_formats(
             np.testing.assert_allclose(pose.matrix, expected[instance_id].matrix, rtol=0, atol=1e-12)
     shutil.copy(split.parent / "models" / "obj_000001.ply", split.parent / "models" / "obj_000002.ply")
     assert ground_truth_geometry(BopDataset(split))[1] is None  # two object kinds: no one mesh to simulate
+
+
+def test_the_oracle_trials_of_both_formats_agree_in_the_generators_bin(tmp_path: Path) -> None:
+    """The BOP copy of the generator's scenes is rebuilt in the generator's bin as the Siléane one is
+    (frames large enough for pick poses: 320 x 240 px at a focal length of 500 px)."""
+    config = composed("synth.n_scenes=2", "synth.width=320", "synth.height=240", "synth.focal_px=500")
+    outcomes = []
+    bop_synth = dataclasses.replace(config.synth, format="bop")
+    for dataset in (SileaneDataset(generate_into(config.synth, tmp_path / "sileane")),
+                    BopDataset(generate_into(bop_synth, tmp_path / "bop") / BOP_SPLIT)):
+        object_poses, mesh = ground_truth_geometry(dataset)
+        trials = oracle_trials(dataset.frame_ids, dataset.load, object_poses, mesh, config.synth, config.pick,
+                               config.trial)
+        outcomes.append(trials[["matched_id", "outcome"]].values.tolist())
+    assert outcomes[0] == outcomes[1] and any(outcome == "success" for _, outcome in outcomes[0]), outcomes
+
+
+def generate_into(synth: SynthConfig, folder: Path) -> Path:
+    generate_dataset(synth, folder)
+    return folder
 
 
 def test_the_bop_files_are_what_bop_toolkit_computes(both: tuple[SileaneDataset, BopDataset]) -> None:

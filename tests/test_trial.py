@@ -9,6 +9,7 @@ import pytest
 from binpick.core.config import TrialConfig
 from binpick.core.frame import Frame, Instance, Intrinsics
 from binpick.data.mesh import Pose, TriangleMesh, quaternion_wxyz_to_matrix
+from binpick.trial.evaluation import generator_scenes
 from binpick.trial.suction import (
     HEIGHTFIELD_CELL_M,
     Heightfield,
@@ -157,3 +158,16 @@ def test_the_summary_counts_every_outcome_and_takes_disturbance_only_where_a_bod
     assert best["trials"] == 4 and best["success_rate"] == 0.25 and best["median_disturbance_mm"] == 15.5
     assert best["outcomes"] == {"success": 1, "wrong_object": 0, "dragged_others": 1, "no_contact": 1, "no_seal": 0,
                                 "force_exceeded": 0, "no_pose": 1}
+
+
+def test_the_generators_own_scenes_are_known_in_either_format() -> None:
+    """The trial rebuilds the generator's scenes in its bin whether they were written as Siléane or as BOP."""
+    for overrides in ([], ["synth.format=bop", "synth.out_dir=data/bricks_bop", "dataset=bop",
+                           "dataset.root=data/bricks_bop/test"]):
+        config = composed(*overrides)
+        assert generator_scenes(config.dataset, config.synth) is config.synth
+    for overrides in (["dataset=sileane", "dataset.root=/data/sileane/brick"],
+                      ["synth.format=bop", "synth.out_dir=data/bricks_bop", "dataset=bop", "dataset.root=/data/icbin/test"],
+                      ["dataset=bop", "dataset.root=data/synthetic_bricks"]):  # the generator wrote Siléane there
+        config = composed(*overrides)
+        assert generator_scenes(config.dataset, config.synth) is None

@@ -10,21 +10,30 @@ own pick pose (`binpick.picking.pose` on its ground-truth mask).
 """
 
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from binpick.core.config import PickConfig, SynthConfig, TrialConfig
+from binpick.core.config import DatasetConfig, PickConfig, SynthConfig, TrialConfig
 from binpick.core.frame import Frame
 from binpick.data.mesh import Pose, TriangleMesh
 from binpick.picking.pose import PickPose, pick_pose, to_world
+from binpick.synth.generator import BOP_SPLIT
 from binpick.trial import ATTACHED, NO_POSE, ORACLE, OUTCOMES
 from binpick.trial.suction import LiftSnapshots, SuctionPick, lift_snapshots, run_trials, trial_scene
 
 TRIAL_COLUMNS = ["frame_id", "choice", "matched_id", "outcome", "attached_id", "seal_angle_deg", "lift_mm",
                  "disturbance_mm", "settle_moved", "settle_max_mm"]
 
+
+def generator_scenes(dataset: DatasetConfig, synth: SynthConfig) -> SynthConfig | None:
+    """`synth` when the dataset is the generator's own output (its Siléane folder, or the split of
+    the BOP dataset it writes with `synth.format=bop`), whose scenes the trial rebuilds in the
+    generator's bin; else None (the surroundings come from the depth map)."""
+    written = Path(synth.out_dir) / BOP_SPLIT if synth.format == "bop" else Path(synth.out_dir)
+    return synth if dataset.format == synth.format and Path(dataset.root) == written else None
 
 def world_pick(frame: Frame, point_m: np.ndarray, normal: np.ndarray, flatness_mm: float, matched_id: int) -> SuctionPick:
     """A camera-frame pick pose (point, normal towards the camera) as a world-frame SuctionPick."""
