@@ -29,7 +29,7 @@ import pandas as pd
 import yaml
 from omegaconf import DictConfig
 
-from binpick.core.compose import bad_input_in_one_line, configure_logging, stage_config, to_config
+from binpick.core.compose import CONF_DIR, bad_input_in_one_line, configure_logging, stage_config, to_config
 from binpick.core.config import Config
 from binpick.core.paths import tune_paths
 from binpick.scoring.scorer import WEIGHT_NAMES, Candidates, choices_summary, per_frame_columns
@@ -114,6 +114,6 @@ if __name__ == "__main__":
     if sys.argv[1:2] == ["--cross-validate"]:  # then Hydra overrides, as the other stages take them by hand
         configure_logging()
         with bad_input_in_one_line("tune"):
-            main(stage_config(sys.argv[2:], Path(__file__).resolve().parents[1] / "conf"))
+            main(stage_config(sys.argv[2:], Path(__file__).resolve().parents[1] / CONF_DIR))
     else:
         hydra_app()

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 import pytest
 
-from binpick.core.config import ConfigValueError, SynthConfig
+from binpick.core.config import ConfigValueError
 from binpick.core.errors import DatasetError
 from binpick.data.bop import DEPTH_SCALE_MM, MM_PER_M, BopDataset, bounding_box
 from binpick.data.datasets import open_dataset, open_dataset_folder
@@ -103,20 +103,15 @@ def test_the_oracle_trials_of_both_formats_agree_in_the_generators_bin(tmp_path:
     """The BOP copy of the generator's scenes is rebuilt in the generator's bin as the Siléane one is
     (frames large enough for pick poses: 320 x 240 px at a focal length of 500 px)."""
     config = composed("synth.n_scenes=2", "synth.width=320", "synth.height=240", "synth.focal_px=500")
+    generate_dataset(config.synth, tmp_path / "sileane")
+    generate_dataset(dataclasses.replace(config.synth, format="bop"), tmp_path / "bop")
     outcomes = []
-    bop_synth = dataclasses.replace(config.synth, format="bop")
-    for dataset in (SileaneDataset(generate_into(config.synth, tmp_path / "sileane")),
-                    BopDataset(generate_into(bop_synth, tmp_path / "bop") / BOP_SPLIT)):
+    for dataset in (SileaneDataset(tmp_path / "sileane"), BopDataset(tmp_path / "bop" / BOP_SPLIT)):
         object_poses, mesh = ground_truth_geometry(dataset)
         trials = oracle_trials(dataset.frame_ids, dataset.load, object_poses, mesh, config.synth, config.pick,
                                config.trial)
         outcomes.append(trials[["matched_id", "outcome"]].values.tolist())
     assert outcomes[0] == outcomes[1] and any(outcome == "success" for _, outcome in outcomes[0]), outcomes
-
-
-def generate_into(synth: SynthConfig, folder: Path) -> Path:
-    generate_dataset(synth, folder)
-    return folder
 
 
 def test_the_bop_files_are_what_bop_toolkit_computes(both: tuple[SileaneDataset, BopDataset]) -> None:

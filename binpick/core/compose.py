@@ -111,7 +111,6 @@ def run_stage(main: Callable[[Config], None], script: str) -> None:
         main(stage_config(sys.argv[1:], Path(script).resolve().parents[1] / CONF_DIR))
 
 
-
 def configuration_parser(stage: str, alternative: tuple[str, str] | None = None) -> argparse.ArgumentParser:
     """The command line of a stage that DVC runs once per weight configuration: `--configuration NAME`
     (a key of `configurations` in params.yaml), or else the flag `alternative` (name, help) where the
@@ -139,6 +138,7 @@ def run_configuration_stage(main: Callable[..., None], parser: argparse.Argument
             raise ConfigValueError(f"{PARAMS_FILE}: no weight configuration {name!r} in configurations "
                                    f"({', '.join(config.configurations)})")
         main(config, **vars(arguments))
+
 
 CONF_COMPOSED = Path("data") / "conf_composed.yaml"  # what conf/ composed to at the last refresh (config stage output)
 INTERPOLATED_KEYS = ("dataset.name", "dataset.root", "dataset.models", "proposals.backend", "synth.out_dir",  # dvc.yaml uses them,

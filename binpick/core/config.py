@@ -65,11 +65,11 @@ class DatasetConfig:
 
     def __post_init__(self) -> None:
         require_safe_name(self.name, "dataset.name")
+        require(self.format in DATASET_FORMATS, "dataset.format",
+                f"must be one of {list(DATASET_FORMATS)}, got {self.format!r}")
         require(self.format == "bop" or self.models == self.root, "dataset.models",
                 f"only a BOP dataset keeps its models outside its root (format {self.format!r} needs dataset.root, "
                 f"{self.root!r}), got {self.models!r}")
-        require(self.format in DATASET_FORMATS, "dataset.format",
-                f"must be one of {list(DATASET_FORMATS)}, got {self.format!r}")
         require(self.format == "bop" or not self.scenes, "dataset.scenes",
                 f"only a BOP dataset has scenes (format {self.format!r} needs []), got {list(self.scenes)}")
         require(self.format == "capture" or not self.masks_on_depth_only, "dataset.masks_on_depth_only",

@@ -35,6 +35,7 @@ def generator_scenes(dataset: DatasetConfig, synth: SynthConfig) -> SynthConfig 
     written = Path(synth.out_dir) / BOP_SPLIT if synth.format == "bop" else Path(synth.out_dir)
     return synth if dataset.format == synth.format and Path(dataset.root) == written else None
 
+
 def world_pick(frame: Frame, point_m: np.ndarray, normal: np.ndarray, flatness_mm: float, matched_id: int) -> SuctionPick:
     """A camera-frame pick pose (point, normal towards the camera) as a world-frame SuctionPick."""
     point_world, approach_world = to_world(frame.camera_to_world, point_m, [-normal])
