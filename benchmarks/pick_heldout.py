@@ -5,7 +5,8 @@ For each seed: the generator writes 30 scenes with that seed into a temporary fo
 frame is answered by the single-frame pick (`binpick.picking.picker.Picker`, `final`), and the
 chosen pick is scored as the pick and trial stages score it (contact on the matched object,
 distance to the posed mesh, normal error, physics trial in the generator's bin). Prints one
-row per seed. Run from the project root:
+row per seed, then the contact-on-object rate over the frames of all seeds together, with the
+report's 95 % bootstrap interval (resampling frames). Run from the project root:
 
     python benchmarks/pick_heldout.py            # seeds 7 and 11
     python benchmarks/pick_heldout.py --seeds 3
@@ -22,6 +23,7 @@ import numpy as np
 from binpick.picking.evaluation import ground_truth_geometry, pose_errors
 from binpick.picking.picker import Picker, pick_config
 from binpick.data.datasets import open_dataset_folder
+from binpick.report.tables import bootstrap_mean
 from binpick.synth.generator import generate_dataset
 from binpick.trial.episodes import matched_instance
 from binpick.trial.evaluation import world_pick
@@ -53,18 +55,25 @@ def seed_row(seed: int, folder: Path) -> dict:
     return {"seed": seed, "frames": len(dataset), "contact_on_object": stat("on_object", np.nanmean),
             "surface_distance_mm": stat("surface_distance_mm", np.nanmedian),
             "normal_error_deg": stat("normal_error_deg", np.nanmedian),
-            "pick_success": outcomes["success"] / len(dataset), "outcomes": dict(outcomes)}
+            "pick_success": outcomes["success"] / len(dataset), "outcomes": dict(outcomes),
+            "on_object": [e["on_object"] for e in errors]}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[7, 11])
+    report = pick_config("final").report
+    on_object = []
     for seed in parser.parse_args().seeds:
         with tempfile.TemporaryDirectory() as folder:
             row = seed_row(seed, Path(folder) / "heldout")
+        on_object += row["on_object"]
         print(f"seed {row['seed']}: {row['frames']} frames, contact on object {row['contact_on_object']:.3f}, "
               f"median surface distance {row['surface_distance_mm']:.3f} mm, median normal error "
               f"{row['normal_error_deg']:.2f} deg, pick success {row['pick_success']:.3f}, outcomes {row['outcomes']}")
+    rate, low, high = bootstrap_mean(np.array(on_object, dtype=np.float64), report.bootstrap_resamples, report.seed)
+    print(f"all seeds: contact on object in {int(np.nansum(on_object))} of {int(np.isfinite(on_object).sum())} frames, "
+          f"{100 * rate:.1f} % [{100 * low:.1f}, {100 * high:.1f}]")
 
 
 if __name__ == "__main__":
