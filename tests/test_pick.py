@@ -92,6 +92,19 @@ def test_a_merge_of_two_surfaces_is_picked_on_the_larger_one_away_from_the_step(
     assert whole.contact_px[0] > u + 5  # without the step the contact is the mask's middle
 
 
+@pytest.mark.parametrize(("step_u", "on_top"), [(60, True), (50, False)])
+def test_a_merge_is_picked_on_the_surface_on_top_where_the_cup_fits_on_it(step_u: int, on_top: bool) -> None:
+    """The mask (u 40..119) spans a nearer surface left of `step_u` and one 3 cm farther, the larger,
+    right of it. 20 columns leave room for the plane-fit disc (7.5 px at 0.8 m): the pick goes on
+    top; 10 columns do not: it goes on the larger surface."""
+    upper = plane_depth(TILTED, np.array([0.0, 0.0, 0.8]))
+    depth = np.where(np.arange(K.width) < step_u, upper, upper + 0.03).astype(np.float32)
+    pose = pick_pose(frame_of(depth), MASK, CFG)
+    u, _ = pose.contact_px
+    assert (u < step_u) == on_top
+    assert pose.inliers == pose.plane_points and pose.flatness_mm < 0.05  # the disc holds one surface only
+
+
 def test_the_floor_seen_through_a_hole_and_a_sloping_wall_are_not_part_of_the_surface() -> None:
     depth = plane_depth(TILTED, np.array([0.0, 0.0, 0.8]))
     v, u = np.mgrid[0:K.height, 0:K.width]

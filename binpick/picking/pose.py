@@ -6,9 +6,13 @@ For a mask M of a frame (depth D in metres along z, camera frame x right, y down
    back-projected; the plane with the most of them within `surface_tolerance_mm` (RANSAC:
    RANSAC_ROUNDS planes through three points of a fixed-seed sample of RANSAC_POINTS), refitted
    by least squares on those, takes every pixel of M within the tolerance, and of these the
-   largest 4-connected part is the surface. A merge of two objects at different heights
-   keeps one of them; the floor seen through a hole of the object, its walls and a
-   neighbour's sliver drop out.
+   largest 4-connected part is the first face. The same on what the faces so far leave gives
+   the next, up to MAX_FACES faces of at least `min_plane_points` pixels each. The surface is
+   the nearest face (lowest median depth) on which the plane-fit disc fits (a pixel at least
+   `disc_radius_mm` from the face's outline, at the face's depth), else the first face. A merge
+   of two objects keeps one of them, the one on top where the cup fits on it (the object a
+   pick lifts without dragging the other); the floor seen through a hole of the object, its
+   walls and a neighbour's sliver drop out.
 2. Contact pixel: of the surface part, the pixel farthest from its outline (which includes
    the mask's outline, depth holes and whatever is off the plane; OpenCV's exact L2 distance transform),
    the most reachable, most surely on-object point (on a ridge of equally far pixels, its
@@ -48,6 +52,7 @@ RIDGE_TIE_PX = 0.5  # contact candidates: pixels within this of the largest dist
 MEDIAN_PX = 5  # the surface part is found on the depth median-filtered over this window, pixels
 RANSAC_ROUNDS = 200  # planes tried for the surface part
 RANSAC_POINTS = 2000  # of the mask's points, at most this many (a fixed-seed sample) vote for a plane
+MAX_FACES = 4  # planar faces of a mask the surface is chosen from (a brick shows at most three)
 
 
 @dataclass(frozen=True)
@@ -117,6 +122,26 @@ def surface_part(frame: Frame, valid: np.ndarray, top_left: tuple[int, int], tol
     return labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA])) if count > 1 else on_plane
 
 
+def cup_face(frame: Frame, valid: np.ndarray, top_left: tuple[int, int], cfg: PickConfig) -> np.ndarray:
+    """(h, w) bool: the surface of a mask, `valid` (h, w) bool from pixel `top_left` (row, column)
+    on, among its planar faces (module docstring, step 1); empty when no pixel is left."""
+    tolerance_m, left_over, faces = cfg.surface_tolerance_mm / 1000.0, valid.copy(), []
+    while len(faces) < MAX_FACES and left_over.sum() >= cfg.min_plane_points:
+        face = surface_part(frame, left_over, top_left, tolerance_m)
+        if faces and face.sum() < cfg.min_plane_points:
+            break  # the first face is kept whatever its size: the pose says when it is too small
+        faces.append(face)
+        left_over &= ~face
+    window = frame.depth_m[top_left[0]:top_left[0] + valid.shape[0], top_left[1]:top_left[1] + valid.shape[1]]
+    fitting = []
+    for face in faces:
+        z_m = float(np.median(window[face]))
+        outline_px = cv2.distanceTransform(np.pad(face.astype(np.uint8), 1), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        if outline_px.max() >= cfg.disc_radius_mm / 1000.0 * frame.intrinsics.fx / z_m:
+            fitting.append((z_m, len(fitting), face))
+    return min(fitting, key=lambda f: f[:2])[2] if fitting else faces[0]
+
+
 def dominant_plane_inliers(points_m: np.ndarray, tolerance_m: float, rng: np.random.Generator) -> np.ndarray:
     """(N,) bool: the points (N, 3) within `tolerance_m` of the plane, of RANSAC_ROUNDS planes
     through three random points each, that has the most such points (RANSAC)."""
@@ -179,7 +204,7 @@ def pick_pose(frame: Frame, mask: np.ndarray, cfg: PickConfig) -> PickPose | NoP
     if valid.sum() < cfg.min_plane_points:
         return NoPose(f"too little valid depth: {int(valid.sum())} pixels of {int(np.count_nonzero(mask))} "
                       f"(a plane fit needs {cfg.min_plane_points})")
-    valid = surface_part(frame, valid, (top, left), cfg.surface_tolerance_mm / 1000.0)
+    valid = cup_face(frame, valid, (top, left), cfg)
     if valid.sum() < cfg.min_plane_points:
         return NoPose(f"no planar part of {cfg.min_plane_points} pixels: the largest has {int(valid.sum())} "
                       f"of the mask's {int(np.count_nonzero(mask))}")
