@@ -1,7 +1,7 @@
 """Where a suction gripper goes on a mask: the pick pose, from the frame's depth alone.
 
 For a mask M of a frame (depth D in metres along z, camera frame x right, y down, z forward):
-1. Surface part: where on M a cup can seal, the largest planar part of M. On the depth
+1. Surface part: where on M a cup can seal, a planar face of M, on top. On the depth
    median-filtered over MEDIAN_PX pixels (sensor noise), M's valid-depth pixels are
    back-projected; the plane with the most of them within `surface_tolerance_mm` (RANSAC:
    RANSAC_ROUNDS planes through three points of a fixed-seed sample of RANSAC_POINTS), refitted
