@@ -86,6 +86,13 @@ def mask_window(mask: np.ndarray) -> tuple[int, int, int, int]:
     return y, y + h, x, x + w
 
 
+def outline_distance_px(valid: np.ndarray) -> np.ndarray:
+    """(h, w) float32: each pixel's distance in pixels to the nearest pixel off `valid` (h, w) bool,
+    the pixels around it counting as off (OpenCV's exact L2 distance transform)."""
+    padded = np.pad(valid.astype(np.uint8), 1)
+    return cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+
+
 def contact_pixel(valid: np.ndarray, top_left: tuple[int, int]) -> tuple[tuple[int, int], float]:
     """((u, v), distance in pixels) of the pixel of a mask farthest from any pixel off it or
     the image edge; the mask is `valid` (h, w) bool from pixel `top_left` (row, column) on
@@ -94,8 +101,7 @@ def contact_pixel(valid: np.ndarray, top_left: tuple[int, int]) -> tuple[tuple[i
     An elongated region has a ridge of such pixels (within RIDGE_TIE_PX of the largest
     distance): of those, the one nearest the ridge's centroid, the first in row-major order on ties.
     """
-    padded = np.pad(valid.astype(np.uint8), 1)  # the pixels around it (or the image edge) count as outline
-    distance = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    distance = outline_distance_px(valid)  # the pixels around it (or the image edge) count as outline
     rows, columns = np.nonzero(distance >= distance.max() - RIDGE_TIE_PX)
     vs, us = rows + top_left[0], columns + top_left[1]
     nearest = int(np.argmin((us - us.mean()) ** 2 + (vs - vs.mean()) ** 2))
@@ -133,13 +139,12 @@ def cup_face(frame: Frame, valid: np.ndarray, top_left: tuple[int, int], cfg: Pi
         faces.append(face)
         left_over &= ~face
     window = frame.depth_m[top_left[0]:top_left[0] + valid.shape[0], top_left[1]:top_left[1] + valid.shape[1]]
-    fitting = []
+    fitting = []  # (median depth, face) of the faces the disc fits on
     for face in faces:
         z_m = float(np.median(window[face]))
-        outline_px = cv2.distanceTransform(np.pad(face.astype(np.uint8), 1), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-        if outline_px.max() >= cfg.disc_radius_mm / 1000.0 * frame.intrinsics.fx / z_m:
-            fitting.append((z_m, len(fitting), face))
-    return min(fitting, key=lambda f: f[:2])[2] if fitting else faces[0]
+        if outline_distance_px(face).max() >= cfg.disc_radius_mm / 1000.0 * frame.intrinsics.fx / z_m:
+            fitting.append((z_m, face))
+    return min(fitting, key=lambda f: f[0])[1] if fitting else faces[0]  # the first of equally near ones
 
 
 def dominant_plane_inliers(points_m: np.ndarray, tolerance_m: float, rng: np.random.Generator) -> np.ndarray:
