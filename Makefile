@@ -1,26 +1,57 @@
 # Set-up is two commands on a fresh clone: `make repro` and `make test`.
-# Each creates the virtual environment in .venv/ when it is missing or stale. dvc.yaml's
-# commands run through stages/py, which finds .venv/bin/python whether or not it is activated.
+# Each creates the virtual environment in .venv/ when it is missing and installs the locked
+# set it needs: `make repro` the default set (requirements/default.txt: no torch, no Ray),
+# `make test` and `make check` every extra (requirements/all.txt: SAM's torch, Ray, pytest).
+# dvc.yaml's commands run through stages/py, which finds .venv/bin/python whether or not it
+# is activated. `make lock` refreshes both lock files from pyproject.toml's ranges.
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
+UNIT := not stage and not pipeline
+PIP_COMPILE := $(BIN)/pip-compile --quiet --allow-unsafe --strip-extras --no-emit-index-url --no-emit-find-links --upgrade
+ALL_EXTRAS := --extra sam --extra ray --extra test --extra lock
 
-.PHONY: repro test bench
+.PHONY: repro check test lock bench
 
-$(BIN)/.installed: pyproject.toml
+# $(1): the lock file to install. pip first (the lock pins it); what no lock pins (left by an
+# older lock) uninstalled; the project without dependencies (the lock holds them all); then
+# `pip check` proves the lock complete.
+define install
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e .
+	$(BIN)/pip install --quiet $$(grep '^pip==' $(1))
+	$(BIN)/pip install --quiet -r $(1)
+	unlisted=$$($(BIN)/python requirements/unlisted.py); test -z "$$unlisted" || $(BIN)/pip uninstall --quiet -y $$unlisted
+	$(BIN)/pip install --quiet --no-deps -e .
+	$(BIN)/pip check || { echo "the lock misses what pyproject.toml asks for: run make lock" >&2; exit 1; }
+endef
+
+$(VENV)/.installed-default: requirements/default.txt pyproject.toml
+	$(call install,requirements/default.txt)
 	touch $@
 
-repro: $(BIN)/.installed
+$(VENV)/.installed-all: requirements/all.txt pyproject.toml
+	$(call install,requirements/all.txt)
+	touch $@ $(VENV)/.installed-default
+
+repro: $(VENV)/.installed-default
 	$(BIN)/dvc repro
 
-test: $(BIN)/.installed
-	$(BIN)/python -m pytest
+# The unit tier: no process spawned, no pipeline run (under two minutes).
+check: $(VENV)/.installed-all
+	$(BIN)/python -m pytest -m "$(UNIT)"
+
+# Every tier, fastest first, stopping at the first failure (what .ci/run calls).
+test: $(VENV)/.installed-all
+	$(BIN)/python -m pytest -x -m "$(UNIT)"
+	$(BIN)/python -m pytest -x -m "stage and not pipeline"
+	$(BIN)/python -m pytest -x -m "pipeline"
+
+lock: $(VENV)/.installed-all
+	$(PIP_COMPILE) $(ALL_EXTRAS) -o requirements/all.txt pyproject.toml
+	$(PIP_COMPILE) --constraint requirements/all.txt -o requirements/default.txt pyproject.toml
 
 # The README's benchmark figures (after `make repro`, which writes the data they read).
-bench: $(BIN)/.installed
+bench: $(VENV)/.installed-all
 	$(BIN)/python benchmarks/synth_speed.py
 	$(BIN)/python benchmarks/proposals_geometric.py
 	$(BIN)/python benchmarks/masks_executors.py
