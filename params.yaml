@@ -179,7 +179,6 @@ tune:
     sam_stability: 10.0
     occlusion: 20.0
     separation: 20.0
-  fold: null
 report:
   overlay_configuration: final
   overlay_frames: 6

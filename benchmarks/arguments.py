@@ -15,8 +15,13 @@ def benchmark_arguments(doc: str, dataset_root: bool = False, overrides: bool = 
     or Hydra overrides of conf/config.yaml (`overrides`, a list)."""
     parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     if dataset_root:
-        parser.add_argument("root", nargs="?", type=Path, default=DEFAULT_ROOT,
-                            help="a dataset folder (default: data/synthetic_bricks, after `make repro`)")
+        parser.add_argument(
+            "root",
+            nargs="?",
+            type=Path,
+            default=DEFAULT_ROOT,
+            help="a dataset folder (default: data/synthetic_bricks, after `make repro`)",
+        )
     if overrides:
         parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/config.yaml")
     return parser.parse_args()

@@ -13,15 +13,15 @@ import os
 import time
 
 import numpy as np
+from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 from tqdm import tqdm
 
-from binpick.scoring.features import frame_features, gt_mean_area_fraction
-from binpick.core.frame import Frame
 from binpick.core.compose import load_params
-from binpick.proposals.runner import build_proposer
-from binpick.proposals.records import MaskRecord, make_record
+from binpick.core.frame import Frame
 from binpick.data.sileane import SileaneDataset
-from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
+from binpick.proposals.records import MaskRecord, make_record
+from binpick.proposals.runner import build_proposer
+from binpick.scoring.features import frame_features, gt_mean_area_fraction
 
 PROPOSALS_PER_FRAME = 400
 
@@ -33,7 +33,7 @@ def random_mask(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
     y, x = int(rng.integers(0, h - side)), int(rng.integers(0, w - side))
     if rng.random() < 0.5:
         mask = np.zeros(shape, bool)
-        mask[y:y + side, x:x + side] = True
+        mask[y : y + side, x : x + side] = True
         return mask
     yy, xx = np.ogrid[:h, :w]
     return (yy - y - side / 2) ** 2 + (xx - x - side / 2) ** 2 <= (side / 2) ** 2
@@ -42,8 +42,10 @@ def random_mask(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
 def padded_proposals(frame: Frame, records: list[MaskRecord], rng: np.random.Generator) -> list[MaskRecord]:
     """`records` cut or padded with random masks to exactly PROPOSALS_PER_FRAME."""
     h, w = frame.shape
-    extra = [make_record(random_mask(frame.shape, rng), rng.random(), rng.random(), [[0, 0]], [0, 0, w, h], "geometric")
-             for _ in range(PROPOSALS_PER_FRAME - len(records))]
+    extra = [
+        make_record(random_mask(frame.shape, rng), rng.random(), rng.random(), [[0, 0]], [0, 0, w, h], "geometric")
+        for _ in range(PROPOSALS_PER_FRAME - len(records))
+    ]
     return (records + extra)[:PROPOSALS_PER_FRAME]
 
 
@@ -62,7 +64,9 @@ def main() -> None:
         frame_features(frame, records, a_gt)
         seconds.append(time.perf_counter() - start)
     print(f"{root}: {len(dataset)} frames of {frame.shape[1]}x{frame.shape[0]}, CPUs: {os.cpu_count()}")
-    print(f"geometric proposals per frame: mean {np.mean(geometric_counts):.0f} (padded or cut to {PROPOSALS_PER_FRAME})")
+    print(
+        f"geometric proposals per frame: mean {np.mean(geometric_counts):.0f} (padded or cut to {PROPOSALS_PER_FRAME})"
+    )
     print(f"frame_features seconds per frame: mean {np.mean(seconds):.3f}, max {max(seconds):.3f}")
 
 

@@ -25,12 +25,13 @@ import time
 from functools import partial
 from pathlib import Path
 
+from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
+
 from binpick.core.compose import compose_conf, to_config
 from binpick.core.config import Config, RayExecutorConfig
 from binpick.data.datasets import open_dataset
 from binpick.proposals.executors import FrameExecutor, ProcessExecutor, RayExecutor, SerialExecutor, available_cores
 from binpick.proposals.runner import build_proposer, propose_dataset, proposer_identity
-from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 RAY_CPUS = 2
 ROUNDS = 3  # each executor runs this many times; the fastest run counts, of those on a quiet machine if any
@@ -75,9 +76,15 @@ def timed_run(name: str, executor: FrameExecutor, slots: int, config: Config, sc
     others = (busy_cpu_seconds() - busy) - (own_cpu_seconds() - own)
     assert len(run.computed) == len(dataset.frame_ids) and not run.failed, (name, run.failed)
     files = {path.name: path.read_bytes() for path in sorted(cache.iterdir())}
-    return {"name": name, "wall": wall, "slots": slots, "frames": len(run.computed),
-            "proposer_s": sum(run.seconds.values()), "files": files,
-            "others": max(0.0, others) / (wall * available_cores())}
+    return {
+        "name": name,
+        "wall": wall,
+        "slots": slots,
+        "frames": len(run.computed),
+        "proposer_s": sum(run.seconds.values()),
+        "files": files,
+        "others": max(0.0, others) / (wall * available_cores()),
+    }
 
 
 def main() -> None:
@@ -92,31 +99,41 @@ def main() -> None:
     ray.init(num_cpus=RAY_CPUS, include_dashboard=False)
     ray_start = time.perf_counter() - start
     ray_config = RayExecutorConfig("ray", None, RAY_CPUS, 3, 0.0, None)
-    executors = {"serial": (lambda: SerialExecutor(make_proposer()), 1),
-                 "processes, 1 worker": (lambda: ProcessExecutor(1, make_proposer), 1),
-                 "processes, 2 workers": (lambda: ProcessExecutor(2, make_proposer), 2),
-                 f"ray, {RAY_CPUS} CPUs (tasks)": (lambda: RayExecutor(ray_config, make_proposer, False), RAY_CPUS)}
+    executors = {
+        "serial": (lambda: SerialExecutor(make_proposer()), 1),
+        "processes, 1 worker": (lambda: ProcessExecutor(1, make_proposer), 1),
+        "processes, 2 workers": (lambda: ProcessExecutor(2, make_proposer), 2),
+        f"ray, {RAY_CPUS} CPUs (tasks)": (lambda: RayExecutor(ray_config, make_proposer, False), RAY_CPUS),
+    }
     runs: dict[str, list[dict]] = {name: [] for name in executors}
     with tempfile.TemporaryDirectory(prefix="masks_executors_") as folder:
         for round_ in range(ROUNDS):  # interleaved, so that a busy spell of the machine hits every executor alike
             for name, (build, slots) in executors.items():
                 runs[name].append(timed_run(name, build(), slots, config, Path(folder) / str(round_)))
     ray.shutdown()
-    report([min(results, key=lambda r: (r["others"] >= QUIET, r["wall"])) for results in runs.values()], ray_start, root)
+    report(
+        [min(results, key=lambda r: (r["others"] >= QUIET, r["wall"])) for results in runs.values()], ray_start, root
+    )
 
 
 def report(results: list[dict], ray_start: float, root: Path) -> None:
     """One line per executor (`timed_run`'s dicts, serial first); `ray_start` in s."""
     serial = results[0]
-    print(f"{root}: {serial['frames']} frames, geometric proposer, {available_cores()} cores, fastest of {ROUNDS} "
-          f"runs each (of those where other programs used < {QUIET:.0%} of the cores, if any)")
-    print(f"{'executor':<26} {'wall s':>7} {'speed-up':>8} {'proposer s/frame':>17} {'overhead ms/frame':>18} "
-          f"{'other programs':>15}  files")
+    print(
+        f"{root}: {serial['frames']} frames, geometric proposer, {available_cores()} cores, fastest of {ROUNDS} "
+        f"runs each (of those where other programs used < {QUIET:.0%} of the cores, if any)"
+    )
+    print(
+        f"{'executor':<26} {'wall s':>7} {'speed-up':>8} {'proposer s/frame':>17} {'overhead ms/frame':>18} "
+        f"{'other programs':>15}  files"
+    )
     for result in results:
         overhead = (result["wall"] * result["slots"] - result["proposer_s"]) / result["frames"]
         same = "identical" if result["files"] == serial["files"] else "DIFFER"
-        print(f"{result['name']:<26} {result['wall']:7.2f} {serial['wall'] / result['wall']:7.2f}x "
-              f"{result['proposer_s'] / result['frames']:17.3f} {overhead * 1000:18.0f} {result['others']:14.0%}  {same}")
+        print(
+            f"{result['name']:<26} {result['wall']:7.2f} {serial['wall'] / result['wall']:7.2f}x "
+            f"{result['proposer_s'] / result['frames']:17.3f} {overhead * 1000:18.0f} {result['others']:14.0%}  {same}"
+        )
     print(f"ray.init (local cluster of {RAY_CPUS} CPUs), not in the figures above: {ray_start:.2f} s")
 
 

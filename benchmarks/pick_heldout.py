@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from binpick.data.datasets import open_dataset_folder
 from binpick.picking.evaluation import ground_truth_geometry, pose_errors
 from binpick.picking.picker import Picker, pick_config
-from binpick.data.datasets import open_dataset_folder
 from binpick.report.tables import bootstrap_mean
 from binpick.synth.generator import generate_dataset
 from binpick.trial.episodes import matched_instance
@@ -46,17 +46,23 @@ def seed_row(seed: int, folder: Path) -> dict:
         matched = matched_instance(frame, chosen.mask)
         errors.append(pose_errors(frame, chosen.pose, matched, object_poses(frame.frame_id).get(matched), mesh))
         pick = world_pick(frame, chosen.pose.point_m, chosen.pose.normal, chosen.pose.flatness_mm, matched)
-        outcomes[run_trials(trial_scene(frame, object_poses(frame.frame_id), mesh, synth), [pick],
-                            config.trial)[0].outcome] += 1
+        outcomes[
+            run_trials(trial_scene(frame, object_poses(frame.frame_id), mesh, synth), [pick], config.trial)[0].outcome
+        ] += 1
 
     def stat(key: str, reduce) -> float:
         return float(reduce(np.array([e[key] for e in errors], dtype=np.float64)))
 
-    return {"seed": seed, "frames": len(dataset), "contact_on_object": stat("on_object", np.nanmean),
-            "surface_distance_mm": stat("surface_distance_mm", np.nanmedian),
-            "normal_error_deg": stat("normal_error_deg", np.nanmedian),
-            "pick_success": outcomes["success"] / len(dataset), "outcomes": dict(outcomes),
-            "on_object": [e["on_object"] for e in errors]}
+    return {
+        "seed": seed,
+        "frames": len(dataset),
+        "contact_on_object": stat("on_object", np.nanmean),
+        "surface_distance_mm": stat("surface_distance_mm", np.nanmedian),
+        "normal_error_deg": stat("normal_error_deg", np.nanmedian),
+        "pick_success": outcomes["success"] / len(dataset),
+        "outcomes": dict(outcomes),
+        "on_object": [e["on_object"] for e in errors],
+    }
 
 
 def main() -> None:
@@ -68,12 +74,16 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as folder:
             row = seed_row(seed, Path(folder) / "heldout")
         on_object += row["on_object"]
-        print(f"seed {row['seed']}: {row['frames']} frames, contact on object {row['contact_on_object']:.3f}, "
-              f"median surface distance {row['surface_distance_mm']:.3f} mm, median normal error "
-              f"{row['normal_error_deg']:.2f} deg, pick success {row['pick_success']:.3f}, outcomes {row['outcomes']}")
+        print(
+            f"seed {row['seed']}: {row['frames']} frames, contact on object {row['contact_on_object']:.3f}, "
+            f"median surface distance {row['surface_distance_mm']:.3f} mm, median normal error "
+            f"{row['normal_error_deg']:.2f} deg, pick success {row['pick_success']:.3f}, outcomes {row['outcomes']}"
+        )
     rate, low, high = bootstrap_mean(np.array(on_object, dtype=np.float64), report.bootstrap_resamples, report.seed)
-    print(f"all seeds: contact on object in {int(np.nansum(on_object))} of {int(np.isfinite(on_object).sum())} frames, "
-          f"{100 * rate:.1f} % [{100 * low:.1f}, {100 * high:.1f}]")
+    print(
+        f"all seeds: contact on object in {int(np.nansum(on_object))} of {int(np.isfinite(on_object).sum())} frames, "
+        f"{100 * rate:.1f} % [{100 * low:.1f}, {100 * high:.1f}]"
+    )
 
 
 if __name__ == "__main__":

@@ -22,11 +22,11 @@ import os
 import time
 
 import numpy as np
+from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 from tqdm import tqdm
 
 from binpick.data.datasets import open_dataset_folder
 from binpick.picking.picker import Picker, pick_config
-from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 STEPS = ("load", "proposals", "features", "score", "pose")
 GOAL_TOTAL_S, GOAL_AFTER_PROPOSALS_S = 1.0, 0.2
@@ -53,16 +53,22 @@ def main() -> None:
     table = {step: median[:, i] for i, step in enumerate(STEPS)}
     total = np.median(timings.sum(axis=2), axis=0)
     after = np.median(timings[:, :, 2:].sum(axis=2), axis=0)
-    print(f"{len(dataset.frame_ids)} frames of {root} ({frame.shape[1]}x{frame.shape[0]}), {os.cpu_count()} CPUs; "
-          f"per frame the median of {PASSES} passes")
+    print(
+        f"{len(dataset.frame_ids)} frames of {root} ({frame.shape[1]}x{frame.shape[0]}), {os.cpu_count()} CPUs; "
+        f"per frame the median of {PASSES} passes"
+    )
     for name, values in [*table.items(), ("end to end", total), ("after proposals", after)]:
         print(f"  {name:16s} mean {values.mean():.3f} s  median {np.median(values):.3f} s  max {values.max():.3f} s")
-    print(f"goal end to end <= {GOAL_TOTAL_S} s: {'met' if total.max() <= GOAL_TOTAL_S else 'missed'} "
-          f"(max {total.max():.3f} s); after proposals <= {GOAL_AFTER_PROPOSALS_S} s: "
-          f"{'met' if after.max() <= GOAL_AFTER_PROPOSALS_S else 'missed'} (max {after.max():.3f} s)")
+    print(
+        f"goal end to end <= {GOAL_TOTAL_S} s: {'met' if total.max() <= GOAL_TOTAL_S else 'missed'} "
+        f"(max {total.max():.3f} s); after proposals <= {GOAL_AFTER_PROPOSALS_S} s: "
+        f"{'met' if after.max() <= GOAL_AFTER_PROPOSALS_S else 'missed'} (max {after.max():.3f} s)"
+    )
     worst = timings.sum(axis=2).max(axis=1)
-    print(f"worst single pass, end to end: max {worst.max():.3f} s (each pass's max: "
-          f"{', '.join(f'{w:.3f}' for w in worst)}); first call, not counted: {first_call_s:.3f} s")
+    print(
+        f"worst single pass, end to end: max {worst.max():.3f} s (each pass's max: "
+        f"{', '.join(f'{w:.3f}' for w in worst)}); first call, not counted: {first_call_s:.3f} s"
+    )
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
 from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 DVC = [sys.executable, "-m", "dvc"]
@@ -51,8 +52,10 @@ def weight_edit() -> None:
         WEIGHTS.write_text(text)
     ran = [line.split("'")[1] for line in result.stdout.splitlines() if line.startswith("Running stage '")]
     restore, _ = timed("repro")
-    print(f"weight edit -> dvc repro: {seconds:.1f} s (target <= 5 s), stages run: {', '.join(ran)}; "
-          f"restoring: {restore:.1f} s")
+    print(
+        f"weight edit -> dvc repro: {seconds:.1f} s (target <= 5 s), stages run: {', '.join(ran)}; "
+        f"restoring: {restore:.1f} s"
+    )
 
 
 def sweep() -> None:
@@ -61,9 +64,13 @@ def sweep() -> None:
     _, result = timed("exp", "run", "--run-all", "--jobs", "2")
     seconds = time.perf_counter() - start
     shown = json.loads(dvc("exp", "show", "--json").stdout)
-    names = sorted(e["name"] for row in shown for e in row.get("experiments") or [] if e["name"].startswith("bench-sweep"))
-    print(f"6-point sweep as DVC experiments (queue + run-all, 2 jobs): {seconds:.1f} s (target <= 30 s); "
-          f"{len(names)} experiments in dvc exp show: {', '.join(names)}")
+    names = sorted(
+        e["name"] for row in shown for e in row.get("experiments") or [] if e["name"].startswith("bench-sweep")
+    )
+    print(
+        f"6-point sweep as DVC experiments (queue + run-all, 2 jobs): {seconds:.1f} s (target <= 30 s); "
+        f"{len(names)} experiments in dvc exp show: {', '.join(names)}"
+    )
     if names:
         dvc("exp", "remove", *names)
 

@@ -12,14 +12,13 @@ import os
 import time
 
 import numpy as np
+from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 from tqdm import tqdm
 
-from binpick.proposals.quality import best_proposal_per_instance
 from binpick.core.compose import load_params
-from binpick.proposals.runner import build_proposer
 from binpick.data.sileane import SileaneDataset
-from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
-
+from binpick.proposals.quality import best_proposal_per_instance
+from binpick.proposals.runner import build_proposer
 
 
 def main() -> None:
@@ -32,8 +31,11 @@ def main() -> None:
         records = propose(frame)
         seconds.append(time.perf_counter() - start)
         counts.append(len(records))
-        best_ious += [b.iou for b in best_proposal_per_instance(records, frame.instances or (), frame.ground_truth_defined)
-                      if b.visible_fraction is None or b.visible_fraction >= 0.5]
+        best_ious += [
+            b.iou
+            for b in best_proposal_per_instance(records, frame.instances or (), frame.ground_truth_defined)
+            if b.visible_fraction is None or b.visible_fraction >= 0.5
+        ]
     print(f"{root}: {len(dataset)} frames of {frame.shape[1]}x{frame.shape[0]}, CPUs: {os.cpu_count()}")
     print(f"mean best IoU (instances >= 50 % visible, n={len(best_ious)}): {np.mean(best_ious):.3f}")
     print(f"proposals per frame: min {min(counts)}, mean {np.mean(counts):.0f}, max {max(counts)}")

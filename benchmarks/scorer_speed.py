@@ -13,12 +13,12 @@ import sys
 import time
 
 import numpy as np
+from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 from binpick.core.compose import load_params
-from binpick.scoring.features import read_features
 from binpick.core.paths import features_path
+from binpick.scoring.features import read_features
 from binpick.scoring.scorer import WEIGHT_NAMES, candidates, many_weights_f1
-from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 N_VECTORS = 100_000
 
@@ -32,13 +32,19 @@ def main() -> None:
     start = time.perf_counter()
     f1 = many_weights_f1(c, weights)
     seconds = time.perf_counter() - start
-    print(f"scorer: {N_VECTORS} weight vectors on {len(c.frame_ids)} frames, {len(c.mask_id)} candidates "
-          f"in {seconds:.2f} s = {N_VECTORS / seconds:,.0f} vectors/s (best mean F1 {np.nanmax(f1):.3f}); "
-          f"CPUs: {os.cpu_count()}")
+    print(
+        f"scorer: {N_VECTORS} weight vectors on {len(c.frame_ids)} frames, {len(c.mask_id)} candidates "
+        f"in {seconds:.2f} s = {N_VECTORS / seconds:,.0f} vectors/s (best mean F1 {np.nanmax(f1):.3f}); "
+        f"CPUs: {os.cpu_count()}"
+    )
     options = sorted(p.stem for p in (PROJECT / "conf" / "weights").glob("*.yaml"))
     start = time.perf_counter()
-    subprocess.run([sys.executable, "stages/score.py", "-m", f"weights={','.join(options)}",
-                    "hydra.sweep.dir=multirun/benchmark"], cwd=PROJECT, check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "stages/score.py", "-m", f"weights={','.join(options)}", "hydra.sweep.dir=multirun/benchmark"],
+        cwd=PROJECT,
+        check=True,
+        capture_output=True,
+    )
     print(f"score.py -m over {len(options)} configurations: {time.perf_counter() - start:.1f} s wall")
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import yaml
+from arguments import PROJECT  # benchmarks/arguments.py, beside this script
 from tqdm import tqdm
 
 from binpick.core.compose import load_params
@@ -33,7 +34,6 @@ from binpick.report.tables import bootstrap_mean
 from binpick.scoring.features import frame_entry, frame_features, gt_mean_area_fraction
 from binpick.scoring.scorer import WEIGHT_NAMES, best_rows, candidates, pickable, weight_vector
 from binpick.synth.generator import generate_dataset
-from arguments import PROJECT  # benchmarks/arguments.py, beside this script
 
 GRID = (0, 1, 2, 4, 8)  # occlusion and separation weights of --grid
 
@@ -67,8 +67,12 @@ def print_rows(c, configurations: dict[str, np.ndarray], resamples: int, seed: i
         for metric, values in chosen.items():
             mean, low, high = bootstrap_mean(values, resamples, seed)
             d_mean, d_low, d_high = bootstrap_mean(values - reference[metric], resamples, seed)
-            cells.append("undefined" if math.isnan(mean) else
-                         f"{metric} {mean:.3f} [{low:.3f}, {high:.3f}] (vs final {d_mean:+.3f} [{d_low:+.3f}, {d_high:+.3f}])")
+            cells.append(
+                "undefined"
+                if math.isnan(mean)
+                else f"{metric} {mean:.3f} [{low:.3f}, {high:.3f}] "
+                f"(vs final {d_mean:+.3f} [{d_low:+.3f}, {d_high:+.3f}])"
+            )
         print(f"  {name:28s} " + "  ".join(cells))
 
 
@@ -92,10 +96,11 @@ def main() -> None:
     c = candidates(table, entries, config.filter, config.area)
     tuned_file = PROJECT / tune_paths(config.dataset.name, config.proposals.backend)["weights"]
     tuned = yaml.safe_load(tuned_file.read_text())
-    configurations = {name: weight_vector(config.configurations[name]) for name in ("final", "final_occlusion_separation")}
+    configurations = {
+        name: weight_vector(config.configurations[name]) for name in ("final", "final_occlusion_separation")
+    }
     configurations[f"tuned on {config.dataset.name}"] = np.array([tuned[n] for n in WEIGHT_NAMES])
-    print(f"{label}: {int(c.evaluated.sum())} evaluated frames "
-          f"of {len(c.frame_ids)}, {len(c.mask_id)} candidates")
+    print(f"{label}: {int(c.evaluated.sum())} evaluated frames of {len(c.frame_ids)}, {len(c.mask_id)} candidates")
     print_rows(c, configurations, config.report.bootstrap_resamples, config.report.seed)
     if args.grid:
         for occlusion in GRID:

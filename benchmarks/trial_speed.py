@@ -14,13 +14,13 @@ import time
 
 import numpy as np
 import pandas as pd
+from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 from binpick.core.compose import load_params
 from binpick.core.paths import pick_paths
 from binpick.data.datasets import open_dataset
 from binpick.picking.evaluation import ground_truth_geometry
 from binpick.trial.evaluation import frame_trials, pose_picks
-from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 GOAL_PER_PICK_S = 2.0
 
@@ -30,8 +30,10 @@ def main() -> None:
     config = load_params()
     dataset = open_dataset(config.dataset)
     object_poses, mesh = ground_truth_geometry(dataset)
-    poses = pd.read_csv(pick_paths(config.dataset.name, config.proposals.backend, "final")[0],
-                        dtype={"frame_id": str, "no_pose_reason": object})
+    poses = pd.read_csv(
+        pick_paths(config.dataset.name, config.proposals.backend, "final")[0],
+        dtype={"frame_id": str, "no_pose_reason": object},
+    )
     seconds, picks = [], 0
     for frame_id, rows in poses.groupby("frame_id", sort=False):
         frame = dataset.load(frame_id)
@@ -42,9 +44,11 @@ def main() -> None:
         picks += sum(pick is not None for *_, pick in frame_picks)
     per_frame = np.array(seconds)
     per_pick = per_frame.sum() / max(picks, 1)
-    print(f"{len(per_frame)} frames, {picks} picks, {os.cpu_count()} CPUs: per frame (scene, settle, its picks) mean "
-          f"{per_frame.mean():.3f} s, max {per_frame.max():.3f} s; per pick {per_pick:.3f} s "
-          f"(goal <= {GOAL_PER_PICK_S} s: {'met' if per_pick <= GOAL_PER_PICK_S else 'missed'})")
+    print(
+        f"{len(per_frame)} frames, {picks} picks, {os.cpu_count()} CPUs: per frame (scene, settle, its picks) mean "
+        f"{per_frame.mean():.3f} s, max {per_frame.max():.3f} s; per pick {per_pick:.3f} s "
+        f"(goal <= {GOAL_PER_PICK_S} s: {'met' if per_pick <= GOAL_PER_PICK_S else 'missed'})"
+    )
 
 
 if __name__ == "__main__":

@@ -30,8 +30,15 @@ def main(config: Config, configuration: str) -> None:
     episodes.to_csv(episodes_csv, index=False)
     summary = episode_summary(attempts, episodes)[configuration]
     metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
-    logger.info("%s: %d bin-clearing episodes, %d of %d objects cleared in %d attempts -> %s", configuration,
-                summary["episodes"], summary["cleared"], summary["objects"], summary["attempts"], episodes_csv)
+    logger.info(
+        "%s: %d bin-clearing episodes, %d of %d objects cleared in %d attempts -> %s",
+        configuration,
+        summary["episodes"],
+        summary["cleared"],
+        summary["objects"],
+        summary["attempts"],
+        episodes_csv,
+    )
 
 
 if __name__ == "__main__":

@@ -22,13 +22,23 @@ logger = logging.getLogger(__name__)
 def main(config: Config) -> None:
     dataset = open_dataset(config.dataset)
     backend = config.proposals.backend
-    table, metadata = features_table(dataset.frame_ids, dataset.load, proposer_identity(config.proposals),
-                                     proposals_dir(config.dataset.name, backend))
+    table, metadata = features_table(
+        dataset.frame_ids,
+        dataset.load,
+        proposer_identity(config.proposals),
+        proposals_dir(config.dataset.name, backend),
+    )
     metadata["dataset"] = {"name": config.dataset.name, "root": config.dataset.root}
     out = features_path(config.dataset.name, backend)
     write_features(out, table, metadata)
-    logger.info("features of %s on %s: %d rows over %d frames written to %s",
-                backend, config.dataset.name, len(table), len(metadata["frames"]), out)
+    logger.info(
+        "features of %s on %s: %d rows over %d frames written to %s",
+        backend,
+        config.dataset.name,
+        len(table),
+        len(metadata["frames"]),
+        out,
+    )
 
 
 if __name__ == "__main__":

@@ -26,8 +26,13 @@ def main(config: Config) -> None:
     dataset = open_dataset(config.dataset)
     backend = config.proposals.backend
     cache_dir = proposals_dir(config.dataset.name, backend)
-    run = propose_dataset(dataset.frame_ids, dataset.load, make_executor(config.executor, config.proposals),
-                          proposer_identity(config.proposals), cache_dir)
+    run = propose_dataset(
+        dataset.frame_ids,
+        dataset.load,
+        make_executor(config.executor, config.proposals),
+        proposer_identity(config.proposals),
+        cache_dir,
+    )
     log = log_path("masks", config.dataset.name, backend)
     log.parent.mkdir(parents=True, exist_ok=True)
     log.write_text(json.dumps({"executor": asdict(config.executor), **asdict(run)}, indent=1) + "\n")

@@ -35,15 +35,27 @@ def main(config: Config, configuration: str) -> None:
     dataset = open_dataset(config.dataset)
     proposer_hash, cache = config_hash(proposer_identity(config.proposals)), proposals_dir(dataset_name, backend)
     object_poses, mesh = ground_truth_geometry(dataset)
-    poses = chosen_pick_poses(per_frame, matched, dataset.load,
-                              lambda frame: load_frame_proposals(cache, frame, proposer_hash).records,
-                              object_poses, mesh, config.pick)
+    poses = chosen_pick_poses(
+        per_frame,
+        matched,
+        dataset.load,
+        lambda frame: load_frame_proposals(cache, frame, proposer_hash).records,
+        object_poses,
+        mesh,
+        config.pick,
+    )
     poses_csv, metrics_json = pick_paths(dataset_name, backend, configuration)
     poses.to_csv(poses_csv, index=False)
     summary = pick_summary(poses)
     metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
-    logger.info("%s: pick poses of %d chosen masks (%s) -> %s; best mask: %s", configuration, len(poses),
-                "with a mesh" if mesh is not None else "no mesh: no surface errors", poses_csv, summary["best"])
+    logger.info(
+        "%s: pick poses of %d chosen masks (%s) -> %s; best mask: %s",
+        configuration,
+        len(poses),
+        "with a mesh" if mesh is not None else "no mesh: no surface errors",
+        poses_csv,
+        summary["best"],
+    )
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Stage `preview`: load every frame of the configured dataset, write a summary and a montage.
 
-    python stages/preview.py                                                  # params.yaml
-    python stages/preview.py dataset=sileane dataset.root=/path/to/sileane/brick
+python stages/preview.py                                                  # params.yaml
+python stages/preview.py dataset=sileane dataset.root=/path/to/sileane/brick
 """
 
 import json

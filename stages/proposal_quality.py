@@ -23,8 +23,12 @@ logger = logging.getLogger(__name__)
 def main(config: Config) -> None:
     dataset = open_dataset(config.dataset)
     backend = config.proposals.backend
-    instances, frames = proposal_quality_tables(dataset.frame_ids, dataset.load, proposer_identity(config.proposals),
-                                                proposals_dir(config.dataset.name, backend))
+    instances, frames = proposal_quality_tables(
+        dataset.frame_ids,
+        dataset.load,
+        proposer_identity(config.proposals),
+        proposals_dir(config.dataset.name, backend),
+    )
     summary_path, instances_path = proposal_quality_paths(config.dataset.name, backend)
     summary_path.parent.mkdir(parents=True, exist_ok=True)
     summary = summarize(instances, frames)

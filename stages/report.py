@@ -21,8 +21,17 @@ import pandas as pd
 from binpick.core.compose import run_stage
 from binpick.core.config import Config
 from binpick.core.evaluation import METRICS
-from binpick.core.paths import (TUNED, episode_paths, pick_paths, proposal_quality_paths, proposals_dir, reports_dir,
-                                results_dir, trial_paths, tune_paths)
+from binpick.core.paths import (
+    TUNED,
+    episode_paths,
+    pick_paths,
+    proposal_quality_paths,
+    proposals_dir,
+    reports_dir,
+    results_dir,
+    trial_paths,
+    tune_paths,
+)
 from binpick.data.capture import CaptureDataset
 from binpick.data.datasets import open_dataset, spread_frame_ids
 from binpick.data.sileane import SileaneDataset
@@ -42,8 +51,8 @@ from binpick.report.figures import (
 from binpick.report.tables import (
     CONFIDENCE,
     POSE_METRICS,
-    TRIAL_METRICS,
     TABLE11_COUNTS,
+    TRIAL_METRICS,
     TUNING_METRICS,
     ConfigurationResult,
     PickResults,
@@ -85,76 +94,193 @@ def proposal_tables(config: Config, out: Path, frame_ids: list[str]) -> pd.DataF
     """Tables 1 and 2 from the proposal-quality stage's per-instance table; returns Table 1."""
     report, backend = config.report, config.proposals.backend
     instances_csv = proposal_quality_paths(config.dataset.name, backend)[1]
-    instances = pd.read_csv(instances_csv, dtype={"frame_id": str}) if instances_csv.is_file() else pd.DataFrame(
-        columns=["frame_id", "instance_id", "visible_fraction", "proposal_index", *METRICS])
+    instances = (
+        pd.read_csv(instances_csv, dtype={"frame_id": str})
+        if instances_csv.is_file()
+        else pd.DataFrame(columns=["frame_id", "instance_id", "visible_fraction", "proposal_index", *METRICS])
+    )
     t1 = table1(instances, MIN_VISIBLE_FRACTION, report.bootstrap_resamples, report.seed)
-    write_both(t1, display_table(t1, "instances", METRICS, ["count"]), out / "table1",
-               f"Proposal quality of the {backend} proposer: best proposal per ground-truth object")
+    write_both(
+        t1,
+        display_table(t1, "instances", METRICS, ["count"]),
+        out / "table1",
+        f"Proposal quality of the {backend} proposer: best proposal per ground-truth object",
+    )
     frame = table2_frame_id(frame_ids, report.table2_frame)
     t2 = table2(instances, frame)
-    write_both(t2, point_display(t2, ""), out / "table2",
-               f"Best {backend} proposal per ground-truth object of frame {frame}")
+    write_both(
+        t2, point_display(t2, ""), out / "table2", f"Best {backend} proposal per ground-truth object of frame {frame}"
+    )
     return t1
 
 
-def choice_tables(config: Config, out: Path, results: dict[str, ConfigurationResult],
-                  unfiltered: dict[str, ConfigurationResult], picks: PickResults,
-                  frame_ids: list[str]) -> dict[int, pd.DataFrame]:
+def choice_tables(
+    config: Config,
+    out: Path,
+    results: dict[str, ConfigurationResult],
+    unfiltered: dict[str, ConfigurationResult],
+    picks: PickResults,
+    frame_ids: list[str],
+) -> dict[int, pd.DataFrame]:
     """Tables 11 (with the pick and trial stages' `picks`), 3, 4 and 5 from the score stages'
     results; returns Tables 11 and 3."""
     report = config.report
     counts = list(TABLE11_COUNTS)
     interval_text = f"{percent_text(CONFIDENCE)} bootstrap intervals"
     t11 = best_and_topmost_table(list(results.values()), report.bootstrap_resamples, report.seed, picks)
-    write_both(t11, display_table(t11, "configuration", (*SUMMARY_METRICS, *POSE_METRICS, *TRIAL_METRICS),
-                                  [*counts, "frames_no_pose"]),
-               out / "table11", f"Best mask per weight configuration and the topmost mask, their pick poses and "
-                                f"pick trials, and the oracle's trials ({interval_text})")
+    write_both(
+        t11,
+        display_table(
+            t11, "configuration", (*SUMMARY_METRICS, *POSE_METRICS, *TRIAL_METRICS), [*counts, "frames_no_pose"]
+        ),
+        out / "table11",
+        f"Best mask per weight configuration and the topmost mask, their pick poses and "
+        f"pick trials, and the oracle's trials ({interval_text})",
+    )
     t3 = best_and_topmost_table(list(unfiltered.values()), report.bootstrap_resamples, report.seed)
-    write_both(t3, display_table(t3, "configuration", SUMMARY_METRICS, counts), out / "table3",
-               f"Without the pre-filter: best mask and topmost mask, every proposal a candidate ({interval_text})")
+    write_both(
+        t3,
+        display_table(t3, "configuration", SUMMARY_METRICS, counts),
+        out / "table3",
+        f"Without the pre-filter: best mask and topmost mask, every proposal a candidate ({interval_text})",
+    )
     first = next(iter(unfiltered.values()))
-    t4 = table4(first.per_frame, table4_frame_ids(frame_ids, report.table4_frames, report.table4_frame_count)) \
-        if first.per_frame is not None else pd.DataFrame()
-    write_both(t4, point_display(t4, "undefined"), out / "table4",
-               "The topmost mask per frame, every proposal a candidate")
+    t4 = (
+        table4(first.per_frame, table4_frame_ids(frame_ids, report.table4_frames, report.table4_frame_count))
+        if first.per_frame is not None
+        else pd.DataFrame()
+    )
+    write_both(
+        t4, point_display(t4, "undefined"), out / "table4", "The topmost mask per frame, every proposal a candidate"
+    )
     label = prefilter_label(config.filter)
-    t5 = pd.concat([table5(results[name], unfiltered[name], label, report.bootstrap_resamples, report.seed)
-                    for name in unfiltered], ignore_index=True)
+    t5 = pd.concat(
+        [
+            table5(results[name], unfiltered[name], label, report.bootstrap_resamples, report.seed)
+            for name in unfiltered
+        ],
+        ignore_index=True,
+    )
     display = display_table(t5, "masks", ("candidates", *SUMMARY_METRICS), counts)
     display.insert(1, "choice", t5["choice"])
     write_both(t5, display, out / "table5", f"What the pre-filter does ({interval_text})")
     return {11: t11, 3: t3}
 
 
-def draw_figures(config: Config, dataset: SileaneDataset | CaptureDataset, figures: Path, t11: pd.DataFrame,
-                 present: dict[str, ConfigurationResult], poses: dict[str, pd.DataFrame | None]) -> pd.DataFrame:
+def draw_figures(
+    config: Config,
+    dataset: SileaneDataset | CaptureDataset,
+    figures: Path,
+    t11: pd.DataFrame,
+    present: dict[str, ConfigurationResult],
+    poses: dict[str, pd.DataFrame | None],
+) -> pd.DataFrame:
     """The four figures; returns the border-distance summary."""
     dataset_cfg, report, backend = config.dataset, config.report, config.proposals.backend
     save_figure(metrics_figure(t11, CONFIDENCE), figures / "metrics.png")
-    distances = {name: r.per_frame["best_edge_dist_px"].dropna().to_numpy() if "best_edge_dist_px" in r.per_frame
-                 else np.array([]) for name, r in present.items()}
+    distances = {
+        name: r.per_frame["best_edge_dist_px"].dropna().to_numpy()
+        if "best_edge_dist_px" in r.per_frame
+        else np.array([])
+        for name, r in present.items()
+    }
     save_figure(border_distance_figure(distances), figures / "border_distance.png")
     overlay_name, ranked_name = report.overlay_configuration, report.ranked_configuration
-    cache_dir, proposer_hash = proposals_dir(dataset_cfg.name, backend), config_hash(proposer_identity(config.proposals))
+    cache_dir, proposer_hash = (
+        proposals_dir(dataset_cfg.name, backend),
+        config_hash(proposer_identity(config.proposals)),
+    )
     if overlay_name in present:
-        panels = overlay_panels(dataset, present[overlay_name].per_frame,
-                                spread_frame_ids(dataset.frame_ids, report.overlay_frames), cache_dir, proposer_hash,
-                                poses.get(overlay_name))
-        save_figure(overlay_montage(panels, f"best mask ({overlay_name}) vs topmost mask"), figures / "overlays.png", dpi=90)
+        panels = overlay_panels(
+            dataset,
+            present[overlay_name].per_frame,
+            spread_frame_ids(dataset.frame_ids, report.overlay_frames),
+            cache_dir,
+            proposer_hash,
+            poses.get(overlay_name),
+        )
+        save_figure(
+            overlay_montage(panels, f"best mask ({overlay_name}) vs topmost mask"), figures / "overlays.png", dpi=90
+        )
     if TUNED in present:
         tuned = present[TUNED].per_frame
         worst = tuned.sort_values(["best_pickable", "best_f1"], kind="stable").dropna(subset=["best_f1"])
-        panels = overlay_panels(dataset, tuned, worst["frame_id"].tolist()[:TUNED_WORST_SHOWN], cache_dir,
-                                proposer_hash, None)
-        save_figure(overlay_montage(panels, f"{TUNED} (cross-validated): its {int((tuned['best_pickable'] == 0).sum())} "
-                                            f"not pickable choices, then the lowest F1, vs the topmost mask"),
-                    figures / "tuned_worst.png", dpi=90)
+        panels = overlay_panels(
+            dataset, tuned, worst["frame_id"].tolist()[:TUNED_WORST_SHOWN], cache_dir, proposer_hash, None
+        )
+        save_figure(
+            overlay_montage(
+                panels,
+                f"{TUNED} (cross-validated): its {int((tuned['best_pickable'] == 0).sum())} "
+                f"not pickable choices, then the lowest F1, vs the topmost mask",
+            ),
+            figures / "tuned_worst.png",
+            dpi=90,
+        )
     ranked_path = results_dir(dataset_cfg.name, backend, ranked_name) / "ranked_candidates.csv"
     if ranked_path.is_file() and ranked_name in present:
         frame_id = ranked_frame_id(config.output.ranked_frame, list(present[ranked_name].per_frame["frame_id"]))
-        save_figure(ranked_candidates_figure(pd.read_csv(ranked_path), ranked_name, frame_id), figures / "ranked_candidates.png")
+        save_figure(
+            ranked_candidates_figure(pd.read_csv(ranked_path), ranked_name, frame_id), figures / "ranked_candidates.png"
+        )
     return border_distance_summary(distances)
+
+
+def write_tuning_clearing_and_comparison(config: Config, out: Path, results: dict, project_tables: dict) -> None:
+    """The tuning table (tuned against `tune.baseline`), the bin-clearing table and the
+    comparison with the thesis's numbers, in `out`."""
+    tuning = tuning_table(results, config.tune.baseline, config.report.bootstrap_resamples, config.report.seed)
+    write_both(
+        tuning,
+        display_table(
+            tuning, "configuration", (*TUNING_METRICS, *(f"{m}_diff" for m in TUNING_METRICS)), ["frames_evaluated"]
+        ),
+        out / "tuning",
+        f"Best mask per configuration and the cross-validated tuned weights; difference to "
+        f"{config.tune.baseline} with paired {percent_text(CONFIDENCE)} bootstrap intervals",
+    )
+    clearing = bin_clearing_table(
+        {name: read_json(episode_paths(config.proposals.backend, name)[2]) for name in config.episodes.configurations}
+    )
+    write_both(
+        clearing,
+        clearing.round(3),
+        out / "bin_clearing",
+        "Bin-clearing episodes on the generator's scenes, per weight configuration",
+    )
+    comparison = thesis_comparison(read_thesis_numbers(), project_tables)
+    comparison.to_csv(out / "thesis_comparison.csv", index=False)
+    (out / "thesis_comparison.md").write_text(comparison.to_markdown(index=False, floatfmt=".3f") + "\n")
+
+
+def write_per_frame(out: Path, present: dict) -> None:
+    """`per_frame.csv`: every present configuration's per-frame rows, with its name."""
+    per_frame = (
+        pd.concat([r.per_frame.assign(configuration=name) for name, r in present.items()], ignore_index=True)
+        if present
+        else pd.DataFrame()
+    )
+    per_frame.to_csv(out / "per_frame.csv", index=False)
+
+
+def read_score_results(config: Config) -> tuple[dict, dict, dict | None, list[str]]:
+    """The score stages' results per configuration (with `tuned`'s unless the tune stage could
+    not tune), those without the pre-filter, the tune stage's folds (None when absent), and the
+    names of the configurations whose results are missing."""
+    dataset, backend = config.dataset.name, config.proposals.backend
+    results = {name: read_configuration(results_dir(dataset, backend, name), name) for name in config.configurations}
+    folds = read_json(tune_paths(dataset, backend)["folds"])
+    if folds is None or "skipped" not in folds:  # a tune stage that could not tune says why in the tuning section
+        results[TUNED] = read_configuration(results_dir(dataset, backend, TUNED), TUNED)
+    unfiltered = {
+        name: read_configuration(results_dir(dataset, backend, name, without_prefilter=True), name)
+        for name in config.without_prefilter
+    }
+    missing = [name for name, r in results.items() if r.metrics is None]
+    missing += [f"{name} (without the pre-filter)" for name, r in unfiltered.items() if r.metrics is None]
+    if missing:
+        logger.warning("results missing for configuration(s) %s: marked in the report", missing)
+    return results, unfiltered, folds, missing
 
 
 def main(config: Config) -> None:
@@ -165,52 +291,54 @@ def main(config: Config) -> None:
     dataset = open_dataset(dataset_cfg)
     frame_ids = dataset.frame_ids
 
-    results = {name: read_configuration(results_dir(dataset_cfg.name, backend, name), name) for name in names}
-    folds = read_json(tune_paths(dataset_cfg.name, backend)["folds"])
-    if folds is None or "skipped" not in folds:  # a tune stage that could not tune says why in the tuning section
-        results[TUNED] = read_configuration(results_dir(dataset_cfg.name, backend, TUNED), TUNED)
-    unfiltered = {name: read_configuration(results_dir(dataset_cfg.name, backend, name, without_prefilter=True), name)
-                  for name in config.without_prefilter}
-    missing = [name for name, r in results.items() if r.metrics is None]
-    missing += [f"{name} (without the pre-filter)" for name, r in unfiltered.items() if r.metrics is None]
-    if missing:
-        logger.warning("results missing for configuration(s) %s: marked in the report", missing)
-    picks = PickResults({name: read_pick_poses(pick_paths(dataset_cfg.name, backend, name)[0]) for name in names},
-                        {name: read_trials(trial_paths(dataset_cfg.name, backend, name)[0]) for name in names},
-                        read_trials(trial_paths(dataset_cfg.name, backend, None)[0]))
-    project_tables = {1: proposal_tables(config, out, frame_ids),
-                      **choice_tables(config, out, results, unfiltered, picks, frame_ids)}
-    tuning = tuning_table(results, config.tune.baseline, report.bootstrap_resamples, report.seed)
-    write_both(tuning, display_table(tuning, "configuration", (*TUNING_METRICS, *(f"{m}_diff" for m in TUNING_METRICS)),
-                                     ["frames_evaluated"]),
-               out / "tuning", f"Best mask per configuration and the cross-validated tuned weights; difference to "
-                               f"{config.tune.baseline} with paired {percent_text(CONFIDENCE)} bootstrap intervals")
-    clearing = bin_clearing_table({name: read_json(episode_paths(backend, name)[2])
-                                   for name in config.episodes.configurations})
-    write_both(clearing, clearing.round(3), out / "bin_clearing",
-               "Bin-clearing episodes on the generator's scenes, per weight configuration")
-    comparison = thesis_comparison(read_thesis_numbers(), project_tables)
-    comparison.to_csv(out / "thesis_comparison.csv", index=False)
-    (out / "thesis_comparison.md").write_text(comparison.to_markdown(index=False, floatfmt=".3f") + "\n")
+    results, unfiltered, folds, missing = read_score_results(config)
+    picks = PickResults(
+        {name: read_pick_poses(pick_paths(dataset_cfg.name, backend, name)[0]) for name in names},
+        {name: read_trials(trial_paths(dataset_cfg.name, backend, name)[0]) for name in names},
+        read_trials(trial_paths(dataset_cfg.name, backend, None)[0]),
+    )
+    project_tables = {
+        1: proposal_tables(config, out, frame_ids),
+        **choice_tables(config, out, results, unfiltered, picks, frame_ids),
+    }
+    write_tuning_clearing_and_comparison(config, out, results, project_tables)
 
     present = {name: r for name, r in results.items() if r.metrics is not None}
-    per_frame = pd.concat([r.per_frame.assign(configuration=name) for name, r in present.items()], ignore_index=True) \
-        if present else pd.DataFrame()
-    per_frame.to_csv(out / "per_frame.csv", index=False)
+    write_per_frame(out, present)
     border = draw_figures(config, dataset, out / "figures", project_tables[11], present, picks.poses)
     border.to_csv(out / "border_distance.csv", index=False)
 
-    sections = thesis_sections(out, table2_frame_id(frame_ids, report.table2_frame), list(config.without_prefilter),
-                               prefilter_label(config.filter), config.proposals, len(frame_ids))
+    sections = thesis_sections(
+        out,
+        table2_frame_id(frame_ids, report.table2_frame),
+        list(config.without_prefilter),
+        prefilter_label(config.filter),
+        config.proposals,
+        len(frame_ids),
+    )
     if folds is not None:
         sections += tuning_section(out, config.tune.baseline, folds)
-    page = report_page(dataset_cfg.name, backend, out, missing, border, report.overlay_configuration,
-                       report.ranked_configuration, sections, config.episodes)
+    page = report_page(
+        dataset_cfg.name,
+        backend,
+        out,
+        missing,
+        border,
+        report.overlay_configuration,
+        report.ranked_configuration,
+        sections,
+        config.episodes,
+    )
     (out / "README.md").write_text(page)
-    (out / "report_summary.json").write_text(json.dumps({"configurations": names,
-                                                         "missing": missing}, indent=1) + "\n")
-    logger.info("report for %s / %s written to %s (%d configurations, %d missing)",
-                dataset_cfg.name, backend, out, len(names), len(missing))
+    (out / "report_summary.json").write_text(json.dumps({"configurations": names, "missing": missing}, indent=1) + "\n")
+    logger.info(
+        "report for %s / %s written to %s (%d configurations, %d missing)",
+        dataset_cfg.name,
+        backend,
+        out,
+        len(names),
+        len(missing),
+    )
 
 
 if __name__ == "__main__":

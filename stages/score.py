@@ -61,9 +61,16 @@ def score(config: Config, weights_cfg: WeightsConfig, name: str, out_dir: Path) 
     # The chosen masks alone: what the pick stage reads, so a weight edit that keeps the choices reruns no pick.
     per_frame[["frame_id", *CHOSEN_MASK_COLUMNS]].to_csv(out_dir / "chosen_masks.csv", index=False)
     ranked_candidates(cands, frame, weights, config.output.top_k).to_csv(out_dir / "ranked_candidates.csv", index=False)
-    logger.info("%s: best %s | topmost %s | %d frames evaluated, %d without candidate, %d without ground truth -> %s",
-                name, summary["best"], summary["topmost"], summary["frames_evaluated"],
-                summary["frames_no_candidate"], summary["frames_without_ground_truth"], out_dir)
+    logger.info(
+        "%s: best %s | topmost %s | %d frames evaluated, %d without candidate, %d without ground truth -> %s",
+        name,
+        summary["best"],
+        summary["topmost"],
+        summary["frames_evaluated"],
+        summary["frames_no_candidate"],
+        summary["frames_without_ground_truth"],
+        out_dir,
+    )
 
 
 def hydra_app() -> None:
@@ -78,8 +85,12 @@ def hydra_app() -> None:
             config = to_config(cfg)
             if config.weights is None:
                 raise ConfigValueError("weights: none selected: give weights=<name> (conf/weights/)")
-            score(config, config.weights, HydraConfig.get().runtime.choices.get("weights", "weights"),
-                  Path(HydraConfig.get().runtime.output_dir))
+            score(
+                config,
+                config.weights,
+                HydraConfig.get().runtime.choices.get("weights", "weights"),
+                Path(HydraConfig.get().runtime.output_dir),
+            )
 
     main()
 
@@ -89,8 +100,12 @@ def pipeline_configuration(config: Config, configuration: str, without_prefilter
     `without_prefilter`, every proposal a candidate (the `filter` params are not read)."""
     if without_prefilter:
         config = replace(config, filter=FilterConfig(predicted_iou_above=None, stability_score_above=None))
-    score(config, config.configurations[configuration], configuration,
-          results_dir(config.dataset.name, config.proposals.backend, configuration, without_prefilter))
+    score(
+        config,
+        config.configurations[configuration],
+        configuration,
+        results_dir(config.dataset.name, config.proposals.backend, configuration, without_prefilter),
+    )
 
 
 if __name__ == "__main__":

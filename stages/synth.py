@@ -21,9 +21,15 @@ logger = logging.getLogger(__name__)
 def main(config: Config) -> None:
     out_dir = Path(config.synth.out_dir)
     counts = generate_dataset(config.synth, out_dir)
-    logger.info("synth: %d scenes, %d-%d bricks per scene (%d in all), seed %d, written to %s",
-                len(counts), min(counts.values(), default=0), max(counts.values(), default=0),
-                sum(counts.values()), config.synth.seed, out_dir.resolve())
+    logger.info(
+        "synth: %d scenes, %d-%d bricks per scene (%d in all), seed %d, written to %s",
+        len(counts),
+        min(counts.values(), default=0),
+        max(counts.values(), default=0),
+        sum(counts.values()),
+        config.synth.seed,
+        out_dir.resolve(),
+    )
 
 
 if __name__ == "__main__":

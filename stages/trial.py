@@ -24,8 +24,14 @@ from binpick.core.paths import pick_paths, trial_figure_path, trial_paths
 from binpick.data.datasets import open_dataset, spread_frame_ids
 from binpick.picking.evaluation import ground_truth_geometry, read_pick_poses
 from binpick.report.figures import lift_figure, save_figure
-from binpick.trial.evaluation import (TRIAL_COLUMNS, chosen_mask_trials, generator_scenes, lift_panels, oracle_trials,
-                                     trial_summary)
+from binpick.trial.evaluation import (
+    TRIAL_COLUMNS,
+    chosen_mask_trials,
+    generator_scenes,
+    lift_panels,
+    oracle_trials,
+    trial_summary,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -38,8 +44,10 @@ def main(config: Config, configuration: str | None, oracle: bool) -> None:
     trials_csv, metrics_json = trial_paths(dataset_name, backend, configuration)
     trials_csv.parent.mkdir(parents=True, exist_ok=True)
     if mesh is None:
-        skipped = (f"{config.dataset.root}: no mesh.ply and object poses, so no object can be simulated (a trial "
-                   f"needs a Siléane-format folder with both)")
+        skipped = (
+            f"{config.dataset.root}: no mesh.ply and object poses, so no object can be simulated (a trial "
+            f"needs a Siléane-format folder with both)"
+        )
         logger.warning("%s: no pick trials: %s", configuration or "oracle", skipped)
         pd.DataFrame(columns=TRIAL_COLUMNS).to_csv(trials_csv, index=False)
         metrics_json.write_text(json.dumps({"skipped": skipped}, indent=1) + "\n")
@@ -47,8 +55,9 @@ def main(config: Config, configuration: str | None, oracle: bool) -> None:
             save_figure(lift_figure([], configuration, skipped), trial_figure_path(dataset_name, configuration))
         return
     if oracle:
-        trials = oracle_trials(dataset.frame_ids, dataset.load, object_poses, mesh, generator, config.pick,
-                               config.trial)
+        trials = oracle_trials(
+            dataset.frame_ids, dataset.load, object_poses, mesh, generator, config.pick, config.trial
+        )
     else:
         poses_csv = pick_paths(dataset_name, backend, configuration)[0]
         poses = read_pick_poses(poses_csv)
@@ -61,8 +70,14 @@ def main(config: Config, configuration: str | None, oracle: bool) -> None:
     trials.to_csv(trials_csv, index=False)
     summary = trial_summary(trials)
     metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
-    logger.info("%s: %d pick trials (%s) -> %s; %s", configuration or "oracle", len(trials),
-                "the generator's bin" if generator is not None else "surroundings from depth", trials_csv, summary)
+    logger.info(
+        "%s: %d pick trials (%s) -> %s; %s",
+        configuration or "oracle",
+        len(trials),
+        "the generator's bin" if generator is not None else "surroundings from depth",
+        trials_csv,
+        summary,
+    )
 
 
 if __name__ == "__main__":

@@ -9,12 +9,11 @@ then tunes once more on every frame: the `tuned` configuration a user deploys. W
 (each fold's scenes, weights and objectives), `per_frame.csv` and `metrics.json` (the
 cross-validated choices, as the score stage writes them; the report's `tuned` rows).
 
-The stage runs Optuna's TPE in-process, the computation of Hydra's Optuna sweeper without
-its per-trial composition of the whole configuration (about 280 ms a trial on 2 cores: over
-four minutes for 5 folds of 200 trials, benchmarks/tune_speed.py). By hand, the Hydra app on conf/tune.yaml runs the sweeper:
+The stage runs Optuna's TPE in-process (benchmarks/tune_speed.py times it). By hand, with
+Hydra overrides as the other stages take them, or as a DVC experiment:
 
-    python stages/tune.py -m                    # tune on every frame of the configured dataset
-    python stages/tune.py -m tune.fold=2        # on every fold but fold 2
+    python stages/tune.py --cross-validate tune.trials_per_fold=50 dataset=sileane dataset.root=/data/sileane/brick
+    dvc exp run -S tune.trials_per_fold=50
 """
 
 import json
@@ -27,18 +26,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import yaml
-from omegaconf import DictConfig
 
-from binpick.core.compose import CONF_DIR, bad_input_in_one_line, configure_logging, stage_config, to_config
+from binpick.core.compose import CONF_DIR, bad_input_in_one_line, configure_logging, stage_config
 from binpick.core.config import Config
 from binpick.core.paths import tune_paths
-from binpick.scoring.scorer import WEIGHT_NAMES, Candidates, choices_summary, per_frame_columns
+from binpick.scoring.scorer import WEIGHT_NAMES, choices_summary, per_frame_columns
 from binpick.scoring.tuning import (
     cross_validate,
     cross_validated_per_frame,
     cross_validated_rows,
     scene_folds,
-    trial_weights,
     tune_weights,
     tuning_candidates,
     tuning_objective,
@@ -46,7 +43,7 @@ from binpick.scoring.tuning import (
 )
 
 logger = logging.getLogger(__name__)
-UNTRACKED_TUNE_KEYS = ("baseline", "fold")  # what the stage does not read (dvc.yaml tracks the rest), so not written
+UNTRACKED_TUNE_KEYS = ("baseline",)  # what the stage does not read (dvc.yaml tracks the rest), so not written
 
 
 def main(config: Config) -> None:
@@ -63,20 +60,34 @@ def main(config: Config) -> None:
     fold_weights = np.array([t.weights for t in tunings])
     everything = tune_weights(c, np.ones(len(c.frame_ids), dtype=bool), tune)
     seconds = time.perf_counter() - start
-    paths["weights"].write_text(f"# Tuned on every frame of {config.dataset.name} ({config.proposals.backend}) by the "
-                                f"tune stage; reported only cross-validated (folds.json)\n"
-                                + yaml.safe_dump(dict(zip(WEIGHT_NAMES, everything.weights.tolist())), sort_keys=False))
+    paths["weights"].write_text(
+        f"# Tuned on every frame of {config.dataset.name} ({config.proposals.backend}) by the "
+        f"tune stage; reported only cross-validated (folds.json)\n"
+        + yaml.safe_dump(dict(zip(WEIGHT_NAMES, everything.weights.tolist())), sort_keys=False)
+    )
     cross_validated_per_frame(c, folds, fold_weights).to_csv(paths["per_frame"], index=False)
     summary = choices_summary(c, cross_validated_rows(c, folds, fold_weights))
     paths["metrics"].write_text(json.dumps(summary, indent=1) + "\n")
-    folds_record = [{"fold": k, "scenes": sorted(set(np.array(scenes)[folds == k].tolist())),
-                     "weights": dict(zip(WEIGHT_NAMES, t.weights.tolist())), "training_objective": t.objective,
-                     "held_out_objective": tuning_objective(c, t.weights, folds == k, tune.pickable_share)}
-                    for k, t in enumerate(tunings)]
+    folds_record = [
+        {
+            "fold": k,
+            "scenes": sorted(set(np.array(scenes)[folds == k].tolist())),
+            "weights": dict(zip(WEIGHT_NAMES, t.weights.tolist())),
+            "training_objective": t.objective,
+            "held_out_objective": tuning_objective(c, t.weights, folds == k, tune.pickable_share),
+        }
+        for k, t in enumerate(tunings)
+    ]
     settings = {key: value for key, value in asdict(tune).items() if key not in UNTRACKED_TUNE_KEYS}
     paths["folds"].write_text(json.dumps({"tune": settings, "folds": folds_record}, indent=1) + "\n")
-    logger.info("tuned %d folds x %d trials and every frame in %.1f s: cross-validated best %s -> %s",
-                tune.folds, tune.trials_per_fold, seconds, summary["best"], paths["metrics"].parent)
+    logger.info(
+        "tuned %d folds x %d trials and every frame in %.1f s: cross-validated best %s -> %s",
+        tune.folds,
+        tune.trials_per_fold,
+        seconds,
+        summary["best"],
+        paths["metrics"].parent,
+    )
 
 
 def write_skipped(paths: dict[str, Path], reason: str) -> None:
@@ -88,32 +99,10 @@ def write_skipped(paths: dict[str, Path], reason: str) -> None:
         paths[key].write_text(json.dumps({"skipped": reason}, indent=1) + "\n")
 
 
-def hydra_app() -> None:
-    """A tuning by hand: the Hydra app on conf/tune.yaml, one trial per job (Hydra is imported only here)."""
-    import hydra
-
-    loaded: dict[str, tuple[Candidates, list[str]]] = {}  # the jobs run in this process: read the table once
-
-    @hydra.main(version_base="1.3", config_path="../conf", config_name="tune")
-    def trial(cfg: DictConfig) -> float:
-        with bad_input_in_one_line("tune"):
-            config = to_config(cfg)
-            key = repr((config.dataset, config.proposals, config.filter, config.area))
-            if key not in loaded:
-                loaded[key] = tuning_candidates(config)
-        c, scenes = loaded[key]
-        frames = np.ones(len(c.frame_ids), dtype=bool) if config.tune.fold is None else \
-            scene_folds(scenes, config.tune.folds, config.tune.seed) != config.tune.fold
-        searched = {f"weights.{name}": getattr(config.weights, name) for name in config.tune.max_weight}
-        return tuning_objective(c, trial_weights(config.tune, searched), frames, config.tune.pickable_share)
-
-    trial()
-
-
 if __name__ == "__main__":
-    if sys.argv[1:2] == ["--cross-validate"]:  # then Hydra overrides, as the other stages take them by hand
-        configure_logging()
-        with bad_input_in_one_line("tune"):
-            main(stage_config(sys.argv[2:], Path(__file__).resolve().parents[1] / CONF_DIR))
-    else:
-        hydra_app()
+    if sys.argv[1:2] != ["--cross-validate"]:
+        print("tune: error: usage: python stages/tune.py --cross-validate [Hydra overrides]", file=sys.stderr)
+        raise SystemExit(2)
+    configure_logging()
+    with bad_input_in_one_line("tune"):
+        main(stage_config(sys.argv[2:], Path(__file__).resolve().parents[1] / CONF_DIR))

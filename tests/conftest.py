@@ -20,8 +20,14 @@ from binpick.data.sileane import GroundTruthObject, SileaneCamera, SileaneScene,
 PROJECT = Path(__file__).resolve().parents[1]
 SHARED_REAL_FRAME = PROJECT.parent / "shared" / "fixtures" / "sileane_real_clutter"
 TINY_W, TINY_H = 32, 24
-THESIS_CONFIGURATIONS = ("depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
-                         "depth_var_area_shape_border", "final")  # the thesis's six weight configurations
+THESIS_CONFIGURATIONS = (
+    "depth_only",
+    "depth_var",
+    "depth_var_area",
+    "depth_var_area_shape",
+    "depth_var_area_shape_border",
+    "final",
+)  # the thesis's six weight configurations
 
 
 BIN = Path(sys.executable).parent  # the environment's dvc and python
@@ -49,8 +55,9 @@ def pipeline_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A fresh clone of the project: its git files (tracked and unignored) committed to a new git
     repository, the environment linked as .venv, and `dvc repro` run with the environment not
     activated. The committed dvc.lock is kept as `<copy>.committed_dvc.lock` beside it."""
-    listing = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=PROJECT, capture_output=True,
-                             text=True)
+    listing = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard"], cwd=PROJECT, capture_output=True, text=True
+    )
     assert listing.returncode == 0, f"the pipeline tests copy the project's git files: {listing.stderr.strip()}"
     copy = tmp_path_factory.mktemp("clone") / "project"
     for name in listing.stdout.splitlines():
@@ -69,6 +76,17 @@ def pipeline_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return copy
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Tests on a copy of the whole pipeline are the `pipeline` tier and those on a Ray cluster the
+    `stage` tier, from the fixture they use."""
+    for item in items:
+        fixtures = getattr(item, "fixturenames", ())
+        if "pipeline_copy" in fixtures:
+            item.add_marker(pytest.mark.pipeline)
+        if "ray_cluster" in fixtures:
+            item.add_marker(pytest.mark.stage)
+
+
 def composed(*overrides: str) -> Config:
     """The project's conf/config.yaml composed with Hydra overrides and checked (the values
     of every config group live there, not in the schema)."""
@@ -84,8 +102,13 @@ def shared_real_frame() -> Path:
 
 
 def tiny_camera() -> SileaneCamera:
-    return SileaneCamera(Intrinsics(TINY_W, TINY_H, 40.0, 40.0, 15.5, 11.5), 0.5, 1.5,
-                         np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0, 0.0]))
+    return SileaneCamera(
+        Intrinsics(TINY_W, TINY_H, 40.0, 40.0, 15.5, 11.5),
+        0.5,
+        1.5,
+        np.array([0.0, 0.0, 1.0]),
+        np.array([0.0, 1.0, 0.0, 0.0]),
+    )
 
 
 def tiny_scene(name: str, rng: np.random.Generator) -> SileaneScene:
@@ -99,8 +122,10 @@ def tiny_scene(name: str, rng: np.random.Generator) -> SileaneScene:
     depth = depth_gt.copy()
     depth[0, 0] = np.nan
     rgb = rng.integers(0, 256, (TINY_H, TINY_W, 3), dtype=np.uint8)
-    objects = [GroundTruthObject(i, Pose(np.eye(3), np.array([0.0, 0.0, 0.1 * i])), f)
-               for i, f in ((1, 1.0), (2, 0.7), (3, 0.0))]
+    objects = [
+        GroundTruthObject(i, Pose(np.eye(3), np.array([0.0, 0.0, 0.1 * i])), f)
+        for i, f in ((1, 1.0), (2, 0.7), (3, 0.0))
+    ]
     return SileaneScene(name, rgb, depth, depth_gt, segmentation, objects)
 
 
@@ -122,8 +147,9 @@ def tiny_capture(tmp_path: Path) -> Path:
     """A two-frame capture folder (millimetre depth, 0 = no depth), masks for the first frame only."""
     root = tmp_path / "captures"
     root.mkdir()
-    write_intrinsics_json(root / "intrinsics.json",
-                          CaptureIntrinsics(Intrinsics(TINY_W, TINY_H, 40.0, 40.0, 15.5, 11.5), 0.001))
+    write_intrinsics_json(
+        root / "intrinsics.json", CaptureIntrinsics(Intrinsics(TINY_W, TINY_H, 40.0, 40.0, 15.5, 11.5), 0.001)
+    )
     rng = np.random.default_rng(1)
     for index in range(2):
         name = f"frame_{index:04d}"

@@ -78,15 +78,17 @@ def test_both_formats_hold_the_same_object_poses_and_mesh(both: tuple[SileaneDat
             assert obj.obj_id == 1 and obj.visible_fraction == expected.visible_fraction
             np.testing.assert_allclose(obj.object_to_world.R, expected.pose.R, rtol=0, atol=1e-12)
             np.testing.assert_allclose(obj.object_to_world.t, expected.pose.t, rtol=0, atol=1e-12)
-            np.testing.assert_allclose(camera_to_world @ obj.object_to_camera.matrix, expected.pose.matrix,
-                                       rtol=0, atol=1e-12)
+            np.testing.assert_allclose(
+                camera_to_world @ obj.object_to_camera.matrix, expected.pose.matrix, rtol=0, atol=1e-12
+            )
     mesh, expected = bop.mesh(1), read_ply(sileane.root / MESH_FILE)  # the .ply files keep 6 decimals: mm and m
     np.testing.assert_allclose(mesh.vertices, expected.vertices, rtol=0, atol=1e-6)
     np.testing.assert_array_equal(mesh.faces, expected.faces)
 
 
 def test_the_pick_and_trial_stages_get_the_same_ground_truth_from_both_formats(
-        both: tuple[SileaneDataset, BopDataset], split: Path) -> None:
+    both: tuple[SileaneDataset, BopDataset], split: Path
+) -> None:
     sileane, bop = both
     (sileane_poses, sileane_mesh), (bop_poses, bop_mesh) = ground_truth_geometry(sileane), ground_truth_geometry(bop)
     np.testing.assert_allclose(bop_mesh.vertices, sileane_mesh.vertices, rtol=0, atol=1e-6)
@@ -108,8 +110,9 @@ def test_the_oracle_trials_of_both_formats_agree_in_the_generators_bin(tmp_path:
     outcomes = []
     for dataset in (SileaneDataset(tmp_path / "sileane"), BopDataset(tmp_path / "bop" / BOP_SPLIT)):
         object_poses, mesh = ground_truth_geometry(dataset)
-        trials = oracle_trials(dataset.frame_ids, dataset.load, object_poses, mesh, config.synth, config.pick,
-                               config.trial)
+        trials = oracle_trials(
+            dataset.frame_ids, dataset.load, object_poses, mesh, config.synth, config.pick, config.trial
+        )
         outcomes.append(trials[["matched_id", "outcome"]].values.tolist())
     assert outcomes[0] == outcomes[1] and any(outcome == "success" for _, outcome in outcomes[0]), outcomes
 
@@ -131,8 +134,9 @@ def test_the_bop_files_are_what_bop_toolkit_computes(both: tuple[SileaneDataset,
             assert entry["px_count_valid"] == (full & np.isfinite(frame.depth_m)).sum()
             assert entry["bbox_visib"] == bounding_box(visible) and entry["px_count_all"] >= full.sum()
             cut_by_border += entry["px_count_all"] > full.sum()  # the silhouette goes on beyond the image
-            projected = rasterize(frame.intrinsics.project(obj.object_to_camera.apply(mesh.vertices)), mesh.faces,
-                                  full.shape)
+            projected = rasterize(
+                frame.intrinsics.project(obj.object_to_camera.apply(mesh.vertices)), mesh.faces, full.shape
+            )
             assert (projected & full).sum() / (projected | full).sum() >= 0.95
     assert cut_by_border > 0
     models_info = json.loads((bop.models / "models_info.json").read_text())["1"]
@@ -164,8 +168,11 @@ def test_scenes_select_what_is_read(split: Path) -> None:
     assert len(BopDataset(split)) == 2 * CONFIG.n_scenes
     assert BopDataset(split, [4]).frame_ids == [f"000004_{i:06d}" for i in range(CONFIG.n_scenes)]
     assert BopDataset(split, [4, 1]).frame_ids[0] == f"{SCENE}_000000"  # scene order, whatever the list's
-    assert_error("000002", "scene 2 of dataset.scenes is not in the split (its scenes: [1, 4])",
-                 lambda: BopDataset(split, [1, 2]))
+    assert_error(
+        "000002",
+        "scene 2 of dataset.scenes is not in the split (its scenes: [1, 4])",
+        lambda: BopDataset(split, [1, 2]),
+    )
 
 
 def test_the_bop_dataset_option_composes_and_opens(split: Path) -> None:
@@ -189,8 +196,11 @@ def test_the_meshes_are_read_where_dataset_models_says(split: Path, tmp_path: Pa
     moved = composed("dataset=bop", f"dataset.root={split}", f"dataset.models={tmp_path / 'meshes'}").dataset
     assert ground_truth_geometry(open_dataset(moved))[1] is not None
     assert ground_truth_geometry(open_dataset(composed("dataset=bop", f"dataset.root={split}").dataset))[1] is None
-    with pytest.raises(ConfigValueError, match="config value dataset[.]models: only a BOP dataset keeps its models "
-                                               "outside its root [(]format 'sileane' needs dataset.root"):
+    with pytest.raises(
+        ConfigValueError,
+        match="config value dataset[.]models: only a BOP dataset keeps its models "
+        "outside its root [(]format 'sileane' needs dataset.root",
+    ):
         composed("dataset=sileane", f"dataset.root={split}", f"dataset.models={tmp_path / 'meshes'}")
 
 
@@ -207,7 +217,9 @@ def test_gray_jpeg_images_and_hidden_objects(split: Path) -> None:
     dataset = BopDataset(split, [1])
     frame = dataset.load(f"{SCENE}_000000")
     assert (frame.rgb[..., 0] == frame.rgb[..., 2]).all() and np.abs(frame.rgb[..., 0] - gray.astype(int)).mean() < 3
-    assert 1 not in [i.instance_id for i in frame.instances] and dataset.ground_truth(frame.frame_id)[0].instance_id == 1
+    assert (
+        1 not in [i.instance_id for i in frame.instances] and dataset.ground_truth(frame.frame_id)[0].instance_id == 1
+    )
 
 
 def test_without_scene_gt_there_is_no_ground_truth_and_without_gt_info_no_visibility(split: Path) -> None:
@@ -219,7 +231,10 @@ def test_without_scene_gt_there_is_no_ground_truth_and_without_gt_info_no_visibi
 
 
 def test_camera_pose_is_none_without_cam_r_w2c(split: Path) -> None:
-    edit_json(split / SCENE / "scene_camera.json", lambda d: [e.pop(k) for e in d.values() for k in ("cam_R_w2c", "cam_t_w2c")])
+    edit_json(
+        split / SCENE / "scene_camera.json",
+        lambda d: [e.pop(k) for e in d.values() for k in ("cam_R_w2c", "cam_t_w2c")],
+    )
     dataset = BopDataset(split)
     assert dataset.load(f"{SCENE}_000000").camera_to_world is None
     assert dataset.ground_truth(f"{SCENE}_000000")[0].object_to_world is None
@@ -256,55 +271,129 @@ def shrink(path: str) -> Callable[[Path], None]:
 
 BROKEN = {  # what is done to scene 000001: (edit, path part, problem part)
     "no_scene_camera": (lambda f: (f / "scene_camera.json").unlink(), "scene_camera.json", "file not found"),
-    "scene_camera_not_json": (lambda f: (f / "scene_camera.json").write_text("{\"0\": {"), "scene_camera.json",
-                              "not valid JSON"),
-    "scene_camera_a_list": (lambda f: (f / "scene_camera.json").write_text("[]"), "scene_camera.json",
-                            "expected a JSON object keyed by image id"),
-    "image_id_not_a_number": (lambda f: edit_json(f / "scene_camera.json", lambda d: d.update(first=d["0"])),
-                              "scene_camera.json", "key(s) 'first' are not image ids"),
+    "scene_camera_not_json": (
+        lambda f: (f / "scene_camera.json").write_text('{"0": {'),
+        "scene_camera.json",
+        "not valid JSON",
+    ),
+    "scene_camera_a_list": (
+        lambda f: (f / "scene_camera.json").write_text("[]"),
+        "scene_camera.json",
+        "expected a JSON object keyed by image id",
+    ),
+    "image_id_not_a_number": (
+        lambda f: edit_json(f / "scene_camera.json", lambda d: d.update(first=d["0"])),
+        "scene_camera.json",
+        "key(s) 'first' are not image ids",
+    ),
     "no_cam_k": (first_camera(lambda e: e.pop("cam_K")), "scene_camera.json", "image 0: missing key(s): cam_K"),
-    "cam_k_short": (first_camera(lambda e: e["cam_K"].pop()), "scene_camera.json",
-                    "image 0: cam_K must be a list of 9 numbers"),
+    "cam_k_short": (
+        first_camera(lambda e: e["cam_K"].pop()),
+        "scene_camera.json",
+        "image 0: cam_K must be a list of 9 numbers",
+    ),
     "cam_k_skew": (first_camera(lambda e: e["cam_K"].__setitem__(1, 0.5)), "scene_camera.json", "no skew"),
-    "cam_k_string": (first_camera(lambda e: e["cam_K"].__setitem__(0, "250")), "scene_camera.json",
-                     "image 0: cam_K[0] must be a finite number, got '250'"),
-    "fx_zero": (first_camera(lambda e: e["cam_K"].__setitem__(0, 0)), "scene_camera.json",
-                "image 0: cam_K[0] (fx) must be a finite number > 0"),
-    "depth_scale_zero": (first_camera(lambda e: e.update(depth_scale=0)), "scene_camera.json",
-                         "image 0: depth_scale must be a finite number > 0"),
-    "rotation_without_translation": (first_camera(lambda e: e.pop("cam_t_w2c")), "scene_camera.json",
-                                     "image 0: cam_R_w2c is given without cam_t_w2c"),
-    "not_a_rotation": (first_camera(lambda e: e["cam_R_w2c"].__setitem__(0, 2.0)), "scene_camera.json",
-                       "image 0: cam_R_w2c is not a rotation"),
-    "gt_no_obj_id": (first_gt("scene_gt.json", lambda e: e.pop("obj_id")), "scene_gt.json",
-                     "image 0, entry 1: missing key(s): obj_id"),
-    "gt_obj_id_zero": (first_gt("scene_gt.json", lambda e: e.update(obj_id=0)), "scene_gt.json",
-                       "image 0, entry 1: obj_id must be a positive integer"),
-    "gt_translation_short": (first_gt("scene_gt.json", lambda e: e["cam_t_m2c"].pop()), "scene_gt.json",
-                             "image 0, entry 1: cam_t_m2c must be a list of 3 numbers"),
-    "gt_image_missing": (lambda f: edit_json(f / "scene_gt.json", lambda d: d.pop("0")), "scene_gt.json",
-                         "no entry for image 0 (scene_camera.json lists it)"),
-    "gt_not_a_list": (lambda f: edit_json(f / "scene_gt.json", lambda d: d.update({"0": {}})), "scene_gt.json",
-                      "image 0: expected a list of ground-truth entries"),
-    "gt_info_fraction": (first_gt("scene_gt_info.json", lambda e: e.update(visib_fract=1.5)), "scene_gt_info.json",
-                         "image 0, entry 1: visib_fract must be a finite number in [0, 1], got 1.5"),
-    "gt_info_no_fraction": (first_gt("scene_gt_info.json", lambda e: e.pop("visib_fract")), "scene_gt_info.json",
-                            "image 0, entry 1: missing key(s): visib_fract"),
-    "gt_info_short": (lambda f: edit_json(f / "scene_gt_info.json", lambda d: d["0"].pop()), "scene_gt_info.json",
-                      "image 0 has"),
-    "no_rgb": (lambda f: (f / "rgb" / "000000.png").unlink(), "rgb/000000.png", "image 0 of scene 1 has no rgb or gray"),
-    "corrupt_rgb": (lambda f: (f / "rgb" / "000000.png").write_bytes(b"not a png"), "rgb/000000.png",
-                    "not a readable PNG image"),
-    "no_depth": (lambda f: (f / "depth" / "000000.png").unlink(), "depth/000000.png", "image 0 of scene 1 has no depth"),
+    "cam_k_string": (
+        first_camera(lambda e: e["cam_K"].__setitem__(0, "250")),
+        "scene_camera.json",
+        "image 0: cam_K[0] must be a finite number, got '250'",
+    ),
+    "fx_zero": (
+        first_camera(lambda e: e["cam_K"].__setitem__(0, 0)),
+        "scene_camera.json",
+        "image 0: cam_K[0] (fx) must be a finite number > 0",
+    ),
+    "depth_scale_zero": (
+        first_camera(lambda e: e.update(depth_scale=0)),
+        "scene_camera.json",
+        "image 0: depth_scale must be a finite number > 0",
+    ),
+    "rotation_without_translation": (
+        first_camera(lambda e: e.pop("cam_t_w2c")),
+        "scene_camera.json",
+        "image 0: cam_R_w2c is given without cam_t_w2c",
+    ),
+    "not_a_rotation": (
+        first_camera(lambda e: e["cam_R_w2c"].__setitem__(0, 2.0)),
+        "scene_camera.json",
+        "image 0: cam_R_w2c is not a rotation",
+    ),
+    "gt_no_obj_id": (
+        first_gt("scene_gt.json", lambda e: e.pop("obj_id")),
+        "scene_gt.json",
+        "image 0, entry 1: missing key(s): obj_id",
+    ),
+    "gt_obj_id_zero": (
+        first_gt("scene_gt.json", lambda e: e.update(obj_id=0)),
+        "scene_gt.json",
+        "image 0, entry 1: obj_id must be a positive integer",
+    ),
+    "gt_translation_short": (
+        first_gt("scene_gt.json", lambda e: e["cam_t_m2c"].pop()),
+        "scene_gt.json",
+        "image 0, entry 1: cam_t_m2c must be a list of 3 numbers",
+    ),
+    "gt_image_missing": (
+        lambda f: edit_json(f / "scene_gt.json", lambda d: d.pop("0")),
+        "scene_gt.json",
+        "no entry for image 0 (scene_camera.json lists it)",
+    ),
+    "gt_not_a_list": (
+        lambda f: edit_json(f / "scene_gt.json", lambda d: d.update({"0": {}})),
+        "scene_gt.json",
+        "image 0: expected a list of ground-truth entries",
+    ),
+    "gt_info_fraction": (
+        first_gt("scene_gt_info.json", lambda e: e.update(visib_fract=1.5)),
+        "scene_gt_info.json",
+        "image 0, entry 1: visib_fract must be a finite number in [0, 1], got 1.5",
+    ),
+    "gt_info_no_fraction": (
+        first_gt("scene_gt_info.json", lambda e: e.pop("visib_fract")),
+        "scene_gt_info.json",
+        "image 0, entry 1: missing key(s): visib_fract",
+    ),
+    "gt_info_short": (
+        lambda f: edit_json(f / "scene_gt_info.json", lambda d: d["0"].pop()),
+        "scene_gt_info.json",
+        "image 0 has",
+    ),
+    "no_rgb": (
+        lambda f: (f / "rgb" / "000000.png").unlink(),
+        "rgb/000000.png",
+        "image 0 of scene 1 has no rgb or gray",
+    ),
+    "corrupt_rgb": (
+        lambda f: (f / "rgb" / "000000.png").write_bytes(b"not a png"),
+        "rgb/000000.png",
+        "not a readable PNG image",
+    ),
+    "no_depth": (
+        lambda f: (f / "depth" / "000000.png").unlink(),
+        "depth/000000.png",
+        "image 0 of scene 1 has no depth",
+    ),
     "depth_size": (shrink("depth/000000.png"), "depth/000000.png", "depth is 160x119, rgb/000000.png is 160x120"),
-    "depth_8_bit": (lambda f: cv2.imwrite(str(f / "depth" / "000000.png"), np.zeros((120, 160), np.uint8)),
-                    "depth/000000.png", "8-bit"),
-    "no_mask_visib": (lambda f: (f / "mask_visib" / "000000_000001.png").unlink(), "mask_visib/000000_000001.png",
-                      "file not found"),
-    "mask_visib_size": (shrink("mask_visib/000000_000001.png"), "mask_visib/000000_000001.png",
-                        "mask is 160x119, rgb/000000.png is 160x120"),
-    "mask_visib_empty": (lambda f: cv2.imwrite(str(f / "mask_visib" / "000000_000001.png"), np.zeros((120, 160), np.uint8)),
-                         "mask_visib/000000_000001.png", "the mask is empty, but scene_gt_info.json gives the object"),
+    "depth_8_bit": (
+        lambda f: cv2.imwrite(str(f / "depth" / "000000.png"), np.zeros((120, 160), np.uint8)),
+        "depth/000000.png",
+        "8-bit",
+    ),
+    "no_mask_visib": (
+        lambda f: (f / "mask_visib" / "000000_000001.png").unlink(),
+        "mask_visib/000000_000001.png",
+        "file not found",
+    ),
+    "mask_visib_size": (
+        shrink("mask_visib/000000_000001.png"),
+        "mask_visib/000000_000001.png",
+        "mask is 160x119, rgb/000000.png is 160x120",
+    ),
+    "mask_visib_empty": (
+        lambda f: cv2.imwrite(str(f / "mask_visib" / "000000_000001.png"), np.zeros((120, 160), np.uint8)),
+        "mask_visib/000000_000001.png",
+        "the mask is empty, but scene_gt_info.json gives the object",
+    ),
 }
 
 
@@ -316,13 +405,20 @@ def test_broken_input_is_a_dataset_error_naming_the_file(split: Path, case: str)
 
 
 def test_wrong_folders_are_dataset_errors(split: Path, tmp_path: Path) -> None:
-    assert_error("000001", "is a BOP scene folder (it holds scene_camera.json): give the split folder",
-                 lambda: BopDataset(split / SCENE))
+    assert_error(
+        "000001",
+        "is a BOP scene folder (it holds scene_camera.json): give the split folder",
+        lambda: BopDataset(split / SCENE),
+    )
     (tmp_path / "empty").mkdir()
     assert_error("empty", "not a BOP split folder", lambda: BopDataset(tmp_path / "empty"))
     assert_error("nowhere", "does not exist", lambda: BopDataset(tmp_path / "nowhere"))
-    assert_error("bop", "not a BOP split folder: it holds no scene folder (a 6-digit name) (a BOP dataset folder: "
-                        "give one of its splits, test)", lambda: BopDataset(split.parent))
+    assert_error(
+        "bop",
+        "not a BOP split folder: it holds no scene folder (a 6-digit name) (a BOP dataset folder: "
+        "give one of its splits, test)",
+        lambda: BopDataset(split.parent),
+    )
     edit_json(split / SCENE / "scene_camera.json", lambda d: d.clear())
     assert_error(BOP_SPLIT, "empty dataset", lambda: BopDataset(split))
 

@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 import pytest
 
+from binpick.core.errors import DatasetError
 from binpick.core.frame import Intrinsics
 from binpick.data.capture import CaptureDataset, CaptureIntrinsics, write_intrinsics_json
-from binpick.core.errors import DatasetError
 from binpick.data.images import read_png, write_png
 from binpick.data.realsense import main as realsense_main
 from tests.conftest import PROJECT, TINY_H, TINY_W
@@ -34,6 +34,7 @@ def test_masks_on_depth_only_leave_the_pixels_without_depth_undefined(tiny_captu
     and are void to the metrics; an instance with no pixel of depth is dropped."""
     from binpick.core.evaluation import frame_pair_metrics
     from binpick.core.rle import encode_mask
+
     masks = np.zeros((TINY_H, TINY_W), dtype=np.uint8)
     masks[0:10, 0:10], masks[0:2, 0:2] = 3, 4  # object 3 overlaps the corner without depth; object 4 lies in it
     write_png(tiny_capture / "masks" / "frame_0000.png", masks)
@@ -88,10 +89,14 @@ def test_corrupt_png(tiny_capture: Path) -> None:
     ("content", "problem"),
     [
         ({"width": 32, "height": 24, "fx": 40, "fy": 40, "cx": 15.5, "cy": 11.5}, "missing key(s): depth_scale"),
-        ({"width": 32, "height": 24, "fx": "forty", "fy": 40, "cx": 15.5, "cy": 11.5, "depth_scale": 0.001},
-         "value(s) of fx are not numbers"),
-        ({"width": 32, "height": 24, "fx": 40, "fy": 40, "cx": 15.5, "cy": 11.5, "depth_scale": 0},
-         "depth_scale must be a finite number > 0, got 0"),
+        (
+            {"width": 32, "height": 24, "fx": "forty", "fy": 40, "cx": 15.5, "cy": 11.5, "depth_scale": 0.001},
+            "value(s) of fx are not numbers",
+        ),
+        (
+            {"width": 32, "height": 24, "fx": 40, "fy": 40, "cx": 15.5, "cy": 11.5, "depth_scale": 0},
+            "depth_scale must be a finite number > 0, got 0",
+        ),
         ([1, 2], "expected a JSON object"),
     ],
 )
@@ -128,13 +133,18 @@ def test_intrinsics_value_out_of_range(tiny_capture: Path, key: str, value: floa
 def test_intrinsics_key_given_twice(tiny_capture: Path) -> None:
     text = json.dumps(GOOD_INTRINSICS)
     (tiny_capture / "intrinsics.json").write_text(text.replace('"fx": 40.0', '"fx": 40.0, "fx": 400.0'))
-    assert_error("intrinsics.json", "key(s) given more than once in a JSON object: fx", lambda: CaptureDataset(tiny_capture))
+    assert_error(
+        "intrinsics.json", "key(s) given more than once in a JSON object: fx", lambda: CaptureDataset(tiny_capture)
+    )
 
 
 def test_frame_above_the_pixel_limit_is_refused_at_opening(tiny_capture: Path) -> None:
     (tiny_capture / "intrinsics.json").write_text(json.dumps(GOOD_INTRINSICS | {"width": 4000, "height": 3000}))
-    assert_error("intrinsics.json", "image size 4000x3000 (12.0 megapixels) is above the limit of 4.0 megapixels",
-                 lambda: CaptureDataset(tiny_capture))
+    assert_error(
+        "intrinsics.json",
+        "image size 4000x3000 (12.0 megapixels) is above the limit of 4.0 megapixels",
+        lambda: CaptureDataset(tiny_capture),
+    )
 
 
 def test_intrinsics_with_a_utf8_bom_are_read(tiny_capture: Path) -> None:
@@ -147,7 +157,9 @@ def test_intrinsics_not_utf8(tiny_capture: Path) -> None:
     path = tiny_capture / "intrinsics.json"
     path.write_bytes(json.dumps(GOOD_INTRINSICS | {"camera": "caf\xe9"}, ensure_ascii=False).encode("latin-1"))
     offset = path.read_bytes().index(b"\xe9")
-    assert_error("intrinsics.json", f"not UTF-8 text (byte 0xe9 at offset {offset})", lambda: CaptureDataset(tiny_capture))
+    assert_error(
+        "intrinsics.json", f"not UTF-8 text (byte 0xe9 at offset {offset})", lambda: CaptureDataset(tiny_capture)
+    )
 
 
 def test_intrinsics_that_cannot_be_read(tiny_capture: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -183,7 +195,10 @@ def with_entry(rows: list[list[float]], row: int, column: int, value: object) ->
 @pytest.mark.parametrize(
     ("content", "problem"),
     [
-        ({"camera_to_world": with_entry(GOOD_EXTRINSICS, 0, 0, 2 * COS)}, "3x3 block of camera_to_world is not a rotation"),
+        (
+            {"camera_to_world": with_entry(GOOD_EXTRINSICS, 0, 0, 2 * COS)},
+            "3x3 block of camera_to_world is not a rotation",
+        ),
         ({"camera_to_world": with_entry(GOOD_EXTRINSICS, 2, 2, -1.0)}, "is a reflection (determinant -1)"),
         ({"camera_to_world": with_entry(GOOD_EXTRINSICS, 3, 2, 0.5)}, "last row of camera_to_world must be 0 0 0 1"),
         ({"camera_to_world": with_entry(GOOD_EXTRINSICS, 3, 3, 2.0)}, "last row of camera_to_world must be 0 0 0 1"),
@@ -196,8 +211,20 @@ def with_entry(rows: list[list[float]], row: int, column: int, value: object) ->
         ({"camera_to_world": sum(GOOD_EXTRINSICS, [])}, "camera_to_world must be a 4x4 list of lists"),
         ({"R": GOOD_EXTRINSICS}, "expected a JSON object with the key camera_to_world"),
     ],
-    ids=["scaled", "reflection", "last_row", "last_entry", "nan", "inf", "string", "bool", "3_rows", "3_columns",
-         "flat_16", "no_key"],
+    ids=[
+        "scaled",
+        "reflection",
+        "last_row",
+        "last_entry",
+        "nan",
+        "inf",
+        "string",
+        "bool",
+        "3_rows",
+        "3_columns",
+        "flat_16",
+        "no_key",
+    ],
 )
 def test_bad_extrinsics_give_a_dataset_error_naming_the_file(tiny_capture: Path, content: dict, problem: str) -> None:
     (tiny_capture / "extrinsics.json").write_text(json.dumps(content))  # NaN, Infinity literals
@@ -286,7 +313,10 @@ def test_undistorted_points_land_where_the_pinhole_model_puts_them(tmp_path: Pat
         assert np.linalg.norm(centroid(frame.depth_m == np.float32(0.6), uv) - uv) < 1.0  # depth: nearest
         (instance,) = [i for i in frame.instances if i.instance_id == index + 1]
         assert np.linalg.norm(centroid(instance.mask, uv) - uv) < 1.0
-    assert set(np.unique(frame.depth_m[np.isfinite(frame.depth_m)])) == {np.float32(0.6), np.float32(0.8)}  # none invented
+    assert set(np.unique(frame.depth_m[np.isfinite(frame.depth_m)])) == {
+        np.float32(0.6),
+        np.float32(0.8),
+    }  # none invented
     assert np.isnan(frame.depth_m[:6, :6]).all()  # no depth stays no depth
     assert np.isnan(frame.depth_m[-1, -1]) and (frame.rgb[-1, -1] == 0).all()  # the corner sees beyond the image
 
@@ -306,20 +336,30 @@ def test_without_a_distortion_the_images_are_taken_as_they_are(tmp_path: Path) -
 @pytest.mark.parametrize(
     ("change", "problem"),
     [
-        ({"model": "brown_conrady", "coeffs": [0.1, 0.0, 0.0, 0.0]},
-         "coeffs of model brown_conrady must be 5 numbers (k1, k2, p1, p2, k3), got 4"),
-        ({"model": "rational_polynomial", "coeffs": [0.1, 0, 0, 0, 0]}, "coeffs of model rational_polynomial must be 8"),
+        (
+            {"model": "brown_conrady", "coeffs": [0.1, 0.0, 0.0, 0.0]},
+            "coeffs of model brown_conrady must be 5 numbers (k1, k2, p1, p2, k3), got 4",
+        ),
+        (
+            {"model": "rational_polynomial", "coeffs": [0.1, 0, 0, 0, 0]},
+            "coeffs of model rational_polynomial must be 8",
+        ),
         ({"coeffs": [0.1, 0, 0, 0, 0]}, "coeffs given without model"),
         ({"model": "brown_conrady", "coeffs": [0.1, "0", 0, 0, 0]}, "coeffs[1] must be a finite number, got '0'"),
         ({"model": "brown_conrady", "coeffs": [0.1, float("nan"), 0, 0, 0]}, "coeffs[1] must be a finite number"),
         ({"model": "brown_conrady", "coeffs": 0.1}, "coeffs must be a list of numbers"),
         ({"model": 5, "coeffs": [0.1, 0, 0, 0, 0]}, "model must be the name of a distortion model"),
-        ({"model": "kannala_brandt4", "coeffs": [0.1, 0, 0, 0]}, "distortion model 'kannala_brandt4' with coefficients"),
+        (
+            {"model": "kannala_brandt4", "coeffs": [0.1, 0, 0, 0]},
+            "distortion model 'kannala_brandt4' with coefficients",
+        ),
         ({"model": "none", "coeffs": [0.1, 0, 0, 0, 0]}, "distortion model 'none' with coefficients not all 0"),
     ],
     ids=["short", "rational_short", "no_model", "string", "nan", "not_a_list", "model_number", "unsupported", "none"],
 )
-def test_bad_distortion_is_a_dataset_error_naming_intrinsics_json(tiny_capture: Path, change: dict, problem: str) -> None:
+def test_bad_distortion_is_a_dataset_error_naming_intrinsics_json(
+    tiny_capture: Path, change: dict, problem: str
+) -> None:
     (tiny_capture / "intrinsics.json").write_text(json.dumps(GOOD_INTRINSICS | change))
     assert_error("intrinsics.json", problem, lambda: CaptureDataset(tiny_capture))
 

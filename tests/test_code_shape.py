@@ -1,7 +1,10 @@
-"""The shape of the library and the stage scripts: short functions, and no helper that only tests use."""
+"""The shape of the library and the stage scripts: short functions, no helper that only tests use,
+and the code linted and formatted by ruff."""
 
 import ast
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -15,15 +18,21 @@ BENCHMARK_ONLY = {"many_weights_f1": "benchmarks/scorer_speed.py"}
 
 
 def functions(path: Path) -> list[ast.FunctionDef]:
-    return [node for node in ast.walk(ast.parse(path.read_text()))
-            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))]
+    return [
+        node
+        for node in ast.walk(ast.parse(path.read_text()))
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+    ]
 
 
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PROJECT)))
 def test_no_function_is_longer_than_60_lines(path: Path) -> None:
     assert functions(path), f"{path} defines no function: is the module list right?"
-    long = [f"{f.name} ({f.end_lineno - f.lineno + 1} lines)" for f in functions(path)
-            if f.end_lineno - f.lineno + 1 > MAX_FUNCTION_LINES]
+    long = [
+        f"{f.name} ({f.end_lineno - f.lineno + 1} lines)"
+        for f in functions(path)
+        if f.end_lineno - f.lineno + 1 > MAX_FUNCTION_LINES
+    ]
     assert not long, f"{path.relative_to(PROJECT)}: split {', '.join(long)} into named helpers"
 
 
@@ -46,9 +55,14 @@ def test_every_top_level_helper_is_used_by_the_code_not_only_by_tests() -> None:
 
 def module_constants(path: Path) -> list[tuple[str, str]]:
     """The (name, value's source) of each upper-case name a module assigns at its top level."""
-    return [(node.targets[0].id, ast.unparse(node.value)) for node in ast.parse(path.read_text()).body
-            if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name)
-            and node.targets[0].id.isupper()]
+    return [
+        (node.targets[0].id, ast.unparse(node.value))
+        for node in ast.parse(path.read_text()).body
+        if isinstance(node, ast.Assign)
+        and len(node.targets) == 1
+        and isinstance(node.targets[0], ast.Name)
+        and node.targets[0].id.isupper()
+    ]
 
 
 # The code that imports from one place: the library and its stage scripts; the tests (from tests.conftest);
@@ -65,3 +79,13 @@ def test_no_constant_is_defined_twice(folders: tuple[str, ...]) -> None:
     assert len(defined) > 10, "is the module list right?"
     twice = {f"{name} = {value}": paths for (name, value), paths in defined.items() if len(paths) > 1}
     assert not twice, f"constants defined in more than one module (import them from one): {twice}"
+
+
+@pytest.mark.parametrize("command", [["check"], ["format", "--check"]], ids=["lint", "format"])
+def test_the_code_passes_ruff(command: list[str]) -> None:
+    """pyproject.toml's [tool.ruff] rules: `ruff check --fix . && ruff format .` repairs most findings."""
+    ruff = Path(sys.executable).with_name("ruff")
+    if not ruff.is_file():
+        pytest.skip(f"ruff is not installed beside {sys.executable} (the test extra: make check installs it)")
+    result = subprocess.run([str(ruff), *command, "--no-cache", str(PROJECT)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]

@@ -12,12 +12,20 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, MissingMandatoryValue, ValidationError
 
-from binpick.core.compose import (INTERPOLATED_KEYS, ParamsRecomposed, compose_conf, load_params, merge_conf_edit,
-                                  params_text, refresh_params, to_config)
+from binpick.core.compose import (
+    INTERPOLATED_KEYS,
+    ParamsRecomposed,
+    compose_conf,
+    load_params,
+    merge_conf_edit,
+    params_text,
+    refresh_params,
+    to_config,
+)
 from binpick.core.config import DATASET_FORMATS, PROPOSAL_SCHEMAS, ConfigValueError, DatasetConfig
 from binpick.data.datasets import open_dataset
 from binpick.data.sileane import SileaneDataset
-from tests.conftest import PROJECT, composed
+from tests.conftest import PROJECT, THESIS_CONFIGURATIONS, composed
 
 CONF = PROJECT / "conf"
 
@@ -56,8 +64,7 @@ def test_params_yaml_is_the_composition_of_conf_byte_for_byte() -> None:
 def test_default_config_is_the_embedded_synthetic_dataset() -> None:
     config = load_params(PROJECT / "params.yaml")
     assert config.dataset.name == "synthetic_bricks" and config.dataset.root == "data/synthetic_bricks"
-    assert list(config.configurations) == ["depth_only", "depth_var", "depth_var_area", "depth_var_area_shape",
-                                           "depth_var_area_shape_border", "final", "final_occlusion_separation"]
+    assert list(config.configurations) == [*THESIS_CONFIGURATIONS, "final_occlusion_separation"]
 
 
 def test_unknown_key_is_rejected_naming_it() -> None:
@@ -81,25 +88,28 @@ def test_root_must_be_given_for_user_datasets() -> None:
         composed("dataset=sileane")
 
 
-@pytest.mark.parametrize(("override", "key"), [
-    ("dataset.name=../../../x", "dataset.name"),
-    ("dataset.name=a/b", "dataset.name"),
-    ("proposals.thresholds=[]", "proposals.thresholds"),
-    ("proposals.thresholds=[0.5,1.5]", "proposals.thresholds"),
-    ("proposals.nms_iou=-1", "proposals.nms_iou"),
-    ("output.top_k=-1", "output.top_k"),
-    ("preview.n_frames=0", "preview.n_frames"),
-    ("filter.predicted_iou_above=1.5", "filter.predicted_iou_above"),
-    ("filter.stability_score_above=nan", "filter.stability_score_above"),
-    ("configurations.final.border=-2", "weights.border"),
-    ("configurations.final.depth=inf", "weights.depth"),
-    ("area.mode=bigness", "area.mode"),
-    ("report.overlay_configuration=nonexistent", "report.overlay_configuration"),
-    ("report.bootstrap_resamples=0", "report.bootstrap_resamples"),
-    ("synth.n_scenes=0", "synth.n_scenes"),
-    ("dataset.masks_on_depth_only=true", "dataset.masks_on_depth_only"),  # the default data is not a capture
-    ("proposals=sam", None),  # valid: checkpoint null is the SAM loader's own clear error
-])
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("dataset.name=../../../x", "dataset.name"),
+        ("dataset.name=a/b", "dataset.name"),
+        ("proposals.thresholds=[]", "proposals.thresholds"),
+        ("proposals.thresholds=[0.5,1.5]", "proposals.thresholds"),
+        ("proposals.nms_iou=-1", "proposals.nms_iou"),
+        ("output.top_k=-1", "output.top_k"),
+        ("preview.n_frames=0", "preview.n_frames"),
+        ("filter.predicted_iou_above=1.5", "filter.predicted_iou_above"),
+        ("filter.stability_score_above=nan", "filter.stability_score_above"),
+        ("configurations.final.border=-2", "weights.border"),
+        ("configurations.final.depth=inf", "weights.depth"),
+        ("area.mode=bigness", "area.mode"),
+        ("report.overlay_configuration=nonexistent", "report.overlay_configuration"),
+        ("report.bootstrap_resamples=0", "report.bootstrap_resamples"),
+        ("synth.n_scenes=0", "synth.n_scenes"),
+        ("dataset.masks_on_depth_only=true", "dataset.masks_on_depth_only"),  # the default data is not a capture
+        ("proposals=sam", None),  # valid: checkpoint null is the SAM loader's own clear error
+    ],
+)
 def test_out_of_range_values_are_refused_at_composition_naming_the_key(override: str, key: str | None) -> None:
     if key is None:
         assert composed(override).proposals.checkpoint is None
@@ -114,7 +124,9 @@ def test_unknown_backend_is_refused() -> None:
 
 
 def test_pipeline_checkpoint_must_lie_under_models(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    params = OmegaConf.merge(compose_conf(["proposals=sam"], conf_dir=CONF), {"proposals": {"checkpoint": "/x/sam.pth"}})
+    params = OmegaConf.merge(
+        compose_conf(["proposals=sam"], conf_dir=CONF), {"proposals": {"checkpoint": "/x/sam.pth"}}
+    )
     (tmp_path / "params.yaml").write_text(OmegaConf.to_yaml(params))
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ConfigValueError, match="outside models/"):
@@ -129,13 +141,16 @@ def test_conf_edit_is_merged_into_params_keeping_values_set_on_purpose() -> None
     after = {"filter": {"iou": 0.7, "stab": 0.9}, "weights": {"final": {"border": 10}, "new": {"border": 1}}}
     params = {"filter": {"iou": 0.8, "stab": 0.5}, "weights": {"final": {"border": 8}}, "gone": 1}
     assert merge_conf_edit(before, after, params) == {
-        "filter": {"iou": 0.7, "stab": 0.5}, "weights": {"final": {"border": 8}, "new": {"border": 1}}}
+        "filter": {"iou": 0.7, "stab": 0.5},
+        "weights": {"final": {"border": 8}, "new": {"border": 1}},
+    }
     assert merge_conf_edit(before, after, before) == after
 
 
 @pytest.mark.parametrize("composed_before", [True, False])
-def test_refresh_keeps_experiment_overrides_and_carries_conf_edits(composed_before: bool, tmp_path: Path,
-                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+def test_refresh_keeps_experiment_overrides_and_carries_conf_edits(
+    composed_before: bool, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """params.yaml as `dvc exp run -S filter=none` wrote it survives the config stage, with and
     without a record of what conf/ composed to before (a fresh clone has none)."""
     monkeypatch.chdir(PROJECT)
@@ -156,8 +171,9 @@ def test_the_keys_dvc_yaml_interpolates_are_the_ones_the_config_stage_watches() 
     assert used - {"configurations"} == set(INTERPOLATED_KEYS)
 
 
-def test_a_conf_edit_of_an_interpolated_key_stops_the_running_repro(tmp_path: Path,
-                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_conf_edit_of_an_interpolated_key_stops_the_running_repro(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """DVC resolved dvc.yaml's stage list before the config stage ran: it must start again."""
     monkeypatch.chdir(PROJECT)
     params, composed_path = tmp_path / "params.yaml", tmp_path / "conf_composed.yaml"
@@ -178,9 +194,13 @@ def test_unknown_format_is_refused_and_every_format_has_a_loader() -> None:
 
 
 def test_open_dataset_dispatches_on_format(tiny_sileane: Path) -> None:
-    assert isinstance(open_dataset(DatasetConfig("sileane", "sileane", str(tiny_sileane), [], False, str(tiny_sileane))), SileaneDataset)
+    assert isinstance(
+        open_dataset(DatasetConfig("sileane", "sileane", str(tiny_sileane), [], False, str(tiny_sileane))),
+        SileaneDataset,
+    )
 
 
+@pytest.mark.stage
 @pytest.mark.parametrize("kind", ["sileane", "capture"])
 def test_preview_stage_takes_any_dataset(kind: str, tiny_sileane: Path, tiny_capture: Path, tmp_path: Path) -> None:
     root = tiny_sileane if kind == "sileane" else tiny_capture
@@ -188,7 +208,10 @@ def test_preview_stage_takes_any_dataset(kind: str, tiny_sileane: Path, tiny_cap
     workdir.mkdir()
     result = subprocess.run(
         [sys.executable, str(PROJECT / "stages" / "preview.py"), f"dataset={kind}", f"dataset.root={root}"],
-        cwd=workdir, capture_output=True, text=True, timeout=120,
+        cwd=workdir,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert result.returncode == 0, result.stderr
     summary = json.loads((workdir / "reports" / kind / "dataset_summary.json").read_text())
@@ -197,11 +220,15 @@ def test_preview_stage_takes_any_dataset(kind: str, tiny_sileane: Path, tiny_cap
     assert (workdir / "reports" / kind / "dataset_preview.png").stat().st_size > 10_000
 
 
+@pytest.mark.stage
 def test_preview_stage_reports_a_broken_dataset_clearly(tiny_sileane: Path, tmp_path: Path) -> None:
     (tiny_sileane / "depth" / "brick_0_001.PNG").write_bytes(b"")
     result = subprocess.run(
         [sys.executable, str(PROJECT / "stages" / "preview.py"), "dataset=sileane", f"dataset.root={tiny_sileane}"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=120,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert result.returncode != 0
     assert "brick_0_001.PNG: not a readable PNG" in result.stderr

@@ -29,7 +29,7 @@ class FloorPicker:
         picks = []
         for rank in range(1, self.top_k + 1):
             mask = floor.copy()
-            mask[440:470, 60 * rank:60 * rank + 40] = True  # strips of floor along the bottom of the image
+            mask[440:470, 60 * rank : 60 * rank + 40] = True  # strips of floor along the bottom of the image
             pose = pick_pose(frame, mask, CONFIG.pick)
             assert isinstance(pose, PickPose)
             picks.append(Pick(rank, rank, mask, [0.0, 0.0, 1.0, 1.0], 0.0, {}, {}, pose, None))
@@ -45,7 +45,11 @@ def test_an_episode_removes_what_it_lifts_and_counts_every_attempt(episode) -> N
     attempts = pd.DataFrame(episode.attempts)
     assert episode.episode["objects"] == 3 and episode.episode["end"] in END_REASONS
     assert episode.episode["cleared"] == int(attempts["outcome"].isin(LIFTED).sum())
-    assert list(attempts["attempt"]) == list(range(1, len(attempts) + 1)) == list(range(1, episode.episode["attempts"] + 1))
+    assert (
+        list(attempts["attempt"])
+        == list(range(1, len(attempts) + 1))
+        == list(range(1, episode.episode["attempts"] + 1))
+    )
     left = 3 - attempts["outcome"].isin(LIFTED).cumsum()
     assert list(attempts["objects_left"]) == list(left)
     assert (episode.episode["end"] == "cleared") == (episode.episode["cleared"] == 3)
@@ -66,6 +70,7 @@ def test_the_next_frame_shows_the_bin_without_the_lifted_brick(episode) -> None:
         body = next(iter(live.segmentation_ids))
         gone = live.segmentation_ids.pop(body)
         import pybullet as p
+
         p.removeBody(body, physicsClientId=live.client)
         second = scene_frame(live, render_scene(live)[0], "second")
     finally:
@@ -76,7 +81,12 @@ def test_the_next_frame_shows_the_bin_without_the_lifted_brick(episode) -> None:
 
 def test_picks_that_touch_nothing_fall_back_then_end_the_episode() -> None:
     result = run_episode(CONFIG.synth, 0, FloorPicker(4), CONFIG.episodes, CONFIG.trial)
-    assert [a["outcome"] for a in result.attempts] == ["no_contact"] * 4 and [a["rank"] for a in result.attempts] == [1, 2, 3, 4]
+    assert [a["outcome"] for a in result.attempts] == ["no_contact"] * 4 and [a["rank"] for a in result.attempts] == [
+        1,
+        2,
+        3,
+        4,
+    ]
     assert result.episode == {"scene": 0, "objects": 3, "cleared": 0, "attempts": 4, "end": "no_candidate_held"}
 
 
@@ -87,12 +97,21 @@ def test_the_attempt_limit_ends_an_episode() -> None:
 
 
 def test_the_summary_counts_objects_attempts_outcomes_and_ends() -> None:
-    attempts = pd.DataFrame({"configuration": ["a"] * 4 + ["b"],
-                             "outcome": ["success", "no_seal", "wrong_object", "success", "no_contact"]})
-    episodes = pd.DataFrame({"configuration": ["a", "a", "b"], "objects": [2, 3, 4], "cleared": [2, 1, 0],
-                             "end": ["cleared", "attempt_limit", "no_candidate_held"]})
+    attempts = pd.DataFrame(
+        {"configuration": ["a"] * 4 + ["b"], "outcome": ["success", "no_seal", "wrong_object", "success", "no_contact"]}
+    )
+    episodes = pd.DataFrame(
+        {
+            "configuration": ["a", "a", "b"],
+            "objects": [2, 3, 4],
+            "cleared": [2, 1, 0],
+            "end": ["cleared", "attempt_limit", "no_candidate_held"],
+        }
+    )
     summary = episode_summary(attempts, episodes)
-    assert summary["a"]["cleared_share"] == pytest.approx(3 / 5) and summary["a"]["attempts_per_object"] == pytest.approx(4 / 3)
+    assert summary["a"]["cleared_share"] == pytest.approx(3 / 5) and summary["a"][
+        "attempts_per_object"
+    ] == pytest.approx(4 / 3)
     assert summary["a"]["outcomes"]["success"] == 2 and summary["a"]["outcomes"]["no_seal"] == 1
     assert summary["a"]["ends"] == {"cleared": 1, "attempt_limit": 1, "nothing_to_pick": 0, "no_candidate_held": 0}
     assert summary["b"]["attempts_per_object"] is None and summary["b"]["cleared_share"] == 0.0

@@ -51,10 +51,9 @@ RAY_CPUS = 2
 def ray_cluster() -> None:
     """One real local Ray cluster of 2 CPUs for the module (starting one takes seconds). Its
     workers import this module (the proposers below) from the project root."""
-    import ray  # not at the top: worker processes import this module for its proposers
+    ray = pytest.importorskip("ray")  # not at the top: worker processes import this module for its proposers
 
-    ray.init(num_cpus=RAY_CPUS, include_dashboard=False,
-             runtime_env={"env_vars": {"PYTHONPATH": str(PROJECT)}})
+    ray.init(num_cpus=RAY_CPUS, include_dashboard=False, runtime_env={"env_vars": {"PYTHONPATH": str(PROJECT)}})
     yield
     ray.shutdown()
 
@@ -68,8 +67,8 @@ def scene(frame_id: str) -> Frame:
     rgb = rng.integers(80, 100, (H, W, 3), dtype=np.uint8)
     for block in range(3):
         y0, x0 = 10 + 30 * block + index % 3 * 4, 15 + 40 * block + index * 3
-        depth[y0:y0 + 22, x0:x0 + 30] = 0.96
-        rgb[y0:y0 + 22, x0:x0 + 30] = (60 * block + 40, 200 - index * 20, 120)
+        depth[y0 : y0 + 22, x0 : x0 + 30] = 0.96
+        rgb[y0 : y0 + 22, x0 : x0 + 30] = (60 * block + 40, 200 - index * 20, 120)
     depth[5:8, 5:8] = np.nan
     return Frame(frame_id, rgb, depth, Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2), ())
 
@@ -78,8 +77,14 @@ class SquareProposer:
     """One square per frame, placed by the frame's number; optionally slow, raising or killing
     its process on one frame, and noting its worker's pid in `pid_dir`."""
 
-    def __init__(self, fail_on: str | None = None, exit_on: str | None = None, exit_once_marker: str | None = None,
-                 delay_s: float = 0.0, pid_dir: str | None = None) -> None:
+    def __init__(
+        self,
+        fail_on: str | None = None,
+        exit_on: str | None = None,
+        exit_once_marker: str | None = None,
+        delay_s: float = 0.0,
+        pid_dir: str | None = None,
+    ) -> None:
         self.fail_on, self.exit_on, self.exit_once_marker, self.delay_s = fail_on, exit_on, exit_once_marker, delay_s
         if pid_dir is not None:
             (Path(pid_dir) / str(os.getpid())).touch()
@@ -96,7 +101,7 @@ class SquareProposer:
                 os._exit(3)  # the worker process dies on this frame, as on a segfault or the OOM killer
         mask = np.zeros(frame.shape, bool)
         offset = int(frame.frame_id[1:])
-        mask[offset:offset + 10, 2 * offset:2 * offset + 12] = True
+        mask[offset : offset + 10, 2 * offset : 2 * offset + 12] = True
         return [make_record(mask, 0.9, 0.95, [[5.0, 5.0]], [0, 0, W, H], "geometric")]
 
 
@@ -108,8 +113,9 @@ def tiny_sam_proposer(generator: SamGeneratorConfig) -> Propose:
     return SamAutomaticProposer(build_tiny_sam(seed=0), generator).propose
 
 
-def executor(kind: str, make_proposer: MakeProposer, max_retries: int = 3, model_actors: bool = False,
-             actors: int | None = None) -> FrameExecutor:
+def executor(
+    kind: str, make_proposer: MakeProposer, max_retries: int = 3, model_actors: bool = False, actors: int | None = None
+) -> FrameExecutor:
     """An executor of `kind` building its proposer with `make_proposer` (Ray: the module's cluster)."""
     if kind == "serial":
         return SerialExecutor(make_proposer())
@@ -130,7 +136,7 @@ def files(cache: Path) -> dict[str, bytes]:
 EXECUTORS = ["serial", "processes", "ray"]
 
 
-@pytest.fixture(params=EXECUTORS)
+@pytest.fixture(params=["serial", *(pytest.param(name, marks=pytest.mark.stage) for name in EXECUTORS[1:])])
 def kind(request: pytest.FixtureRequest) -> str:
     """Each executor; Ray's with the module's cluster running."""
     if request.param == "ray":
@@ -141,8 +147,9 @@ def kind(request: pytest.FixtureRequest) -> str:
 def test_every_executor_writes_the_same_bytes_with_the_geometric_proposer(tmp_path: Path, ray_cluster) -> None:
     geometric = composed("proposals=geometric").proposals
     key = proposer_identity(geometric)
-    runs = {name: run(executor(name, partial(build_proposer, geometric)), tmp_path / name, key=key)
-            for name in EXECUTORS}
+    runs = {
+        name: run(executor(name, partial(build_proposer, geometric)), tmp_path / name, key=key) for name in EXECUTORS
+    }
     serial = files(tmp_path / "serial")
     assert sorted(serial) == [f"{i}.json" for i in IDS]
     assert all(json.loads(data)["records"] for data in serial.values())  # the frames have proposals
@@ -153,6 +160,7 @@ def test_every_executor_writes_the_same_bytes_with_the_geometric_proposer(tmp_pa
 
 def test_sam_on_ray_model_actors_writes_the_same_bytes_as_serial(tmp_path: Path, ray_cluster) -> None:
     """The SAM path on Ray: an actor (on a CPU here, `gpus_per_actor` 0) loads the model once and takes the frames."""
+    pytest.importorskip("segment_anything")  # the sam extra
     generator = composed("proposals=sam").proposals.generator
     generator.points_per_side, generator.pred_iou_thresh, generator.stability_score_thresh = 4, 0.0, 0.0
     make_proposer = partial(tiny_sam_proposer, generator)
@@ -179,6 +187,7 @@ def test_a_frame_whose_proposer_raises_fails_alone_named_and_counted(kind: str, 
     raise_if_failed(again, cache)
 
 
+@pytest.mark.stage
 def test_a_worker_process_that_dies_fails_only_its_frame(tmp_path: Path) -> None:
     result = run(executor("processes", partial(SquareProposer, exit_on="f1")), tmp_path / "cache")
     assert list(result.failed) == ["f1"] and "died on this frame (exit code 3)" in result.failed["f1"]
@@ -203,6 +212,7 @@ def test_a_lost_model_actor_is_restarted_and_its_frame_retried(tmp_path: Path, r
 
 def interrupted_at(index: int):
     """A frame loader that is interrupted (Ctrl-C in the driver) when asked for frame `index`."""
+
     def load(frame_id: str) -> Frame:
         if frame_id == IDS[index]:
             raise KeyboardInterrupt
@@ -235,11 +245,16 @@ propose_dataset(IDS, scene, ProcessExecutor(2, make), KEY, sys.argv[1])
 """
 
 
+@pytest.mark.stage
 def test_killing_the_driver_loses_only_the_frames_in_flight(tmp_path: Path) -> None:
     cache, pids = tmp_path / "cache", tmp_path / "pids"
     pids.mkdir()
-    driver = subprocess.Popen([sys.executable, "-c", KILLED_DRIVER, str(cache), str(pids)], cwd=PROJECT,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    driver = subprocess.Popen(
+        [sys.executable, "-c", KILLED_DRIVER, str(cache), str(pids)],
+        cwd=PROJECT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 60
     while len(list(cache.glob("*.json"))) < 2 and time.monotonic() < deadline and driver.poll() is None:
         time.sleep(0.02)
@@ -253,9 +268,12 @@ def test_killing_the_driver_loses_only_the_frames_in_flight(tmp_path: Path) -> N
         time.sleep(0.05)  # a worker notices the dead driver when it next talks to it
     assert not any(Path(f"/proc/{pid}").exists() for pid in workers), "worker processes outlived the driver"
     resumed = run(SquareProposer(), cache)
-    assert resumed.reused == finished and sorted(resumed.computed + finished) == IDS and resumed.removed_temporaries == []
+    assert (
+        resumed.reused == finished and sorted(resumed.computed + finished) == IDS and resumed.removed_temporaries == []
+    )
 
 
+@pytest.mark.stage
 def test_a_worker_that_cannot_build_the_proposer_stops_the_run(tmp_path: Path) -> None:
     with pytest.raises(WorkerStartError, match="could not build the proposer: TypeError"):
         run(ProcessExecutor(2, partial(SquareProposer, unknown_option=1)), tmp_path / "cache")
@@ -264,11 +282,15 @@ def test_a_worker_that_cannot_build_the_proposer_stops_the_run(tmp_path: Path) -
 @pytest.mark.parametrize("option", sorted(EXECUTOR_SCHEMAS))
 def test_every_executor_option_composes_into_its_schema_and_builds(option: str) -> None:
     assert sorted(p.stem for p in (PROJECT / "conf" / "executor").glob("*.yaml")) == sorted(EXECUTOR_SCHEMAS)
+    if option == "ray":
+        pytest.importorskip("ray")  # the ray extra
     config = composed(f"executor={option}")
     assert type(config.executor) is EXECUTOR_SCHEMAS[option] and config.executor.kind == option
     built = make_executor(config.executor, config.proposals)
-    assert isinstance(built, FrameExecutor) and type(built) is {"serial": SerialExecutor, "processes": ProcessExecutor,
-                                                                 "ray": RayExecutor}[option]
+    assert (
+        isinstance(built, FrameExecutor)
+        and type(built) is {"serial": SerialExecutor, "processes": ProcessExecutor, "ray": RayExecutor}[option]
+    )
     assert composed().executor.kind == "serial"  # the default
 
 
@@ -281,12 +303,61 @@ def test_workers_build_sam_from_the_checkpoint_s_absolute_path() -> None:
     assert for_workers(geometric) == geometric
 
 
-@pytest.mark.parametrize(("override", "key"), [("executor=processes executor.workers=0", "executor.workers"),
-                                               ("executor=ray executor.max_retries=-1", "executor.max_retries"),
-                                               ("executor=ray executor.gpus_per_actor=-1", "executor.gpus_per_actor"),
-                                               ("executor=ray executor.actors=0", "executor.actors"),
-                                               ("executor=ray executor.num_cpus=0", "executor.num_cpus"),
-                                               ("executor.kind=threads", "executor.kind")])
+def test_a_sam_backend_or_ray_without_its_extra_says_what_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The default install has neither (pyproject.toml's extras `sam` and `ray`): choosing one
+    raises, before any frame or worker, one line naming the choice and what to install."""
+    monkeypatch.setitem(sys.modules, "segment_anything", None)  # importing it fails as if it were not installed
+    monkeypatch.setitem(sys.modules, "ray", None)
+    for backend in ("sam", "sam_prompted"):
+        proposals = composed(f"proposals={backend}", "proposals.checkpoint=models/sam_vit_b_01ec64.pth").proposals
+        for executor in sorted(EXECUTOR_SCHEMAS):
+            with pytest.raises(
+                ConfigValueError,
+                match=rf"config value proposals.backend={backend}: needs the "
+                r"optional dependencies of binpick\[sam\]",
+            ) as error:
+                make_executor(composed(f"executor={executor}").executor, proposals)
+            assert "pip install -e '.[sam]'" in str(error.value) and "\n" not in str(error.value)
+    with pytest.raises(ConfigValueError, match=r"config value executor.kind=ray: .*binpick\[ray\].*'.\[ray\]'"):
+        make_executor(composed("executor=ray").executor, composed().proposals)
+    assert isinstance(make_executor(composed("executor=processes").executor, composed().proposals), ProcessExecutor)
+
+
+@pytest.mark.stage
+def test_the_masks_stage_without_the_sam_extra_ends_in_one_line(tiny_sileane: Path, tmp_path: Path) -> None:
+    (tmp_path / "sitecustomize.py").write_text("import sys\nsys.modules['segment_anything'] = None\n")
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(PROJECT / "stages" / "masks.py"),
+            "dataset=sileane",
+            f"dataset.root={tiny_sileane}",
+            "proposals=sam",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=os.environ | {"PYTHONPATH": str(tmp_path)},
+    )
+    assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
+    assert result.stderr.startswith(
+        "masks: error: config value proposals.backend=sam: needs the optional dependencies of binpick[sam]"
+    )
+    assert not (tmp_path / "data").exists()  # nothing proposed
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("executor=processes executor.workers=0", "executor.workers"),
+        ("executor=ray executor.max_retries=-1", "executor.max_retries"),
+        ("executor=ray executor.gpus_per_actor=-1", "executor.gpus_per_actor"),
+        ("executor=ray executor.actors=0", "executor.actors"),
+        ("executor=ray executor.num_cpus=0", "executor.num_cpus"),
+        ("executor.kind=threads", "executor.kind"),
+    ],
+)
 def test_out_of_range_executor_values_are_refused_naming_the_key(override: str, key: str) -> None:
     with pytest.raises(ConfigValueError, match=f"config value {key}"):
         composed(*override.split())
@@ -298,28 +369,42 @@ def test_an_unknown_executor_key_is_refused() -> None:
 
 
 def stage(script: str, cwd: Path, *overrides: str) -> subprocess.CompletedProcess:
-    result = subprocess.run([sys.executable, str(PROJECT / "stages" / f"{script}.py"), *overrides], cwd=cwd,
-                            capture_output=True, text=True, timeout=300)
+    result = subprocess.run(
+        [sys.executable, str(PROJECT / "stages" / f"{script}.py"), *overrides],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-3000:]
     return result
 
 
-def test_the_masks_stage_and_its_downstream_are_byte_identical_whatever_executor(tiny_sileane: Path,
-                                                                                 tmp_path: Path) -> None:
+@pytest.mark.stage
+def test_the_masks_stage_and_its_downstream_are_byte_identical_whatever_executor(
+    tiny_sileane: Path, tmp_path: Path
+) -> None:
     """The stage as DVC runs it, on a Siléane folder: serial, 2 worker processes, a local Ray
     cluster of 2 CPUs started (and stopped) by the stage; then the proposal_quality stage."""
     dataset = ["dataset=sileane", f"dataset.root={tiny_sileane}"]
     outputs = {}
-    for name, overrides in {"serial": [], "processes": ["executor=processes", "executor.workers=2"],
-                            "ray": ["executor=ray", "executor.num_cpus=2"]}.items():
+    for name, overrides in {
+        "serial": [],
+        "processes": ["executor=processes", "executor.workers=2"],
+        "ray": ["executor=ray", "executor.num_cpus=2"],
+    }.items():
         work = tmp_path / name
         work.mkdir()
         stage("masks", work, *dataset, *overrides)
         stage("proposal_quality", work, *dataset)
         log = json.loads((work / "logs/masks/sileane/geometric.json").read_text())
         assert log["executor"]["kind"] == name and log["computed"] == ["brick_0_000", "brick_0_001"]
-        outputs[name] = {str(p.relative_to(work)): p.read_bytes() for folder in ("data", "reports")
-                         for p in sorted((work / folder).rglob("*")) if p.is_file()}
+        outputs[name] = {
+            str(p.relative_to(work)): p.read_bytes()
+            for folder in ("data", "reports")
+            for p in sorted((work / folder).rglob("*"))
+            if p.is_file()
+        }
     assert outputs["processes"] == outputs["serial"] and outputs["ray"] == outputs["serial"]
     assert str(proposals_dir("sileane", "geometric") / "brick_0_000.json") in outputs["serial"]
     assert "reports/sileane/proposal_quality_geometric.json" in outputs["serial"]

@@ -13,6 +13,10 @@ import pytest
 
 import binpick.scoring.features as features
 from binpick.core.errors import DatasetError
+from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.proposals.cache import cache_path, config_hash, frame_content_hash, write_cached
+from binpick.proposals.records import decode_mask, make_record
+from binpick.proposals.runner import proposer_identity
 from binpick.scoring.features import (
     COLUMNS,
     area_score_gt_relative,
@@ -31,10 +35,6 @@ from binpick.scoring.features import (
     var_score,
     write_features,
 )
-from binpick.core.frame import Frame, Instance, Intrinsics
-from binpick.proposals.cache import cache_path, config_hash, frame_content_hash, write_cached
-from binpick.proposals.records import decode_mask, make_record
-from binpick.proposals.runner import proposer_identity
 from tests.conftest import PROJECT, composed
 
 H, W = 60, 80
@@ -52,19 +52,22 @@ def record(mask: np.ndarray, predicted_iou: float = 0.9, stability_score: float 
     return make_record(mask, predicted_iou, stability_score, [[0.0, 0.0]], [0, 0, W, H], "geometric")
 
 
-def make_frame(depth_m: np.ndarray | None = None, instances: tuple[Instance, ...] | None = None,
-               frame_id: str = "f") -> Frame:
+def make_frame(
+    depth_m: np.ndarray | None = None, instances: tuple[Instance, ...] | None = None, frame_id: str = "f"
+) -> Frame:
     depth = np.full((H, W), 1.0, dtype=np.float32) if depth_m is None else depth_m.astype(np.float32)
-    return Frame(frame_id, np.zeros((H, W, 3), np.uint8), depth, Intrinsics(W, H, 100.0, 100.0, W / 2, H / 2),
-                 instances)
+    return Frame(
+        frame_id, np.zeros((H, W, 3), np.uint8), depth, Intrinsics(W, H, 100.0, 100.0, W / 2, H / 2), instances
+    )
 
 
 def test_depth_score_and_var_score_on_valid_pixels_only() -> None:
     depth = np.full((H, W), 1.0, dtype=np.float32)
     depth[10, 10:15] = [0.90, 0.91, 0.93, np.nan, 0.0]  # NaN and 0 are not valid depth
     depth[20, 10:12] = [0.8, 1.0]
-    rows, skipped = frame_features(make_frame(depth), [record(box(10, 11, 10, 15)), record(box(20, 21, 10, 12))],
-                                   math.nan)
+    rows, skipped = frame_features(
+        make_frame(depth), [record(box(10, 11, 10, 15)), record(box(20, 21, 10, 12))], math.nan
+    )
     assert skipped == 0 and list(rows["mask_id"]) == [0, 1]
     mean = (0.90 + 0.91 + 0.93) / 3
     std = math.sqrt(((0.90 - mean) ** 2 + (0.91 - mean) ** 2 + (0.93 - mean) ** 2) / 3)
@@ -91,12 +94,12 @@ def test_area_penalties_below_inside_and_above_their_ranges() -> None:
 
 def test_compactness_of_a_disc_a_strip_and_no_contour() -> None:
     yy, xx = np.mgrid[:H, :W]
-    disc = (yy - 30) ** 2 + (xx - 40) ** 2 <= 20 ** 2
+    disc = (yy - 30) ** 2 + (xx - 40) ** 2 <= 20**2
     strip = box(5, 6, 10, 70)
     rows, _ = frame_features(make_frame(), [record(disc), record(strip), record(box(0, 20, 0, 20))], math.nan)
     c_disc, c_strip, c_corner = rows["compactness"]
     assert 0.9 < c_disc < 1.1
-    assert c_strip == pytest.approx(4 * math.pi * 60 / 118 ** 2)  # perimeter of a 1-px line: twice its 59 px
+    assert c_strip == pytest.approx(4 * math.pi * 60 / 118**2)  # perimeter of a 1-px line: twice its 59 px
     assert c_strip < 0.06
     # The per-bbox contour equals the one of the whole image, also for a mask touching the border.
     full = [compactness(m.sum(), contour_perimeter_px(m.astype(np.uint8))) for m in (disc, strip, box(0, 20, 0, 20))]
@@ -110,7 +113,7 @@ def test_compactness_of_a_disc_a_strip_and_no_contour() -> None:
 def test_border_distance_from_the_bbox_matches_the_decoded_mask() -> None:
     masks = [box(10, 20, 15, 30), box(0, 5, 30, 40), box(30, 40, 0, 5), box(30, 40, 70, 80), box(50, 60, 30, 40)]
     records = [record(m) for m in masks]
-    for r, m in zip(records, masks):  # SAM's convention: x + w and y + h are the mask's last column and row
+    for r in records:  # SAM's convention: x + w and y + h are the mask's last column and row
         ys, xs = np.nonzero(decode_mask(r))
         x, y, w, h = r["bbox"]
         assert (x, y, x + w, y + h) == (xs.min(), ys.min(), xs.max(), ys.max())
@@ -125,7 +128,9 @@ def test_border_distance_from_the_bbox_matches_the_decoded_mask() -> None:
 def test_sam_terms_are_one_minus_the_confidences() -> None:
     rows, _ = frame_features(make_frame(), [record(box(10, 20, 10, 20), 0.9, 0.75)], math.nan)
     assert rows["predicted_iou"].item() == pytest.approx(0.9) and rows["stability_score"].item() == pytest.approx(0.75)
-    assert rows["sam_iou_score"].item() == pytest.approx(0.1) and rows["sam_stability_score"].item() == pytest.approx(0.25)
+    assert rows["sam_iou_score"].item() == pytest.approx(0.1) and rows["sam_stability_score"].item() == pytest.approx(
+        0.25
+    )
     np.testing.assert_allclose(sam_penalty(np.array([0.0, 1.0])), [1.0, 0.0])
 
 
@@ -168,8 +173,10 @@ def test_evaluation_against_the_instance_of_highest_iou() -> None:
     rows, _ = frame_features(make_frame(instances=instances), records, math.nan)
     assert list(rows["gt_instance_id"]) == [7, -1, 9]
     iou, precision, recall = 50 / (100 + 170 - 50), 50 / 170, 50 / 100
-    np.testing.assert_allclose(rows.loc[0, ["iou", "precision", "recall", "f1"]].to_numpy(float),
-                               [iou, precision, recall, 2 * precision * recall / (precision + recall)])
+    np.testing.assert_allclose(
+        rows.loc[0, ["iou", "precision", "recall", "f1"]].to_numpy(float),
+        [iou, precision, recall, 2 * precision * recall / (precision + recall)],
+    )
     np.testing.assert_allclose(rows.loc[1, ["iou", "precision", "recall", "f1"]].to_numpy(float), 0.0)  # no overlap
     np.testing.assert_allclose(rows.loc[2, ["iou", "precision", "recall", "f1"]].to_numpy(float), 1.0)
     np.testing.assert_array_equal(rows["gt_visible_fraction"], [0.8, np.nan, np.nan])
@@ -196,8 +203,14 @@ def test_a_bbox_that_cuts_its_mask_is_rejected() -> None:
 
 
 def cache(tmp_path: Path, frame: Frame, records: list[dict]) -> None:
-    write_cached(cache_path(tmp_path, frame.frame_id), frame.frame_id, frame_content_hash(frame),
-                 config_hash(PROPOSER_KEY), PROPOSER_KEY, records)
+    write_cached(
+        cache_path(tmp_path, frame.frame_id),
+        frame.frame_id,
+        frame_content_hash(frame),
+        config_hash(PROPOSER_KEY),
+        PROPOSER_KEY,
+        records,
+    )
 
 
 def test_table_over_frames_with_metadata_for_frames_without_rows(tmp_path: Path) -> None:
@@ -213,12 +226,37 @@ def test_table_over_frames_with_metadata_for_frames_without_rows(tmp_path: Path)
     assert metadata["gt_mean_area_fraction"] == pytest.approx((0.01 + 0.5) / 2)
     np.testing.assert_allclose(table["area_score_gt_relative"].iloc[0], abs(0.01 - 0.255) / 0.255)
     assert metadata["frames"] == [
-        {"frame_id": "a", "scene": "a", "has_ground_truth": True, "proposals": 3, "zero_area_skipped": 1, "instances": 2,
-         "instances_visible_95": 1, "instances_visibility_unknown": 0},
-        {"frame_id": "b", "scene": "b", "has_ground_truth": False, "proposals": 0, "zero_area_skipped": 0, "instances": 0,
-         "instances_visible_95": 0, "instances_visibility_unknown": 0},
-        {"frame_id": "c", "scene": "c", "has_ground_truth": True, "proposals": 1, "zero_area_skipped": 0, "instances": 0,
-         "instances_visible_95": 0, "instances_visibility_unknown": 0}]
+        {
+            "frame_id": "a",
+            "scene": "a",
+            "has_ground_truth": True,
+            "proposals": 3,
+            "zero_area_skipped": 1,
+            "instances": 2,
+            "instances_visible_95": 1,
+            "instances_visibility_unknown": 0,
+        },
+        {
+            "frame_id": "b",
+            "scene": "b",
+            "has_ground_truth": False,
+            "proposals": 0,
+            "zero_area_skipped": 0,
+            "instances": 0,
+            "instances_visible_95": 0,
+            "instances_visibility_unknown": 0,
+        },
+        {
+            "frame_id": "c",
+            "scene": "c",
+            "has_ground_truth": True,
+            "proposals": 1,
+            "zero_area_skipped": 0,
+            "instances": 0,
+            "instances_visible_95": 0,
+            "instances_visibility_unknown": 0,
+        },
+    ]
     assert metadata["proposer_hash"] == config_hash(PROPOSER_KEY) and metadata["proposer"] == PROPOSER_KEY["config"]
     assert table.loc[2, "gt_instance_id"] == -1 and table.loc[2, "iou"] == 0.0  # ground truth without instance
     with pytest.raises(DatasetError, match="run the masks stage") as error:
@@ -249,8 +287,11 @@ def test_without_ground_truth_the_relative_area_is_nan(tmp_path: Path) -> None:
 
 
 def test_write_read_round_trip_and_broken_files(tmp_path: Path) -> None:
-    rows, _ = frame_features(make_frame(instances=(Instance(1, box(0, 6, 0, 8), None),)),
-                             [record(box(0, 6, 0, 8)), record(box(10, 20, 10, 20))], 0.01)
+    rows, _ = frame_features(
+        make_frame(instances=(Instance(1, box(0, 6, 0, 8), None),)),
+        [record(box(0, 6, 0, 8)), record(box(10, 20, 10, 20))],
+        0.01,
+    )
     metadata = {"frames": [{"frame_id": "f", "proposals": 2}], "gt_mean_area_fraction": 0.01}
     path = tmp_path / "out" / "geometric.parquet"
     write_features(path, rows, metadata)
@@ -271,15 +312,23 @@ def test_write_read_round_trip_and_broken_files(tmp_path: Path) -> None:
         read_features(plain)
 
 
+@pytest.mark.stage
 def test_features_stage_on_any_dataset(tiny_sileane: Path, tmp_path: Path) -> None:
     overrides = ["dataset=sileane", f"dataset.root={tiny_sileane}"]
     for stage in ("masks", "features"):
-        result = subprocess.run([sys.executable, str(PROJECT / "stages" / f"{stage}.py"), *overrides],
-                                cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        result = subprocess.run(
+            [sys.executable, str(PROJECT / "stages" / f"{stage}.py"), *overrides],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert result.returncode == 0, result.stderr
     table, metadata = read_features(tmp_path / "data/features/sileane/geometric.parquet")
-    cached = [json.loads((tmp_path / f"data/proposals/sileane/geometric/{f}.json").read_text())
-              for f in ("brick_0_000", "brick_0_001")]
+    cached = [
+        json.loads((tmp_path / f"data/proposals/sileane/geometric/{f}.json").read_text())
+        for f in ("brick_0_000", "brick_0_001")
+    ]
     assert [f["frame_id"] for f in metadata["frames"]] == ["brick_0_000", "brick_0_001"]
     assert [f["proposals"] for f in metadata["frames"]] == [len(c["records"]) for c in cached]
     assert len(table) == sum(f["proposals"] - f["zero_area_skipped"] for f in metadata["frames"]) > 0

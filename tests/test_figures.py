@@ -15,6 +15,7 @@ from matplotlib.patches import PathPatch
 from binpick.report import figures as F
 from binpick.report.tables import CONFIDENCE
 from binpick.scoring.scorer import SUMMARY_METRICS
+from tests.conftest import THESIS_CONFIGURATIONS
 
 
 @pytest.fixture(autouse=True)
@@ -53,8 +54,7 @@ def _legend_labels(fig: Figure) -> list[str]:
 
 
 def _metrics_table() -> pd.DataFrame:
-    configs = ["depth_only", "depth_var", "depth_var_area", "depth_var_area_shape", "depth_var_area_shape_border",
-               "final", "topmost mask"]
+    configs = [*THESIS_CONFIGURATIONS, "topmost mask"]
     rows = []
     for i, name in enumerate(configs):
         row = {"configuration": name, "missing": False}
@@ -219,20 +219,42 @@ def test_overlay_montage_empty_list_renders():
 def _ranked() -> pd.DataFrame:
     rows = []
     for rank, (depth, area, shape, border, sam_iou) in enumerate(
-            [(28.2, 0.3, 1.0, 0.2, 0.0), (28.0, 1.5, 0.9, 0.1, 0.05), (29.1, 0.0, 1.1, 3.0, -0.01)], start=1):
-        terms = {"depth_weighted": depth, "var_weighted": 0.0, "area_weighted": area, "shape_weighted": shape,
-                 "border_weighted": border, "sam_iou_weighted": sam_iou, "sam_stability_weighted": 0.01,
-                 "occlusion_weighted": 0.0, "separation_weighted": 0.0}
-        rows.append({"rank": rank, "mask_id": 10 + rank, **terms, "score": sum(terms.values()),
-                     "iou": [0.96, 0.5, np.nan][rank - 1], "precision": 0.9, "recall": 0.9, "f1": 0.9})
+        [(28.2, 0.3, 1.0, 0.2, 0.0), (28.0, 1.5, 0.9, 0.1, 0.05), (29.1, 0.0, 1.1, 3.0, -0.01)], start=1
+    ):
+        terms = {
+            "depth_weighted": depth,
+            "var_weighted": 0.0,
+            "area_weighted": area,
+            "shape_weighted": shape,
+            "border_weighted": border,
+            "sam_iou_weighted": sam_iou,
+            "sam_stability_weighted": 0.01,
+            "occlusion_weighted": 0.0,
+            "separation_weighted": 0.0,
+        }
+        rows.append(
+            {
+                "rank": rank,
+                "mask_id": 10 + rank,
+                **terms,
+                "score": sum(terms.values()),
+                "iou": [0.96, 0.5, np.nan][rank - 1],
+                "precision": 0.9,
+                "recall": 0.9,
+                "f1": 0.9,
+            }
+        )
     return pd.DataFrame(rows).iloc[::-1]  # out of order on purpose
 
 
 def test_ranked_candidates_figure_segments_labels_and_relative_depth():
     fig = F.ranked_candidates_figure(_ranked(), "final", "brick_0_000")
     ax = fig.axes[0]
-    assert [t.get_text() for t in ax.get_yticklabels()] == ["#1 mask 11, IoU 0.96", "#2 mask 12, IoU 0.50",
-                                                             "#3 mask 13, IoU n/a"]
+    assert [t.get_text() for t in ax.get_yticklabels()] == [
+        "#1 mask 11, IoU 0.96",
+        "#2 mask 12, IoU 0.50",
+        "#3 mask 13, IoU n/a",
+    ]
     segments = [p for p in ax.patches if p.get_gid() == F.TERM_BAR_GID]
     # 6 non-zero terms (var, occlusion and separation are zero everywhere) x 3 candidates
     assert len(segments) == 6 * 3
@@ -270,7 +292,8 @@ def test_the_depth_spread_term_is_called_what_it_is():
     assert "standard deviation" in F.TERM_LABELS["var"]
     ranked = _ranked().assign(var_weighted=0.5)
     texts = _texts(F.ranked_candidates_figure(ranked, "final", "f")) + _legend_labels(
-        F.ranked_candidates_figure(_ranked(), "final", "f"))
+        F.ranked_candidates_figure(_ranked(), "final", "f")
+    )
     assert any(F.TERM_LABELS["var"] in t for t in texts)
     assert not [t for t in texts if "variance" in t.lower()]
 
@@ -279,9 +302,11 @@ def test_the_depth_spread_term_is_called_what_it_is():
 
 
 def test_border_distance_summary_on_a_hand_made_case():
-    distances = {"depth_only": np.array([0.0, 3.0, 5.0, 40.0, np.nan]),
-                 "final": np.array([60.0, 100.0, 6.0]),
-                 "empty": np.array([])}
+    distances = {
+        "depth_only": np.array([0.0, 3.0, 5.0, 40.0, np.nan]),
+        "final": np.array([60.0, 100.0, 6.0]),
+        "empty": np.array([]),
+    }
     s = F.border_distance_summary(distances)
     assert list(s.columns) == ["configuration", "frames", "median_px", "share_at_border"]
     assert list(s["configuration"]) == ["depth_only", "final", "empty"]
@@ -294,8 +319,11 @@ def test_border_distance_summary_on_a_hand_made_case():
 
 
 def test_border_distance_figure_boxes_points_medians_and_empty_row():
-    distances = {"depth_only": np.array([0.0, 0.0, 2.0, 90.0]), "empty": np.array([]),
-                 "final": np.array([60.0, 100.0, 140.0])}
+    distances = {
+        "depth_only": np.array([0.0, 0.0, 2.0, 90.0]),
+        "empty": np.array([]),
+        "final": np.array([60.0, 100.0, 140.0]),
+    }
     fig = F.border_distance_figure(distances)
     ax = fig.axes[0]
     assert [t.get_text() for t in ax.get_yticklabels()] == list(distances)

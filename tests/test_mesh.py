@@ -29,28 +29,44 @@ PYRAMID_TRIANGLES = np.array([[0, 3, 2], [0, 2, 1], [0, 1, 4], [1, 2, 4], [2, 3,
 
 
 def ply_header(fmt: str, n_vertices: int, vertex_properties: list[str], n_faces: int, face_list: str) -> bytes:
-    lines = ["ply", f"format {fmt} 1.0", "comment written by the test", f"element vertex {n_vertices}",
-             *(f"property {p}" for p in vertex_properties), f"element face {n_faces}",
-             f"property list {face_list} vertex_indices", "end_header"]
+    lines = [
+        "ply",
+        f"format {fmt} 1.0",
+        "comment written by the test",
+        f"element vertex {n_vertices}",
+        *(f"property {p}" for p in vertex_properties),
+        f"element face {n_faces}",
+        f"property list {face_list} vertex_indices",
+        "end_header",
+    ]
     return ("\n".join(lines) + "\n").encode("ascii")
 
 
 def write_binary_pyramid(path: Path, face_list: str, polygons: list[list[int]]) -> None:
     """The pyramid as binary little-endian PLY: double x y z, float normals, uchar colour; faces `list <face_list>`."""
-    vertex = np.zeros(len(PYRAMID_VERTICES), dtype=[("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("nx", "<f4"),
-                                                    ("ny", "<f4"), ("nz", "<f4"), ("red", "u1")])
+    vertex = np.zeros(
+        len(PYRAMID_VERTICES),
+        dtype=[("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4"), ("red", "u1")],
+    )
     vertex["x"], vertex["y"], vertex["z"] = PYRAMID_VERTICES.T
     vertex["nz"], vertex["red"] = 1.0, 200
     index_type = {"uchar int": "<i4", "uchar uint": "<u4"}[face_list]
     faces = b"".join(bytes([len(p)]) + np.array(p, dtype=index_type).tobytes() for p in polygons)
-    header = ply_header("binary_little_endian", len(vertex), ["double x", "double y", "double z", "float nx",
-                        "float ny", "float nz", "uchar red"], len(polygons), face_list)
+    header = ply_header(
+        "binary_little_endian",
+        len(vertex),
+        ["double x", "double y", "double z", "float nx", "float ny", "float nz", "uchar red"],
+        len(polygons),
+        face_list,
+    )
     path.write_bytes(header + vertex.tobytes() + faces)
 
 
 def test_read_ply_returns_what_write_ply_wrote(tmp_path: Path) -> None:
-    mesh = TriangleMesh(np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.2, 0.0], [0.0, 0.0, -0.0305]]),
-                        np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]]))
+    mesh = TriangleMesh(
+        np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.2, 0.0], [0.0, 0.0, -0.0305]]),
+        np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]]),
+    )
     write_ply(tmp_path / "mesh.ply", mesh)
     back = read_ply(tmp_path / "mesh.ply")
     np.testing.assert_allclose(back.vertices, mesh.vertices, atol=1e-6)  # write_ply keeps 6 decimals
@@ -59,8 +75,13 @@ def test_read_ply_returns_what_write_ply_wrote(tmp_path: Path) -> None:
 
 
 def test_ascii_ply_extra_vertex_properties_are_skipped_and_quads_fanned(tmp_path: Path) -> None:
-    header = ply_header("ascii", 5, ["float x", "float y", "float z", "float nx", "float ny", "float nz",
-                                     "uchar red", "uchar green", "uchar blue"], 5, "uchar int")
+    header = ply_header(
+        "ascii",
+        5,
+        ["float x", "float y", "float z", "float nx", "float ny", "float nz", "uchar red", "uchar green", "uchar blue"],
+        5,
+        "uchar int",
+    )
     vertex_lines = "".join(f"{x} {y} {z} 0 0 1 255 128 0\n" for x, y, z in PYRAMID_VERTICES)
     face_lines = "".join(f"{len(p)} " + " ".join(map(str, p)) + "\n" for p in PYRAMID_POLYGONS)
     (tmp_path / "pyramid.ply").write_bytes(header + (vertex_lines + "\n" + face_lines).encode())
@@ -70,8 +91,11 @@ def test_ascii_ply_extra_vertex_properties_are_skipped_and_quads_fanned(tmp_path
 
 
 @pytest.mark.parametrize("face_list", ["uchar int", "uchar uint"])
-@pytest.mark.parametrize("polygons", [PYRAMID_POLYGONS, [[0, 3, 2], [0, 2, 1], *PYRAMID_POLYGONS[1:]]],
-                         ids=["quad_and_triangles", "triangles_only"])
+@pytest.mark.parametrize(
+    "polygons",
+    [PYRAMID_POLYGONS, [[0, 3, 2], [0, 2, 1], *PYRAMID_POLYGONS[1:]]],
+    ids=["quad_and_triangles", "triangles_only"],
+)
 def test_binary_ply_reads_back_what_the_test_packed(tmp_path: Path, face_list: str, polygons: list[list[int]]) -> None:
     write_binary_pyramid(tmp_path / "pyramid.ply", face_list, polygons)
     mesh = read_ply(tmp_path / "pyramid.ply")
@@ -97,20 +121,41 @@ def ascii_triangle(n_faces: int = 1, face: str = "3 0 1 2", fmt: str = "ascii") 
         (ascii_triangle(face="4 0 1 2"), "face 0 declares 4 vertices and lists 3"),
         (ascii_triangle(face="2 0 1"), "face 0 has 2 vertices, a polygon needs at least 3"),
         (ascii_triangle(n_faces=0, face=""), "no faces"),
-        (ply_header("ascii", 1, ["float x", "float y", "float z"], 0, "uchar int").replace(
-            b"element face 0\nproperty list uchar int vertex_indices\n", b"") + b"0 0 0\n", "no faces"),
+        (
+            ply_header("ascii", 1, ["float x", "float y", "float z"], 0, "uchar int").replace(
+                b"element face 0\nproperty list uchar int vertex_indices\n", b""
+            )
+            + b"0 0 0\n",
+            "no faces",
+        ),
         (ascii_triangle().replace(b"float z", b"quaternion z"), "unknown property type 'quaternion'"),
     ],
-    ids=["stl", "big_endian", "header_cut", "body_cut", "index_too_large", "index_negative", "count_mismatch",
-         "two_vertex_face", "zero_faces", "no_face_element", "unknown_type"],
+    ids=[
+        "stl",
+        "big_endian",
+        "header_cut",
+        "body_cut",
+        "index_too_large",
+        "index_negative",
+        "count_mismatch",
+        "two_vertex_face",
+        "zero_faces",
+        "no_face_element",
+        "unknown_type",
+    ],
 )
 def test_bad_ascii_ply_gives_a_dataset_error(tmp_path: Path, content: bytes, problem: str) -> None:
     (tmp_path / "bad.ply").write_bytes(content)
     assert_error("bad.ply", problem, lambda: read_ply(tmp_path / "bad.ply"))
 
 
-@pytest.mark.parametrize(("cut", "problem"), [(3, "truncated PLY file: face 4 needs 12 bytes"),
-                                             (100, "truncated PLY file: vertex data (5 records) needs 185 bytes")])
+@pytest.mark.parametrize(
+    ("cut", "problem"),
+    [
+        (3, "truncated PLY file: face 4 needs 12 bytes"),
+        (100, "truncated PLY file: vertex data (5 records) needs 185 bytes"),
+    ],
+)
 def test_truncated_binary_ply_gives_a_dataset_error(tmp_path: Path, cut: int, problem: str) -> None:
     path = tmp_path / "cut.ply"
     write_binary_pyramid(path, "uchar int", PYRAMID_POLYGONS)
@@ -151,10 +196,18 @@ def test_pose_matrix_is_homogeneous_form_of_r_and_t() -> None:
 
 # ---- point to posed surface
 
+
 def unit_cube() -> TriangleMesh:
     """The cube [0, 1]^3 metres, 12 triangles counter-clockwise seen from outside."""
     vertices = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=np.float64)  # index 4x+2y+z
-    quads = [[0, 2, 6, 4], [1, 5, 7, 3], [0, 4, 5, 1], [2, 3, 7, 6], [0, 1, 3, 2], [4, 6, 7, 5]]  # z-, z+, y-, y+, x-, x+
+    quads = [
+        [0, 2, 6, 4],
+        [1, 5, 7, 3],
+        [0, 4, 5, 1],
+        [2, 3, 7, 6],
+        [0, 1, 3, 2],
+        [4, 6, 7, 5],
+    ]  # z-, z+, y-, y+, x-, x+
     return TriangleMesh(vertices, np.array([t for a, b, c, d in quads for t in ([a, b, c], [a, c, d])]))
 
 
@@ -180,8 +233,17 @@ IDENTITY = Pose(np.eye(3), np.zeros(3))
         ([1.1, 1.2, 1.3], [0, 1, 0], np.sqrt(0.01 + 0.04 + 0.09), 0.0),  # vertex (1, 1, 1)
         ([-0.5, -0.5, -0.5], [-1, -1, -1] / np.sqrt(3), np.sqrt(0.75), np.degrees(np.arccos(1 / np.sqrt(3)))),
     ],
-    ids=["face", "face_flipped", "face_sideways", "inside", "edge_top", "edge_side", "edge_between", "vertex",
-         "vertex_origin"],
+    ids=[
+        "face",
+        "face_flipped",
+        "face_sideways",
+        "inside",
+        "edge_top",
+        "edge_side",
+        "edge_between",
+        "vertex",
+        "vertex_origin",
+    ],
 )
 def test_surface_error_on_the_unit_cube(point: list[float], normal: list[float], distance: float, angle: float) -> None:
     d, a = surface_error(unit_cube(), IDENTITY, np.array(point), np.array(normal))
@@ -189,9 +251,12 @@ def test_surface_error_on_the_unit_cube(point: list[float], normal: list[float],
     assert a == pytest.approx(angle, abs=1e-6)
 
 
-@pytest.mark.parametrize(("point", "normal"), [([0.5, 0.5, 1.3], [0, 0, 1]), ([1.2, 0.5, 1.3], [1, 0, 0]),
-                                               ([0.5, -0.25, 0.4], [0, 0, -1])])
-def test_surface_error_of_a_posed_cube_is_that_of_the_cube_in_its_own_frame(point: list[float], normal: list[float]) -> None:
+@pytest.mark.parametrize(
+    ("point", "normal"), [([0.5, 0.5, 1.3], [0, 0, 1]), ([1.2, 0.5, 1.3], [1, 0, 0]), ([0.5, -0.25, 0.4], [0, 0, -1])]
+)
+def test_surface_error_of_a_posed_cube_is_that_of_the_cube_in_its_own_frame(
+    point: list[float], normal: list[float]
+) -> None:
     expected = surface_error(unit_cube(), IDENTITY, np.array(point), np.array(normal))
     posed = surface_error(unit_cube(), ROTATED, ROTATED.apply(np.array([point]))[0], ROTATED.R @ np.array(normal))
     np.testing.assert_allclose(posed, expected, atol=1e-9)
@@ -205,7 +270,9 @@ def test_closest_point_lies_on_its_triangle_and_is_no_farther_than_any_sampled_p
     point = np.array([0.3, -0.2, 0.1])
     closest = closest_points_on_triangles(point, a, b, c)
     edges = np.stack([b - a, c - a], axis=2)  # (M, 3, 2)
-    uv = np.linalg.solve(edges.transpose(0, 2, 1) @ edges, (edges.transpose(0, 2, 1) @ (closest - a)[:, :, None]))[..., 0]
+    uv = np.linalg.solve(edges.transpose(0, 2, 1) @ edges, (edges.transpose(0, 2, 1) @ (closest - a)[:, :, None]))[
+        ..., 0
+    ]
     np.testing.assert_allclose(np.einsum("mij,mj->mi", edges, uv), closest - a, atol=1e-9)  # in the triangle's plane
     assert (uv >= -1e-9).all() and (uv.sum(axis=1) <= 1 + 1e-9).all()  # within the triangle
     s = np.linspace(0, 1, 61)
@@ -222,6 +289,7 @@ def test_surface_error_refuses_a_zero_normal() -> None:
 
 
 # ---- the conventions of the synthetic data
+
 
 @pytest.fixture(scope="module")
 def synthetic_scene(tmp_path_factory: pytest.TempPathFactory) -> SileaneDataset:
@@ -252,7 +320,9 @@ def test_synthetic_depth_lies_on_the_mesh_posed_by_inverse_camera_pose_after_obj
     mesh = read_ply(synthetic_scene.root / "mesh.ply")
     instance = max(frame.instances, key=lambda i: i.mask.sum())
     mask = instance.mask.copy()
-    mask[1:-1, 1:-1] &= instance.mask[:-2, 1:-1] & instance.mask[2:, 1:-1] & instance.mask[1:-1, :-2] & instance.mask[1:-1, 2:]
+    mask[1:-1, 1:-1] &= (
+        instance.mask[:-2, 1:-1] & instance.mask[2:, 1:-1] & instance.mask[1:-1, :-2] & instance.mask[1:-1, 2:]
+    )
     v, u = np.nonzero(mask)  # pixels whose 4 neighbours are on the same brick
     v, u = v[:: max(1, len(v) // 300)], u[:: max(1, len(u) // 300)]
     k = frame.intrinsics

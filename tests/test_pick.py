@@ -15,12 +15,12 @@ import binpick
 from binpick.core.config import PickConfig
 from binpick.core.frame import Frame, Instance, Intrinsics
 from binpick.data.mesh import Pose
-from binpick.data.datasets import open_dataset_folder
 from binpick.picking.answer import SCHEMA, answer_json, overlay_image
 from binpick.picking.evaluation import POSE_COLUMNS, pick_summary, pose_errors, pose_row
 from binpick.picking.picker import Picker, pick_config
 from binpick.picking.pose import NoPose, PickPose, pick_pose
-from tests.conftest import PROJECT
+from binpick.synth.generator import build_scene, render_scene, scene_frame
+from tests.conftest import PROJECT, composed
 from tests.test_mesh import unit_cube
 
 K = Intrinsics(160, 120, 600.0, 600.0, 79.5, 59.5)
@@ -30,7 +30,7 @@ SHARED = PROJECT.parent / "shared" / "fixtures"
 
 def plane_depth(normal: np.ndarray, point_m: np.ndarray) -> np.ndarray:
     """(H, W) depth of the plane through `point_m` with `normal`, seen by K."""
-    v, u = np.mgrid[0:K.height, 0:K.width].astype(np.float64)
+    v, u = np.mgrid[0 : K.height, 0 : K.width].astype(np.float64)
     rays = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones_like(u)], axis=-1)
     return (normal @ point_m / (rays @ normal)).astype(np.float32)
 
@@ -107,8 +107,8 @@ def test_a_merge_is_picked_on_the_surface_on_top_where_the_cup_fits_on_it(step_u
 
 def test_the_floor_seen_through_a_hole_and_a_sloping_wall_are_not_part_of_the_surface() -> None:
     depth = plane_depth(TILTED, np.array([0.0, 0.0, 0.8]))
-    v, u = np.mgrid[0:K.height, 0:K.width]
-    hole = (u - 80) ** 2 + (v - 60) ** 2 <= 12 ** 2  # where the contact would be
+    v, u = np.mgrid[0 : K.height, 0 : K.width]
+    hole = (u - 80) ** 2 + (v - 60) ** 2 <= 12**2  # where the contact would be
     depth[hole] += (0.035 * (1 - np.sqrt((u[hole] - 80) ** 2 + (v[hole] - 60) ** 2) / 12)).astype(np.float32)
     pose = pick_pose(frame_of(depth), MASK, CFG)  # the hole: a cone falling to 35 mm below the top, no step
     cu, cv = pose.contact_px
@@ -132,21 +132,31 @@ def test_the_world_frame_uses_the_camera_pose() -> None:
     camera_to_world[:3, :3], camera_to_world[:3, 3] = rotation, [0.1, -0.2, 1.5]
     pose = pick_pose(frame_of(plane_depth(TILTED, np.array([0.0, 0.0, 0.8])), camera_to_world), MASK, CFG)
     assert np.allclose(pose.point_world_m, rotation @ pose.point_m + [0.1, -0.2, 1.5])
-    assert np.allclose(pose.normal_world, rotation @ pose.normal) and np.allclose(pose.approach_world, -pose.normal_world)
+    assert np.allclose(pose.normal_world, rotation @ pose.normal) and np.allclose(
+        pose.approach_world, -pose.normal_world
+    )
 
 
 @pytest.fixture(scope="module")
-def synthetic_frame(pipeline_copy: Path) -> Frame:
-    """A frame of the default data, as a fresh clone's `dvc repro` generates it (so the tests
-    run on a clone where `make repro` has not run)."""
-    return open_dataset_folder(pipeline_copy / "data" / "synthetic_bricks").load("brick_0_008")
+def synthetic_frame() -> Frame:
+    """Frame brick_0_008 of the default data, generated here as the synth stage generates it and
+    as its loader reads it once written (so the tests run on a clone where `make repro` has not run)."""
+    live = build_scene(composed().synth, 8)
+    try:
+        scene, _ = render_scene(live)
+        return scene_frame(live, scene, scene.name)
+    finally:
+        live.close()
 
 
-def test_the_pick_measures_only_masks_through_the_pre_filter_and_ranks_as_the_score_stage(synthetic_frame: Frame) -> None:
+def test_the_pick_measures_only_masks_through_the_pre_filter_and_ranks_as_the_score_stage(
+    synthetic_frame: Frame,
+) -> None:
     """The single-frame pick computes features for the masks the pre-filter keeps; its ranking
     is that of the features of every mask, as the features and score stages compute them."""
     from binpick.scoring.features import frame_entry, frame_features
     from binpick.scoring.scorer import candidates, ranked_candidates, weight_vector
+
     config = pick_config("final", "geometric", ["pick.top_k=5"])
     picker = Picker(config, "final")
     answer = picker(synthetic_frame)
@@ -180,8 +190,13 @@ def test_a_pick_answers_ranked_candidates_with_poses_and_valid_json(synthetic_fr
 
 
 def test_a_frame_without_depth_is_a_nothing_to_pick_answer(synthetic_frame: Frame) -> None:
-    blind = Frame("blind", synthetic_frame.rgb, np.full(synthetic_frame.shape, np.nan, np.float32),
-                  synthetic_frame.intrinsics, None)
+    blind = Frame(
+        "blind",
+        synthetic_frame.rgb,
+        np.full(synthetic_frame.shape, np.nan, np.float32),
+        synthetic_frame.intrinsics,
+        None,
+    )
     answer = binpick.pick(blind, top_k=2)
     result = answer_json(answer)
     assert answer.chosen is None and result["status"] == "nothing_to_pick" and result["picks"] == []
@@ -189,18 +204,36 @@ def test_a_frame_without_depth_is_a_nothing_to_pick_answer(synthetic_frame: Fram
 
 
 def pick_command(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "binpick", "pick", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "binpick", "pick", *args], cwd=cwd, capture_output=True, text=True, timeout=300
+    )
 
 
+@pytest.mark.stage
 def test_the_command_writes_the_json_and_the_overlay_from_loose_files(synthetic_frame: Frame, tmp_path: Path) -> None:
     cv2.imwrite(str(tmp_path / "c.png"), cv2.cvtColor(synthetic_frame.rgb, cv2.COLOR_RGB2BGR))
     cv2.imwrite(str(tmp_path / "d.png"), np.nan_to_num(synthetic_frame.depth_m * 1000).round().astype(np.uint16))
     k = synthetic_frame.intrinsics
-    (tmp_path / "i.json").write_text(json.dumps({"width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy,
-                                                 "cx": k.cx, "cy": k.cy, "depth_scale": 0.001}))
-    result = pick_command("--color", "c.png", "--depth", "d.png", "--intrinsics", "i.json", "--top-k", "2",
-                          "--out", "pick.json", "--overlay", "pick.png", cwd=tmp_path)
+    (tmp_path / "i.json").write_text(
+        json.dumps(
+            {"width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "depth_scale": 0.001}
+        )
+    )
+    result = pick_command(
+        "--color",
+        "c.png",
+        "--depth",
+        "d.png",
+        "--intrinsics",
+        "i.json",
+        "--top-k",
+        "2",
+        "--out",
+        "pick.json",
+        "--overlay",
+        "pick.png",
+        cwd=tmp_path,
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     answer = json.loads((tmp_path / "pick.json").read_text())
     assert answer["status"] == "pick" and len(answer["picks"]) == 2 and answer["picks"][0]["pose"]["world"] is None
@@ -208,6 +241,7 @@ def test_the_command_writes_the_json_and_the_overlay_from_loose_files(synthetic_
     assert cv2.imread(str(tmp_path / "pick.png")).shape == (480, 640, 3)
 
 
+@pytest.mark.stage
 def test_the_command_names_the_bad_file_in_one_line(tmp_path: Path) -> None:
     (tmp_path / "i.json").write_text('{"width": 640}')
     result = pick_command("--color", "c.png", "--depth", "d.png", "--intrinsics", "i.json", cwd=tmp_path)
@@ -224,13 +258,16 @@ def test_the_command_names_the_bad_file_in_one_line(tmp_path: Path) -> None:
     assert "absent" in result.stderr and "does not exist" in result.stderr
 
 
-@pytest.mark.parametrize("folder, frame", [("sileane_real_clutter", "sileane_real_clutter"),
-                                           ("osd_learn", "osd_learn0")])
+@pytest.mark.parametrize(
+    "folder, frame", [("sileane_real_clutter", "sileane_real_clutter"), ("osd_learn", "osd_learn0")]
+)
+@pytest.mark.stage
 def test_the_command_picks_on_the_shared_real_frames(folder: str, frame: str, tmp_path: Path) -> None:
     if not (SHARED / folder).is_dir():
         pytest.skip(f"../shared/fixtures/{folder} is absent (a user's clone)")
-    result = pick_command("--dataset", str(SHARED / folder), "--frame", frame, "--out", "pick.json",
-                          "--overlay", "pick.png", cwd=tmp_path)
+    result = pick_command(
+        "--dataset", str(SHARED / folder), "--frame", frame, "--out", "pick.json", "--overlay", "pick.png", cwd=tmp_path
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     answer = json.loads((tmp_path / "pick.json").read_text())
     assert answer["status"] == "pick", answer["reason"]
@@ -249,7 +286,9 @@ def test_pose_errors_against_a_posed_box_and_its_instance() -> None:
     camera_to_world[:3, :3], camera_to_world[:3, 3] = flip, [0.0, 0.0, 0.8]
     depth = np.full((K.height, K.width), 0.8, np.float32)  # the box top fills the view, 0.8 m from the camera
     instance = Instance(3, MASK.copy(), 1.0)
-    frame = Frame("f", np.zeros((K.height, K.width, 3), np.uint8), depth, K, (instance,), camera_to_world=camera_to_world)
+    frame = Frame(
+        "f", np.zeros((K.height, K.width, 3), np.uint8), depth, K, (instance,), camera_to_world=camera_to_world
+    )
     pose = pick_pose(frame, MASK, CFG)
     on_box = pose_errors(frame, pose, 3, Pose(np.eye(3), np.zeros(3)), box)
     assert on_box["on_object"] == 1.0 and on_box["surface_distance_mm"] < 1e-3 and on_box["normal_error_deg"] < 1e-3
@@ -260,9 +299,16 @@ def test_pose_errors_against_a_posed_box_and_its_instance() -> None:
     elsewhere = Instance(4, ~MASK, 1.0)
     other = Frame("f", frame.rgb, depth, K, (elsewhere,), camera_to_world=camera_to_world)
     assert pose_errors(other, pose, 4, None, None)["on_object"] == 0.0
-    rows = [pose_row(frame, "best", 0, 3, pose, Pose(np.eye(3), np.zeros(3)), box),
-            pose_row(frame, "topmost", 1, 3, NoPose("too little valid depth"), None, None)]
+    rows = [
+        pose_row(frame, "best", 0, 3, pose, Pose(np.eye(3), np.zeros(3)), box),
+        pose_row(frame, "topmost", 1, 3, NoPose("too little valid depth"), None, None),
+    ]
     summary = pick_summary(pd.DataFrame(rows).reindex(columns=POSE_COLUMNS))
     assert summary["best"]["frames_with_pose"] == 1 and summary["best"]["contact_on_object_rate"] == 1.0
-    assert summary["topmost"] == {"frames_with_pose": 0, "frames_no_pose": 1, "contact_on_object_rate": None,
-                                  "median_surface_distance_mm": None, "median_normal_error_deg": None}
+    assert summary["topmost"] == {
+        "frames_with_pose": 0,
+        "frames_no_pose": 1,
+        "contact_on_object_rate": None,
+        "median_surface_distance_mm": None,
+        "median_normal_error_deg": None,
+    }

@@ -184,7 +184,9 @@ def test_unreadable_files_of_no_frame_are_kept_aside_by_their_bytes(frames, cach
     again = run(frames, CountingProposer(), cache)
     assert again.stale == ["junk", "odd"] and names(cache) == ["f0.json", "f1.json", "f2.json"]
     junk, odd = names(set_aside_proposals_dir(cache))
-    assert re.fullmatch(r"junk\.corrupt-[0-9a-f]{16}\.json", junk) and re.fullmatch(r"odd\.corrupt-[0-9a-f]{16}\.json", odd)
+    assert re.fullmatch(r"junk\.corrupt-[0-9a-f]{16}\.json", junk) and re.fullmatch(
+        r"odd\.corrupt-[0-9a-f]{16}\.json", odd
+    )
     assert (set_aside_proposals_dir(cache) / junk).read_bytes() == b"\x00not json"
 
 
@@ -246,8 +248,9 @@ WRITERS = [write_a_cache_file, write_a_features_table]  # both go through binpic
 
 @pytest.mark.parametrize("write", WRITERS)
 @pytest.mark.parametrize("code", [errno.ENOSPC, errno.EFBIG])  # disk full, file-size limit
-def test_a_failed_write_names_the_file_and_leaves_no_temporary_file(write, code: int, tmp_path: Path,
-                                                                     writes_fail_midway) -> None:
+def test_a_failed_write_names_the_file_and_leaves_no_temporary_file(
+    write, code: int, tmp_path: Path, writes_fail_midway
+) -> None:
     path = tmp_path / "out" / "f0.data"
     path.parent.mkdir()
     writes_fail_midway(OSError(code, os.strerror(code)))
@@ -258,8 +261,9 @@ def test_a_failed_write_names_the_file_and_leaves_no_temporary_file(write, code:
 
 
 @pytest.mark.parametrize("write", WRITERS)
-def test_an_interrupted_write_leaves_the_old_file_and_no_temporary_file(write, tmp_path: Path,
-                                                                        writes_fail_midway) -> None:
+def test_an_interrupted_write_leaves_the_old_file_and_no_temporary_file(
+    write, tmp_path: Path, writes_fail_midway
+) -> None:
     path = tmp_path / "f0.data"
     path.write_bytes(b"old")
     writes_fail_midway(KeyboardInterrupt())
@@ -290,6 +294,7 @@ def test_same_frames_and_proposer_give_the_same_bytes(frames, tmp_path: Path) ->
         assert (first / name).read_bytes() == (second / name).read_bytes(), name
 
 
+@pytest.mark.stage
 def test_the_set_aside_folder_is_outside_the_dvc_output_and_ignored_by_git_and_dvc() -> None:
     output = proposals_dir("ds", "geometric")
     kept = set_aside_proposals_dir(output) / "f0.0123456789abcdef.0123456789abcdef.json"

@@ -15,9 +15,8 @@ import pytest
 from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame, Instance, Intrinsics
 from binpick.proposals.quality import best_proposal_per_instance, proposal_quality_tables, summarize
-from binpick.proposals.runner import build_proposer, propose_dataset, proposer_identity
 from binpick.proposals.records import make_boxed_record, make_record, validate_record
-
+from binpick.proposals.runner import build_proposer, propose_dataset, proposer_identity
 from tests.conftest import PROJECT, composed
 
 H, W = 120, 160
@@ -30,7 +29,7 @@ def bricks_frame(rgb_value: int | None = 120, depth: bool = True) -> Frame:
     masks = []
     for y0, x0 in ((20, 20), (60, 90)):
         mask = np.zeros((H, W), bool)
-        mask[y0:y0 + 30, x0:x0 + 50] = True
+        mask[y0 : y0 + 30, x0 : x0 + 50] = True
         depth_m[mask] = 0.96
         rgb[mask] = 200
         masks.append(mask)
@@ -56,8 +55,9 @@ def test_a_record_made_in_its_box_is_the_record_of_the_whole_mask(box: tuple[int
         mask[top:bottom, left:right] = rng.random((bottom - top, right - left)) < fraction
         mask[top, left] = mask[bottom - 1, right - 1] = True
         whole = make_record(mask, 0.5, 0.25, [[1, 2]], [0, 0, 6, 7], "geometric")
-        boxed = make_boxed_record(mask[top:bottom, left:right], (top, left), (7, 6), 0.5, 0.25, [[1, 2]], [0, 0, 6, 7],
-                                  "geometric")
+        boxed = make_boxed_record(
+            mask[top:bottom, left:right], (top, left), (7, 6), 0.5, 0.25, [[1, 2]], [0, 0, 6, 7], "geometric"
+        )
         assert boxed == whole and list(boxed) == list(whole)
 
 
@@ -101,8 +101,13 @@ def crossed_plate() -> tuple[Frame, np.ndarray, np.ndarray]:
     rgb[plate & (np.arange(W) >= 90)] = 220  # the two sides carry different prints
     depth_m[bar], rgb[bar] = 0.95, 40
     visible = plate & ~bar
-    frame = Frame("crossed", rgb, depth_m, Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2),
-                  (Instance(1, visible, 0.8), Instance(2, bar, 1.0)))
+    frame = Frame(
+        "crossed",
+        rgb,
+        depth_m,
+        Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2),
+        (Instance(1, visible, 0.8), Instance(2, bar, 1.0)),
+    )
     return frame, bar, visible
 
 
@@ -117,6 +122,7 @@ def test_an_object_seen_on_both_sides_of_a_nearer_one_is_one_proposal() -> None:
     union = records[best[0].proposal_index]
     assert union["predicted_iou"] > 0.5 and union["stability_score"] < 0.9  # no level holds it: the pre-filter drops it
     from binpick.proposals.geometric import occluded_part_pairs, region_graph
+
     labels = np.where(bar, 2, np.where(visible & (np.arange(W) < 70), 1, np.where(visible, 3, 4))).astype(np.int32)
 
     def pairs(depth: np.ndarray, max_area_px: float = H * W) -> list[tuple[int, int]]:
@@ -159,6 +165,7 @@ def test_a_bowl_seen_from_above_is_one_proposal_and_a_hole_onto_a_flat_surface_i
     0.95 m, level or tilted by 1 mm per pixel), or the table (a washer), is not proposed filled:
     the cavity is planar."""
     from binpick.proposals.geometric import cavity_groups, region_graph
+
     v, u = np.mgrid[0:H, 0:W]
     radius = np.hypot(v - 60, u - 80)
     rim, inside = (radius >= 26) & (radius < 40), radius < 26
@@ -174,7 +181,10 @@ def test_a_bowl_seen_from_above_is_one_proposal_and_a_hole_onto_a_flat_surface_i
     assert whole.iou > 0.95  # without the union: the rim, IoU 0.58
     # Every level forms the same union, so it is as stable as a region that no threshold moves
     # (as a region's, its stability would be 0.58, its IoU with the rim, below SAM's 0.9 pre-filter).
-    assert records[whole.proposal_index]["stability_score"] > composed("filter=sam_confidence").filter.stability_score_above
+    assert (
+        records[whole.proposal_index]["stability_score"]
+        > composed("filter=sam_confidence").filter.stability_score_above
+    )
     labels = np.where(rim, 2, np.where(inside, 3, 1)).astype(np.int32)
 
     def groups(depth: np.ndarray, max_area_px: float = H * W) -> list[tuple[int, ...]]:
@@ -198,6 +208,7 @@ def test_a_bowl_seen_obliquely_is_one_proposal_but_a_dome_behind_a_nearer_object
     outline, so no cavity union forms; the inside lies below its outline and the two are one
     proposal. The same outline around a dome (curving 2 cm towards the camera) is no inside."""
     from binpick.proposals.geometric import below_their_outlines, cavity_groups, front_wall_pairs, region_graph
+
     v, u = np.mgrid[0:H, 0:W]
     opening, below = ((v - 50) / 22.0) ** 2 + ((u - 80) / 38.0) ** 2, ((v - 64) / 22.0) ** 2 + ((u - 80) / 38.0) ** 2
     inside = opening < 1
@@ -206,8 +217,9 @@ def test_a_bowl_seen_obliquely_is_one_proposal_but_a_dome_behind_a_nearer_object
     depth_m = np.where(inside, rim + 0.04 * np.clip(1 - opening, 0, 1), np.where(wall, 0.92, 1.0)).astype(np.float32)
     rgb = np.full((H, W, 3), 90, dtype=np.uint8)
     rgb[inside], rgb[wall] = 150, 200
-    frame = Frame("oblique bowl", rgb, depth_m, Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2),
-                  (Instance(1, inside | wall, 1.0),))
+    frame = Frame(
+        "oblique bowl", rgb, depth_m, Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2), (Instance(1, inside | wall, 1.0),)
+    )
     propose, config = geometric()
     assert best_proposal_per_instance(propose(frame), frame.instances, None)[0].iou > 0.94  # the inside alone: 0.71
     labels = np.where(inside, 2, np.where(wall, 3, 1)).astype(np.int32)
@@ -228,6 +240,7 @@ def test_a_curved_hollow_among_a_pile_of_nearer_objects_is_no_container() -> Non
     bars (0.90 m) that reach far past it: every test of a cavity holds but its group's outline is
     not convex, as a container's silhouette is, so it is no cavity union."""
     from binpick.proposals.geometric import CAVITY_MIN_SOLIDITY, cavity_groups, non_planar, region_graph, solidity
+
     v, u = np.mgrid[0:H, 0:W]
     labels = np.ones((H, W), dtype=np.int32)  # the table
     labels[:, 40:60] = 2  # a bar along the hollow's left side and far beyond it
@@ -250,6 +263,7 @@ def test_a_fragment_at_an_object_outline_belongs_to_it_but_a_hole_onto_a_farther
     shares only half of its outline with the object, and a region as large as a candidate. The level's
     boxes with the fragments joined (`joined_boxes`) are those of its joined labels."""
     from binpick.proposals.geometric import fragment_hosts, joined_boxes, region_boxes, region_graph
+
     labels = np.ones((H, W), dtype=np.int32)
     labels[30:90, 40:120] = 2
     depth_m = np.where(labels == 2, 0.90, 1.0).astype(np.float32)
@@ -298,8 +312,10 @@ def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -
     would join the object at the higher thresholds. Not seeds (measured depths on both of its sides),
     they all join the table, the region of their colour; the hole inside one surface seeds."""
     import cv2
+
     from binpick.core.depth import inpaint_missing_depth
     from binpick.proposals.geometric import COLOR_BLUR_PX, edge_map, regions_below, seed_pixels
+
     config = composed().proposals
     rgb = np.full((60, 64, 3), 120, np.uint8)
     raw = np.full((60, 64), 0.6, np.float32)
@@ -315,12 +331,21 @@ def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -
     assert seed_pixels(raw, np.zeros_like(measured), config.depth_jump_m).all()  # no depth at all: every pixel
     joined_as_seeds = []
     for threshold in config.thresholds:
-        labels = regions_below(edges, threshold, config.min_region_px, smooth, depth_m, measured, seeds,
-                               config.depth_jump_m)
+        labels = regions_below(
+            edges, threshold, config.min_region_px, smooth, depth_m, measured, seeds, config.depth_jump_m
+        )
         assert labels[20, 30] != labels[20, 5]
         assert (labels[10:50, 18:24] == labels[20, 5]).all(), threshold
-        as_seeds = regions_below(edges, threshold, config.min_region_px, smooth, depth_m, measured,
-                                 np.ones_like(measured), config.depth_jump_m)
+        as_seeds = regions_below(
+            edges,
+            threshold,
+            config.min_region_px,
+            smooth,
+            depth_m,
+            measured,
+            np.ones_like(measured),
+            config.depth_jump_m,
+        )
         joined_as_seeds.append(bool((as_seeds[10:50, 18:24] == as_seeds[20, 30]).any()))
     assert any(joined_as_seeds)
 
@@ -332,6 +357,7 @@ def test_an_edge_band_pixel_with_measured_depth_joins_the_region_at_its_depth() 
     the near depth."""
     from binpick.core.depth import inpaint_missing_depth
     from binpick.proposals.geometric import depth_band_relabel
+
     raw = np.where(np.arange(20) < 10, 0.5, 0.6).astype(np.float32)[None, :].repeat(20, axis=0)
     raw[12, 10] = 0.5
     raw[5, 10] = np.nan  # no measurement: inpainted from its neighbours
@@ -362,18 +388,31 @@ def test_proposal_quality_table_from_the_cache(tmp_path: Path) -> None:
         proposal_quality_tables([frame.frame_id], lambda _: frame, other, tmp_path)
 
 
+@pytest.mark.stage
 def test_masks_and_quality_stages_take_any_dataset(tiny_sileane: Path, tmp_path: Path) -> None:
     overrides = ["dataset=sileane", f"dataset.root={tiny_sileane}"]
     for stage in ("masks", "proposal_quality"):
-        result = subprocess.run([sys.executable, str(PROJECT / "stages" / f"{stage}.py"), *overrides],
-                                cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        result = subprocess.run(
+            [sys.executable, str(PROJECT / "stages" / f"{stage}.py"), *overrides],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in (tmp_path / "data/proposals/sileane/geometric").iterdir()) == [
-        "brick_0_000.json", "brick_0_001.json"]
+        "brick_0_000.json",
+        "brick_0_001.json",
+    ]
     summary = json.loads((tmp_path / "reports/sileane/proposal_quality_geometric.json").read_text())
     assert summary["frames"] == 2 and summary["instances"] == 4
-    rerun = subprocess.run([sys.executable, str(PROJECT / "stages" / "masks.py"), *overrides],
-                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    rerun = subprocess.run(
+        [sys.executable, str(PROJECT / "stages" / "masks.py"), *overrides],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert "0 computed, 2 reused" in rerun.stdout
 
 
@@ -384,14 +423,21 @@ def test_proposer_identity_covers_config_and_code(monkeypatch: pytest.MonkeyPatc
     assert identity["config"] == asdict(geometric_config)
     assert proposer_identity(replace(geometric_config, nms_iou=0.5)) != identity
     real_read = Path.read_bytes
-    for edited, changes_geometric, changes_sam in (("core/depth.py", True, True), ("proposals/records.py", True, True),
-                                                   ("core/rle.py", True, True), ("core/frame.py", True, True),
-                                                   ("proposals/geometric.py", True, False),
-                                                   ("proposals/sam.py", False, True),
-                                                   ("core/config.py", False, False),  # its values are hashed
-                                                   ("core/paths.py", False, False)):  # only config.py imports it
-        monkeypatch.setattr(Path, "read_bytes", lambda self, e=edited: real_read(self) + (
-            b"# edited" if self.as_posix().endswith(f"binpick/{e}") else b""))
+    for edited, changes_geometric, changes_sam in (
+        ("core/depth.py", True, True),
+        ("proposals/records.py", True, True),
+        ("core/rle.py", True, True),
+        ("core/frame.py", True, True),
+        ("proposals/geometric.py", True, False),
+        ("proposals/sam.py", False, True),
+        ("core/config.py", False, False),  # its values are hashed
+        ("core/paths.py", False, False),
+    ):  # only config.py imports it
+        monkeypatch.setattr(
+            Path,
+            "read_bytes",
+            lambda self, e=edited: real_read(self) + (b"# edited" if self.as_posix().endswith(f"binpick/{e}") else b""),
+        )
         assert (proposer_identity(geometric_config) != identity) == changes_geometric, edited
         assert (proposer_identity(sam_config) != sam_identity) == changes_sam, edited
 
@@ -426,7 +472,7 @@ def test_a_mask_decoded_in_a_window_is_the_decoded_mask_cut_to_it() -> None:
         if case % 2:
             mask = np.zeros((h, w), bool)
             top, left = rng.integers(0, h), rng.integers(0, w)
-            mask[top:rng.integers(top, h + 1), left:rng.integers(left, w + 1)] = True
+            mask[top : rng.integers(top, h + 1), left : rng.integers(left, w + 1)] = True
         rle = encode_mask(mask)
         assert rle_counts(rle).sum() == h * w
         rows, columns = (slice(*sorted(int(v) for v in rng.integers(0, n + 1, 2))) for n in (h, w))

@@ -11,7 +11,7 @@ import pytest
 
 from binpick.report.regression import TOLERANCE, regressions
 from tests.conftest import PROJECT, dvc, run
-from tests.test_pipeline import edited, ran_stages
+from tests.test_pipeline import edited, ran_stages, restore_committed_results
 
 FINAL = "conf/weights/final.yaml"
 
@@ -26,7 +26,8 @@ def test_regressions_name_the_metric_and_the_amount() -> None:
     (line,) = regressions(current, baseline, TOLERANCE)
     assert line.startswith("final/best.f1: 0.8000, worse than the baseline 0.9000 by 0.1000")
     assert regressions({"final/best.f1": 0.9}, {"final/best.f1": 0.9, "final/best.iou": 0.8}, TOLERANCE) == [
-        "final/best.iou: missing (baseline 0.8000)"]
+        "final/best.iou: missing (baseline 0.8000)"
+    ]
 
 
 def test_default_pipeline_is_not_worse_than_the_baseline(pipeline_copy: Path) -> None:
@@ -49,8 +50,14 @@ def test_a_planted_regression_fails_naming_the_metric(pipeline_copy: Path) -> No
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stderr[-3000:]
         # area 0 changes the chosen masks of final: its pick stage reruns, its trial when the poses change
-        assert ran_stages(repro.stdout) - {"trial@final"} == {"config", "score@final", "score_without_prefilter@final",
-                                                              "pick@final", "episodes@final", "report"}
+        assert ran_stages(repro.stdout) - {"trial@final"} == {
+            "config",
+            "score@final",
+            "score_without_prefilter@final",
+            "pick@final",
+            "episodes@final",
+            "report",
+        }
         result = check(pipeline_copy)
         assert result.returncode == 1
         assert "final/best.f1:" in result.stderr and "worse than the baseline" in result.stderr
@@ -58,5 +65,5 @@ def test_a_planted_regression_fails_naming_the_metric(pipeline_copy: Path) -> No
         baseline = json.loads((PROJECT / "baselines" / "synthetic_bricks_geometric.json").read_text())
         assert table.loc["final", "f1"] < baseline["final/best.f1"] - 0.01  # the report shows the change
         assert table.loc["depth_only", "f1"] == pytest.approx(baseline["depth_only/best.f1"])
-    assert dvc("repro", cwd=pipeline_copy).returncode == 0  # back to the committed results
+    restore_committed_results(pipeline_copy)
     assert check(pipeline_copy).returncode == 0

@@ -21,13 +21,13 @@ from binpick.report.figures import (
 from binpick.report.tables import (
     CONFIDENCE,
     ConfigurationResult,
+    best_and_topmost_table,
+    bin_clearing_table,
     bootstrap_mean,
     display_table,
     read_configuration,
-    bin_clearing_table,
     report_page,
     table1,
-    best_and_topmost_table,
     write_table,
 )
 from binpick.scoring.features import empty_table, read_features, write_features
@@ -70,8 +70,10 @@ def metrics(evaluated: int, pickability_unknown: int = 0) -> dict:
 
 
 def test_table11_marks_a_missing_configuration_and_keeps_the_rest() -> None:
-    results = [ConfigurationResult("depth_only", None, None),
-               ConfigurationResult("final", metrics(3), per_frame([0.9, 0.8, 1.0], [True] * 3))]
+    results = [
+        ConfigurationResult("depth_only", None, None),
+        ConfigurationResult("final", metrics(3), per_frame([0.9, 0.8, 1.0], [True] * 3)),
+    ]
     table = best_and_topmost_table(results, 500, 0)
     assert table["configuration"].tolist() == ["depth_only", "final", "topmost mask"]
     assert table["missing"].tolist() == [True, False, False]
@@ -92,8 +94,13 @@ def test_empty_per_frame_table_renders_undefined() -> None:
     empty = per_frame([], []).reindex(columns=per_frame([1.0], [True]).columns)
     table = best_and_topmost_table([ConfigurationResult("final", metrics(0), empty)], 100, 0)
     assert np.isnan(table.loc[0, "iou"])
-    assert table1(pd.DataFrame(columns=["frame_id", "visible_fraction", "iou", "precision", "recall", "f1"]),
-                  0.5, 100, 0)["iou"].isna().all()
+    assert (
+        table1(pd.DataFrame(columns=["frame_id", "visible_fraction", "iou", "precision", "recall", "f1"]), 0.5, 100, 0)[
+            "iou"
+        ]
+        .isna()
+        .all()
+    )
 
 
 def test_table11_counts_the_frames_of_unknown_pickability_next_to_the_evaluated_ones() -> None:
@@ -130,9 +137,18 @@ def test_the_report_of_a_dataset_without_any_candidate_says_undefined(tmp_path: 
     out.mkdir()
     write_table(shown, out / "table11", "Table 11")
     write_table(bin_clearing_table({"final": None}), out / "bin_clearing", "Bin clearing")
-    write_table(display_table(table1(pd.DataFrame(columns=["frame_id", "visible_fraction", "iou", "precision",
-                                                           "recall", "f1"]), 0.5, 100, 0),
-                              "instances", ("iou", "precision", "recall", "f1"), ["count"]), out / "table1", "Table 1")
+    write_table(
+        display_table(
+            table1(
+                pd.DataFrame(columns=["frame_id", "visible_fraction", "iou", "precision", "recall", "f1"]), 0.5, 100, 0
+            ),
+            "instances",
+            ("iou", "precision", "recall", "f1"),
+            ["count"],
+        ),
+        out / "table1",
+        "Table 1",
+    )
     border = border_distance_summary({"final": result.per_frame["best_edge_dist_px"].to_numpy()})
     page = report_page("tiny", "geometric", out, [], border, "final", "final", [], EPISODES)
     assert page.count("| undefined") >= len(metric_names) + 4 and "0.000 [" not in page
@@ -161,9 +177,16 @@ def test_the_page_states_the_thresholds_the_code_uses(tmp_path: Path, monkeypatc
 
 
 def test_the_bin_clearing_table_names_the_main_failure_and_marks_what_did_not_run() -> None:
-    summary = {"episodes": 5, "objects": 31, "cleared": 27, "cleared_share": 27 / 31, "attempts": 43,
-               "attempts_per_object": 43 / 27, "outcomes": {"success": 25, "no_contact": 16, "dragged_others": 2},
-               "ends": {"cleared": 3, "attempt_limit": 2}}
+    summary = {
+        "episodes": 5,
+        "objects": 31,
+        "cleared": 27,
+        "cleared_share": 27 / 31,
+        "attempts": 43,
+        "attempts_per_object": 43 / 27,
+        "outcomes": {"success": 25, "no_contact": 16, "dragged_others": 2},
+        "ends": {"cleared": 3, "attempt_limit": 2},
+    }
     table = bin_clearing_table({"final": summary, "depth_only": None})
     assert table["configuration"].tolist() == ["final", "depth_only"]
     assert table.loc[0, "main_failure"] == "no_contact" and table.loc[1, "main_failure"] == "missing"
@@ -172,22 +195,30 @@ def test_the_bin_clearing_table_names_the_main_failure_and_marks_what_did_not_ru
 
 
 def test_dataset_summary_counts_visible_instances_with_the_pickability_threshold(
-        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     import binpick.report.preview as preview
 
     instances = tuple(Instance(i, np.ones((2, 2), bool), v) for i, v in enumerate((0.5, 0.92, 0.97, None), start=1))
-    frame = Frame("f", np.zeros((2, 2, 3), np.uint8), np.ones((2, 2), np.float32),
-                  Intrinsics(2, 2, 1.0, 1.0, 1.0, 1.0), instances)
+    frame = Frame(
+        "f", np.zeros((2, 2, 3), np.uint8), np.ones((2, 2), np.float32), Intrinsics(2, 2, 1.0, 1.0, 1.0, 1.0), instances
+    )
     assert preview.dataset_summary([frame])["instances_visible_at_least_95_percent"] == 1
     monkeypatch.setattr(preview, "PICKABLE_VISIBLE_FRACTION", 0.9)
     assert preview.dataset_summary([frame])["instances_visible_at_least_95_percent"] == 2
 
 
 def stage(name: str, *overrides: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(PROJECT / "stages" / f"{name}.py"), *overrides],
-                          cwd=cwd, capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, str(PROJECT / "stages" / f"{name}.py"), *overrides],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
+@pytest.mark.stage
 def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_candidates(tmp_path: Path) -> None:
     data = ["dataset=synthetic_bricks", f"synth.out_dir={tmp_path / 'bricks'}"]
     for name, extra in (("synth", ["synth.n_scenes=2"]), ("masks", []), ("proposal_quality", []), ("features", [])):
@@ -200,11 +231,22 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
         if weights == "depth_var":  # as if no frame had any depth: no mask is a candidate
             table, metadata = read_features(features)
             write_features(features, table.assign(depth_score=np.nan), metadata)
-        result = stage("score", *data, f"weights={weights}",
-                       f"hydra.run.dir=results/synthetic_bricks/geometric/{weights}", cwd=tmp_path)
+        result = stage(
+            "score",
+            *data,
+            f"weights={weights}",
+            f"hydra.run.dir=results/synthetic_bricks/geometric/{weights}",
+            cwd=tmp_path,
+        )
         assert result.returncode == 0, result.stderr[-2000:]
-    result = stage("score", *data, "weights=final", "filter=none",  # as score_without_prefilter@final runs it
-                   "hydra.run.dir=results/synthetic_bricks/geometric/without_prefilter/final", cwd=tmp_path)
+    result = stage(
+        "score",
+        *data,
+        "weights=final",
+        "filter=none",  # as score_without_prefilter@final runs it
+        "hydra.run.dir=results/synthetic_bricks/geometric/without_prefilter/final",
+        cwd=tmp_path,
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     result = stage("report", *data, "report.overlay_frames=2", "report.bootstrap_resamples=200", cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
@@ -216,8 +258,16 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
         assert f"](figures/{figure})" in page and (out / "figures" / figure).stat().st_size > 10_000
     table = pd.read_csv(out / "table11.csv").set_index("configuration")
     oracle = "oracle: most visible, topmost object"  # no trial stage ran: marked missing
-    assert table.index.tolist() == ["depth_only", "depth_var", *unscored[:3], "final", unscored[3], "tuned",
-                                    "topmost mask", oracle]
+    assert table.index.tolist() == [
+        "depth_only",
+        "depth_var",
+        *unscored[:3],
+        "final",
+        unscored[3],
+        "tuned",
+        "topmost mask",
+        oracle,
+    ]
     assert table["missing"].tolist() == [False, False, True, True, True, False, True, False, False, True]
     tuning = pd.read_csv(out / "tuning.csv").set_index("configuration")  # 2 folds: each frame chosen by the other's
     assert tuning.loc["final", "f1_diff"] == 0 and tuning.loc["tuned", ["f1", "f1_diff"]].notna().all()

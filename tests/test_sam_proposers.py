@@ -6,13 +6,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
-from segment_anything import SamAutomaticMaskGenerator, sam_model_registry
 
-from binpick.core.frame import Frame, Intrinsics
-from binpick.proposals.records import decode_mask, validate_record
-from binpick.core.config import SamConfig
-from binpick.proposals.sam import (
+torch = pytest.importorskip("torch")  # the sam extra (make test installs it); without it the module is skipped
+segment_anything = pytest.importorskip("segment_anything")
+from segment_anything import SamAutomaticMaskGenerator, sam_model_registry  # noqa: E402
+
+from binpick.core.config import SamConfig  # noqa: E402
+from binpick.core.frame import Frame, Intrinsics  # noqa: E402
+from binpick.proposals.records import decode_mask, validate_record  # noqa: E402
+from binpick.proposals.sam import (  # noqa: E402
     SAM_CHECKPOINT_URL,
     SamAutomaticProposer,
     SamCheckpointError,
@@ -20,8 +22,8 @@ from binpick.proposals.sam import (
     depth_regions,
     load_sam,
 )
-from tests.conftest import composed
-from tests.tiny_sam import build_tiny_sam
+from tests.conftest import composed  # noqa: E402
+from tests.tiny_sam import build_tiny_sam  # noqa: E402
 
 SAM = composed("proposals=sam").proposals  # conf/proposals/sam.yaml, checked
 SAM_PROMPTED = composed("proposals=sam_prompted").proposals
@@ -34,7 +36,9 @@ BOXES = {  # name -> (row_start, row_stop, col_start, col_stop, top depth in met
 }
 NO_THRESHOLDS = replace(SAM_PROMPTED.mask_filter, pred_iou_thresh=0.0, stability_score_thresh=0.0)
 KEEP_ALL = replace(NO_THRESHOLDS, box_nms_thresh=1.0)  # no IoU exceeds 1: NMS keeps every mask
-NOTHING_SURVIVES = replace(SAM_PROMPTED.mask_filter, pred_iou_thresh=1.01, stability_score_thresh=1.01)  # stability <= 1
+NOTHING_SURVIVES = replace(
+    SAM_PROMPTED.mask_filter, pred_iou_thresh=1.01, stability_score_thresh=1.01
+)  # stability <= 1
 PROMPTS = replace(SAM_PROMPTED.prompts, min_region_area_px=50)
 
 
@@ -55,8 +59,13 @@ def scene_frame(rgb: np.ndarray | None = None, depth_m: np.ndarray | None = None
             depth_m[r0:r1, c0:c1] = top
         depth_m[68:71, 76:79] = np.nan
         depth_m[88:94, 4:10] = np.nan
-    return Frame(frame_id="scene", rgb=rgb, depth_m=depth_m.astype(np.float32),
-                 intrinsics=Intrinsics(W, H, 120.0, 120.0, W / 2 - 0.5, H / 2 - 0.5), instances=None)
+    return Frame(
+        frame_id="scene",
+        rgb=rgb,
+        depth_m=depth_m.astype(np.float32),
+        intrinsics=Intrinsics(W, H, 120.0, 120.0, W / 2 - 0.5, H / 2 - 0.5),
+        instances=None,
+    )
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -109,8 +118,10 @@ def test_prompted_backend_gives_records_with_one_embedding_and_few_prompts(tiny_
     frame = scene_frame()
     encoder_calls: list[int] = []
     decoder_batches: list[int] = []
-    handles = [count_calls(tiny_sam.image_encoder, encoder_calls, lambda embedding: embedding.shape[0]),
-               count_calls(tiny_sam.mask_decoder, decoder_batches, lambda masks_and_iou: masks_and_iou[1].shape[0])]
+    handles = [
+        count_calls(tiny_sam.image_encoder, encoder_calls, lambda embedding: embedding.shape[0]),
+        count_calls(tiny_sam.mask_decoder, decoder_batches, lambda masks_and_iou: masks_and_iou[1].shape[0]),
+    ]
     try:
         records = SamPromptedProposer(tiny_sam, PROMPTS, NO_THRESHOLDS, prompts_per_batch=4).propose(frame)
     finally:
@@ -163,8 +174,7 @@ def test_black_image_does_not_crash(tiny_sam) -> None:
     frame = scene_frame(rgb=np.zeros((H, W, 3), dtype=np.uint8))
     generator = replace(SAM.generator, points_per_side=4, pred_iou_thresh=0.0, stability_score_thresh=0.0)
     assert_valid_records(SamAutomaticProposer(tiny_sam, generator).propose(frame), frame, "sam")
-    assert_valid_records(SamPromptedProposer(tiny_sam, PROMPTS, NO_THRESHOLDS).propose(frame), frame,
-                         "sam_prompted")
+    assert_valid_records(SamPromptedProposer(tiny_sam, PROMPTS, NO_THRESHOLDS).propose(frame), frame, "sam_prompted")
 
 
 def test_frame_without_any_depth_gives_no_prompt_and_no_record(tiny_sam) -> None:
@@ -241,8 +251,9 @@ def test_unknown_model_type(tmp_path: Path) -> None:
     path = tmp_path / "sam.pth"
     with pytest.raises(SamCheckpointError) as error:
         load_sam("vit_x", str(path), "cpu")
-    assert_checkpoint_message(error, str(path), "unknown model_type 'vit_x'", "proposals.model_type",
-                              "'vit_b'", "'vit_h'", "'vit_l'")
+    assert_checkpoint_message(
+        error, str(path), "unknown model_type 'vit_x'", "proposals.model_type", "'vit_b'", "'vit_h'", "'vit_l'"
+    )
 
 
 def test_matching_checkpoint_loads_through_from_config(tmp_path: Path, tiny_sam, monkeypatch) -> None:
@@ -250,8 +261,9 @@ def test_matching_checkpoint_loads_through_from_config(tmp_path: Path, tiny_sam,
     path = tmp_path / "tiny.pth"
     torch.save(tiny_sam.state_dict(), path)
     monkeypatch.setitem(sam_model_registry, "tiny", lambda checkpoint=None: build_tiny_sam(seed=1))
-    proposer = SamPromptedProposer.from_config(replace(SAM_PROMPTED, model_type="tiny", checkpoint=str(path),
-                                                       device="cpu"))
+    proposer = SamPromptedProposer.from_config(
+        replace(SAM_PROMPTED, model_type="tiny", checkpoint=str(path), device="cpu")
+    )
     loaded = proposer.predictor.model.state_dict()
     assert all(torch.equal(value, loaded[key]) for key, value in tiny_sam.state_dict().items())
     assert not proposer.predictor.model.training

@@ -15,10 +15,17 @@ from omegaconf import OmegaConf
 from binpick.core.compose import compose_conf
 from tests.conftest import PROJECT
 
+pytestmark = pytest.mark.stage  # every test runs the stage scripts
+
 
 def stage(name: str, *overrides: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(PROJECT / "stages" / f"{name}.py"), *overrides],
-                          cwd=cwd, capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, str(PROJECT / "stages" / f"{name}.py"), *overrides],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -46,14 +53,22 @@ def test_depth_only_best_mask_is_the_topmost_on_every_frame(workdir) -> None:
 
 def test_sweep_writes_each_combination_to_its_own_folder(workdir) -> None:
     work, data = workdir
-    result = stage("score", "-m", *data, "weights=depth_only,final", "filter=none,sam_confidence",
-                   "hydra.sweep.dir=sweep", cwd=work)
+    result = stage(
+        "score",
+        "-m",
+        *data,
+        "weights=depth_only,final",
+        "filter=none,sam_confidence",
+        "hydra.sweep.dir=sweep",
+        cwd=work,
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     folders = sorted(p.parent.name for p in (work / "sweep").glob("*/metrics.json"))
     assert len(folders) == 4
     combos = {tuple(sorted(yaml.safe_load(p.read_text()))) for p in (work / "sweep").glob("*/.hydra/overrides.yaml")}
     assert {tuple(o for o in c if not o.startswith(("dataset", "synth"))) for c in combos} == {
-        (f"filter={f}", f"weights={w}") for w in ("depth_only", "final") for f in ("none", "sam_confidence")}
+        (f"filter={f}", f"weights={w}") for w in ("depth_only", "final") for f in ("none", "sam_confidence")
+    }
     metrics = [json.loads(p.read_text()) for p in (work / "sweep").glob("*/metrics.json")]
     assert all(set(m) >= {"best", "topmost", "frames_evaluated"} and "weights" not in m for m in metrics)
     assert len({m["best"]["f1"] for m in metrics}) > 1
@@ -62,10 +77,13 @@ def test_sweep_writes_each_combination_to_its_own_folder(workdir) -> None:
 def test_inline_weight_override_is_used(workdir) -> None:
     work, data = workdir
     for border in (8, 10):
-        result = stage("score", *data, "weights=final", f"weights.border={border}", f"hydra.run.dir=out/border{border}",
-                       cwd=work)
+        result = stage(
+            "score", *data, "weights=final", f"weights.border={border}", f"hydra.run.dir=out/border{border}", cwd=work
+        )
         assert result.returncode == 0, result.stderr[-2000:]
-        assert yaml.safe_load((work / f"out/border{border}/.hydra/config.yaml").read_text())["weights"]["border"] == border
+        assert (
+            yaml.safe_load((work / f"out/border{border}/.hydra/config.yaml").read_text())["weights"]["border"] == border
+        )
         frames = pd.read_csv(work / f"out/border{border}/per_frame.csv")
         assert (frames["best_border_weighted"] == border * frames["best_border_term"]).all()
 
@@ -84,22 +102,27 @@ def test_negative_weight_is_refused(workdir) -> None:
     assert "score: error: config value weights.area: must be finite and >= 0, got -5.0" in result.stderr
 
 
-@pytest.mark.parametrize("name, arguments", [("score", ["weights=final"]), ("tune", ["-m", "hydra.sweeper.n_trials=1"]),
-                                             ("tune", ["--cross-validate"])])
+@pytest.mark.parametrize(
+    "name, arguments",
+    [("score", ["weights=final"]), ("tune", ["--cross-validate"])],
+)
 def test_a_missing_features_table_ends_the_run_in_one_line(name: str, arguments: list[str], tmp_path: Path) -> None:
-    """By hand (a Hydra app, a sweep) or as DVC runs it: bad input is one line, not a traceback."""
+    """By hand (a Hydra app) or as DVC runs it: bad input is one line, not a traceback."""
     if arguments == ["--cross-validate"]:
         (tmp_path / "params.yaml").write_text(OmegaConf.to_yaml(compose_conf([], conf_dir=PROJECT / "conf")))
     result = stage(name, *arguments, cwd=tmp_path)
     assert result.returncode == 2
     errors = [line for line in result.stderr.splitlines() if "error" in line.lower() or "Traceback" in line]
-    assert errors == [f"{name}: error: data/features/synthetic_bricks/geometric.parquet: no features file; "
-                      "run the features stage"]
+    assert errors == [
+        f"{name}: error: data/features/synthetic_bricks/geometric.parquet: no features file; run the features stage"
+    ]
 
 
 def test_the_dvc_stage_scores_a_configuration_of_params_yaml(workdir) -> None:
     work, data = workdir
-    params = OmegaConf.merge(compose_conf(data, conf_dir=PROJECT / "conf"), {"configurations": {"final": {"border": 4}}})
+    params = OmegaConf.merge(
+        compose_conf(data, conf_dir=PROJECT / "conf"), {"configurations": {"final": {"border": 4}}}
+    )
     (work / "params.yaml").write_text(OmegaConf.to_yaml(params))
     result = stage("score", "--configuration", "final", cwd=work)
     assert result.returncode == 0, result.stderr[-2000:]
@@ -115,4 +138,5 @@ def test_an_unknown_configuration_ends_a_dvc_stage_in_one_line(name: str, tmp_pa
     assert result.returncode == 2, result.stderr[-2000:]
     errors = [line for line in result.stderr.splitlines() if "error" in line.lower() or "Traceback" in line]
     assert len(errors) == 1 and errors[0].startswith(
-        f"{name}: error: params.yaml: no weight configuration 'tuned' in configurations (depth_only, depth_var, ")
+        f"{name}: error: params.yaml: no weight configuration 'tuned' in configurations (depth_only, depth_var, "
+    )

@@ -22,22 +22,45 @@ from binpick.scoring.scorer import (
     topmost_rows,
     weight_vector,
 )
-
 from tests.conftest import PROJECT, THESIS_CONFIGURATIONS, composed
 
 NO_FILTER = composed("filter=none").filter
 SAM_FILTER = composed("filter=sam_confidence").filter
 
 
-def row(frame_id: str, mask_id: int, depth: float, area: float = 0.0, border: float = 0.0, iou: float = 0.5,
-        predicted_iou: float = 0.9, stability: float = 0.95, visible: float = 1.0) -> dict:
+def row(
+    frame_id: str,
+    mask_id: int,
+    depth: float,
+    area: float = 0.0,
+    border: float = 0.0,
+    iou: float = 0.5,
+    predicted_iou: float = 0.9,
+    stability: float = 0.95,
+    visible: float = 1.0,
+) -> dict:
     return {
-        "frame_id": frame_id, "mask_id": mask_id, "depth_score": depth, "var_score": 0.0,
-        "area_score_range": area, "area_score_upper_limit": 0.0, "area_score_gt_relative": area,
-        "shape_score": 0.5, "border_penalty": border, "predicted_iou": predicted_iou, "stability_score": stability,
-        "sam_iou_score": 1 - predicted_iou, "sam_stability_score": 1 - stability, "occlusion_score": 0.0,
-        "separation_score": 0.0, "iou": iou, "precision": iou,
-        "recall": 1.0, "f1": 2 * iou / (1 + iou), "gt_visible_fraction": visible, "edge_dist_px": 10.0,
+        "frame_id": frame_id,
+        "mask_id": mask_id,
+        "depth_score": depth,
+        "var_score": 0.0,
+        "area_score_range": area,
+        "area_score_upper_limit": 0.0,
+        "area_score_gt_relative": area,
+        "shape_score": 0.5,
+        "border_penalty": border,
+        "predicted_iou": predicted_iou,
+        "stability_score": stability,
+        "sam_iou_score": 1 - predicted_iou,
+        "sam_stability_score": 1 - stability,
+        "occlusion_score": 0.0,
+        "separation_score": 0.0,
+        "iou": iou,
+        "precision": iou,
+        "recall": 1.0,
+        "f1": 2 * iou / (1 + iou),
+        "gt_visible_fraction": visible,
+        "edge_dist_px": 10.0,
         "gt_instance_id": -1 if np.isnan(iou) else 1,
     }
 
@@ -47,10 +70,13 @@ def table() -> tuple[pd.DataFrame, list[dict]]:
     """f0: the nearest mask is a part (iou 0.3), a whole object is 1 cm deeper; f1: one candidate;
     f2: nothing passes the SAM filter; f3: no ground truth."""
     rows = [
-        row("f0", 0, 0.90, area=0.9, iou=0.3), row("f0", 1, 0.91, iou=0.95), row("f0", 2, 0.99, area=1.0, iou=0.1),
+        row("f0", 0, 0.90, area=0.9, iou=0.3),
+        row("f0", 1, 0.91, iou=0.95),
+        row("f0", 2, 0.99, area=1.0, iou=0.1),
         row("f1", 0, 0.95, iou=0.8, visible=0.5),
         row("f2", 0, 0.92, predicted_iou=0.5),
-        row("f3", 0, 0.93, iou=np.nan, visible=np.nan), row("f3", 1, 0.90, iou=np.nan, visible=np.nan),
+        row("f3", 0, 0.93, iou=np.nan, visible=np.nan),
+        row("f3", 1, 0.90, iou=np.nan, visible=np.nan),
     ]
     frames = [frame(f, f != "f3") for f in ("f0", "f1", "f2", "f3")]
     return pd.DataFrame(rows), frames
@@ -58,8 +84,11 @@ def table() -> tuple[pd.DataFrame, list[dict]]:
 
 def frame(frame_id: str, has_ground_truth: bool, visibility_unknown: int = 0) -> dict:
     """A frame's entry of the features metadata (`binpick.scoring.features.frame_entry`)."""
-    return {"frame_id": frame_id, "has_ground_truth": has_ground_truth,
-            "instances_visibility_unknown": visibility_unknown}
+    return {
+        "frame_id": frame_id,
+        "has_ground_truth": has_ground_truth,
+        "instances_visibility_unknown": visibility_unknown,
+    }
 
 
 def weights(**values: float) -> np.ndarray:
@@ -138,8 +167,17 @@ def test_the_six_thesis_configurations_are_there_with_depth_weight_30_and_no_ter
     configurations = composed().configurations
     assert list(configurations) == [*THESIS_CONFIGURATIONS, "final_occlusion_separation"]
     assert [weight_vector(w)[WEIGHT_NAMES.index("depth")] for w in configurations.values()] == [30] * 7
-    assert vars(configurations["final"]) == {"depth": 30, "var": 0, "area": 5, "shape": 1.5, "border": 10,
-                                             "sam_iou": 0.5, "sam_stability": 0.5, "occlusion": 0, "separation": 0}
+    assert vars(configurations["final"]) == {
+        "depth": 30,
+        "var": 0,
+        "area": 5,
+        "shape": 1.5,
+        "border": 10,
+        "sam_iou": 0.5,
+        "sam_stability": 0.5,
+        "occlusion": 0,
+        "separation": 0,
+    }
     assert all(configurations[c].occlusion == configurations[c].separation == 0 for c in THESIS_CONFIGURATIONS)
     beyond = vars(configurations["final_occlusion_separation"])
     assert beyond == vars(configurations["final"]) | {"occlusion": 2, "separation": 2}

@@ -73,14 +73,17 @@ def test_camera_params_comments_and_multi_value_lines(tmp_path: Path) -> None:
 
 def test_frame_camera_to_world_is_the_camera_params_pose(tiny_sileane: Path) -> None:
     cos_sin_45 = np.sqrt(0.5)  # (w, x, y, z) = (cos 45°, sin 45°, 0, 0): a quarter turn about x
-    camera = dataclasses.replace(tiny_camera(), location_m=np.array([0.1, -0.2, 1.0]),
-                                 rotation_wxyz=np.array([cos_sin_45, cos_sin_45, 0.0, 0.0]))
+    camera = dataclasses.replace(
+        tiny_camera(), location_m=np.array([0.1, -0.2, 1.0]), rotation_wxyz=np.array([cos_sin_45, cos_sin_45, 0.0, 0.0])
+    )
     write_camera_params(tiny_sileane / "camera_params.txt", camera)
     expected = np.array([[1, 0, 0, 0.1], [0, 0, -1, -0.2], [0, 1, 0, 1.0], [0, 0, 0, 1]])  # R_x(90 deg), location
     for frame in SileaneDataset(tiny_sileane):
         assert frame.camera_to_world.shape == (4, 4) and frame.camera_to_world.dtype == np.float64
         np.testing.assert_allclose(frame.camera_to_world, expected, atol=1e-8)  # the file keeps 9 digits
-        np.testing.assert_allclose(frame.camera_to_world @ [0, 0, 0, 1], [0.1, -0.2, 1.0, 1], atol=1e-12)  # origin -> location
+        np.testing.assert_allclose(
+            frame.camera_to_world @ [0, 0, 0, 1], [0.1, -0.2, 1.0, 1], atol=1e-12
+        )  # origin -> location
         np.testing.assert_allclose(frame.camera_to_world @ [0, 0, 1, 1], [0.1, -1.2, 1.0, 1], atol=1e-8)  # 1 m ahead
 
 
@@ -96,6 +99,7 @@ def test_shared_real_frame(shared_real_frame: Path) -> None:
 
 
 # ---- bad input: one clear DatasetError naming the file and the problem ----
+
 
 def assert_error(path_part: str, problem_part: str, load) -> None:
     with pytest.raises(DatasetError) as info:
@@ -120,7 +124,9 @@ def test_missing_rgb_for_a_scene(tiny_sileane: Path) -> None:
 
 def test_rgb_depth_size_mismatch(tiny_sileane: Path) -> None:
     write_png(tiny_sileane / "depth" / "brick_0_000.PNG", np.zeros((TINY_H, TINY_W + 1), np.uint16))
-    assert_error("depth/brick_0_000.PNG", "depth is 33x24, rgb brick_0_000.PNG is 32x24", lambda: load_all(tiny_sileane))
+    assert_error(
+        "depth/brick_0_000.PNG", "depth is 33x24, rgb brick_0_000.PNG is 32x24", lambda: load_all(tiny_sileane)
+    )
 
 
 def test_rgb_not_the_camera_size(tiny_sileane: Path) -> None:
@@ -142,15 +148,16 @@ def test_corrupt_png(tiny_sileane: Path, content: bytes | None) -> None:
 
 
 def test_segmentation_id_absent_from_gt_json(tiny_sileane: Path) -> None:
-    write_gt_json(tiny_sileane / "gt" / "brick_0_000.json",
-                  [GroundTruthObject(1, Pose(np.eye(3), np.zeros(3)), 1.0)])
+    write_gt_json(tiny_sileane / "gt" / "brick_0_000.json", [GroundTruthObject(1, Pose(np.eye(3), np.zeros(3)), 1.0)])
     assert_error("segmentation/brick_0_000.PNG", "id(s) [2] have no entry", lambda: load_all(tiny_sileane))
 
 
 def test_gt_json_id_absent_from_segmentation(tiny_sileane: Path) -> None:
     objects = [GroundTruthObject(i, Pose(np.eye(3), np.zeros(3)), 0.5) for i in (1, 2, 7)]
     write_gt_json(tiny_sileane / "gt" / "brick_0_001.json", objects)
-    assert_error("gt/brick_0_001.json", "id(s) [7] have a visible fraction > 0 but no pixel", lambda: load_all(tiny_sileane))
+    assert_error(
+        "gt/brick_0_001.json", "id(s) [7] have a visible fraction > 0 but no pixel", lambda: load_all(tiny_sileane)
+    )
 
 
 def test_malformed_gt_json(tiny_sileane: Path) -> None:
@@ -193,6 +200,7 @@ def test_dataset_root_that_does_not_exist(tmp_path: Path) -> None:
 
 
 # ---- camera values, text encodings and unreadable files ----
+
 
 def with_camera_value(root: Path, key: str, value: str) -> None:
     """Replace the value of `key` in the dataset's camera_params.txt."""
@@ -240,14 +248,19 @@ def test_camera_params_value_out_of_range(tiny_sileane: Path, key: str, value: s
 def test_camera_params_key_given_twice(tiny_sileane: Path) -> None:
     path = tiny_sileane / "camera_params.txt"
     path.write_text(path.read_text() + "fu\t41\n")
-    assert_error("camera_params.txt", "line 11: 'fu' given twice (first on line 3)", lambda: SileaneDataset(tiny_sileane))
+    assert_error(
+        "camera_params.txt", "line 11: 'fu' given twice (first on line 3)", lambda: SileaneDataset(tiny_sileane)
+    )
 
 
 def test_frame_above_the_pixel_limit_is_refused_at_opening(tiny_sileane: Path) -> None:
     with_camera_value(tiny_sileane, "width", "4000")
     with_camera_value(tiny_sileane, "height", "3000")
-    assert_error("camera_params.txt", "image size 4000x3000 (12.0 megapixels) is above the limit of 4.0 megapixels",
-                 lambda: SileaneDataset(tiny_sileane))
+    assert_error(
+        "camera_params.txt",
+        "image size 4000x3000 (12.0 megapixels) is above the limit of 4.0 megapixels",
+        lambda: SileaneDataset(tiny_sileane),
+    )
 
 
 def test_full_hd_frame_is_within_the_pixel_limit(tiny_sileane: Path) -> None:
@@ -290,10 +303,22 @@ def test_gt_json_that_is_a_folder(tiny_sileane: Path) -> None:
 @pytest.mark.parametrize(
     ("change", "problem"),
     [
-        ({"occlusion_rate": 5.0}, "entry 0: occlusion_rate (the visible fraction) must be a finite number in [0, 1], got 5.0"),
-        ({"occlusion_rate": -0.5}, "entry 0: occlusion_rate (the visible fraction) must be a finite number in [0, 1], got -0.5"),
-        ({"occlusion_rate": float("nan")}, "entry 0: occlusion_rate (the visible fraction) must be a finite number in [0, 1], got nan"),
-        ({"occlusion_rate": "1"}, "entry 0: occlusion_rate (the visible fraction) must be a finite number in [0, 1], got '1'"),
+        (
+            {"occlusion_rate": 5.0},
+            "entry 0: occlusion_rate (the visible fraction) must be a finite number in [0, 1], got 5.0",
+        ),
+        (
+            {"occlusion_rate": -0.5},
+            "entry 0: occlusion_rate (the visible fraction) must be a finite number in [0, 1], got -0.5",
+        ),
+        (
+            {"occlusion_rate": float("nan")},
+            "entry 0: occlusion_rate (the visible fraction) must be a finite number in [0, 1], got nan",
+        ),
+        (
+            {"occlusion_rate": "1"},
+            "entry 0: occlusion_rate (the visible fraction) must be a finite number in [0, 1], got '1'",
+        ),
         ({"segmentation_id": 1.7}, "entry 0: segmentation_id must be an integer, got 1.7"),
     ],
 )
@@ -310,14 +335,19 @@ def test_gt_json_segmentation_id_given_twice(tiny_sileane: Path) -> None:
     entries = json.loads(path.read_text())
     entries[2]["segmentation_id"] = 2  # ids 1, 2, 2: the second entry of id 2 used to win
     path.write_text(json.dumps(entries))
-    assert_error("gt/brick_0_000.json", "segmentation_id(s) [2] appear in more than one entry", lambda: load_all(tiny_sileane))
+    assert_error(
+        "gt/brick_0_000.json", "segmentation_id(s) [2] appear in more than one entry", lambda: load_all(tiny_sileane)
+    )
 
 
 def test_gt_json_key_given_twice(tiny_sileane: Path) -> None:
     path = tiny_sileane / "gt" / "brick_0_000.json"
     path.write_text(path.read_text().replace('"occlusion_rate": 0.7', '"occlusion_rate": 0.7, "occlusion_rate": 0.2'))
-    assert_error("gt/brick_0_000.json", "key(s) given more than once in a JSON object: occlusion_rate",
-                 lambda: load_all(tiny_sileane))
+    assert_error(
+        "gt/brick_0_000.json",
+        "key(s) given more than once in a JSON object: occlusion_rate",
+        lambda: load_all(tiny_sileane),
+    )
 
 
 def test_scene_name_with_glob_characters_and_mixed_case_extension(tiny_sileane: Path) -> None:

@@ -38,7 +38,9 @@ def read_written_ply(path: Path) -> TriangleMesh:
     counts = {parts[1]: int(parts[2]) for parts in map(str.split, lines[:end]) if parts[0] == "element"}
     body = lines[end + 1 :]
     vertices = np.array([line.split() for line in body[: counts["vertex"]]], dtype=np.float64)
-    faces = np.array([line.split() for line in body[counts["vertex"] : counts["vertex"] + counts["face"]]], dtype=np.int64)
+    faces = np.array(
+        [line.split() for line in body[counts["vertex"] : counts["vertex"] + counts["face"]]], dtype=np.int64
+    )
     assert (faces[:, 0] == 3).all()  # triangles only
     return TriangleMesh(vertices, faces[:, 1:])
 
@@ -62,7 +64,9 @@ def project_world(dataset: SileaneDataset, points_world_m: np.ndarray) -> np.nda
     return dataset.camera.intrinsics.project(dataset.camera.camera_to_world.inverse().apply(points_world_m))
 
 
-def rasterize(uv: np.ndarray, faces: np.ndarray, shape: tuple[int, int], origin: tuple[int, int] = (0, 0)) -> np.ndarray:
+def rasterize(
+    uv: np.ndarray, faces: np.ndarray, shape: tuple[int, int], origin: tuple[int, int] = (0, 0)
+) -> np.ndarray:
     """(H, W) bool: pixels whose integer coordinates (u, v) = origin + (column, row) lie in a projected triangle.
 
     This is the sampling that `Intrinsics.project` defines (pixel (u, v) is the point (u, v)).
@@ -203,7 +207,11 @@ def test_dataset_properties(dataset: SileaneDataset) -> None:
 
 
 def digest(root: Path) -> dict[str, str]:
-    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(root.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
 
 
 def test_same_seed_gives_identical_files_and_another_seed_differs(tmp_path: Path) -> None:

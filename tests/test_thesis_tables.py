@@ -33,16 +33,19 @@ METHOD = PROJECT.parent / "shared" / "METHOD.md"
 def pipeline_tables(copy: Path) -> tuple[dict[str, pd.DataFrame], Path]:
     reports = copy / "reports" / "synthetic_bricks"
     names = ("table1", "table2", "table3", "table4", "table5", "table11", "thesis_comparison")
-    return {n: pd.read_csv(reports / f"{n}.csv", dtype={"object": str, "frame_id": str}) for n in names}, \
-        copy / "results" / "synthetic_bricks" / "geometric"
+    return {
+        n: pd.read_csv(reports / f"{n}.csv", dtype={"object": str, "frame_id": str}) for n in names
+    }, copy / "results" / "synthetic_bricks" / "geometric"
 
 
 def test_tables_2_to_5_and_11_equal_an_independent_computation_from_the_per_frame_results(pipeline_copy: Path) -> None:
     tables, results = pipeline_tables(pipeline_copy)
     filtered = pd.read_csv(results / "final" / "per_frame.csv", dtype={"frame_id": str})
     unfiltered = pd.read_csv(results / "without_prefilter" / "final" / "per_frame.csv", dtype={"frame_id": str})
-    instances = pd.read_csv(pipeline_copy / "reports" / "synthetic_bricks" / "proposal_quality_geometric_instances.csv",
-                            dtype={"frame_id": str})
+    instances = pd.read_csv(
+        pipeline_copy / "reports" / "synthetic_bricks" / "proposal_quality_geometric_instances.csv",
+        dtype={"frame_id": str},
+    )
     frame_ids = sorted(filtered["frame_id"])
 
     t2 = tables["table2"]  # the ninth frame, brick_0_008 in the default data
@@ -65,12 +68,16 @@ def test_tables_2_to_5_and_11_equal_an_independent_computation_from_the_per_fram
         assert t4[m].to_numpy() == pytest.approx([*rows[f"topmost_{m}"], rows[f"topmost_{m}"].mean()])
 
     t5 = tables["table5"]
-    assert t5["masks"].tolist() == ["all proposals"] * 2 + ["pre-filter: predicted_iou > 0.8, stability_score > 0.9"] * 2
-    assert t5["candidates"].to_numpy() == pytest.approx([unfiltered["candidates"].mean()] * 2
-                                                        + [filtered["candidates"].mean()] * 2)
+    assert (
+        t5["masks"].tolist() == ["all proposals"] * 2 + ["pre-filter: predicted_iou > 0.8, stability_score > 0.9"] * 2
+    )
+    assert t5["candidates"].to_numpy() == pytest.approx(
+        [unfiltered["candidates"].mean()] * 2 + [filtered["candidates"].mean()] * 2
+    )
     assert unfiltered["candidates"].mean() > filtered["candidates"].mean()
-    for i, (per_frame, who) in enumerate(((unfiltered, "best"), (unfiltered, "topmost"), (filtered, "best"),
-                                          (filtered, "topmost"))):
+    for i, (per_frame, who) in enumerate(
+        ((unfiltered, "best"), (unfiltered, "topmost"), (filtered, "best"), (filtered, "topmost"))
+    ):
         assert t5.loc[i, "f1"] == pytest.approx(per_frame[f"{who}_f1"].mean())
 
     t11 = tables["table11"].set_index("configuration")
@@ -93,8 +100,11 @@ def test_the_comparison_puts_this_runs_table_rows_beside_the_thesis_numbers(pipe
     assert sorted(set(comparison["table"])) == [1, 3, 11] and len(comparison) == 2 * len(thesis)
     ours = comparison[comparison["source"] == THIS_RUN].reset_index(drop=True)
     assert (comparison[comparison["source"] == THESIS]["f1"].to_numpy() == thesis["f1"].to_numpy()).all()
-    project = {1: tables["table1"].set_index("instances"), 3: tables["table3"].set_index("configuration"),
-               11: tables["table11"].set_index("configuration")}
+    project = {
+        1: tables["table1"].set_index("instances"),
+        3: tables["table3"].set_index("configuration"),
+        11: tables["table11"].set_index("configuration"),
+    }
     for _, row in ours.iterrows():
         assert row["f1"] == pytest.approx(project[row["table"]].loc[row["project_row"], "f1"])
     page = (pipeline_copy / "reports" / "synthetic_bricks" / "README.md").read_text()
@@ -118,15 +128,31 @@ def test_the_thesis_numbers_are_those_of_the_method_page() -> None:
 
 
 def test_a_comparison_row_this_run_lacks_is_undefined() -> None:
-    thesis = pd.DataFrame({"table": [11], "thesis_row": ["depth_var"], "project_row": ["depth_var"],
-                           "iou": [0.5], "precision": [0.5], "recall": [0.5], "f1": [0.5]})
+    thesis = pd.DataFrame(
+        {
+            "table": [11],
+            "thesis_row": ["depth_var"],
+            "project_row": ["depth_var"],
+            "iou": [0.5],
+            "precision": [0.5],
+            "recall": [0.5],
+            "f1": [0.5],
+        }
+    )
     comparison = thesis_comparison(thesis, {11: pd.DataFrame({"configuration": ["final"], "f1": [0.9]})})
     assert comparison["source"].tolist() == [THESIS, THIS_RUN] and np.isnan(comparison.loc[1, "f1"])
 
 
 def test_table2_lists_the_objects_of_its_frame_and_their_mean() -> None:
-    instances = pd.DataFrame({"frame_id": ["a", "b", "b"], "instance_id": [1, 2, 1], "visible_fraction": [1, .5, .9],
-                              "proposal_index": [0, 4, 3], **{m: [0.1, 0.6, 0.8] for m in METRICS}})
+    instances = pd.DataFrame(
+        {
+            "frame_id": ["a", "b", "b"],
+            "instance_id": [1, 2, 1],
+            "visible_fraction": [1, 0.5, 0.9],
+            "proposal_index": [0, 4, 3],
+            **{m: [0.1, 0.6, 0.8] for m in METRICS},
+        }
+    )
     table = table2(instances, "b")
     assert table["object"].tolist() == ["1", "2", "mean"] and table["iou"].tolist() == pytest.approx([0.8, 0.6, 0.7])
     assert table2(instances, None)["object"].tolist() == ["mean"] and table2(instances, None)["iou"].isna().all()

@@ -38,7 +38,7 @@ def on_floor(x: float = 0.0, y: float = 0.0, z: float = SIZE[2] / 2, yaw_deg: fl
 
 def test_a_free_brick_on_the_floor_is_picked_and_lifted() -> None:
     scene = TrialScene(BRICK, {1: on_floor()}, FLOOR)
-    result, = run_trials(scene, [SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 1)], CFG)
+    (result,) = run_trials(scene, [SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 1)], CFG)
     assert result.outcome == "success" and result.attached_id == 1
     assert result.lift_mm == pytest.approx(CFG.lift_height_mm, abs=CFG.lifted_tolerance_mm)
     assert result.seal_angle_deg < 3 and result.settle_moved == () and result.disturbance_mm == 0.0
@@ -48,19 +48,26 @@ def test_a_brick_under_another_fails_by_force_or_drag() -> None:
     top = on_floor(z=SIZE[2] * 1.5, yaw_deg=90)  # across the middle of the lower brick
     scene = TrialScene(BRICK, {1: on_floor(), 2: top}, FLOOR)
     end = np.array([0.04, 0.0, SIZE[2]])  # the lower brick's exposed end
-    result, = run_trials(scene, [SuctionPick(end, DOWN, 0.2, 1)], CFG)
+    (result,) = run_trials(scene, [SuctionPick(end, DOWN, 0.2, 1)], CFG)
     assert result.attached_id == 1 and result.outcome in ("force_exceeded", "dragged_others")
-    assert result.disturbance_mm > CFG.max_disturbance_mm or result.lift_mm < CFG.lift_height_mm - CFG.lifted_tolerance_mm
+    assert (
+        result.disturbance_mm > CFG.max_disturbance_mm or result.lift_mm < CFG.lift_height_mm - CFG.lifted_tolerance_mm
+    )
 
 
 def test_a_pick_on_the_floor_attaches_nothing_and_a_tilted_surface_does_not_seal() -> None:
     scene = TrialScene(BRICK, {1: on_floor()}, FLOOR)
     tilted = np.array([np.sin(np.radians(40)), 0.0, -np.cos(np.radians(40))])
-    floor, tilt, rough, matched_elsewhere = run_trials(scene, [
-        SuctionPick(np.array([0.2, 0.2, 0.0]), DOWN, 0.2, 1),
-        SuctionPick(np.array([0.0, 0.0, SIZE[2]]), tilted, 0.2, 1),
-        SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, CFG.seal_flatness_mm + 0.5, 1),
-        SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 7)], CFG)
+    floor, tilt, rough, matched_elsewhere = run_trials(
+        scene,
+        [
+            SuctionPick(np.array([0.2, 0.2, 0.0]), DOWN, 0.2, 1),
+            SuctionPick(np.array([0.0, 0.0, SIZE[2]]), tilted, 0.2, 1),
+            SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, CFG.seal_flatness_mm + 0.5, 1),
+            SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 7),
+        ],
+        CFG,
+    )
     assert floor.outcome == "no_contact" and floor.attached_id is None and np.isnan(floor.lift_mm)
     assert tilt.outcome == "no_seal" and tilt.seal_angle_deg == pytest.approx(40, abs=1)
     assert rough.outcome == "no_seal" and rough.seal_angle_deg < 3
@@ -85,6 +92,7 @@ def test_the_lift_snapshots_show_the_matched_brick_risen_and_the_figure_draws_th
     before, after = green_rows(shots.before), green_rows(shots.after)
     assert before.size and after.size and after.mean() < before.mean() - 20  # higher in the image: lifted
     from binpick.report.figures import lift_figure
+
     figure = lift_figure([("f", "best", shots), ("f", "topmost", None)], "final")
     assert len([ax for ax in figure.axes if ax.images]) == 2  # the best pick's two snapshots; topmost had no pose
     assert "success" in " ".join(ax.get_title() for ax in figure.axes)
@@ -112,21 +120,27 @@ def test_the_surroundings_from_depth_are_the_floor_the_camera_saw() -> None:
     mask = np.zeros((60, 80), bool)
     mask[20:40, 30:50] = True
     depth[mask] = 0.95  # the object's top, 5 cm above the floor
-    frame = Frame("f", np.zeros((60, 80, 3), np.uint8), depth, k, (Instance(1, mask, 1.0),),
-                  camera_to_world=camera_to_world)
+    frame = Frame(
+        "f", np.zeros((60, 80, 3), np.uint8), depth, k, (Instance(1, mask, 1.0),), camera_to_world=camera_to_world
+    )
     field = static_surroundings(frame, mask)
     assert np.abs(field.heights_m).max() < 1e-6  # the floor runs on under the object
-    assert field.heights_m.shape[0] * HEIGHTFIELD_CELL_M == pytest.approx(79 / 100.0, abs=2 * HEIGHTFIELD_CELL_M)  # (W - 1) / fx
+    assert field.heights_m.shape[0] * HEIGHTFIELD_CELL_M == pytest.approx(
+        79 / 100.0, abs=2 * HEIGHTFIELD_CELL_M
+    )  # (W - 1) / fx
 
 
 def test_trials_on_the_default_data_agree_with_the_report(pipeline_copy: Path) -> None:
     trials = pd.read_csv(pipeline_copy / "results" / "synthetic_bricks" / "geometric" / "final" / "trial.csv")
     table = pd.read_csv(pipeline_copy / "reports" / "synthetic_bricks" / "table11.csv").set_index("configuration")
     best = trials[trials["choice"] == "best"]
-    assert len(best) == 30 and table.loc["final", "pick_success"] == pytest.approx((best["outcome"] == "success").mean())
+    assert len(best) == 30 and table.loc["final", "pick_success"] == pytest.approx(
+        (best["outcome"] == "success").mean()
+    )
     oracle = pd.read_csv(pipeline_copy / "results" / "synthetic_bricks" / "oracle" / "trial.csv")
     assert table.loc["oracle: most visible, topmost object", "pick_success"] == pytest.approx(
-        (oracle["outcome"] == "success").mean())
+        (oracle["outcome"] == "success").mean()
+    )
     assert (trials["settle_max_mm"] < CFG.settle_tolerance_mm).mean() > 0.9  # the generator's own bin: the scene rests
 
 
@@ -138,8 +152,13 @@ def test_the_oracle_lifts_objects_of_another_generator_setting(tmp_path: Path) -
     from binpick.synth.generator import generate_dataset
     from binpick.trial.evaluation import oracle_trials
 
-    config = composed("synth.n_scenes=2", "synth.brick_size_m=[0.12,0.06,0.025]", "synth.focal_px=900.0",
-                      "synth.camera_tilt_deg=6.0", "synth.seed=11")
+    config = composed(
+        "synth.n_scenes=2",
+        "synth.brick_size_m=[0.12,0.06,0.025]",
+        "synth.focal_px=900.0",
+        "synth.camera_tilt_deg=6.0",
+        "synth.seed=11",
+    )
     generate_dataset(config.synth, tmp_path / "other")
     dataset = SileaneDataset(tmp_path / "other")
     object_poses, mesh = ground_truth_geometry(dataset)
@@ -152,22 +171,38 @@ def test_the_oracle_lifts_objects_of_another_generator_setting(tmp_path: Path) -
 def test_the_summary_counts_every_outcome_and_takes_disturbance_only_where_a_body_was_held() -> None:
     from binpick.trial.evaluation import trial_summary
 
-    trials = pd.DataFrame({"choice": ["best"] * 4, "outcome": ["success", "no_contact", "dragged_others", "no_pose"],
-                           "disturbance_mm": [1.0, 0.0, 30.0, np.nan]})
+    trials = pd.DataFrame(
+        {
+            "choice": ["best"] * 4,
+            "outcome": ["success", "no_contact", "dragged_others", "no_pose"],
+            "disturbance_mm": [1.0, 0.0, 30.0, np.nan],
+        }
+    )
     best = trial_summary(trials)["best"]
     assert best["trials"] == 4 and best["success_rate"] == 0.25 and best["median_disturbance_mm"] == 15.5
-    assert best["outcomes"] == {"success": 1, "wrong_object": 0, "dragged_others": 1, "no_contact": 1, "no_seal": 0,
-                                "force_exceeded": 0, "no_pose": 1}
+    assert best["outcomes"] == {
+        "success": 1,
+        "wrong_object": 0,
+        "dragged_others": 1,
+        "no_contact": 1,
+        "no_seal": 0,
+        "force_exceeded": 0,
+        "no_pose": 1,
+    }
 
 
 def test_the_generators_own_scenes_are_known_in_either_format() -> None:
     """The trial rebuilds the generator's scenes in its bin whether they were written as Siléane or as BOP."""
-    for overrides in ([], ["synth.format=bop", "synth.out_dir=data/bricks_bop", "dataset=bop",
-                           "dataset.root=data/bricks_bop/test"]):
+    for overrides in (
+        [],
+        ["synth.format=bop", "synth.out_dir=data/bricks_bop", "dataset=bop", "dataset.root=data/bricks_bop/test"],
+    ):
         config = composed(*overrides)
         assert generator_scenes(config.dataset, config.synth) is config.synth
-    for overrides in (["dataset=sileane", "dataset.root=/data/sileane/brick"],
-                      ["synth.format=bop", "synth.out_dir=data/bricks_bop", "dataset=bop", "dataset.root=/data/icbin/test"],
-                      ["dataset=bop", "dataset.root=data/synthetic_bricks"]):  # the generator wrote Siléane there
+    for overrides in (
+        ["dataset=sileane", "dataset.root=/data/sileane/brick"],
+        ["synth.format=bop", "synth.out_dir=data/bricks_bop", "dataset=bop", "dataset.root=/data/icbin/test"],
+        ["dataset=bop", "dataset.root=data/synthetic_bricks"],
+    ):  # the generator wrote Siléane there
         config = composed(*overrides)
         assert generator_scenes(config.dataset, config.synth) is None

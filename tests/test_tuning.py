@@ -1,5 +1,5 @@
 """Tuning on folds of scenes: the split, the objective, the search, the cross-validated choices,
-the stage's in-process search against Hydra's Optuna sweeper trial by trial, and the configs."""
+the stage, and the configs."""
 
 import dataclasses
 import json
@@ -9,16 +9,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
-from omegaconf import OmegaConf
-
-from hydra import compose, initialize_config_dir
 
 from binpick.core.config import ConfigValueError, TuneConfig
 from binpick.core.paths import features_path, tune_paths
-from binpick.report.tables import tuning_section
 from binpick.proposals.cache import config_hash
 from binpick.proposals.runner import proposer_identity
+from binpick.report.tables import tuning_section
 from binpick.scoring.features import write_features
 from binpick.scoring.scorer import WEIGHT_NAMES, best_rows, candidates, per_frame_table
 from binpick.scoring.tuning import (
@@ -28,7 +24,6 @@ from binpick.scoring.tuning import (
     scene_folds,
     tune_weights,
     tuning_objective,
-    trial_weights,
 )
 from tests.conftest import PROJECT, composed, run
 from tests.test_scoring import NO_FILTER, frame, row
@@ -81,14 +76,18 @@ def test_the_objective_mixes_f1_and_the_pickable_rate_over_the_training_frames()
     assert tuning_objective(c_unknown, BASE, train, 0.5) == pytest.approx(f1)  # no frame defines pickability
 
 
-def test_tuning_finds_weights_that_beat_the_base_and_reports_every_trial() -> None:
+def test_tuning_finds_weights_that_beat_the_base_is_seeded_and_reports_every_trial() -> None:
     c = candidates(*bricks_table(12), NO_FILTER, AREA)
     every = np.ones(12, dtype=bool)
     every_brick = tuning_objective(c, with_border(BASE, 30.0), every, 0.5)
     assert tuning_objective(c, with_border(BASE, 0.0), every, 0.5) < every_brick
     fixed = {n: w for n, w in zip(WEIGHT_NAMES, BASE) if n != "border"}
-    tuning = tune_weights(c, every, tune_config(trials_per_fold=30, fixed_weight=fixed, max_weight={"border": 30.0}))
+    settings = {"trials_per_fold": 30, "fixed_weight": fixed, "max_weight": {"border": 30.0}}
+    tuning = tune_weights(c, every, tune_config(**settings))
     assert tuning.objective == every_brick == tuning_objective(c, tuning.weights, every, 0.5)
+    again, reseeded = (tune_weights(c, every, tune_config(**settings, seed=seed)) for seed in (0, 1))
+    assert np.array_equal(again.weights, tuning.weights) and again.trial_objectives == tuning.trial_objectives
+    assert not np.array_equal(reseeded.weights, tuning.weights)  # the sampler is seeded by tune.seed
     assert len(tuning.trial_objectives) == 30 and max(tuning.trial_objectives) == tuning.objective
     border = WEIGHT_NAMES.index("border")
     assert np.array_equal(np.delete(tuning.weights, border), np.delete(BASE, border)) and tuning.weights[border] > 15
@@ -111,22 +110,13 @@ def test_each_frame_is_chosen_with_the_weights_of_its_fold() -> None:
     assert len(tunings) == 2 and all(t.weights[WEIGHT_NAMES.index("depth")] == 30 for t in tunings)
 
 
-def test_the_tune_config_is_checked_and_mirrors_the_sweeper_params() -> None:
+def test_the_tune_config_is_checked() -> None:
     with pytest.raises(ConfigValueError, match="tune.max_weight"):
         tune_config(max_weight={"colour": 1.0})
     with pytest.raises(ConfigValueError, match="every weight"):
         tune_config(fixed_weight={"depth": 30.0, "border": 10.0})  # border both fixed and tuned
-    with pytest.raises(ConfigValueError, match="tune.fold"):
-        tune_config(fold=5)
     with pytest.raises(ConfigValueError, match="tune.baseline"):
         composed("tune.baseline=tuned")
-    with initialize_config_dir(str(PROJECT / "conf"), version_base=None):
-        cfg = compose(config_name="tune", return_hydra_config=True)
-    params = OmegaConf.to_container(cfg.hydra.sweeper.params, resolve=True)
-    tune = composed().tune
-    assert params == {f"weights.{k}": f"interval(0.0, {v})" for k, v in tune.max_weight.items()}
-    assert all(isinstance(v, float) for v in tune.max_weight.values())  # an int bound would be an integer search
-    assert cfg.hydra.sweeper.n_trials == tune.trials_per_fold and cfg.hydra.sweeper.sampler.seed == tune.seed
 
 
 def write_bricks_features(folder: Path, n_frames: int) -> tuple[pd.DataFrame, list[dict]]:
@@ -140,6 +130,7 @@ def write_bricks_features(folder: Path, n_frames: int) -> tuple[pd.DataFrame, li
     return table, frames
 
 
+@pytest.mark.stage
 def test_the_stage_says_why_when_the_scenes_are_fewer_than_the_folds(tmp_path: Path) -> None:
     write_bricks_features(tmp_path, 8)  # two views per scene: 4 scenes, 5 folds
     result = run([sys.executable, str(PROJECT / "stages" / "tune.py"), "--cross-validate", "tune.folds=5"], tmp_path)
@@ -150,25 +141,3 @@ def test_the_stage_says_why_when_the_scenes_are_fewer_than_the_folds(tmp_path: P
     assert pd.read_csv(paths["per_frame"]).empty and reason in paths["weights"].read_text()
     (tmp_path / "tuning.md").write_text("|table|\n")
     assert reason in "\n".join(tuning_section(tmp_path, "final", {"skipped": reason}))
-
-
-def test_the_stage_search_is_the_hydra_optuna_sweep_trial_by_trial(tmp_path: Path) -> None:
-    """`stages/tune.py -m` (Hydra's Optuna sweeper, one job per trial) proposes the same weights
-    in the same order and finds the same best as the stage's in-process search."""
-    config = composed()
-    table, frames = write_bricks_features(tmp_path, 10)
-    trials, sweep = 12, tmp_path / "sweep"
-    result = run([sys.executable, str(PROJECT / "stages" / "tune.py"), "-m", f"hydra.sweeper.n_trials={trials}",
-                  f"hydra.sweep.dir={sweep}", "tune.fold=1"], tmp_path)
-    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    c = candidates(table, frames, config.filter, config.area)
-    folds = scene_folds([f["scene"] for f in frames], config.tune.folds, config.tune.seed)
-    in_process = tune_weights(c, folds != 1, dataclasses.replace(config.tune, trials_per_fold=trials))
-    swept = [dict(o.split("=") for o in yaml.safe_load((sweep / str(j) / ".hydra" / "overrides.yaml").read_text())
-                  if o.startswith("weights.")) for j in range(trials)]
-    objectives = [tuning_objective(c, trial_weights(config.tune, {k: float(v) for k, v in s.items()}), folds != 1, 0.5)
-                  for s in swept]
-    assert objectives == in_process.trial_objectives
-    best = yaml.safe_load((sweep / "optimization_results.yaml").read_text())
-    assert trial_weights(config.tune, best["best_params"]).tolist() == in_process.weights.tolist()
-    assert best["best_value"] == in_process.objective

@@ -67,14 +67,18 @@ def to_config(cfg: DictConfig | dict) -> Config:
 def load_params(path: Path = PARAMS_FILE) -> Config:
     """The pipeline's configuration as DVC tracks it: `params.yaml`, checked."""
     if not Path(path).is_file():
-        raise FileNotFoundError(f"{path}: no pipeline configuration; run `dvc repro` or `dvc exp run` from the "
-                                f"project root (they compose it from conf/)")
+        raise FileNotFoundError(
+            f"{path}: no pipeline configuration; run `dvc repro` or `dvc exp run` from the "
+            f"project root (they compose it from conf/)"
+        )
     config = to_config(OmegaConf.load(path))
     checkpoint = getattr(config.proposals, "checkpoint", None)
     if checkpoint is not None and MODELS.absolute() not in Path(checkpoint).absolute().parents:
-        raise ConfigValueError(f"config value proposals.checkpoint: {checkpoint} lies outside {MODELS}/, the folder "
-                               f"DVC tracks for the masks stage: copy or link the file into {MODELS}/ "
-                               f"(models/README.md)")
+        raise ConfigValueError(
+            f"config value proposals.checkpoint: {checkpoint} lies outside {MODELS}/, the folder "
+            f"DVC tracks for the masks stage: copy or link the file into {MODELS}/ "
+            f"(models/README.md)"
+        )
     return config
 
 
@@ -86,8 +90,9 @@ def stage_config(overrides: Sequence[str], conf_dir: Path = CONF_DIR) -> Config:
 
 def configure_logging() -> None:
     """Stage logs to stdout, one line per record with time, logger and level."""
-    logging.basicConfig(level=logging.INFO, stream=sys.stdout,
-                        format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
+    logging.basicConfig(
+        level=logging.INFO, stream=sys.stdout, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s"
+    )
 
 
 @contextmanager
@@ -117,8 +122,9 @@ def configuration_parser(stage: str, alternative: tuple[str, str] | None = None)
     stage also runs without one; a stage adds its own flags to it."""
     parser = argparse.ArgumentParser(prog=stage, description=f"The {stage} stage as DVC runs it (see dvc.yaml).")
     options = parser.add_mutually_exclusive_group(required=True) if alternative else parser
-    options.add_argument("--configuration", required=alternative is None,
-                         help="a key of `configurations` in params.yaml")
+    options.add_argument(
+        "--configuration", required=alternative is None, help="a key of `configurations` in params.yaml"
+    )
     if alternative:
         options.add_argument(alternative[0], action="store_true", help=alternative[1])
     return parser
@@ -135,14 +141,23 @@ def run_configuration_stage(main: Callable[..., None], parser: argparse.Argument
         config = load_params()
         name = arguments.configuration
         if name is not None and name not in config.configurations:
-            raise ConfigValueError(f"{PARAMS_FILE}: no weight configuration {name!r} in configurations "
-                                   f"({', '.join(config.configurations)})")
+            raise ConfigValueError(
+                f"{PARAMS_FILE}: no weight configuration {name!r} in configurations "
+                f"({', '.join(config.configurations)})"
+            )
         main(config, **vars(arguments))
 
 
 CONF_COMPOSED = Path("data") / "conf_composed.yaml"  # what conf/ composed to at the last refresh (config stage output)
-INTERPOLATED_KEYS = ("dataset.name", "dataset.root", "dataset.models", "proposals.backend", "synth.out_dir",  # dvc.yaml uses them,
-                     "without_prefilter", "episodes.configurations")  # and the configuration names
+INTERPOLATED_KEYS = (
+    "dataset.name",
+    "dataset.root",
+    "dataset.models",
+    "proposals.backend",
+    "synth.out_dir",  # dvc.yaml uses them,
+    "without_prefilter",
+    "episodes.configurations",
+)  # and the configuration names
 MISSING_VALUE = object()  # a key absent from one side of `merge_conf_edit`
 
 
@@ -165,16 +180,20 @@ def merge_conf_edit(before: Any, after: Any, params: Any) -> Any:
     for key in [*after, *(k for k in params if k not in after)]:
         if key not in after and params.get(key) == before.get(key):
             continue  # removed by the edit and not set on purpose
-        merged[key] = merge_conf_edit(before.get(key, MISSING_VALUE), after.get(key, MISSING_VALUE),
-                                      params.get(key, MISSING_VALUE))
+        merged[key] = merge_conf_edit(
+            before.get(key, MISSING_VALUE), after.get(key, MISSING_VALUE), params.get(key, MISSING_VALUE)
+        )
     return {k: v for k, v in merged.items() if v is not MISSING_VALUE}
 
 
 def changed_keys(old: Any, new: Any, prefix: str = "") -> list[str]:
     """Dotted keys whose values differ between two nested mappings."""
     if isinstance(old, dict) and isinstance(new, dict):
-        return [k for key in sorted(set(old) | set(new), key=str)
-                for k in changed_keys(old.get(key, MISSING_VALUE), new.get(key, MISSING_VALUE), f"{prefix}{key}.")]
+        return [
+            k
+            for key in sorted(set(old) | set(new), key=str)
+            for k in changed_keys(old.get(key, MISSING_VALUE), new.get(key, MISSING_VALUE), f"{prefix}{key}.")
+        ]
     return [] if old == new else [prefix.rstrip(".")]
 
 
@@ -203,6 +222,8 @@ def refresh_params(params_path: Path = PARAMS_FILE, composed_path: Path = CONF_C
     if list(params.get("configurations", {})) != list(merged["configurations"]):
         stale.append("the list of configurations")
     if stale:
-        raise ParamsRecomposed(f"params.yaml: {', '.join(stale)} changed, and dvc.yaml's stage names and paths "
-                               f"use them: run `dvc repro` again")
+        raise ParamsRecomposed(
+            f"params.yaml: {', '.join(stale)} changed, and dvc.yaml's stage names and paths "
+            f"use them: run `dvc repro` again"
+        )
     return changed

@@ -10,7 +10,7 @@ out of range by the dataclass's `__post_init__`, naming the key and the range.
 import math
 import re
 from dataclasses import dataclass, fields
-from typing import Any, Optional
+from typing import Any
 
 from omegaconf import MISSING
 
@@ -32,8 +32,11 @@ def require(ok: bool, key: str, problem: str) -> None:
 
 
 def require_safe_name(value: str, key: str) -> None:
-    require(bool(SAFE_NAME.fullmatch(value)) and ".." not in value, key,
-            f"{value!r} is not a safe name (letters, digits, '_', '-', '.'; it names output folders)")
+    require(
+        bool(SAFE_NAME.fullmatch(value)) and ".." not in value,
+        key,
+        f"{value!r} is not a safe name (letters, digits, '_', '-', '.'; it names output folders)",
+    )
 
 
 def require_positive(values: dict[str, float], group: str) -> None:
@@ -65,25 +68,44 @@ class DatasetConfig:
 
     def __post_init__(self) -> None:
         require_safe_name(self.name, "dataset.name")
-        require(self.format in DATASET_FORMATS, "dataset.format",
-                f"must be one of {list(DATASET_FORMATS)}, got {self.format!r}")
-        require(self.format == "bop" or self.models == self.root, "dataset.models",
-                f"only a BOP dataset keeps its models outside its root (format {self.format!r} needs dataset.root, "
-                f"{self.root!r}), got {self.models!r}")
-        require(self.format == "bop" or not self.scenes, "dataset.scenes",
-                f"only a BOP dataset has scenes (format {self.format!r} needs []), got {list(self.scenes)}")
-        require(self.format == "capture" or not self.masks_on_depth_only, "dataset.masks_on_depth_only",
-                f"only a capture dataset's masks can label depth only (format {self.format!r} needs false)")
-        require(all(scene >= 0 for scene in self.scenes) and len(set(self.scenes)) == len(self.scenes),
-                "dataset.scenes", f"must be distinct scene ids >= 0, got {list(self.scenes)}")
+        require(
+            self.format in DATASET_FORMATS,
+            "dataset.format",
+            f"must be one of {list(DATASET_FORMATS)}, got {self.format!r}",
+        )
+        require(
+            self.format == "bop" or self.models == self.root,
+            "dataset.models",
+            f"only a BOP dataset keeps its models outside its root (format {self.format!r} needs dataset.root, "
+            f"{self.root!r}), got {self.models!r}",
+        )
+        require(
+            self.format == "bop" or not self.scenes,
+            "dataset.scenes",
+            f"only a BOP dataset has scenes (format {self.format!r} needs []), got {list(self.scenes)}",
+        )
+        require(
+            self.format == "capture" or not self.masks_on_depth_only,
+            "dataset.masks_on_depth_only",
+            f"only a capture dataset's masks can label depth only (format {self.format!r} needs false)",
+        )
+        require(
+            all(scene >= 0 for scene in self.scenes) and len(set(self.scenes)) == len(self.scenes),
+            "dataset.scenes",
+            f"must be distinct scene ids >= 0, got {list(self.scenes)}",
+        )
 
 
 @dataclass
 class SynthConfig:
     """The synthetic bricks generator (conf/synth/default.yaml). World frame z up, metres."""
 
-    out_dir: str = MISSING  # the dataset folder it writes (dataset=synthetic_bricks reads it), relative to the project root
-    format: str = MISSING  # "sileane" (what dataset=synthetic_bricks reads) or "bop" (a BOP dataset, see binpick/data/bop.py)
+    out_dir: str = (
+        MISSING  # the dataset folder it writes (dataset=synthetic_bricks reads it), relative to the project root
+    )
+    format: str = (
+        MISSING  # "sileane" (what dataset=synthetic_bricks reads) or "bop" (a BOP dataset, see binpick/data/bop.py)
+    )
     seed: int = MISSING
     n_scenes: int = MISSING
     width: int = MISSING  # image size, pixels
@@ -105,13 +127,29 @@ class SynthConfig:
     dropout_blobs: int = MISSING  # at most this many random holes in the depth map per scene
 
     def __post_init__(self) -> None:
-        require_positive({"n_scenes": self.n_scenes, "width": self.width, "height": self.height,
-                          "focal_px": self.focal_px, "hole_radius_m": self.hole_radius_m}, "synth")
-        require(1 <= self.min_bricks <= self.max_bricks, "synth.min_bricks",
-                f"need 1 <= min_bricks <= max_bricks, got {self.min_bricks}, {self.max_bricks}")
-        require(len(self.clip_m) == 2 and 0 < self.clip_m[0] < self.clip_m[1], "synth.clip_m",
-                f"need 0 < clip_start < clip_end, got {self.clip_m}")
-        require(self.format in SYNTH_FORMATS, "synth.format", f"must be one of {list(SYNTH_FORMATS)}, got {self.format!r}")
+        require_positive(
+            {
+                "n_scenes": self.n_scenes,
+                "width": self.width,
+                "height": self.height,
+                "focal_px": self.focal_px,
+                "hole_radius_m": self.hole_radius_m,
+            },
+            "synth",
+        )
+        require(
+            1 <= self.min_bricks <= self.max_bricks,
+            "synth.min_bricks",
+            f"need 1 <= min_bricks <= max_bricks, got {self.min_bricks}, {self.max_bricks}",
+        )
+        require(
+            len(self.clip_m) == 2 and 0 < self.clip_m[0] < self.clip_m[1],
+            "synth.clip_m",
+            f"need 0 < clip_start < clip_end, got {self.clip_m}",
+        )
+        require(
+            self.format in SYNTH_FORMATS, "synth.format", f"must be one of {list(SYNTH_FORMATS)}, got {self.format!r}"
+        )
 
 
 @dataclass
@@ -135,17 +173,32 @@ class GeometricConfig:
     nms_iou: float = MISSING  # mask IoU above which the lower-quality of two candidates is dropped
 
     def __post_init__(self) -> None:
-        require_positive({"depth_jump_m": self.depth_jump_m, "depth_jump_span_px": self.depth_jump_span_px,
-                          "depth_slope_px": self.depth_slope_px, "normal_smoothing_px": self.normal_smoothing_px,
-                          "normal_step_px": self.normal_step_px, "crease_angle_deg": self.crease_angle_deg,
-                          "color_contrast": self.color_contrast, "min_region_px": self.min_region_px}, "proposals")
-        require(len(self.thresholds) > 0 and all(0 < t < 1 for t in self.thresholds), "proposals.thresholds",
-                f"need at least one level, each in (0, 1), got {list(self.thresholds)}")
+        require_positive(
+            {
+                "depth_jump_m": self.depth_jump_m,
+                "depth_jump_span_px": self.depth_jump_span_px,
+                "depth_slope_px": self.depth_slope_px,
+                "normal_smoothing_px": self.normal_smoothing_px,
+                "normal_step_px": self.normal_step_px,
+                "crease_angle_deg": self.crease_angle_deg,
+                "color_contrast": self.color_contrast,
+                "min_region_px": self.min_region_px,
+            },
+            "proposals",
+        )
+        require(
+            len(self.thresholds) > 0 and all(0 < t < 1 for t in self.thresholds),
+            "proposals.thresholds",
+            f"need at least one level, each in (0, 1), got {list(self.thresholds)}",
+        )
         require_fraction(self.nms_iou, "proposals.nms_iou", low_open=True)
         require_fraction(self.min_area_fraction, "proposals.min_area_fraction")
         require_fraction(self.max_area_fraction, "proposals.max_area_fraction", low_open=True)
-        require(self.min_area_fraction < self.max_area_fraction, "proposals.min_area_fraction",
-                f"must be below max_area_fraction ({self.max_area_fraction}), got {self.min_area_fraction}")
+        require(
+            self.min_area_fraction < self.max_area_fraction,
+            "proposals.min_area_fraction",
+            f"must be below max_area_fraction ({self.max_area_fraction}), got {self.min_area_fraction}",
+        )
 
 
 @dataclass
@@ -165,8 +218,9 @@ class SamGeneratorConfig:
     min_mask_region_area: int = MISSING  # px; >0 removes islands/holes smaller than this
 
     def __post_init__(self) -> None:
-        require_positive({"points_per_side": self.points_per_side, "points_per_batch": self.points_per_batch},
-                         "proposals.generator")
+        require_positive(
+            {"points_per_side": self.points_per_side, "points_per_batch": self.points_per_batch}, "proposals.generator"
+        )
         for key in ("box_nms_thresh", "crop_nms_thresh"):
             require_fraction(getattr(self, key), f"proposals.generator.{key}", low_open=True)
 
@@ -182,9 +236,15 @@ class DepthPromptConfig:
     max_prompts: int = MISSING  # per frame; each region gives 2 (box, point), the largest regions first
 
     def __post_init__(self) -> None:
-        require_positive({"depth_jump_rel": self.depth_jump_rel, "jump_window_px": self.jump_window_px,
-                          "slab_thickness_m": self.slab_thickness_m, "max_prompts": self.max_prompts},
-                         "proposals.prompts")
+        require_positive(
+            {
+                "depth_jump_rel": self.depth_jump_rel,
+                "jump_window_px": self.jump_window_px,
+                "slab_thickness_m": self.slab_thickness_m,
+                "max_prompts": self.max_prompts,
+            },
+            "proposals.prompts",
+        )
 
 
 @dataclass
@@ -206,7 +266,7 @@ class SamConfig:
 
     backend: str = MISSING  # "sam"
     model_type: str = MISSING  # a key of segment_anything.sam_model_registry
-    checkpoint: Optional[str] = MISSING  # path of the official .pth for model_type; under models/ in the pipeline
+    checkpoint: str | None = MISSING  # path of the official .pth for model_type; under models/ in the pipeline
     device: str = MISSING  # "auto" = cuda when available, else cpu; or any torch device
     generator: SamGeneratorConfig = MISSING
 
@@ -217,7 +277,7 @@ class SamPromptedConfig:
 
     backend: str = MISSING  # "sam_prompted"
     model_type: str = MISSING
-    checkpoint: Optional[str] = MISSING
+    checkpoint: str | None = MISSING
     device: str = MISSING
     prompts_per_batch: int = MISSING  # prompts decoded together (memory vs speed)
     prompts: DepthPromptConfig = MISSING
@@ -245,10 +305,12 @@ class ProcessesExecutorConfig:
     """The masks stage proposes on local worker processes (conf/executor/processes.yaml)."""
 
     kind: str = MISSING  # "processes"
-    workers: Optional[int] = MISSING  # worker processes, >= 1; null = the cores this process may use
+    workers: int | None = MISSING  # worker processes, >= 1; null = the cores this process may use
 
     def __post_init__(self) -> None:
-        require(self.workers is None or self.workers >= 1, "executor.workers", f"must be null or >= 1, got {self.workers}")
+        require(
+            self.workers is None or self.workers >= 1, "executor.workers", f"must be null or >= 1, got {self.workers}"
+        )
 
 
 @dataclass
@@ -256,23 +318,33 @@ class RayExecutorConfig:
     """The masks stage proposes on a Ray cluster (conf/executor/ray.yaml)."""
 
     kind: str = MISSING  # "ray"
-    address: Optional[str] = MISSING  # cluster to join ("auto", "ray://head:10001"); null = start a local one
-    num_cpus: Optional[int] = MISSING  # CPUs of the local cluster, >= 1; null = all cores (ignored with `address`)
+    address: str | None = MISSING  # cluster to join ("auto", "ray://head:10001"); null = start a local one
+    num_cpus: int | None = MISSING  # CPUs of the local cluster, >= 1; null = all cores (ignored with `address`)
     max_retries: int = MISSING  # resubmissions of a frame whose worker process or node was lost, >= 0
     gpus_per_actor: float = MISSING  # SAM backends: GPUs each model actor holds (1 = one actor per GPU); 0 = CPU
-    actors: Optional[int] = MISSING  # SAM backends: model actors, >= 1; null = cluster GPUs / gpus_per_actor (CPUs at 0)
+    actors: int | None = MISSING  # SAM backends: model actors, >= 1; null = cluster GPUs / gpus_per_actor (CPUs at 0)
 
     def __post_init__(self) -> None:
-        require(self.num_cpus is None or self.num_cpus >= 1, "executor.num_cpus", f"must be null or >= 1, got {self.num_cpus}")
+        require(
+            self.num_cpus is None or self.num_cpus >= 1,
+            "executor.num_cpus",
+            f"must be null or >= 1, got {self.num_cpus}",
+        )
         require(self.max_retries >= 0, "executor.max_retries", f"must be >= 0, got {self.max_retries}")
-        require(math.isfinite(self.gpus_per_actor) and self.gpus_per_actor >= 0, "executor.gpus_per_actor",
-                f"must be finite and >= 0, got {self.gpus_per_actor}")
+        require(
+            math.isfinite(self.gpus_per_actor) and self.gpus_per_actor >= 0,
+            "executor.gpus_per_actor",
+            f"must be finite and >= 0, got {self.gpus_per_actor}",
+        )
         require(self.actors is None or self.actors >= 1, "executor.actors", f"must be null or >= 1, got {self.actors}")
 
 
 # Where the masks stage runs its proposer (`executor.kind`; binpick/proposals/executors.py).
-EXECUTOR_SCHEMAS: dict[str, type] = {"serial": SerialExecutorConfig, "processes": ProcessesExecutorConfig,
-                                     "ray": RayExecutorConfig}
+EXECUTOR_SCHEMAS: dict[str, type] = {
+    "serial": SerialExecutorConfig,
+    "processes": ProcessesExecutorConfig,
+    "ray": RayExecutorConfig,
+}
 ExecutorConfig = SerialExecutorConfig | ProcessesExecutorConfig | RayExecutorConfig
 
 
@@ -299,15 +371,18 @@ class WeightsConfig:
 class FilterConfig:
     """The pre-filter on the proposer's confidence: keep masks strictly above each threshold (null: no filter)."""
 
-    predicted_iou_above: Optional[float] = MISSING
-    stability_score_above: Optional[float] = MISSING
+    predicted_iou_above: float | None = MISSING
+    stability_score_above: float | None = MISSING
 
     def __post_init__(self) -> None:
         for name in ("predicted_iou_above", "stability_score_above"):
             value = getattr(self, name)
             if value is not None:
-                require(math.isfinite(value) and 0 <= value < 1, f"filter.{name}",
-                        f"must be null or in [0, 1) (a threshold of 1 or more keeps nothing), got {value}")
+                require(
+                    math.isfinite(value) and 0 <= value < 1,
+                    f"filter.{name}",
+                    f"must be null or in [0, 1) (a threshold of 1 or more keeps nothing), got {value}",
+                )
 
 
 @dataclass
@@ -324,7 +399,7 @@ class AreaConfig:
 class ScoreOutputConfig:
     """What the score stage writes besides the metrics."""
 
-    ranked_frame: Optional[str] = MISSING  # frame of the ranked-candidates view; null = the first frame
+    ranked_frame: str | None = MISSING  # frame of the ranked-candidates view; null = the first frame
     top_k: int = MISSING  # candidates in the ranked view, >= 1
 
     def __post_init__(self) -> None:
@@ -349,7 +424,9 @@ class PickConfig:
     top_k: int = MISSING  # ranked candidates a single-frame pick returns, each with its pose, >= 1
 
     def __post_init__(self) -> None:
-        require_positive({"surface_tolerance_mm": self.surface_tolerance_mm, "disc_radius_mm": self.disc_radius_mm}, "pick")
+        require_positive(
+            {"surface_tolerance_mm": self.surface_tolerance_mm, "disc_radius_mm": self.disc_radius_mm}, "pick"
+        )
         require(self.min_plane_points >= 3, "pick.min_plane_points", f"must be >= 3, got {self.min_plane_points}")
         require(self.top_k >= 1, "pick.top_k", f"must be >= 1, got {self.top_k}")
 
@@ -373,15 +450,32 @@ class TrialConfig:
     figure_frames: int = MISSING  # frames of the before/after-lift figure, spread over the dataset, >= 0
 
     def __post_init__(self) -> None:
-        require_positive({k: getattr(self, k) for k in ("settle_tolerance_mm", "approach_distance_mm",
-                                                        "seal_flatness_mm", "holding_force_weights",
-                                                        "lift_height_mm", "max_disturbance_mm", "density_kg_m3")},
-                         "trial")
+        require_positive(
+            {
+                k: getattr(self, k)
+                for k in (
+                    "settle_tolerance_mm",
+                    "approach_distance_mm",
+                    "seal_flatness_mm",
+                    "holding_force_weights",
+                    "lift_height_mm",
+                    "max_disturbance_mm",
+                    "density_kg_m3",
+                )
+            },
+            "trial",
+        )
         require(0 < self.seal_angle_deg < 90, "trial.seal_angle_deg", f"must be in (0, 90), got {self.seal_angle_deg}")
-        require(self.settle_steps >= 0 and self.hold_steps >= 0 and self.lift_steps >= 1 and self.figure_frames >= 0,
-                "trial", "settle_steps, hold_steps and figure_frames must be >= 0, lift_steps >= 1")
-        require(0 <= self.lifted_tolerance_mm < self.lift_height_mm, "trial.lifted_tolerance_mm",
-                f"must be in [0, lift_height_mm), got {self.lifted_tolerance_mm}")
+        require(
+            self.settle_steps >= 0 and self.hold_steps >= 0 and self.lift_steps >= 1 and self.figure_frames >= 0,
+            "trial",
+            "settle_steps, hold_steps and figure_frames must be >= 0, lift_steps >= 1",
+        )
+        require(
+            0 <= self.lifted_tolerance_mm < self.lift_height_mm,
+            "trial.lifted_tolerance_mm",
+            f"must be in [0, lift_height_mm), got {self.lifted_tolerance_mm}",
+        )
 
 
 @dataclass
@@ -394,13 +488,16 @@ class EpisodesConfig:
 
     def __post_init__(self) -> None:
         require(self.scenes >= 1, "episodes.scenes", f"must be >= 1, got {self.scenes}")
-        require(math.isfinite(self.attempts_per_object) and self.attempts_per_object >= 1,
-                "episodes.attempts_per_object", f"must be finite and >= 1, got {self.attempts_per_object}")
+        require(
+            math.isfinite(self.attempts_per_object) and self.attempts_per_object >= 1,
+            "episodes.attempts_per_object",
+            f"must be finite and >= 1, got {self.attempts_per_object}",
+        )
 
 
 @dataclass
 class TuneConfig:
-    """Weights tuned on folds of scenes (binpick/scoring/tuning.py, conf/tune/default.yaml, conf/tune.yaml)."""
+    """Weights tuned on folds of scenes (binpick/scoring/tuning.py, conf/tune/default.yaml)."""
 
     baseline: str = MISSING  # the configuration the report compares `tuned` with (a key of configurations)
     folds: int = MISSING  # k: scenes are dealt into k folds, each evaluated with weights tuned on the others, >= 2
@@ -409,21 +506,24 @@ class TuneConfig:
     pickable_share: float = MISSING  # objective = (1 - share) * mean F1 + share * pickable rate, in [0, 1]
     fixed_weight: dict[str, float] = MISSING  # the weights not tuned, at these values
     max_weight: dict[str, float] = MISSING  # the weights tuned, each in [0, max]; with fixed_weight, every weight once
-    fold: Optional[int] = MISSING  # a run by hand: tune on every fold but this one; null = on every frame
 
     def __post_init__(self) -> None:
         require(self.folds >= 2, "tune.folds", f"must be >= 2, got {self.folds}")
         require(self.trials_per_fold >= 1, "tune.trials_per_fold", f"must be >= 1, got {self.trials_per_fold}")
         require_fraction(self.pickable_share, "tune.pickable_share")
         names = [f.name for f in fields(WeightsConfig)]
-        require(len(self.max_weight) > 0 and sorted([*self.fixed_weight, *self.max_weight]) == sorted(names),
-                "tune.max_weight", f"with tune.fixed_weight, needs every weight of {names} once and at least one "
-                                   f"tuned, got {list(self.fixed_weight)} fixed and {list(self.max_weight)} tuned")
+        require(
+            len(self.max_weight) > 0 and sorted([*self.fixed_weight, *self.max_weight]) == sorted(names),
+            "tune.max_weight",
+            f"with tune.fixed_weight, needs every weight of {names} once and at least one "
+            f"tuned, got {list(self.fixed_weight)} fixed and {list(self.max_weight)} tuned",
+        )
         require_positive(dict(self.max_weight), "tune.max_weight")
-        require(all(math.isfinite(v) and v >= 0 for v in self.fixed_weight.values()), "tune.fixed_weight",
-                f"must be finite and >= 0, got {dict(self.fixed_weight)}")
-        require(self.fold is None or 0 <= self.fold < self.folds, "tune.fold",
-                f"must be null or in [0, {self.folds}), got {self.fold}")
+        require(
+            all(math.isfinite(v) and v >= 0 for v in self.fixed_weight.values()),
+            "tune.fixed_weight",
+            f"must be finite and >= 0, got {dict(self.fixed_weight)}",
+        )
 
 
 @dataclass
@@ -437,7 +537,7 @@ class ReportConfig:
     seed: int = MISSING
     # Table 2 (per object of one frame): its frame; null = the dataset's ninth frame (the
     # counterpart of the thesis's brick_0_008), or its last when it has fewer.
-    table2_frame: Optional[str] = MISSING
+    table2_frame: str | None = MISSING
     # Table 4 (the topmost mask per frame): its frames; [] = `table4_frame_count` frames
     # evenly spaced over the dataset.
     table4_frames: list[str] = MISSING
@@ -445,9 +545,12 @@ class ReportConfig:
 
     def __post_init__(self) -> None:
         require(self.overlay_frames >= 1, "report.overlay_frames", f"must be >= 1, got {self.overlay_frames}")
-        require(self.table4_frame_count >= 1, "report.table4_frame_count", f"must be >= 1, got {self.table4_frame_count}")
-        require(self.bootstrap_resamples >= 1, "report.bootstrap_resamples",
-                f"must be >= 1, got {self.bootstrap_resamples}")
+        require(
+            self.table4_frame_count >= 1, "report.table4_frame_count", f"must be >= 1, got {self.table4_frame_count}"
+        )
+        require(
+            self.bootstrap_resamples >= 1, "report.bootstrap_resamples", f"must be >= 1, got {self.bootstrap_resamples}"
+        )
 
 
 @dataclass
@@ -480,26 +583,44 @@ class Config:
     episodes: EpisodesConfig = MISSING
     tune: TuneConfig = MISSING
     report: ReportConfig = MISSING
-    weights: Optional[WeightsConfig] = None
+    weights: WeightsConfig | None = None
 
     def __post_init__(self) -> None:
         require(len(self.configurations) > 0, "configurations", "at least one weight configuration is needed")
         for name in self.configurations:
             require_safe_name(name, f"configurations.{name}")
-        require(WITHOUT_PREFILTER not in self.configurations, f"configurations.{WITHOUT_PREFILTER}",
-                "the name is taken: results/<dataset>/<backend>/without_prefilter/ holds the runs without the pre-filter")
+        require(
+            WITHOUT_PREFILTER not in self.configurations,
+            f"configurations.{WITHOUT_PREFILTER}",
+            "the name is taken: results/<dataset>/<backend>/without_prefilter/ holds the runs without the pre-filter",
+        )
         require(len(self.without_prefilter) > 0, "without_prefilter", "at least one configuration is needed (Table 3)")
         for name in self.episodes.configurations:
-            require(name in self.configurations, "episodes.configurations",
-                    f"{name!r} is not a key of configurations {list(self.configurations)}")
-        require(self.tune.baseline in self.configurations, "tune.baseline",
-                f"{self.tune.baseline!r} is not one of the configurations {list(self.configurations)}")
-        require(TUNED not in self.configurations, f"configurations.{TUNED}",
-                "the name is taken: the tune stage writes results/<dataset>/<backend>/tuned/")
+            require(
+                name in self.configurations,
+                "episodes.configurations",
+                f"{name!r} is not a key of configurations {list(self.configurations)}",
+            )
+        require(
+            self.tune.baseline in self.configurations,
+            "tune.baseline",
+            f"{self.tune.baseline!r} is not one of the configurations {list(self.configurations)}",
+        )
+        require(
+            TUNED not in self.configurations,
+            f"configurations.{TUNED}",
+            "the name is taken: the tune stage writes results/<dataset>/<backend>/tuned/",
+        )
         for name in self.without_prefilter:
-            require(name in self.configurations, "without_prefilter",
-                    f"{name!r} is not one of the configurations {list(self.configurations)}")
+            require(
+                name in self.configurations,
+                "without_prefilter",
+                f"{name!r} is not one of the configurations {list(self.configurations)}",
+            )
         for key in ("overlay_configuration", "ranked_configuration"):
             value = getattr(self.report, key)
-            require(value in self.configurations, f"report.{key}",
-                    f"{value!r} is not one of the configurations {list(self.configurations)}")
+            require(
+                value in self.configurations,
+                f"report.{key}",
+                f"{value!r} is not one of the configurations {list(self.configurations)}",
+            )

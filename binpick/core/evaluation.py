@@ -29,8 +29,9 @@ class PairMetrics:
     f1: np.ndarray
 
 
-def pair_metrics(predicted: list[dict], predicted_area_px: np.ndarray, ground_truth: list[dict],
-                 ground_truth_area_px: np.ndarray) -> PairMetrics:
+def pair_metrics(
+    predicted: list[dict], predicted_area_px: np.ndarray, ground_truth: list[dict], ground_truth_area_px: np.ndarray
+) -> PairMetrics:
     """Metrics of N predicted against G ground-truth masks, given as COCO RLEs and their areas in pixels.
 
     (Areas are passed in: pycocotools 2.0.11's `area` fails on more than 255 RLEs.)
@@ -49,8 +50,9 @@ def pair_metrics(predicted: list[dict], predicted_area_px: np.ndarray, ground_tr
     return PairMetrics(iou, precision, recall, f1)
 
 
-def frame_pair_metrics(predicted: list[dict], predicted_area_px: np.ndarray, instances: tuple[Instance, ...],
-                       defined: np.ndarray | None) -> PairMetrics:
+def frame_pair_metrics(
+    predicted: list[dict], predicted_area_px: np.ndarray, instances: tuple[Instance, ...], defined: np.ndarray | None
+) -> PairMetrics:
     """Metrics of N predicted masks (COCO RLEs, areas in pixels) against a frame's G instances.
 
     With `defined` (H, W) bool (`Frame.ground_truth_defined`; the instances lie inside it),
@@ -61,5 +63,9 @@ def frame_pair_metrics(predicted: list[dict], predicted_area_px: np.ndarray, ins
         region = encode_mask(defined)
         predicted = [mask_utils.merge([rle, region], intersect=True) for rle in predicted]
         predicted_area_px = np.array([mask_utils.area(rle) for rle in predicted])
-    return pair_metrics(predicted, predicted_area_px, [encode_mask(i.mask) for i in instances],
-                        np.array([i.mask.sum() for i in instances]))
+    return pair_metrics(
+        predicted,
+        predicted_area_px,
+        [encode_mask(i.mask) for i in instances],
+        np.array([i.mask.sum() for i in instances]),
+    )

@@ -67,7 +67,9 @@ class Frame:
     depth_gt_m: np.ndarray | None = None  # (H, W) float32 metres, ideal depth when the source has it
     camera_to_world: np.ndarray | None = None  # (4, 4) float64, camera frame -> world frame (metres)
     scene_id: str | None = None  # the scene (one pile, several views) where the source groups frames; None: its own
-    ground_truth_defined: np.ndarray | None = None  # (H, W) bool, where the ground truth labels pixels; None: everywhere
+    ground_truth_defined: np.ndarray | None = (
+        None  # (H, W) bool, where the ground truth labels pixels; None: everywhere
+    )
 
     @property
     def scene(self) -> str:

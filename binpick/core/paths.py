@@ -38,8 +38,12 @@ def tune_paths(dataset: str, backend: str) -> dict[str, Path]:
     conf/weights file), `folds` (each fold's weights, scenes and objectives, JSON),
     `per_frame` and `metrics` (the cross-validated choices, as the score stage writes them)."""
     folder = results_dir(dataset, backend, TUNED)
-    return {"weights": folder / "weights.yaml", "folds": folder / "folds.json", "per_frame": folder / "per_frame.csv",
-            "metrics": folder / "metrics.json"}
+    return {
+        "weights": folder / "weights.yaml",
+        "folds": folder / "folds.json",
+        "per_frame": folder / "per_frame.csv",
+        "metrics": folder / "metrics.json",
+    }
 
 
 def pick_paths(dataset: str, backend: str, configuration: str) -> tuple[Path, Path]:

@@ -22,7 +22,7 @@ def encode_boxed_mask(crop: np.ndarray, top_left: tuple[int, int], image_size: t
     (top, left), (h, w) = top_left, image_size
     padded = np.zeros(crop.shape[1] * h + 2, dtype=np.int8)  # False before and after: every run of True has two bounds
     columns = padded[1:-1].reshape(crop.shape[1], h)  # (w, H): the mask's columns left.. in Fortran order
-    columns[:, top:top + crop.shape[0]] = crop.T
+    columns[:, top : top + crop.shape[0]] = crop.T
     bounds = np.flatnonzero(padded[1:] != padded[:-1]) + left * h  # Fortran-order index of each run's start
     counts = np.diff(np.concatenate([[0], bounds, [h * w]]))
     if counts[-1] == 0:  # the mask holds the image's last pixel: no run of False after it
@@ -40,8 +40,12 @@ def rle_counts(rle: dict) -> np.ndarray:
     every character but a count's last, bit 0x10 of the last the sign; from the fourth count
     on, each is stored as its difference to the count two before it.
     """
-    codes = np.frombuffer(rle["counts"].encode("ascii") if isinstance(rle["counts"], str) else rle["counts"],
-                          dtype=np.uint8).astype(np.int64) - 48
+    codes = (
+        np.frombuffer(
+            rle["counts"].encode("ascii") if isinstance(rle["counts"], str) else rle["counts"], dtype=np.uint8
+        ).astype(np.int64)
+        - 48
+    )
     if not codes.size:
         return np.zeros(0, dtype=np.int64)
     last = (codes & 0x20) == 0  # the last character of each count

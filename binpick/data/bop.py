@@ -46,9 +46,9 @@ from binpick.core.frame import Frame, Instance, Intrinsics
 from binpick.data.checks import (
     checked_intrinsics,
     require_finite,
+    require_folder,
     require_fraction,
     require_positive,
-    require_folder,
     require_positive_integer,
     require_rotation,
 )
@@ -72,7 +72,13 @@ MODELS_INFO_FILE = "models_info.json"
 SCENE_FOLDER = re.compile(r"[0-9]{6}")
 IMAGE_ID = re.compile(r"[0-9]+")
 IMAGE_FOLDERS = ("rgb", "gray")
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff")  # BOP's colour and intensity images (PBR sets: .jpg; ITODD: .tif)
+IMAGE_SUFFIXES = (
+    ".png",
+    ".jpg",
+    ".jpeg",
+    ".tif",
+    ".tiff",
+)  # BOP's colour and intensity images (PBR sets: .jpg; ITODD: .tif)
 DEPTH_SUFFIXES = (".png", ".tif", ".tiff")
 MM_PER_M = 1000.0
 DEPTH_SCALE_MM = 0.1  # the writer's depth unit, as T-LESS and YCB-V store depth: depth up to 6.5535 m, 0.05 mm rounding
@@ -153,7 +159,8 @@ def _object_with_keys(path: Path, where: str, entry: object, keys: tuple[str, ..
 
 
 def _entry_lists(path: Path, keys: tuple[str, ...]) -> dict[int, list[tuple[str, dict]]]:
-    """Per image id, the (where, entry) of each entry of a scene_gt(_info).json list, each a JSON object holding `keys`."""
+    """Per image id, the (where, entry) of each entry of a scene_gt(_info).json list, each a JSON
+    object holding `keys`."""
     lists = {}
     for im_id, entries in _entries_by_image(path).items():
         if not isinstance(entries, list):
@@ -169,16 +176,23 @@ def _camera_entry(path: Path, im_id: int, entry: object) -> BopCamera:
     entry = _object_with_keys(path, where, entry, ("cam_K", "depth_scale"))
     k = _numbers(path, f"{where}: cam_K", entry["cam_K"], 9)
     if k[1] != 0 or k[3] != 0 or k[6] != 0 or k[7] != 0 or k[8] != 1:
-        raise DatasetError(path, f"{where}: cam_K must be a pinhole matrix [fx, 0, cx, 0, fy, cy, 0, 0, 1] "
-                                 f"(no skew), got {k.tolist()}")
+        raise DatasetError(
+            path, f"{where}: cam_K must be a pinhole matrix [fx, 0, cx, 0, fy, cy, 0, 0, 1] (no skew), got {k.tolist()}"
+        )
     given = [key for key in ("cam_R_w2c", "cam_t_w2c") if key in entry]
     if len(given) == 1:
-        raise DatasetError(path, f"{where}: {given[0]} is given without {({'cam_R_w2c', 'cam_t_w2c'} - set(given)).pop()}")
+        raise DatasetError(
+            path, f"{where}: {given[0]} is given without {({'cam_R_w2c', 'cam_t_w2c'} - set(given)).pop()}"
+        )
     pose = _pose(path, where, entry, "cam_R_w2c", "cam_t_w2c") if given else None
-    return BopCamera(require_positive(path, f"{where}: {CAM_K_KEYS[2]}", k[0]),
-                     require_positive(path, f"{where}: {CAM_K_KEYS[3]}", k[4]), float(k[2]), float(k[5]),
-                     require_positive(path, f"{where}: depth_scale", entry["depth_scale"]),
-                     None if pose is None else pose.inverse())
+    return BopCamera(
+        require_positive(path, f"{where}: {CAM_K_KEYS[2]}", k[0]),
+        require_positive(path, f"{where}: {CAM_K_KEYS[3]}", k[4]),
+        float(k[2]),
+        float(k[5]),
+        require_positive(path, f"{where}: depth_scale", entry["depth_scale"]),
+        None if pose is None else pose.inverse(),
+    )
 
 
 def read_scene_camera(path: Path) -> dict[int, BopCamera]:
@@ -188,15 +202,24 @@ def read_scene_camera(path: Path) -> dict[int, BopCamera]:
 
 def read_scene_gt(path: Path) -> dict[int, list[tuple[int, Pose]]]:
     """Per image id, the (obj_id, object -> camera pose in metres) of each entry of a scene_gt.json."""
-    return {im_id: [(require_positive_integer(path, f"{where}: obj_id", entry["obj_id"]),
-                     _pose(path, where, entry, "cam_R_m2c", "cam_t_m2c")) for where, entry in entries]
-            for im_id, entries in _entry_lists(path, ("obj_id", "cam_R_m2c", "cam_t_m2c")).items()}
+    return {
+        im_id: [
+            (
+                require_positive_integer(path, f"{where}: obj_id", entry["obj_id"]),
+                _pose(path, where, entry, "cam_R_m2c", "cam_t_m2c"),
+            )
+            for where, entry in entries
+        ]
+        for im_id, entries in _entry_lists(path, ("obj_id", "cam_R_m2c", "cam_t_m2c")).items()
+    }
 
 
 def read_scene_gt_info(path: Path) -> dict[int, list[float]]:
     """Per image id, the visible fraction (`visib_fract`, in [0, 1]) of each entry of a scene_gt_info.json."""
-    return {im_id: [require_fraction(path, f"{where}: visib_fract", entry["visib_fract"]) for where, entry in entries]
-            for im_id, entries in _entry_lists(path, ("visib_fract",)).items()}
+    return {
+        im_id: [require_fraction(path, f"{where}: visib_fract", entry["visib_fract"]) for where, entry in entries]
+        for im_id, entries in _entry_lists(path, ("visib_fract",)).items()
+    }
 
 
 # ---------------------------------------------------------------- the dataset
@@ -215,23 +238,34 @@ class BopDataset:
         self.root = Path(root)
         require_folder(self.root)
         if (self.root / SCENE_CAMERA_FILE).is_file():
-            raise DatasetError(self.root, f"is a BOP scene folder (it holds {SCENE_CAMERA_FILE}): give the split "
-                                          f"folder that holds it, {self.root.parent}, and pick scenes with dataset.scenes")
+            raise DatasetError(
+                self.root,
+                f"is a BOP scene folder (it holds {SCENE_CAMERA_FILE}): give the split "
+                f"folder that holds it, {self.root.parent}, and pick scenes with dataset.scenes",
+            )
         self.models = Path(models) if models is not None else self.root.parent / MODELS_FOLDER  # BOP's layout
         available = sorted(int(p.name) for p in self.root.iterdir() if p.is_dir() and SCENE_FOLDER.fullmatch(p.name))
         if not available:
             splits = sorted(p.name for p in self.root.iterdir() if p.is_dir() and p.name != MODELS_FOLDER)
-            hint = f" (a BOP dataset folder: give one of its splits, {', '.join(splits)})" if (
-                self.root / MODELS_FOLDER).is_dir() else ""
+            hint = (
+                f" (a BOP dataset folder: give one of its splits, {', '.join(splits)})"
+                if (self.root / MODELS_FOLDER).is_dir()
+                else ""
+            )
             raise DatasetError(self.root, f"not a BOP split folder: it holds no scene folder (a 6-digit name){hint}")
         for scene in scenes:
             if scene not in available:
-                raise DatasetError(self.scene_folder(scene), f"scene {scene} of dataset.scenes is not in the split "
-                                                             f"(its scenes: {available})")
-        self.cameras = {scene: read_scene_camera(self.scene_folder(scene) / SCENE_CAMERA_FILE)
-                        for scene in (sorted(scenes) or available)}
-        self._images = {frame_name(scene, im_id): (scene, im_id) for scene, cameras in self.cameras.items()
-                        for im_id in cameras}
+                raise DatasetError(
+                    self.scene_folder(scene),
+                    f"scene {scene} of dataset.scenes is not in the split (its scenes: {available})",
+                )
+        self.cameras = {
+            scene: read_scene_camera(self.scene_folder(scene) / SCENE_CAMERA_FILE)
+            for scene in (sorted(scenes) or available)
+        }
+        self._images = {
+            frame_name(scene, im_id): (scene, im_id) for scene, cameras in self.cameras.items() for im_id in cameras
+        }
         self.frame_ids = list(self._images)
         if not self.frame_ids:
             raise DatasetError(self.root, "empty dataset: the scene_camera.json files list no image")
@@ -250,18 +284,28 @@ class BopDataset:
     def _image(self, frame_id: str) -> tuple[int, int]:
         """(scene id, image id) of a frame id."""
         if frame_id not in self._images:
-            raise DatasetError(self.root, f"no frame {frame_id!r} in the dataset (frame ids are <scene>_<image>, "
-                                          f"e.g. {self.frame_ids[0]})")
+            raise DatasetError(
+                self.root,
+                f"no frame {frame_id!r} in the dataset (frame ids are <scene>_<image>, e.g. {self.frame_ids[0]})",
+            )
         return self._images[frame_id]
 
     def load(self, frame_id: str) -> Frame:
         scene, im_id = self._image(frame_id)
         folder, camera, stem = self.scene_folder(scene), self.cameras[scene][im_id], f"{im_id:06d}"
-        image_path = next((path for path in (find_by_stem(folder / name, stem, IMAGE_SUFFIXES) for name in IMAGE_FOLDERS)
-                           if path is not None), None)
+        image_path = next(
+            (
+                path
+                for path in (find_by_stem(folder / name, stem, IMAGE_SUFFIXES) for name in IMAGE_FOLDERS)
+                if path is not None
+            ),
+            None,
+        )
         if image_path is None:
-            raise DatasetError(folder / "rgb" / f"{stem}.png", f"image {im_id} of scene {scene} has no rgb or gray "
-                                                               f"image ({', '.join(IMAGE_SUFFIXES)})")
+            raise DatasetError(
+                folder / "rgb" / f"{stem}.png",
+                f"image {im_id} of scene {scene} has no rgb or gray image ({', '.join(IMAGE_SUFFIXES)})",
+            )
         rgb = read_rgb(image_path)
         height, width = rgb.shape[:2]
         values = dict(zip(CAM_K_KEYS, (width, height, camera.fx, camera.fy, camera.cx, camera.cy)))
@@ -271,14 +315,19 @@ class BopDataset:
             raise DatasetError(folder / "depth" / f"{stem}.png", f"image {im_id} of scene {scene} has no depth image")
         codes = read_depth_png(depth_path)
         if codes.shape != rgb.shape[:2]:
-            raise DatasetError(depth_path, f"depth is {codes.shape[1]}x{codes.shape[0]}, {image_path.parent.name}/"
-                                           f"{image_path.name} is {width}x{height}")
+            raise DatasetError(
+                depth_path,
+                f"depth is {codes.shape[1]}x{codes.shape[0]}, {image_path.parent.name}/"
+                f"{image_path.name} is {width}x{height}",
+            )
         depth_m = depth_from_units(codes, camera.depth_scale_mm / MM_PER_M)
         instances = self._instances(scene, im_id, image_path, rgb.shape[:2])
         pose = None if camera.camera_to_world is None else camera.camera_to_world.matrix
         return Frame(frame_id, rgb, depth_m, intrinsics, instances, camera_to_world=pose, scene_id=f"{scene:06d}")
 
-    def _instances(self, scene: int, im_id: int, image_path: Path, shape: tuple[int, int]) -> tuple[Instance, ...] | None:
+    def _instances(
+        self, scene: int, im_id: int, image_path: Path, shape: tuple[int, int]
+    ) -> tuple[Instance, ...] | None:
         """The instances of an image (module docstring); None when its scene has no scene_gt.json."""
         objects = self._objects(scene, im_id)
         if objects is None:
@@ -288,21 +337,30 @@ class BopDataset:
             path = self.scene_folder(scene) / "mask_visib" / f"{im_id:06d}_{obj.instance_id - 1:06d}.png"
             visible = read_single_channel(path, np.uint8)
             if visible.shape != shape:
-                raise DatasetError(path, f"mask is {visible.shape[1]}x{visible.shape[0]}, {image_path.parent.name}/"
-                                         f"{image_path.name} is {shape[1]}x{shape[0]}")
+                raise DatasetError(
+                    path,
+                    f"mask is {visible.shape[1]}x{visible.shape[0]}, {image_path.parent.name}/"
+                    f"{image_path.name} is {shape[1]}x{shape[0]}",
+                )
             if visible.any():
                 instances.append(Instance(obj.instance_id, visible > 0, obj.visible_fraction))
             elif obj.visible_fraction:
-                raise DatasetError(path, f"the mask is empty, but {SCENE_GT_INFO_FILE} gives the object a visible "
-                                         f"fraction of {obj.visible_fraction}")
+                raise DatasetError(
+                    path,
+                    f"the mask is empty, but {SCENE_GT_INFO_FILE} gives the object a visible "
+                    f"fraction of {obj.visible_fraction}",
+                )
         return tuple(instances)
 
     def _scene_ground_truth(self, scene: int) -> _SceneGroundTruth | None:
         """(scene_gt.json, scene_gt_info.json or None) of a scene as read, once; None without scene_gt.json."""
         if scene not in self._ground_truth:
             gt_path, info_path = self.scene_folder(scene) / SCENE_GT_FILE, self.scene_folder(scene) / SCENE_GT_INFO_FILE
-            self._ground_truth[scene] = None if not gt_path.exists() else (
-                read_scene_gt(gt_path), read_scene_gt_info(info_path) if info_path.exists() else None)
+            self._ground_truth[scene] = (
+                None
+                if not gt_path.exists()
+                else (read_scene_gt(gt_path), read_scene_gt_info(info_path) if info_path.exists() else None)
+            )
         return self._ground_truth[scene]
 
     def _objects(self, scene: int, im_id: int) -> list[BopObject] | None:
@@ -315,12 +373,21 @@ class BopDataset:
         if im_id not in gt:
             raise DatasetError(folder / SCENE_GT_FILE, f"no entry for image {im_id} ({SCENE_CAMERA_FILE} lists it)")
         if info is not None and len(info.get(im_id, [])) != len(gt[im_id]):
-            raise DatasetError(folder / SCENE_GT_INFO_FILE, f"image {im_id} has {len(info.get(im_id, []))} entries, "
-                                                            f"{SCENE_GT_FILE} has {len(gt[im_id])}")
+            raise DatasetError(
+                folder / SCENE_GT_INFO_FILE,
+                f"image {im_id} has {len(info.get(im_id, []))} entries, {SCENE_GT_FILE} has {len(gt[im_id])}",
+            )
         camera_to_world = self.cameras[scene][im_id].camera_to_world
-        return [BopObject(index + 1, obj_id, pose, None if camera_to_world is None else camera_to_world @ pose,
-                          None if info is None else info[im_id][index])
-                for index, (obj_id, pose) in enumerate(gt[im_id])]
+        return [
+            BopObject(
+                index + 1,
+                obj_id,
+                pose,
+                None if camera_to_world is None else camera_to_world @ pose,
+                None if info is None else info[im_id][index],
+            )
+            for index, (obj_id, pose) in enumerate(gt[im_id])
+        ]
 
     def ground_truth(self, frame_id: str) -> list[BopObject]:
         """The ground-truth objects of a frame (poses, visible fractions), hidden ones included; [] when its
@@ -328,7 +395,8 @@ class BopDataset:
         return self._objects(*self._image(frame_id)) or []
 
     def mesh(self, obj_id: int) -> TriangleMesh:
-        """The mesh of object `obj_id` (`models/obj_<obj_id:06d>.ply` beside the split, mm), vertices (N, 3) in metres."""
+        """The mesh of object `obj_id` (`models/obj_<obj_id:06d>.ply` beside the split, mm),
+        vertices (N, 3) in metres."""
         if obj_id not in self._meshes:
             mesh = read_ply(self.models / f"obj_{obj_id:06d}.ply")
             self._meshes[obj_id] = TriangleMesh(mesh.vertices / MM_PER_M, mesh.faces)
@@ -379,8 +447,10 @@ def _depth_codes(depth_m: np.ndarray) -> np.ndarray:
     d = np.asarray(depth_m, dtype=np.float64)
     codes = np.rint(np.where(np.isfinite(d) & (d > 0), d, 0.0) * MM_PER_M / DEPTH_SCALE_MM)
     if codes.max(initial=0) > MAX_DEPTH_CODE:
-        raise ValueError(f"depth up to {np.nanmax(d):.4f} m is beyond the {MAX_DEPTH_CODE * DEPTH_SCALE_MM / MM_PER_M} m "
-                         f"that BOP's uint16 depth holds at {DEPTH_SCALE_MM} mm per unit")
+        raise ValueError(
+            f"depth up to {np.nanmax(d):.4f} m is beyond the {MAX_DEPTH_CODE * DEPTH_SCALE_MM / MM_PER_M} m "
+            f"that BOP's uint16 depth holds at {DEPTH_SCALE_MM} mm per unit"
+        )
     return codes.astype(np.uint16)
 
 
@@ -392,10 +462,14 @@ def _pose_json(pose: Pose, key_r: str, key_t: str) -> dict[str, list[float]]:
 def _gt_info_json(annotation: BopAnnotation, depth_codes: np.ndarray) -> dict:
     """An object's entry of scene_gt_info.json, as bop_toolkit's calc_gt_info.py computes it."""
     visible = int(annotation.visible_mask.sum())
-    return {"bbox_obj": annotation.full_box, "bbox_visib": bounding_box(annotation.visible_mask),
-            "px_count_all": annotation.full_pixel_count,
-            "px_count_valid": int((annotation.full_mask & (depth_codes > 0)).sum()), "px_count_visib": visible,
-            "visib_fract": min(1.0, visible / annotation.full_pixel_count) if annotation.full_pixel_count else 0.0}
+    return {
+        "bbox_obj": annotation.full_box,
+        "bbox_visib": bounding_box(annotation.visible_mask),
+        "px_count_all": annotation.full_pixel_count,
+        "px_count_valid": int((annotation.full_mask & (depth_codes > 0)).sum()),
+        "px_count_visib": visible,
+        "visib_fract": min(1.0, visible / annotation.full_pixel_count) if annotation.full_pixel_count else 0.0,
+    }
 
 
 class BopSceneWriter:
@@ -415,19 +489,29 @@ class BopSceneWriter:
         write_png(self.folder / "depth" / f"{stem}.png", codes)
         for index, annotation in enumerate(image.objects):
             write_png(self.folder / "mask" / f"{stem}_{index:06d}.png", annotation.full_mask.astype(np.uint8) * 255)
-            write_png(self.folder / "mask_visib" / f"{stem}_{index:06d}.png", annotation.visible_mask.astype(np.uint8) * 255)
+            write_png(
+                self.folder / "mask_visib" / f"{stem}_{index:06d}.png", annotation.visible_mask.astype(np.uint8) * 255
+            )
         k = image.intrinsics
-        self.camera[str(im_id)] = {"cam_K": [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0], "depth_scale": DEPTH_SCALE_MM}
+        self.camera[str(im_id)] = {
+            "cam_K": [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
+            "depth_scale": DEPTH_SCALE_MM,
+        }
         if image.camera_to_world is not None:
             self.camera[str(im_id)] |= _pose_json(image.camera_to_world.inverse(), "cam_R_w2c", "cam_t_w2c")
-        self.gt[str(im_id)] = [{"obj_id": a.obj_id, **_pose_json(a.object_to_camera, "cam_R_m2c", "cam_t_m2c")}
-                               for a in image.objects]
+        self.gt[str(im_id)] = [
+            {"obj_id": a.obj_id, **_pose_json(a.object_to_camera, "cam_R_m2c", "cam_t_m2c")} for a in image.objects
+        ]
         self.gt_info[str(im_id)] = [_gt_info_json(a, codes) for a in image.objects]
 
     def finish(self) -> None:
         """Write scene_camera.json, scene_gt.json and scene_gt_info.json of the images added."""
         self.folder.mkdir(parents=True, exist_ok=True)
-        for name, content in ((SCENE_CAMERA_FILE, self.camera), (SCENE_GT_FILE, self.gt), (SCENE_GT_INFO_FILE, self.gt_info)):
+        for name, content in (
+            (SCENE_CAMERA_FILE, self.camera),
+            (SCENE_GT_FILE, self.gt),
+            (SCENE_GT_INFO_FILE, self.gt_info),
+        ):
             (self.folder / name).write_text(json.dumps(content, indent=1))
 
 
@@ -442,9 +526,19 @@ def write_dataset_files(root: Path, intrinsics: Intrinsics, meshes: dict[int, Tr
         write_ply(root / MODELS_FOLDER / f"obj_{obj_id:06d}.ply", TriangleMesh(vertices, mesh.faces))
         low, size = vertices.min(axis=0), vertices.max(axis=0) - vertices.min(axis=0)
         diameter = max(float(np.linalg.norm(vertices - vertex, axis=1).max()) for vertex in vertices)
-        info[str(obj_id)] = {"diameter": diameter, **{f"min_{a}": float(v) for a, v in zip("xyz", low)},
-                             **{f"size_{a}": float(v) for a, v in zip("xyz", size)}}
+        info[str(obj_id)] = {
+            "diameter": diameter,
+            **{f"min_{a}": float(v) for a, v in zip("xyz", low)},
+            **{f"size_{a}": float(v) for a, v in zip("xyz", size)},
+        }
     (root / MODELS_FOLDER / MODELS_INFO_FILE).write_text(json.dumps(info, indent=1))
-    camera = {"cx": intrinsics.cx, "cy": intrinsics.cy, "depth_scale": DEPTH_SCALE_MM, "fx": intrinsics.fx,
-              "fy": intrinsics.fy, "height": intrinsics.height, "width": intrinsics.width}
+    camera = {
+        "cx": intrinsics.cx,
+        "cy": intrinsics.cy,
+        "depth_scale": DEPTH_SCALE_MM,
+        "fx": intrinsics.fx,
+        "fy": intrinsics.fy,
+        "height": intrinsics.height,
+        "width": intrinsics.width,
+    }
     (root / CAMERA_FILE).write_text(json.dumps(camera, indent=1))

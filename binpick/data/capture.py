@@ -33,7 +33,6 @@ beyond the distorted image's edges are black, have no depth and are background.
 """
 
 import functools
-
 import json
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
@@ -44,8 +43,7 @@ import numpy as np
 
 from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame, Instance, Intrinsics
-from binpick.data.checks import (checked_intrinsics, require_finite, require_folder, require_positive,
-                                  require_rotation)
+from binpick.data.checks import checked_intrinsics, require_finite, require_folder, require_positive, require_rotation
 from binpick.data.images import depth_from_units, find_by_stem, png_stems, read_depth_png, read_rgb, read_single_channel
 from binpick.data.textfiles import read_json
 
@@ -91,11 +89,15 @@ def read_distortion(path: Path, data: dict) -> tuple[str, tuple[float, ...]]:
     coeffs = tuple(require_finite(path, f"coeffs[{i}]", value) for i, value in enumerate(values))
     if model in DISTORTION_COEFFICIENTS and len(coeffs) != len(DISTORTION_COEFFICIENTS[model]):
         names = DISTORTION_COEFFICIENTS[model]
-        raise DatasetError(path, f"coeffs of model {model} must be {len(names)} numbers ({', '.join(names)}), "
-                                 f"got {len(coeffs)}")
+        raise DatasetError(
+            path, f"coeffs of model {model} must be {len(names)} numbers ({', '.join(names)}), got {len(coeffs)}"
+        )
     if model not in DISTORTION_COEFFICIENTS and any(coeffs):
-        raise DatasetError(path, f"distortion model {model!r} with coefficients not all 0 cannot be undone: the "
-                                 f"loader undistorts {', '.join(DISTORTION_COEFFICIENTS)} (or none)")
+        raise DatasetError(
+            path,
+            f"distortion model {model!r} with coefficients not all 0 cannot be undone: the "
+            f"loader undistorts {', '.join(DISTORTION_COEFFICIENTS)} (or none)",
+        )
     return model, coeffs
 
 
@@ -126,8 +128,15 @@ def read_intrinsics_json(path: Path) -> CaptureIntrinsics:
 def write_intrinsics_json(path: Path, capture: CaptureIntrinsics) -> None:
     """Write `intrinsics.json` (module docstring); `model` and `coeffs` only when a distortion model is recorded."""
     k = capture.intrinsics
-    data = {"width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy,
-            "depth_scale": capture.depth_scale_m}
+    data = {
+        "width": k.width,
+        "height": k.height,
+        "fx": k.fx,
+        "fy": k.fy,
+        "cx": k.cx,
+        "cy": k.cy,
+        "depth_scale": capture.depth_scale_m,
+    }
     if capture.distortion_model != NO_DISTORTION or capture.distortion_coeffs:
         data |= {"model": capture.distortion_model, "coeffs": list(capture.distortion_coeffs)}
     Path(path).write_text(json.dumps(data, indent=1))
@@ -140,8 +149,9 @@ def undistortion_maps(capture: CaptureIntrinsics) -> tuple[np.ndarray, np.ndarra
     camera matrix before and after). Computed once per camera."""
     k = capture.intrinsics
     matrix = np.array([[k.fx, 0.0, k.cx], [0.0, k.fy, k.cy], [0.0, 0.0, 1.0]])
-    return cv2.initUndistortRectifyMap(matrix, np.array(capture.distortion_coeffs), None, matrix,
-                                       (k.width, k.height), cv2.CV_32FC1)
+    return cv2.initUndistortRectifyMap(
+        matrix, np.array(capture.distortion_coeffs), None, matrix, (k.width, k.height), cv2.CV_32FC1
+    )
 
 
 def undistorted(image: np.ndarray, capture: CaptureIntrinsics, nearest: bool) -> np.ndarray:
@@ -152,8 +162,14 @@ def undistorted(image: np.ndarray, capture: CaptureIntrinsics, nearest: bool) ->
     if not capture.distorted:
         return image
     map_x, map_y = undistortion_maps(capture)
-    return cv2.remap(image, map_x, map_y, cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR,
-                     borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return cv2.remap(
+        image,
+        map_x,
+        map_y,
+        cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=0,
+    )
 
 
 def read_extrinsics_json(path: Path) -> np.ndarray:
@@ -225,37 +241,62 @@ class CaptureDataset:
         if not self.masks_on_depth_only or frame.instances is None:
             return frame
         measured = np.isfinite(frame.depth_m)
-        return replace(frame, ground_truth_defined=measured,
-                       instances=tuple(replace(i, mask=i.mask & measured) for i in frame.instances
-                                       if (i.mask & measured).any()))
+        return replace(
+            frame,
+            ground_truth_defined=measured,
+            instances=tuple(replace(i, mask=i.mask & measured) for i in frame.instances if (i.mask & measured).any()),
+        )
 
 
-def capture_frame(frame_id: str, color_path: Path, depth_path: Path, capture: CaptureIntrinsics,
-                  mask_path: Path | None = None, camera_to_world: np.ndarray | None = None) -> Frame:
+def capture_frame(
+    frame_id: str,
+    color_path: Path,
+    depth_path: Path,
+    capture: CaptureIntrinsics,
+    mask_path: Path | None = None,
+    camera_to_world: np.ndarray | None = None,
+) -> Frame:
     """One frame from its files in the capture format (module docstring), undistorted where
     `capture` has a lens distortion; each problem a DatasetError naming the file."""
     k = capture.intrinsics
     rgb = read_rgb(color_path)
     if rgb.shape[:2] != (k.height, k.width):
-        raise DatasetError(color_path, f"image is {rgb.shape[1]}x{rgb.shape[0]}, intrinsics.json says {k.width}x{k.height}")
+        raise DatasetError(
+            color_path, f"image is {rgb.shape[1]}x{rgb.shape[0]}, intrinsics.json says {k.width}x{k.height}"
+        )
     codes = read_depth_png(depth_path)
     if codes.shape != rgb.shape[:2]:
-        raise DatasetError(depth_path, f"depth is {codes.shape[1]}x{codes.shape[0]}, color {color_path.name} is {rgb.shape[1]}x{rgb.shape[0]}")
+        raise DatasetError(
+            depth_path,
+            f"depth is {codes.shape[1]}x{codes.shape[0]}, color {color_path.name} is {rgb.shape[1]}x{rgb.shape[0]}",
+        )
     depth_m = depth_from_units(undistorted(codes, capture, nearest=True), capture.depth_scale_m)
     instances = None
     if mask_path is not None:
         ids_image = read_single_channel(mask_path, (np.uint8, np.uint16))
         if ids_image.shape != rgb.shape[:2]:
-            raise DatasetError(mask_path, f"mask image is {ids_image.shape[1]}x{ids_image.shape[0]}, color is {rgb.shape[1]}x{rgb.shape[0]}")
+            raise DatasetError(
+                mask_path,
+                f"mask image is {ids_image.shape[1]}x{ids_image.shape[0]}, color is {rgb.shape[1]}x{rgb.shape[0]}",
+            )
         ids_image = undistorted(ids_image, capture, nearest=True)
         instances = tuple(Instance(int(i), ids_image == i, None) for i in np.unique(ids_image) if i != 0)
-    return Frame(frame_id, undistorted(rgb, capture, nearest=False), depth_m, k, instances, camera_to_world=camera_to_world)
+    return Frame(
+        frame_id, undistorted(rgb, capture, nearest=False), depth_m, k, instances, camera_to_world=camera_to_world
+    )
 
 
-def read_capture_frame(color_path: Path, depth_path: Path, intrinsics_path: Path,
-                       extrinsics_path: Path | None = None) -> Frame:
+def read_capture_frame(
+    color_path: Path, depth_path: Path, intrinsics_path: Path, extrinsics_path: Path | None = None
+) -> Frame:
     """A single frame given as loose files of the capture format (the frame id is the colour
     file's stem): `intrinsics.json`, optionally `extrinsics.json`."""
     camera_to_world = None if extrinsics_path is None else read_extrinsics_json(extrinsics_path)
-    return capture_frame(Path(color_path).stem, Path(color_path), Path(depth_path),
-                         read_intrinsics_json(intrinsics_path), None, camera_to_world)
+    return capture_frame(
+        Path(color_path).stem,
+        Path(color_path),
+        Path(depth_path),
+        read_intrinsics_json(intrinsics_path),
+        None,
+        camera_to_world,
+    )

@@ -61,12 +61,16 @@ def require_rotation(path: Path, what: str, rotation: np.ndarray, tolerance: flo
     `tolerance` (largest |R^T R - I| entry) and of determinant +1 (not a reflection)."""
     deviation = np.abs(rotation.T @ rotation - np.eye(3)).max()
     if deviation > tolerance:
-        raise DatasetError(path, f"{what} is not a rotation: |R^T R - I| reaches {deviation:.3g} (tolerance {tolerance:g})")
+        raise DatasetError(
+            path, f"{what} is not a rotation: |R^T R - I| reaches {deviation:.3g} (tolerance {tolerance:g})"
+        )
     if np.linalg.det(rotation) < 0:
         raise DatasetError(path, f"{what} is a reflection (determinant -1), not a rotation")
 
 
-def checked_intrinsics(path: Path, values: Mapping[str, object], keys: tuple[str, str, str, str, str, str]) -> Intrinsics:
+def checked_intrinsics(
+    path: Path, values: Mapping[str, object], keys: tuple[str, str, str, str, str, str]
+) -> Intrinsics:
     """Intrinsics from the file's values of `keys`, named as in the file, in the order
     (width, height, fx, fy, cx, cy): sizes positive integers (pixels) of at most
     MAX_FRAME_PIXELS in all, focal lengths finite and > 0, principal point finite (pixels).

@@ -11,7 +11,11 @@ from binpick.data.capture import INTRINSICS_FILE, CaptureDataset
 from binpick.data.checks import require_folder
 from binpick.data.sileane import CAMERA_PARAMS_FILE, SileaneDataset
 
-LOADERS = {"sileane": SileaneDataset, "capture": CaptureDataset, "bop": BopDataset}  # one per binpick.core.config.DATASET_FORMATS
+LOADERS = {
+    "sileane": SileaneDataset,
+    "capture": CaptureDataset,
+    "bop": BopDataset,
+}  # one per binpick.core.config.DATASET_FORMATS
 Dataset = SileaneDataset | CaptureDataset | BopDataset
 
 
@@ -31,7 +35,9 @@ def open_dataset(cfg: DatasetConfig) -> Dataset:
 
 def is_bop_split(root: Path) -> bool:
     """Whether `root` holds a BOP scene folder (a 6-digit name with a scene_camera.json)."""
-    return any(p.is_dir() and SCENE_FOLDER.fullmatch(p.name) and (p / SCENE_CAMERA_FILE).is_file() for p in root.iterdir())
+    return any(
+        p.is_dir() and SCENE_FOLDER.fullmatch(p.name) and (p / SCENE_CAMERA_FILE).is_file() for p in root.iterdir()
+    )
 
 
 def open_dataset_folder(root: str | Path) -> Dataset:
@@ -44,8 +50,11 @@ def open_dataset_folder(root: str | Path) -> Dataset:
             return LOADERS[fmt](root)
     if is_bop_split(root):
         return BopDataset(root)
-    raise DatasetError(root, f"not a dataset folder: neither {CAMERA_PARAMS_FILE} (Siléane) nor {INTRINSICS_FILE} "
-                             f"(capture) is in it, nor a scene folder with {SCENE_CAMERA_FILE} (a BOP split)")
+    raise DatasetError(
+        root,
+        f"not a dataset folder: neither {CAMERA_PARAMS_FILE} (Siléane) nor {INTRINSICS_FILE} "
+        f"(capture) is in it, nor a scene folder with {SCENE_CAMERA_FILE} (a BOP split)",
+    )
 
 
 def spread_frame_ids(frame_ids: list[str], n: int) -> list[str]:

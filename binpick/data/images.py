@@ -1,4 +1,5 @@
-"""Reading and writing PNG images (and reading the JPEG and TIFF images of BOP datasets) with checks that name the file on failure."""
+"""Reading and writing PNG images (and reading the JPEG and TIFF images of BOP datasets) with
+checks that name the file on failure."""
 
 import itertools
 from pathlib import Path
@@ -83,7 +84,8 @@ def png_stems(folder: Path) -> list[str]:
 
 
 def read_depth_png(path: Path) -> np.ndarray:
-    """A 16-bit single-channel depth PNG (or TIFF) (H, W) uint16; an 8-bit one is refused (it cannot hold metric depth)."""
+    """A 16-bit single-channel depth PNG (or TIFF) (H, W) uint16; an 8-bit one is refused (it
+    cannot hold metric depth)."""
     image = read_single_channel(path, (np.uint16, np.uint8))
     if image.dtype == np.uint8:
         raise DatasetError(path, "depth PNG is 8-bit; depth must be 16-bit single-channel")
@@ -91,7 +93,8 @@ def read_depth_png(path: Path) -> np.ndarray:
 
 
 def depth_from_units(codes: np.ndarray, metres_per_unit: float) -> np.ndarray:
-    """Depth (H, W) float32 metres of uint16 depth codes (H, W) in units of `metres_per_unit`; code 0 (no depth) is NaN."""
+    """Depth (H, W) float32 metres of uint16 depth codes (H, W) in units of `metres_per_unit`;
+    code 0 (no depth) is NaN."""
     depth_m = codes.astype(np.float32) * np.float32(metres_per_unit)
     depth_m[codes == 0] = np.nan
     return depth_m

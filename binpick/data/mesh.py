@@ -96,10 +96,22 @@ def write_ply(path: Path, mesh: TriangleMesh) -> None:
 
 PLY_FORMATS = ("ascii", "binary_little_endian")
 PLY_SCALAR_TYPES = {  # PLY type name -> numpy type code (byte order added for binary files)
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
-    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
-    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
 }
 PLY_FACE_LISTS = ("vertex_indices", "vertex_index")  # the names the face element's index list goes by
 # A PLY body as read: vertices (N, 3) float64, vertex count per face (F,), all faces' indices concatenated.
@@ -267,8 +279,9 @@ def _binary_records(path: Path, data: bytes, offset: int, element: _PlyElement) 
     return np.frombuffer(data, dtype, element.count, offset), offset + element.count * dtype.itemsize
 
 
-def _uniform_binary_polygons(data: bytes, offset: int, count: int, count_type: np.dtype, index_type: np.dtype
-                             ) -> tuple[np.ndarray, np.ndarray, int] | None:
+def _uniform_binary_polygons(
+    data: bytes, offset: int, count: int, count_type: np.dtype, index_type: np.dtype
+) -> tuple[np.ndarray, np.ndarray, int] | None:
     """`_binary_polygons` in one read when all `count` faces have the first face's vertex count, else None."""
     if offset + count_type.itemsize > len(data):
         return None
@@ -382,15 +395,22 @@ def closest_points_on_triangles(point_m: np.ndarray, a: np.ndarray, b: np.ndarra
         (vb <= 0) & (d2 >= 0) & (d6 <= 0),  # edge ac
         (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0),  # edge bc
     ]
-    points = [a, b, a + _ratio(d1, d1 - d3) * ab, c, a + _ratio(d2, d2 - d6) * ac,
-              b + _ratio(d4 - d3, (d4 - d3) + (d5 - d6)) * (c - b)]
+    points = [
+        a,
+        b,
+        a + _ratio(d1, d1 - d3) * ab,
+        c,
+        a + _ratio(d2, d2 - d6) * ac,
+        b + _ratio(d4 - d3, (d4 - d3) + (d5 - d6)) * (c - b),
+    ]
     total = va + vb + vc
     inside = a + _ratio(vb, total) * ab + _ratio(vc, total) * ac  # the face region
     return np.select([r[:, None] for r in regions], points, inside)
 
 
-def surface_error(mesh: TriangleMesh, object_to_camera: Pose, point_cam_m: np.ndarray, normal_cam: np.ndarray
-                  ) -> tuple[float, float]:
+def surface_error(
+    mesh: TriangleMesh, object_to_camera: Pose, point_cam_m: np.ndarray, normal_cam: np.ndarray
+) -> tuple[float, float]:
     """(distance in metres, normal angle in degrees) of a camera-frame point to the mesh posed in the camera frame.
 
     The distance is from `point_cam_m` (3,) in metres to the closest point of the surface

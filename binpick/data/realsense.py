@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from binpick.data.capture import INTRINSICS_FILE, CaptureIntrinsics, write_intrinsics_json
 from binpick.core.frame import Intrinsics
+from binpick.data.capture import INTRINSICS_FILE, CaptureIntrinsics, write_intrinsics_json
 from binpick.data.images import write_png
 
 logger = logging.getLogger(__name__)
@@ -47,7 +47,9 @@ def capture(out_dir: Path, n_frames: int, interval_frames: int = 1) -> None:
     """Save `n_frames` aligned colour/depth pairs, one every `interval_frames` camera frames."""
     rs = import_pyrealsense2()
     if len(rs.context().query_devices()) == 0:
-        raise RuntimeError("no RealSense camera found: connect one (USB 3) and check it appears in `rs-enumerate-devices`")
+        raise RuntimeError(
+            "no RealSense camera found: connect one (USB 3) and check it appears in `rs-enumerate-devices`"
+        )
     pipeline, config = rs.pipeline(), rs.config()
     config.enable_stream(rs.stream.color, WIDTH, HEIGHT, rs.format.bgr8, FPS)
     config.enable_stream(rs.stream.depth, WIDTH, HEIGHT, rs.format.z16, FPS)
@@ -68,8 +70,10 @@ def capture(out_dir: Path, n_frames: int, interval_frames: int = 1) -> None:
                 intrinsics = Intrinsics(i.width, i.height, i.fx, i.fy, i.ppx, i.ppy)
                 model = str(i.model).rsplit(".", 1)[-1]  # rs.distortion.brown_conrady -> brown_conrady
                 out_dir.mkdir(parents=True, exist_ok=True)
-                write_intrinsics_json(out_dir / INTRINSICS_FILE,
-                                      CaptureIntrinsics(intrinsics, depth_scale, model, tuple(float(c) for c in i.coeffs)))
+                write_intrinsics_json(
+                    out_dir / INTRINSICS_FILE,
+                    CaptureIntrinsics(intrinsics, depth_scale, model, tuple(float(c) for c in i.coeffs)),
+                )
                 intrinsics_written = True
             name = f"frame_{index:04d}"
             bgr = np.asanyarray(color.get_data())

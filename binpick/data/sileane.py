@@ -101,9 +101,16 @@ def write_camera_params(path: Path, camera: SileaneCamera) -> None:
     """Write `camera_params.txt` in the Siléane layout (tab-separated)."""
     k = camera.intrinsics
     rows = {
-        "width": [k.width], "height": [k.height], "fu": [k.fx], "fv": [k.fy], "cu": [k.cx], "cv": [k.cy],
-        "clip_start": [camera.clip_start_m], "clip_end": [camera.clip_end_m],
-        "location": list(camera.location_m), "rotation": list(camera.rotation_wxyz),
+        "width": [k.width],
+        "height": [k.height],
+        "fu": [k.fx],
+        "fv": [k.fy],
+        "cu": [k.cx],
+        "cv": [k.cy],
+        "clip_start": [camera.clip_start_m],
+        "clip_end": [camera.clip_end_m],
+        "location": list(camera.location_m),
+        "rotation": list(camera.rotation_wxyz),
     }
     text = "".join(f"{key}\t" + "\t".join(f"{float(x):.9g}" for x in vals) + "\n" for key, vals in rows.items())
     Path(path).write_text(text)
@@ -145,7 +152,9 @@ def gt_object(path: Path, index: int, entry: object) -> GroundTruthObject:
     """Entry `index` of a gt json: `R` (3x3, row-major), `t` (3, metres), an integer
     `segmentation_id` and `occlusion_rate`, the visible fraction, a finite number in [0, 1]."""
     try:
-        pose = Pose(np.array(entry["R"], dtype=np.float64).reshape(3, 3), np.array(entry["t"], dtype=np.float64).reshape(3))
+        pose = Pose(
+            np.array(entry["R"], dtype=np.float64).reshape(3, 3), np.array(entry["t"], dtype=np.float64).reshape(3)
+        )
         segmentation_id, occlusion_rate = entry["segmentation_id"], entry["occlusion_rate"]
     except (TypeError, KeyError, ValueError) as exc:
         raise DatasetError(path, f"malformed ground-truth json, entry {index} ({type(exc).__name__}: {exc})") from None
@@ -172,8 +181,12 @@ def read_gt_json(path: Path) -> list[GroundTruthObject]:
 
 def write_gt_json(path: Path, objects: list[GroundTruthObject]) -> None:
     entries = [
-        {"R": o.pose.R.tolist(), "t": o.pose.t.tolist(), "segmentation_id": o.segmentation_id,
-         "occlusion_rate": o.visible_fraction}
+        {
+            "R": o.pose.R.tolist(),
+            "t": o.pose.t.tolist(),
+            "segmentation_id": o.segmentation_id,
+            "occlusion_rate": o.visible_fraction,
+        }
         for o in objects
     ]
     path = Path(path)
@@ -220,7 +233,9 @@ def instances_from_segmentation(
             raise DatasetError(seg_path, f"segmentation id(s) {unknown} have no entry in {gt_path}")
         absent = sorted(i for i, f in visible.items() if f > 0 and i not in ids)
         if absent:
-            raise DatasetError(gt_path, f"segmentation id(s) {absent} have a visible fraction > 0 but no pixel in {seg_path}")
+            raise DatasetError(
+                gt_path, f"segmentation id(s) {absent} have a visible fraction > 0 but no pixel in {seg_path}"
+            )
     return tuple(Instance(i, segmentation == i, None if visible is None else visible[i]) for i in ids)
 
 
@@ -265,7 +280,9 @@ class SileaneDataset:
         rgb = read_rgb(rgb_path)
         expected = (intrinsics.height, intrinsics.width)
         if rgb.shape[:2] != expected:
-            raise DatasetError(rgb_path, f"image is {rgb.shape[1]}x{rgb.shape[0]}, camera_params.txt says {expected[1]}x{expected[0]}")
+            raise DatasetError(
+                rgb_path, f"image is {rgb.shape[1]}x{rgb.shape[0]}, camera_params.txt says {expected[1]}x{expected[0]}"
+            )
         depth_path = self._required_png("depth", frame_id)
         depth_m = self._read_depth(depth_path, rgb_path, rgb.shape[:2])
         depth_gt_path = self._png("depth_gt", frame_id)
@@ -275,16 +292,22 @@ class SileaneDataset:
         if seg_path is not None:
             segmentation = read_single_channel(seg_path, (np.uint8, np.uint16))
             if segmentation.shape != rgb.shape[:2]:
-                raise DatasetError(seg_path, f"segmentation is {segmentation.shape[::-1]}, rgb {rgb_path.name} is {rgb.shape[1::-1]}")
+                raise DatasetError(
+                    seg_path, f"segmentation is {segmentation.shape[::-1]}, rgb {rgb_path.name} is {rgb.shape[1::-1]}"
+                )
             gt_path = self._gt_path(frame_id)
             objects = read_gt_json(gt_path) if gt_path.exists() else None
-            instances = instances_from_segmentation(segmentation, objects, seg_path, gt_path if objects is not None else None)
+            instances = instances_from_segmentation(
+                segmentation, objects, seg_path, gt_path if objects is not None else None
+            )
         return Frame(frame_id, rgb, depth_m, intrinsics, instances, depth_gt_m, self.camera.camera_to_world.matrix)
 
     def _read_depth(self, path: Path, rgb_path: Path, shape: tuple[int, int]) -> np.ndarray:
         codes = read_depth_png(path)
         if codes.shape != shape:
-            raise DatasetError(path, f"depth is {codes.shape[1]}x{codes.shape[0]}, rgb {rgb_path.name} is {shape[1]}x{shape[0]}")
+            raise DatasetError(
+                path, f"depth is {codes.shape[1]}x{codes.shape[0]}, rgb {rgb_path.name} is {shape[1]}x{shape[0]}"
+            )
         return decode_depth(codes, self.camera)
 
     def ground_truth(self, frame_id: str) -> list[GroundTruthObject]:
@@ -295,4 +318,3 @@ class SileaneDataset:
     def _gt_path(self, frame_id: str) -> Path:
         """The gt json of a scene (it may not exist: a dataset without ground truth)."""
         return self.root / "gt.json" if self.flat else self.root / "gt" / f"{frame_id}.json"
-

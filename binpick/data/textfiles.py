@@ -29,7 +29,8 @@ def read_text(path: Path) -> str:
 
 
 def _dict_of_unique_keys(path: Path, pairs: list[tuple[str, object]]) -> dict[str, object]:
-    """A JSON object's (key, value) pairs as a dict; DatasetError when a key is given twice (json would keep the last)."""
+    """A JSON object's (key, value) pairs as a dict; DatasetError when a key is given twice (json
+    would keep the last)."""
     repeated = sorted(key for key, n in Counter(key for key, _ in pairs).items() if n > 1)
     if repeated:
         raise DatasetError(path, f"key(s) given more than once in a JSON object: {', '.join(repeated)}")

@@ -33,9 +33,15 @@ from binpick.picking.picker import Pick, PickAnswer
 from binpick.picking.pose import PickPose
 
 SCHEMA = "binpick.pick/1"
-UNITS = {"point_m": "metres", "normal, approach": "unit vectors", "flatness_mm": "millimetres",
-         "contact_px, bbox_xywh, disc_radius_px": "pixels (u right, v down)", "timings_s": "seconds",
-         "camera": "camera frame: x right, y down, z forward", "world": "the source's world frame (camera pose)"}
+UNITS = {
+    "point_m": "metres",
+    "normal, approach": "unit vectors",
+    "flatness_mm": "millimetres",
+    "contact_px, bbox_xywh, disc_radius_px": "pixels (u right, v down)",
+    "timings_s": "seconds",
+    "camera": "camera frame: x right, y down, z forward",
+    "world": "the source's world frame (camera pose)",
+}
 LIBRARIES = ("numpy", "opencv-python-headless", "pycocotools", "pandas")
 APPROACH_ARROW_M = 0.04  # the approach arrow of the overlay starts this far out along the normal
 
@@ -45,33 +51,64 @@ def _vector(v: np.ndarray | None) -> list[float] | None:
 
 
 def pose_json(pose: PickPose) -> dict:
-    world = None if pose.point_world_m is None else {
-        "point_m": _vector(pose.point_world_m), "normal": _vector(pose.normal_world),
-        "approach": _vector(pose.approach_world)}
-    return {"contact_px": list(pose.contact_px),
-            "camera": {"point_m": _vector(pose.point_m), "normal": _vector(pose.normal), "approach": _vector(pose.approach)},
-            "world": world, "flatness_mm": pose.flatness_mm, "disc_radius_px": pose.disc_radius_px,
-            "plane_points": pose.plane_points, "inliers": pose.inliers}
+    world = (
+        None
+        if pose.point_world_m is None
+        else {
+            "point_m": _vector(pose.point_world_m),
+            "normal": _vector(pose.normal_world),
+            "approach": _vector(pose.approach_world),
+        }
+    )
+    return {
+        "contact_px": list(pose.contact_px),
+        "camera": {
+            "point_m": _vector(pose.point_m),
+            "normal": _vector(pose.normal),
+            "approach": _vector(pose.approach),
+        },
+        "world": world,
+        "flatness_mm": pose.flatness_mm,
+        "disc_radius_px": pose.disc_radius_px,
+        "plane_points": pose.plane_points,
+        "inliers": pose.inliers,
+    }
 
 
 def pick_json(p: Pick) -> dict:
-    return {"rank": p.rank, "mask_id": p.mask_id, "mask": encode_mask(p.mask), "bbox_xywh": p.bbox_xywh,
-            "score": p.score, "terms": {n: {"value": p.terms[n], "weighted": p.weighted[n]} for n in p.terms},
-            "pose": None if p.pose is None else pose_json(p.pose), "no_pose_reason": p.no_pose_reason}
+    return {
+        "rank": p.rank,
+        "mask_id": p.mask_id,
+        "mask": encode_mask(p.mask),
+        "bbox_xywh": p.bbox_xywh,
+        "score": p.score,
+        "terms": {n: {"value": p.terms[n], "weighted": p.weighted[n]} for n in p.terms},
+        "pose": None if p.pose is None else pose_json(p.pose),
+        "no_pose_reason": p.no_pose_reason,
+    }
 
 
 def answer_json(answer: PickAnswer) -> dict:
     """The JSON object of an answer (module docstring)."""
     h, w = answer.image_size
     chosen = answer.chosen
-    return {"schema": SCHEMA, "frame": {"id": answer.frame_id, "width": w, "height": h},
-            "status": "pick" if chosen else "nothing_to_pick", "reason": answer.reason,
-            "chosen_rank": chosen.rank if chosen else None,
-            "counts": {"proposals": answer.proposals, "candidates": answer.candidates},
-            "picks": [pick_json(p) for p in answer.picks], "units": UNITS, "configuration": answer.configuration,
-            "timings_s": answer.timings_s,
-            "versions": {"binpick": version("binpick"), "python": platform.python_version(),
-                         **{name: version(name) for name in LIBRARIES}}}
+    return {
+        "schema": SCHEMA,
+        "frame": {"id": answer.frame_id, "width": w, "height": h},
+        "status": "pick" if chosen else "nothing_to_pick",
+        "reason": answer.reason,
+        "chosen_rank": chosen.rank if chosen else None,
+        "counts": {"proposals": answer.proposals, "candidates": answer.candidates},
+        "picks": [pick_json(p) for p in answer.picks],
+        "units": UNITS,
+        "configuration": answer.configuration,
+        "timings_s": answer.timings_s,
+        "versions": {
+            "binpick": version("binpick"),
+            "python": platform.python_version(),
+            **{name: version(name) for name in LIBRARIES},
+        },
+    }
 
 
 def _project(intrinsics: Intrinsics, point_m: np.ndarray) -> tuple[int, int]:
@@ -103,7 +140,9 @@ def overlay_image(frame: Frame, answer: PickAnswer) -> np.ndarray:
     cv2.circle(image, contact, 5, (255, 255, 255), -1, cv2.LINE_AA)
     cv2.circle(image, contact, 5, (0, 0, 0), 1, cv2.LINE_AA)
     x, y, z = pose.point_m
-    caption = (f"rank {chosen.rank}  score {chosen.score:.2f}  point ({x:.3f}, {y:.3f}, {z:.3f}) m  "
-               f"flatness {pose.flatness_mm:.2f} mm")
+    caption = (
+        f"rank {chosen.rank}  score {chosen.score:.2f}  point ({x:.3f}, {y:.3f}, {z:.3f}) m  "
+        f"flatness {pose.flatness_mm:.2f} mm"
+    )
     cv2.putText(image, caption, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     return image

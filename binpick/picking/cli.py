@@ -30,8 +30,11 @@ from binpick.picking.picker import Picker, pick_config
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m binpick pick", description="Which object to pick, and where, in one "
-                                "RGB-D frame: the top candidates with their pick poses, as JSON.")
+    p = argparse.ArgumentParser(
+        prog="python -m binpick pick",
+        description="Which object to pick, and where, in one "
+        "RGB-D frame: the top candidates with their pick poses, as JSON.",
+    )
     p.add_argument("--color", type=Path, help="colour PNG (with --depth and --intrinsics)")
     p.add_argument("--depth", type=Path, help="uint16 depth PNG in units of the intrinsics' depth_scale")
     p.add_argument("--intrinsics", type=Path, help="intrinsics.json of the capture format")
@@ -62,8 +65,11 @@ def load_frame(args: argparse.Namespace) -> Frame:
     if args.dataset is not None:
         dataset = open_dataset_folder(args.dataset)
         if args.frame not in dataset.frame_ids:
-            raise DatasetError(args.dataset, f"no frame {args.frame!r} (frames: {', '.join(dataset.frame_ids[:5])}"
-                                             f"{', ...' if len(dataset.frame_ids) > 5 else ''})")
+            raise DatasetError(
+                args.dataset,
+                f"no frame {args.frame!r} (frames: {', '.join(dataset.frame_ids[:5])}"
+                f"{', ...' if len(dataset.frame_ids) > 5 else ''})",
+            )
         return dataset.load(args.frame)
     return read_capture_frame(args.color, args.depth, args.intrinsics, args.extrinsics)
 

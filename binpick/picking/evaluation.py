@@ -31,9 +31,25 @@ from binpick.picking.pose import NoPose, PickPose, pick_pose
 from binpick.proposals.records import MaskRecord, decode_mask
 from binpick.scoring.scorer import CHOICES
 
-POSE_COLUMNS = ["frame_id", "choice", "mask_id", "gt_instance_id", "contact_u", "contact_v", "point_x_m", "point_y_m",
-                "point_z_m", "normal_x", "normal_y", "normal_z", "flatness_mm", "no_pose_reason", "on_object",
-                "surface_distance_mm", "normal_error_deg"]
+POSE_COLUMNS = [
+    "frame_id",
+    "choice",
+    "mask_id",
+    "gt_instance_id",
+    "contact_u",
+    "contact_v",
+    "point_x_m",
+    "point_y_m",
+    "point_z_m",
+    "normal_x",
+    "normal_y",
+    "normal_z",
+    "flatness_mm",
+    "no_pose_reason",
+    "on_object",
+    "surface_distance_mm",
+    "normal_error_deg",
+]
 
 
 def read_pick_poses(path: Path) -> pd.DataFrame | None:
@@ -44,8 +60,9 @@ def read_pick_poses(path: Path) -> pd.DataFrame | None:
         return None
 
 
-def pose_errors(frame: Frame, pose: PickPose, gt_instance_id: int, object_to_world: Pose | None,
-                mesh: TriangleMesh | None) -> dict[str, float]:
+def pose_errors(
+    frame: Frame, pose: PickPose, gt_instance_id: int, object_to_world: Pose | None, mesh: TriangleMesh | None
+) -> dict[str, float]:
     """`on_object` (1.0 / 0.0), `surface_distance_mm`, `normal_error_deg` of a pose against the
     matched instance `gt_instance_id` (-1: none); NaN where undefined (module docstring)."""
     errors = {"on_object": math.nan, "surface_distance_mm": math.nan, "normal_error_deg": math.nan}
@@ -61,21 +78,43 @@ def pose_errors(frame: Frame, pose: PickPose, gt_instance_id: int, object_to_wor
     return errors
 
 
-def pose_row(frame: Frame, choice: str, mask_id: int, gt_instance_id: int, result: PickPose | NoPose,
-             object_to_world: Pose | None, mesh: TriangleMesh | None) -> dict:
+def pose_row(
+    frame: Frame,
+    choice: str,
+    mask_id: int,
+    gt_instance_id: int,
+    result: PickPose | NoPose,
+    object_to_world: Pose | None,
+    mesh: TriangleMesh | None,
+) -> dict:
     row = {"frame_id": frame.frame_id, "choice": choice, "mask_id": mask_id, "gt_instance_id": gt_instance_id}
     if isinstance(result, NoPose):
         return {**row, "no_pose_reason": result.reason}
     (u, v), p, n = result.contact_px, result.point_m, result.normal
-    return {**row, "contact_u": u, "contact_v": v, "point_x_m": p[0], "point_y_m": p[1], "point_z_m": p[2],
-            "normal_x": n[0], "normal_y": n[1], "normal_z": n[2], "flatness_mm": result.flatness_mm,
-            **pose_errors(frame, result, gt_instance_id, object_to_world, mesh)}
+    return {
+        **row,
+        "contact_u": u,
+        "contact_v": v,
+        "point_x_m": p[0],
+        "point_y_m": p[1],
+        "point_z_m": p[2],
+        "normal_x": n[0],
+        "normal_y": n[1],
+        "normal_z": n[2],
+        "flatness_mm": result.flatness_mm,
+        **pose_errors(frame, result, gt_instance_id, object_to_world, mesh),
+    }
 
 
-def chosen_pick_poses(per_frame: pd.DataFrame, matched: pd.Series, load_frame: Callable[[str], Frame],
-                      load_records: Callable[[Frame], list[MaskRecord]],
-                      object_poses: Callable[[str], dict[int, Pose]], mesh: TriangleMesh | None,
-                      cfg: PickConfig) -> pd.DataFrame:
+def chosen_pick_poses(
+    per_frame: pd.DataFrame,
+    matched: pd.Series,
+    load_frame: Callable[[str], Frame],
+    load_records: Callable[[Frame], list[MaskRecord]],
+    object_poses: Callable[[str], dict[int, Pose]],
+    mesh: TriangleMesh | None,
+    cfg: PickConfig,
+) -> pd.DataFrame:
     """One row per frame and choice with a chosen mask (columns POSE_COLUMNS, frames in
     `per_frame` order, best before topmost).
 
@@ -98,8 +137,9 @@ def chosen_pick_poses(per_frame: pd.DataFrame, matched: pd.Series, load_frame: C
     return pd.DataFrame(rows).reindex(columns=POSE_COLUMNS)
 
 
-def ground_truth_geometry(dataset: SileaneDataset | CaptureDataset | BopDataset
-                          ) -> tuple[Callable[[str], dict[int, Pose]], TriangleMesh | None]:
+def ground_truth_geometry(
+    dataset: SileaneDataset | CaptureDataset | BopDataset,
+) -> tuple[Callable[[str], dict[int, Pose]], TriangleMesh | None]:
     """(frame id -> {instance id: object-to-world pose}, the object mesh) of a dataset: a
     Siléane folder's gt json poses and `mesh.ply`; a BOP split's scene_gt poses (where the
     scene gives the camera pose) and its one model, when `models/` holds exactly one (the
@@ -108,14 +148,23 @@ def ground_truth_geometry(dataset: SileaneDataset | CaptureDataset | BopDataset
         models = sorted(dataset.models.glob("obj_*.ply"))
         if len(models) != 1:
             return (lambda frame_id: {}), None
-        return ((lambda frame_id: {o.instance_id: o.object_to_world for o in dataset.ground_truth(frame_id)
-                                   if o.object_to_world is not None}),
-                dataset.mesh(int(models[0].stem.split("_")[1])))
+        return (
+            (
+                lambda frame_id: {
+                    o.instance_id: o.object_to_world
+                    for o in dataset.ground_truth(frame_id)
+                    if o.object_to_world is not None
+                }
+            ),
+            dataset.mesh(int(models[0].stem.split("_")[1])),
+        )
     if not isinstance(dataset, SileaneDataset):
         return (lambda frame_id: {}), None
     mesh_path = dataset.root / MESH_FILE
-    return ((lambda frame_id: {o.segmentation_id: o.pose for o in dataset.ground_truth(frame_id)}),
-            read_ply(mesh_path) if mesh_path.is_file() else None)
+    return (
+        (lambda frame_id: {o.segmentation_id: o.pose for o in dataset.ground_truth(frame_id)}),
+        read_ply(mesh_path) if mesh_path.is_file() else None,
+    )
 
 
 def pick_summary(poses: pd.DataFrame) -> dict:
@@ -126,12 +175,15 @@ def pick_summary(poses: pd.DataFrame) -> dict:
         rows = poses[poses["choice"] == choice]
         posed = rows[rows["no_pose_reason"].isna()]
 
-        def stat(column: str, reduce: Callable) -> float | None:
+        def stat(column: str, reduce: Callable, posed: pd.DataFrame = posed) -> float | None:
             values = posed[column].dropna().to_numpy(dtype=np.float64)
             return float(reduce(values)) if values.size else None
 
-        summary[choice] = {"frames_with_pose": len(posed), "frames_no_pose": len(rows) - len(posed),
-                           "contact_on_object_rate": stat("on_object", np.mean),
-                           "median_surface_distance_mm": stat("surface_distance_mm", np.median),
-                           "median_normal_error_deg": stat("normal_error_deg", np.median)}
+        summary[choice] = {
+            "frames_with_pose": len(posed),
+            "frames_no_pose": len(rows) - len(posed),
+            "contact_on_object_rate": stat("on_object", np.mean),
+            "median_surface_distance_mm": stat("surface_distance_mm", np.median),
+            "median_normal_error_deg": stat("normal_error_deg", np.median),
+        }
     return summary

@@ -68,26 +68,41 @@ class PickAnswer:
         if self.proposals == 0:
             return "nothing to pick: the proposer found no mask"
         if not self.picks:
-            return (f"nothing to pick: none of the {self.proposals} masks is a candidate (each needs valid depth "
-                    f"and must pass the pre-filter {self.configuration['filter']})")
-        return "nothing to pick: no candidate has a pick pose (" + "; ".join(
-            f"rank {p.rank}: {p.no_pose_reason}" for p in self.picks) + ")"
+            return (
+                f"nothing to pick: none of the {self.proposals} masks is a candidate (each needs valid depth "
+                f"and must pass the pre-filter {self.configuration['filter']})"
+            )
+        return (
+            "nothing to pick: no candidate has a pick pose ("
+            + "; ".join(f"rank {p.rank}: {p.no_pose_reason}" for p in self.picks)
+            + ")"
+        )
 
 
 def pick_config(weights: str = "final", proposals: str = "geometric", overrides: Sequence[str] = ()) -> Config:
     """The configuration of a single-frame pick: conf/score.yaml with `weights`, `proposals`
     (config group names) and further Hydra `overrides` (e.g. `pick.top_k=3`)."""
-    return to_config(compose_conf([f"weights={weights}", f"proposals={proposals}", *overrides],
-                                  config_name="score", conf_dir=PROJECT_CONF_DIR))
+    return to_config(
+        compose_conf(
+            [f"weights={weights}", f"proposals={proposals}", *overrides], config_name="score", conf_dir=PROJECT_CONF_DIR
+        )
+    )
 
 
 def configuration_summary(config: Config, weights_name: str) -> dict:
     f: FilterConfig = config.filter
-    return {"weights_name": weights_name, "weights": {n: float(getattr(config.weights, n)) for n in WEIGHT_NAMES},
-            "proposals": config.proposals.backend, "area": config.area.mode,
-            "filter": {"predicted_iou_above": f.predicted_iou_above, "stability_score_above": f.stability_score_above},
-            "pick": {"disc_radius_mm": config.pick.disc_radius_mm, "min_plane_points": config.pick.min_plane_points,
-                     "top_k": config.pick.top_k}}
+    return {
+        "weights_name": weights_name,
+        "weights": {n: float(getattr(config.weights, n)) for n in WEIGHT_NAMES},
+        "proposals": config.proposals.backend,
+        "area": config.area.mode,
+        "filter": {"predicted_iou_above": f.predicted_iou_above, "stability_score_above": f.stability_score_above},
+        "pick": {
+            "disc_radius_mm": config.pick.disc_radius_mm,
+            "min_plane_points": config.pick.min_plane_points,
+            "top_k": config.pick.top_k,
+        },
+    }
 
 
 class Picker:
@@ -106,9 +121,13 @@ class Picker:
         records = self.propose(frame)
         timings["proposals"] = time.perf_counter() - start
         # Only the masks through the pre-filter can be candidates: the others' features are not needed.
-        kept = np.nonzero(passes_prefilter(np.array([r["predicted_iou"] for r in records], dtype=np.float64),
-                                           np.array([r["stability_score"] for r in records], dtype=np.float64),
-                                           self.config.filter))[0]
+        kept = np.nonzero(
+            passes_prefilter(
+                np.array([r["predicted_iou"] for r in records], dtype=np.float64),
+                np.array([r["stability_score"] for r in records], dtype=np.float64),
+                self.config.filter,
+            )
+        )[0]
         table, zero_area = frame_features(frame, [records[i] for i in kept], math.nan)
         table["mask_id"] = kept[table["mask_id"].to_numpy(dtype=np.int64)]  # the index in `records`
         timings["features"] = time.perf_counter() - start - sum(timings.values())
@@ -121,17 +140,26 @@ class Picker:
             terms = c.terms[int(np.nonzero(c.mask_id == mask_id)[0][0])]
             mask = decode_mask(records[mask_id])
             pose = pick_pose(frame, mask, self.config.pick)
-            picks.append(Pick(int(row["rank"]), mask_id, mask, [float(x) for x in records[mask_id]["bbox"]],
-                              float(row["score"]), dict(zip(WEIGHT_NAMES, map(float, terms))),
-                              {n: float(row[f"{n}_weighted"]) for n in WEIGHT_NAMES},
-                              pose if isinstance(pose, PickPose) else None,
-                              pose.reason if isinstance(pose, NoPose) else None))
+            picks.append(
+                Pick(
+                    int(row["rank"]),
+                    mask_id,
+                    mask,
+                    [float(x) for x in records[mask_id]["bbox"]],
+                    float(row["score"]),
+                    dict(zip(WEIGHT_NAMES, map(float, terms))),
+                    {n: float(row[f"{n}_weighted"]) for n in WEIGHT_NAMES},
+                    pose if isinstance(pose, PickPose) else None,
+                    pose.reason if isinstance(pose, NoPose) else None,
+                )
+            )
         timings["pose"] = time.perf_counter() - start - sum(timings.values())
         return PickAnswer(frame.frame_id, frame.shape, picks, len(records), len(c.mask_id), self.summary, timings)
 
 
-def pick(frame: Frame, weights: str = "final", proposals: str = "geometric", top_k: int = 5,
-         overrides: Sequence[str] = ()) -> PickAnswer:
+def pick(
+    frame: Frame, weights: str = "final", proposals: str = "geometric", top_k: int = 5, overrides: Sequence[str] = ()
+) -> PickAnswer:
     """Pick from one frame: the top-k candidates with their poses (`PickAnswer.chosen` is the pick).
 
     A one-off call composes the configuration and builds the proposer each time; a cell that

@@ -116,7 +116,7 @@ def surface_part(frame: Frame, valid: np.ndarray, top_left: tuple[int, int], tol
     vs, us = rows + top_left[0], columns + top_left[1]
     margin = MEDIAN_PX // 2
     top, left = max(vs.min() - margin, 0), max(us.min() - margin, 0)
-    window = frame.depth_m[top:vs.max() + margin + 1, left:us.max() + margin + 1]
+    window = frame.depth_m[top : vs.max() + margin + 1, left : us.max() + margin + 1]
     smoothed = cv2.medianBlur(np.nan_to_num(window, nan=0.0).astype(np.float32), MEDIAN_PX)  # sensor noise
     points = frame.intrinsics.backproject(us, vs, smoothed[vs - top, us - left])
     rng = np.random.default_rng(0)  # the same part for the same input
@@ -138,7 +138,7 @@ def cup_face(frame: Frame, valid: np.ndarray, top_left: tuple[int, int], cfg: Pi
             break  # the first face is kept whatever its size: the pose says when it is too small
         faces.append(face)
         left_over &= ~face
-    window = frame.depth_m[top_left[0]:top_left[0] + valid.shape[0], top_left[1]:top_left[1] + valid.shape[1]]
+    window = frame.depth_m[top_left[0] : top_left[0] + valid.shape[0], top_left[1] : top_left[1] + valid.shape[1]]
     fitting = []  # (median depth, face) of the faces the disc fits on
     for face in faces:
         z_m = float(np.median(window[face]))
@@ -207,21 +207,27 @@ def pick_pose(frame: Frame, mask: np.ndarray, cfg: PickConfig) -> PickPose | NoP
     window = depth[top:bottom, left:right]
     valid = mask[top:bottom, left:right] & np.isfinite(window) & (window > 0)
     if valid.sum() < cfg.min_plane_points:
-        return NoPose(f"too little valid depth: {int(valid.sum())} pixels of {int(np.count_nonzero(mask))} "
-                      f"(a plane fit needs {cfg.min_plane_points})")
+        return NoPose(
+            f"too little valid depth: {int(valid.sum())} pixels of {int(np.count_nonzero(mask))} "
+            f"(a plane fit needs {cfg.min_plane_points})"
+        )
     valid = cup_face(frame, valid, (top, left), cfg)
     if valid.sum() < cfg.min_plane_points:
-        return NoPose(f"no planar part of {cfg.min_plane_points} pixels: the largest has {int(valid.sum())} "
-                      f"of the mask's {int(np.count_nonzero(mask))}")
+        return NoPose(
+            f"no planar part of {cfg.min_plane_points} pixels: the largest has {int(valid.sum())} "
+            f"of the mask's {int(np.count_nonzero(mask))}"
+        )
     (u, v), _ = contact_pixel(valid, (top, left))
     k = frame.intrinsics
     radius_px = cfg.disc_radius_mm / 1000.0 * k.fx / float(depth[v, u])
     vs, us = np.nonzero(valid)
     vs, us = vs + top, us + left
-    near = (us - u) ** 2 + (vs - v) ** 2 <= radius_px ** 2
+    near = (us - u) ** 2 + (vs - v) ** 2 <= radius_px**2
     if near.sum() < cfg.min_plane_points:
-        return NoPose(f"too few valid-depth pixels within {cfg.disc_radius_mm:g} mm of the contact point: "
-                      f"{int(near.sum())} (a plane fit needs {cfg.min_plane_points})")
+        return NoPose(
+            f"too few valid-depth pixels within {cfg.disc_radius_mm:g} mm of the contact point: "
+            f"{int(near.sum())} (a plane fit needs {cfg.min_plane_points})"
+        )
     points = k.backproject(us[near], vs[near], depth[vs[near], us[near]])
     plane = robust_plane(points, cfg.min_plane_points)
     if plane is None:
@@ -235,5 +241,14 @@ def pick_pose(frame: Frame, mask: np.ndarray, cfg: PickConfig) -> PickPose | NoP
     point = ray * (normal @ centroid) / (normal @ ray)
     flatness_mm = float(np.sqrt(np.mean(((points[inliers] - centroid) @ normal) ** 2)) * 1000.0)
     world = to_world(frame.camera_to_world, point, [normal, -normal]) if frame.camera_to_world is not None else None
-    return PickPose((u, v), point, normal, -normal, flatness_mm, float(radius_px), int(near.sum()),
-                    int(inliers.sum()), *(world or (None, None, None)))
+    return PickPose(
+        (u, v),
+        point,
+        normal,
+        -normal,
+        flatness_mm,
+        float(radius_px),
+        int(near.sum()),
+        int(inliers.sum()),
+        *(world or (None, None, None)),
+    )

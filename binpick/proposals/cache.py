@@ -83,16 +83,21 @@ def load_cached(path: Path, frame_hash: str, proposer_hash: str, image_size: tup
         raise CorruptCacheError(f"{path}: corrupt proposal cache ({type(exc).__name__}: {exc})") from None
 
 
-def write_cached(path: Path, frame_id: str, frame_hash: str, proposer_hash: str, proposer_key: dict,
-                 records: list[MaskRecord]) -> None:
+def write_cached(
+    path: Path, frame_id: str, frame_hash: str, proposer_hash: str, proposer_key: dict, records: list[MaskRecord]
+) -> None:
     """Write a frame's proposals atomically. The file holds nothing run-dependent (no timing)
     and its keys are sorted, so that the same frame and proposer always give the same bytes.
 
     Raises OSError naming `path` when the write fails (the temporary file is removed).
     """
     data = {
-        "format": CACHE_FORMAT, "frame_id": frame_id, "frame_hash": frame_hash,
-        "proposer_hash": proposer_hash, "proposer": proposer_key, "records": records,
+        "format": CACHE_FORMAT,
+        "frame_id": frame_id,
+        "frame_hash": frame_hash,
+        "proposer_hash": proposer_hash,
+        "proposer": proposer_key,
+        "records": records,
     }
     write_atomically(path, json.dumps(data, sort_keys=True).encode())
 

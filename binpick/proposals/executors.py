@@ -161,8 +161,12 @@ class LocalWorker:
             message = self.connection.recv()
         except (EOFError, OSError):
             self.process.join(WORKER_EXIT_SECONDS)
-            return FrameResult(frame_id, None, 0.0, f"worker process {self.process.pid} died on this frame "
-                                                    f"(exit code {self.process.exitcode})")
+            return FrameResult(
+                frame_id,
+                None,
+                0.0,
+                f"worker process {self.process.pid} died on this frame (exit code {self.process.exitcode})",
+            )
         if isinstance(message, str):
             raise WorkerStartError(f"a worker process could not build the proposer: {message}")
         return message
@@ -251,8 +255,11 @@ class RayExecutor:
             ray.init(address=self.config.address)
         elif started:
             ray.init(num_cpus=self.config.num_cpus, include_dashboard=False)
-        pool = RayActors(ray, self.config, self.make_proposer) if self.model_actors else RayTasks(
-            ray, self.config, self.make_proposer)
+        pool = (
+            RayActors(ray, self.config, self.make_proposer)
+            if self.model_actors
+            else RayTasks(ray, self.config, self.make_proposer)
+        )
         try:
             yield from stream_on_ray(ray, pool, frames)
         finally:
@@ -276,9 +283,14 @@ def stream_on_ray(ray: Any, pool: "RayTasks | RayActors", frames: Iterable[Frame
             yield ray.get(ready)
         except ray.exceptions.RayError as exc:
             pool.lost(ready, exc)
-            yield FrameResult(frame_id, None, 0.0, f"failed on Ray (a lost worker is retried up to "
-                                                   f"executor.max_retries={pool.config.max_retries} times): "
-                                                   f"{describe(exc)[:500]}")
+            yield FrameResult(
+                frame_id,
+                None,
+                0.0,
+                f"failed on Ray (a lost worker is retried up to "
+                f"executor.max_retries={pool.config.max_retries} times): "
+                f"{describe(exc)[:500]}",
+            )
         else:
             pool.done(ready)
 
@@ -321,8 +333,12 @@ class RayActors:
     def __init__(self, ray: Any, config: RayExecutorConfig, make_proposer: MakeProposer) -> None:
         self.ray, self.config = ray, config
         count = config.actors or self.default_count()
-        actor = ray.remote(ModelActor).options(num_cpus=1, num_gpus=config.gpus_per_actor,
-                                               max_restarts=config.max_retries, max_task_retries=config.max_retries)
+        actor = ray.remote(ModelActor).options(
+            num_cpus=1,
+            num_gpus=config.gpus_per_actor,
+            max_restarts=config.max_retries,
+            max_task_retries=config.max_retries,
+        )
         self.actors = [actor.remote(make_proposer) for _ in range(count)]
         self.load = {index: 0 for index in range(count)}  # frames in flight per live actor
         self.on: dict[Any, int] = {}  # in-flight ref -> its actor
@@ -335,15 +351,18 @@ class RayActors:
             return max(1, int(resources.get("CPU", 1)))
         count = int(resources.get("GPU", 0) // self.config.gpus_per_actor)
         if count < 1:
-            raise RuntimeError(f"the Ray cluster has {resources.get('GPU', 0)} GPUs, too few for one model actor "
-                               f"of executor.gpus_per_actor={self.config.gpus_per_actor}: set executor.gpus_per_actor=0 "
-                               f"and executor.actors to run the model on CPUs")
+            raise RuntimeError(
+                f"the Ray cluster has {resources.get('GPU', 0)} GPUs, too few for one model actor "
+                f"of executor.gpus_per_actor={self.config.gpus_per_actor}: set executor.gpus_per_actor=0 "
+                f"and executor.actors to run the model on CPUs"
+            )
         return count
 
     def slots(self) -> int:
         if not self.load:
-            raise RuntimeError(f"every model actor died, its restarts (executor.max_retries) spent; the last: "
-                               f"{self.death}")
+            raise RuntimeError(
+                f"every model actor died, its restarts (executor.max_retries) spent; the last: {self.death}"
+            )
         return len(self.load)
 
     def submit(self, frame: Frame) -> Any:

@@ -48,13 +48,14 @@ Per frame:
    is nearer than theirs by more than `depth_jump_m`, and whose own mean depths differ by
    at most `depth_jump_m`, are one more candidate, their union (`occluded_part_pairs`; mean
    depths of the measured pixels, as the inpainted depth of a shadow band is a guess), its
-   `predicted_iou` the union's boundary quality, its `stability_score` as for any region: the IoU with the region of the next threshold
-   (`stability_scores`' choice of level) that holds most of it. A level holds both parts
-   in one region only together with the object in front, so a union is mostly unstable
+   `predicted_iou` the union's boundary quality, its `stability_score` as for any region: the
+   IoU with the region of the next threshold (`stability_scores`' choice of level) that holds
+   most of it. A level holds both parts in one region only together with the object in
+   front, so a union is mostly unstable
    and the pre-filter keeps it from the scoring (unless the object in front is small); it
-   counts where every proposal does (proposal quality, the runs without the pre-filter). Near-duplicate unions (IoU above `nms_iou`) are dropped,
-   the first kept; colour is not asked to agree, since the two sides of a box often carry
-   different prints.
+   counts where every proposal does (proposal quality, the runs without the pre-filter).
+   Near-duplicate unions (IoU above `nms_iou`) are dropped, the first kept; colour is not
+   asked to agree, since the two sides of a box often carry different prints.
 5. Cavities: a concave object (cup, bowl, pot) seen from above is two regions, its inside
    and its rim (with the outer wall), split by the rim's real depth step. The inside is the
    one surface that its rim encloses in the image: a container's opening is a closed curve,
@@ -122,8 +123,8 @@ from typing import TypeVar
 import cv2
 import numpy as np
 
-from binpick.core.depth import inpaint_missing_depth
 from binpick.core.config import GeometricConfig
+from binpick.core.depth import inpaint_missing_depth
 from binpick.core.frame import Frame, Intrinsics
 from binpick.proposals.records import MaskRecord, make_boxed_record
 
@@ -140,15 +141,20 @@ BAND_DISTANCE_WEIGHT = 0.1
 # (pixels), then one pixel wider each time, and the band pixels with an own-region interior pixel at
 # their depth in a ring are set aside before the next.
 BAND_FIRST_PASS_PX = 2
-_BAND_DY, _BAND_DX = (d.ravel() for d in np.mgrid[-BAND_RADIUS_PX:BAND_RADIUS_PX + 1,
-                                                   -BAND_RADIUS_PX:BAND_RADIUS_PX + 1])
+_BAND_DY, _BAND_DX = (
+    d.ravel() for d in np.mgrid[-BAND_RADIUS_PX : BAND_RADIUS_PX + 1, -BAND_RADIUS_PX : BAND_RADIUS_PX + 1]
+)
 _BAND_R = np.hypot(_BAND_DY, _BAND_DX)
 _BAND_DISC = ((_BAND_R <= BAND_RADIUS_PX).reshape(2 * BAND_RADIUS_PX + 1, -1)).astype(np.uint8)
 _IN_DISC = (_BAND_R > 0) & (_BAND_R <= BAND_RADIUS_PX)  # the disc's offsets less the centre, row-major
 _BAND_DY, _BAND_DX, _BAND_R = _BAND_DY[_IN_DISC], _BAND_DX[_IN_DISC], _BAND_R[_IN_DISC]
 _BAND_DISTANCE_COST = (BAND_DISTANCE_WEIGHT * _BAND_R / BAND_RADIUS_PX).astype(np.float32)
-_BAND_RINGS = [(_BAND_R > inner) & (_BAND_R <= outer) for inner, outer in  # (k,) bool masks of the disc's offsets
-               zip((0, *range(BAND_FIRST_PASS_PX, BAND_RADIUS_PX)), range(BAND_FIRST_PASS_PX, BAND_RADIUS_PX + 1))]
+_BAND_RINGS = [
+    (_BAND_R > inner) & (_BAND_R <= outer)
+    for inner, outer in zip(  # (k,) bool masks of the disc's offsets
+        (0, *range(BAND_FIRST_PASS_PX, BAND_RADIUS_PX)), range(BAND_FIRST_PASS_PX, BAND_RADIUS_PX + 1)
+    )
+]
 # Seeds (`seed_pixels`): a pixel without measured depth whose disc of this radius (pixels) holds
 # measured depths more than `depth_jump_m` apart lies in a band between two surfaces. A pixel
 # anywhere in a band up to twice as wide sees both sides: a Kinect's shadow beside a 0.3 m step
@@ -213,7 +219,7 @@ def depth_discontinuity(depth_m: np.ndarray, depth_jump_m: float, span_px: int, 
     padded = np.pad(depth_m, c, mode="edge")
 
     def shifted(dy: int, dx: int) -> np.ndarray:
-        return padded[c + dy:c + dy + h, c + dx:c + dx + w]
+        return padded[c + dy : c + dy + h, c + dx : c + dx + w]
 
     residual = np.zeros_like(depth_m)
     for dy, dx in ((0, 1), (1, 0)):
@@ -234,8 +240,8 @@ def surface_normals(depth_m: np.ndarray, intrinsics: Intrinsics, step_px: int) -
     v, u = np.mgrid[0:h, 0:w]
     points = intrinsics.backproject(u, v, depth_m).astype(np.float32)
     padded = np.pad(points, ((step_px, step_px), (step_px, step_px), (0, 0)), mode="edge")
-    du = padded[step_px:-step_px, 2 * step_px:] - padded[step_px:-step_px, : -2 * step_px]
-    dv = padded[2 * step_px:, step_px:-step_px] - padded[: -2 * step_px, step_px:-step_px]
+    du = padded[step_px:-step_px, 2 * step_px :] - padded[step_px:-step_px, : -2 * step_px]
+    dv = padded[2 * step_px :, step_px:-step_px] - padded[: -2 * step_px, step_px:-step_px]
     normals = np.cross(du, dv)
     return normals / (np.linalg.norm(normals, axis=2, keepdims=True) + 1e-12)
 
@@ -280,8 +286,10 @@ def edge_map(frame: Frame, depth: np.ndarray, cfg: GeometricConfig) -> np.ndarra
         # Edge-preserving smoothing: sensor noise is averaged out within a surface, steps
         # larger than `depth_jump_m` are kept sharp.
         smooth = cv2.bilateralFilter(depth, -1, cfg.depth_jump_m, cfg.normal_smoothing_px)
-        cues += [lambda: depth_discontinuity(smooth, cfg.depth_jump_m, cfg.depth_jump_span_px, cfg.depth_slope_px),
-                 lambda: crease_strength(smooth, frame.intrinsics, cfg)]
+        cues += [
+            lambda: depth_discontinuity(smooth, cfg.depth_jump_m, cfg.depth_jump_span_px, cfg.depth_slope_px),
+            lambda: crease_strength(smooth, frame.intrinsics, cfg),
+        ]
     return np.maximum.reduce(on_threads(lambda cue: cue(), cues)).astype(np.float32)
 
 
@@ -320,8 +328,9 @@ def join_most_similar_neighbour(markers: np.ndarray, rgb: np.ndarray) -> np.ndar
     return labels.reshape(h, w)
 
 
-def disc_samples(inner: np.ndarray, depth_m: np.ndarray, index: np.ndarray, z: np.ndarray,
-                 offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def disc_samples(
+    inner: np.ndarray, depth_m: np.ndarray, index: np.ndarray, z: np.ndarray, offsets: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(n, k) interior labels (0: none) and (n, k) |depth difference| (m) at `k` disc `offsets`.
 
     `inner` and `depth_m`: (H + 2R, W + 2R) arrays padded by R = `BAND_RADIUS_PX` (labels 0 in
@@ -332,15 +341,17 @@ def disc_samples(inner: np.ndarray, depth_m: np.ndarray, index: np.ndarray, z: n
     return inner.ravel()[at], np.abs(depth_m.ravel()[at] - z[:, None])
 
 
-def own_region_at_depth(neighbour: np.ndarray, difference: np.ndarray, own: np.ndarray,
-                        depth_jump_m: float) -> np.ndarray:
+def own_region_at_depth(
+    neighbour: np.ndarray, difference: np.ndarray, own: np.ndarray, depth_jump_m: float
+) -> np.ndarray:
     """(n,) bool: whether any of the `disc_samples` (`neighbour` labels, `difference` metres, (n, k))
     is an interior pixel of the pixel's own region `own` (n,) within `depth_jump_m` of its depth."""
     return ((neighbour == own[:, None]) & (difference <= depth_jump_m)).any(axis=1)
 
 
-def depth_band_relabel(labels: np.ndarray, interior: np.ndarray, depth_m: np.ndarray, measured: np.ndarray,
-                       depth_jump_m: float) -> np.ndarray:
+def depth_band_relabel(
+    labels: np.ndarray, interior: np.ndarray, depth_m: np.ndarray, measured: np.ndarray, depth_jump_m: float
+) -> np.ndarray:
     """Labels (H, W) int32 with edge-band pixels moved to the region their measured depth belongs to.
 
     `labels` (H, W) int32 >= 1: every pixel's region; `interior` (H, W) bool: the pixels of the
@@ -398,8 +409,16 @@ def seed_pixels(depth_m: np.ndarray, measured: np.ndarray, depth_jump_m: float) 
     return measured | ~(farthest - nearest > depth_jump_m)
 
 
-def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: np.ndarray,
-                  depth_m: np.ndarray, measured: np.ndarray, seeds: np.ndarray, depth_jump_m: float) -> np.ndarray:
+def regions_below(
+    edges: np.ndarray,
+    threshold: float,
+    min_area_px: float,
+    rgb: np.ndarray,
+    depth_m: np.ndarray,
+    measured: np.ndarray,
+    seeds: np.ndarray,
+    depth_jump_m: float,
+) -> np.ndarray:
     """Labels (H, W) int32 1..n: components of `edges < threshold` of at least `min_area_px`
     among the `seeds` (H, W) bool (`seed_pixels`).
 
@@ -424,8 +443,9 @@ def regions_below(edges: np.ndarray, threshold: float, min_area_px: float, rgb: 
     markers = join_most_similar_neighbour(markers, rgb)
     lines = markers <= 0  # lines with no labelled 4-neighbour: nearest region
     if lines.any():
-        _, nearest = cv2.distanceTransformWithLabels(lines.astype(np.uint8), cv2.DIST_L2, 3,
-                                                     labelType=cv2.DIST_LABEL_PIXEL)
+        _, nearest = cv2.distanceTransformWithLabels(
+            lines.astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL
+        )
         lut = np.zeros(nearest.max() + 1, dtype=np.int32)
         lut[nearest[~lines]] = markers[~lines]
         markers = lut[nearest]
@@ -514,8 +534,9 @@ def stability_scores(overlaps: dict[tuple[int, int], np.ndarray], count: int) ->
     return scores
 
 
-def non_max_suppression(candidates: list[Candidate], overlaps: dict[tuple[int, int], np.ndarray],
-                        iou_threshold: float) -> list[Candidate]:
+def non_max_suppression(
+    candidates: list[Candidate], overlaps: dict[tuple[int, int], np.ndarray], iou_threshold: float
+) -> list[Candidate]:
     """Greedy mask-IoU NMS in order of predicted_iou (exact IoU from label co-occurrence, the
     levels' `level_overlaps`)."""
     order = sorted(candidates, key=lambda c: -c.predicted_iou)
@@ -540,8 +561,9 @@ def region_depths(labels: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
     n = int(labels.max()) + 1
     measured = np.isfinite(depth_m).ravel()
     with np.errstate(invalid="ignore", divide="ignore"):
-        return (np.bincount(labels.ravel()[measured], weights=depth_m.ravel()[measured], minlength=n)
-                / np.bincount(labels.ravel()[measured], minlength=n))
+        return np.bincount(labels.ravel()[measured], weights=depth_m.ravel()[measured], minlength=n) / np.bincount(
+            labels.ravel()[measured], minlength=n
+        )
 
 
 def region_adjacency(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -577,13 +599,19 @@ def region_graph(labels: np.ndarray, depth_m: np.ndarray) -> RegionGraph:
     measured none."""
     adjacency = region_adjacency(labels)
     p, q, length = adjacency
-    return RegionGraph(labels, *region_boxes(labels), region_depths(labels, depth_m), adjacency,
-                       (np.concatenate([p, q]), np.concatenate([q, p]), np.concatenate([length, length])),
-                       outline_lengths(labels, adjacency))
+    return RegionGraph(
+        labels,
+        *region_boxes(labels),
+        region_depths(labels, depth_m),
+        adjacency,
+        (np.concatenate([p, q]), np.concatenate([q, p]), np.concatenate([length, length])),
+        outline_lengths(labels, adjacency),
+    )
 
 
-def occluded_part_pairs(graph: RegionGraph, depth_jump_m: float, min_area_px: float,
-                        max_area_px: float) -> list[tuple[int, int]]:
+def occluded_part_pairs(
+    graph: RegionGraph, depth_jump_m: float, min_area_px: float, max_area_px: float
+) -> list[tuple[int, int]]:
     """Pairs (a, b), a < b, of regions of a level (`graph`) that may be one object seen on both
     sides of a nearer one (module docstring, step 4): a region's depth is the mean of its measured
     pixels (a region without any is in no pair). Each part has at least `min_area_px` pixels, the
@@ -594,11 +622,16 @@ def occluded_part_pairs(graph: RegionGraph, depth_jump_m: float, min_area_px: fl
         neighbours.setdefault(a, set()).add(b)
     found = set()
     for nearer, around in neighbours.items():
-        behind = sorted(r for r in around if mean_depth[r] - mean_depth[nearer] > depth_jump_m and area[r] >= min_area_px)
+        behind = sorted(
+            r for r in around if mean_depth[r] - mean_depth[nearer] > depth_jump_m and area[r] >= min_area_px
+        )
         for i, first in enumerate(behind):
-            for second in behind[i + 1:]:
-                if (second not in neighbours[first] and area[first] + area[second] <= max_area_px
-                        and abs(mean_depth[first] - mean_depth[second]) <= depth_jump_m):
+            for second in behind[i + 1 :]:
+                if (
+                    second not in neighbours[first]
+                    and area[first] + area[second] <= max_area_px
+                    and abs(mean_depth[first] - mean_depth[second]) <= depth_jump_m
+                ):
                     found.add((first, second))
     return sorted(found)
 
@@ -635,15 +668,19 @@ def fragment_hosts(graph: RegionGraph, min_area_px: float, depth_m: np.ndarray, 
         z, labels_near = depth_m[window], labels[window]
         own, measured = labels_near == fragment, np.isfinite(z)
         host_beside = beside(own, labels_near == host, measured)
-        if ((own & measured).any() and host_beside.any()
-                and np.median(z[own & measured]) - np.median(z[host_beside]) > depth_jump_m):
+        if (
+            (own & measured).any()
+            and host_beside.any()
+            and np.median(z[own & measured]) - np.median(z[host_beside]) > depth_jump_m
+        ):
             continue  # a farther surface seen through a small hole in the host
         lookup[fragment] = host
     return lookup
 
 
-def cavity_groups(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float,
-                  max_area_px: float) -> list[tuple[int, ...]]:
+def cavity_groups(
+    graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float, max_area_px: float
+) -> list[tuple[int, ...]]:
     """Groups (c, r1, r2, ...), r1 < r2 < ..., of regions of a level (`graph`) that may be one
     concave object: a region c (the cavity) of at least `min_area_px` pixels and the fewest
     regions r (its rim), each with a mean depth nearer than c's by more than `depth_jump_m`, that
@@ -665,15 +702,24 @@ def cavity_groups(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, 
         cavity = int(inner[start])
         held = np.cumsum(shared[start:stop])
         k = int(np.searchsorted(held, ENCLOSED_FRACTION * outline[cavity], side="right"))
-        if k < stop - start and area[cavity] + area[outer[start:start + k + 1]].sum() <= max_area_px:
-            enclosed.append((cavity, outer[start:start + k + 1]))
+        if k < stop - start and area[cavity] + area[outer[start : start + k + 1]].sum() <= max_area_px:
+            enclosed.append((cavity, outer[start : start + k + 1]))
     curved = non_planar(labels, depth_m, np.array([cavity for cavity, _ in enclosed], dtype=np.int64), depth_jump_m)
-    return [(cavity, *sorted(rim.tolist())) for (cavity, rim), bent in zip(enclosed, curved)
-            if bent and inside_of_a_container(labels, depth_m, boxes, cavity, rim, depth_jump_m)]
+    return [
+        (cavity, *sorted(rim.tolist()))
+        for (cavity, rim), bent in zip(enclosed, curved)
+        if bent and inside_of_a_container(labels, depth_m, boxes, cavity, rim, depth_jump_m)
+    ]
 
 
-def front_wall_pairs(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, min_area_px: float,
-                     max_area_px: float, enclosed: set[int]) -> list[tuple[int, int]]:
+def front_wall_pairs(
+    graph: RegionGraph,
+    depth_m: np.ndarray,
+    depth_jump_m: float,
+    min_area_px: float,
+    max_area_px: float,
+    enclosed: set[int],
+) -> list[tuple[int, int]]:
     """Pairs (c, f) of regions of a level (`graph`) that may be a container seen obliquely (module
     docstring, step 5): c (the inside, at least `min_area_px` pixels, not one of the level's
     `enclosed` cavities) lies `below_their_outlines` and is `non_planar`, and f, a neighbour whose mean
@@ -684,19 +730,27 @@ def front_wall_pairs(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: floa
     labels, boxes, area, mean_depth = graph.labels, graph.boxes, graph.area, graph.depth
     inner, outer, shared = graph.neighbours
     with np.errstate(invalid="ignore"):
-        nearer = ((mean_depth[inner] - mean_depth[outer] > depth_jump_m) & (area[inner] >= min_area_px)
-                  & (area[inner] + area[outer] <= max_area_px) & ~np.isin(inner, list(enclosed))
-                  & (shared >= FRONT_WALL_MIN_SHARE * graph.outline[inner]))
+        nearer = (
+            (mean_depth[inner] - mean_depth[outer] > depth_jump_m)
+            & (area[inner] >= min_area_px)
+            & (area[inner] + area[outer] <= max_area_px)
+            & ~np.isin(inner, list(enclosed))
+            & (shared >= FRONT_WALL_MIN_SHARE * graph.outline[inner])
+        )
     inner, outer = inner[nearer], outer[nearer]
     candidates = np.unique(inner)
     concave = candidates[below_their_outlines(labels, depth_m, candidates, depth_jump_m)]
     insides = set(concave[non_planar(labels, depth_m, concave, depth_jump_m)].tolist())
-    return [(c, f) for c, f in zip(inner.tolist(), outer.tolist())
-            if c in insides and inside_of_a_container(labels, depth_m, boxes, c, np.array([f]), depth_jump_m)]
+    return [
+        (c, f)
+        for c, f in zip(inner.tolist(), outer.tolist())
+        if c in insides and inside_of_a_container(labels, depth_m, boxes, c, np.array([f]), depth_jump_m)
+    ]
 
 
-def region_planes(which: np.ndarray, v: np.ndarray, u: np.ndarray, z: np.ndarray, k: int,
-                  depth_jump_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def region_planes(
+    which: np.ndarray, v: np.ndarray, u: np.ndarray, z: np.ndarray, k: int, depth_jump_m: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per region (k,) the coefficients a, b, c of its plane 1 / depth = a v + b u + c (a plane's
     inverse depth is affine in the pixel coordinates v, u), fitted by least squares to its pixels
     (m,): region index `which` in [0, k), pixel row `v`, column `u`, depth `z` metres; then again to
@@ -717,8 +771,9 @@ def region_planes(which: np.ndarray, v: np.ndarray, u: np.ndarray, z: np.ndarray
     return a, b, c
 
 
-def region_pixels(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, pixels: np.ndarray | None,
-                  step: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def region_pixels(
+    labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, pixels: np.ndarray | None, step: int = 1
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(which, v, u, z) of the measured pixels of `regions` (k,) (distinct labels of `labels` (H, W)
     int32) among `pixels` (H, W) bool (None: all), sampled every `step` along rows and columns: the
     index of each one's region in `regions`, its row and column (float64) and depth (metres,
@@ -728,8 +783,12 @@ def region_pixels(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, 
     index, sampled = lookup[labels[::step, ::step]], depth_m[::step, ::step]
     among = (index >= 0) & np.isfinite(sampled)
     rows, columns = np.nonzero(among if pixels is None else among & pixels[::step, ::step])
-    return (index[rows, columns], step * rows.astype(np.float64), step * columns.astype(np.float64),
-            sampled[rows, columns].astype(np.float64))
+    return (
+        index[rows, columns],
+        step * rows.astype(np.float64),
+        step * columns.astype(np.float64),
+        sampled[rows, columns].astype(np.float64),
+    )
 
 
 def non_planar(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, depth_jump_m: float) -> np.ndarray:
@@ -747,7 +806,9 @@ def non_planar(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, dep
     return off > 0.5 * np.bincount(which, minlength=k)
 
 
-def below_their_outlines(labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, depth_jump_m: float) -> np.ndarray:
+def below_their_outlines(
+    labels: np.ndarray, depth_m: np.ndarray, regions: np.ndarray, depth_jump_m: float
+) -> np.ndarray:
     """(k,) bool: per region of `regions` (k,) (distinct labels of `labels` (H, W) int32), whether it
     is concave as seen from the camera: more than half of its measured pixels at least
     `CONCAVITY_INSET_PX` inside its outline lie farther than the plane of its outline's measured
@@ -770,8 +831,9 @@ def below_their_outlines(labels: np.ndarray, depth_m: np.ndarray, regions: np.nd
     return enough & (count >= 3) & (np.bincount(which, farther, k) > 0.5 * count)
 
 
-def inside_of_a_container(labels: np.ndarray, depth_m: np.ndarray, boxes: np.ndarray, cavity: int, rim: np.ndarray,
-                          depth_jump_m: float) -> bool:
+def inside_of_a_container(
+    labels: np.ndarray, depth_m: np.ndarray, boxes: np.ndarray, cavity: int, rim: np.ndarray, depth_jump_m: float
+) -> bool:
     """Whether the region `cavity` of `labels` (H, W) int32 is the inside of a container whose rim
     is the regions `rim` (module docstring, step 5): the rim's measured pixels within
     `BAND_RADIUS_PX` of it are nearer than its median depth by more than `depth_jump_m`, the group's
@@ -837,7 +899,9 @@ def inverse_depth_plane(v: np.ndarray, u: np.ndarray, z: np.ndarray, depth_jump_
     return plane
 
 
-BoxedMask = tuple[np.ndarray, tuple[int, int, int, int], int]  # a mask within its box (top, bottom, left, right; end exclusive), its area
+BoxedMask = tuple[
+    np.ndarray, tuple[int, int, int, int], int
+]  # a mask within its box (top, bottom, left, right; end exclusive), its area
 
 
 def mask_stability(boxed: BoxedMask, other: np.ndarray, other_areas: np.ndarray) -> float:
@@ -888,8 +952,8 @@ def window_iou(a: BoxedMask, b: BoxedMask) -> float:
     top, bottom, left, right = max(t_a, t_b), min(b_a, b_b), max(l_a, l_b), min(r_a, r_b)
     if top >= bottom or left >= right:
         return 0.0
-    in_a = mask_a[top - t_a:bottom - t_a, left - l_a:right - l_a]
-    in_b = mask_b[top - t_b:bottom - t_b, left - l_b:right - l_b]
+    in_a = mask_a[top - t_a : bottom - t_a, left - l_a : right - l_a]
+    in_b = mask_b[top - t_b : bottom - t_b, left - l_b : right - l_b]
     intersection = int(np.count_nonzero(in_a & in_b))
     return intersection / (area_a + area_b - intersection)
 
@@ -917,15 +981,17 @@ def union_record(boxed: BoxedMask, strength: np.ndarray, stability: float) -> Ma
     mask, (top, bottom, left, right), _ = boxed
     wide = max(top - 2, 0), min(bottom + 2, h), max(left - 2, 0), min(right + 2, w)
     crop = np.zeros((wide[1] - wide[0], wide[3] - wide[2]), dtype=bool)
-    crop[top - wide[0]:bottom - wide[0], left - wide[2]:right - wide[2]] = mask
-    quality = float(boundary_quality(crop.view(np.uint8), strength[wide[0]:wide[1], wide[2]:wide[3]])[1])
+    crop[top - wide[0] : bottom - wide[0], left - wide[2] : right - wide[2]] = mask
+    quality = float(boundary_quality(crop.view(np.uint8), strength[wide[0] : wide[1], wide[2] : wide[3]])[1])
     x, y = interior_point(crop, outline_distance(crop.view(np.uint8)))
-    return make_boxed_record(mask, (top, left), (h, w), quality, stability, [[x + wide[2], y + wide[0]]],
-                             [0, 0, w, h], BACKEND)
+    return make_boxed_record(
+        mask, (top, left), (h, w), quality, stability, [[x + wide[2], y + wide[0]]], [0, 0, w, h], BACKEND
+    )
 
 
-def level_unions(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float,
-                 area_range_px: tuple[float, float]) -> list[tuple[int, tuple[int, ...], bool]]:
+def level_unions(
+    graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float, area_range_px: tuple[float, float]
+) -> list[tuple[int, tuple[int, ...], bool]]:
     """The unions of one level's regions (`graph`; module docstring, steps 4 and 5), each as (pass,
     group, container): pass 0 the `occluded_part_pairs` and `cavity_groups`, pass 1 the
     `front_wall_pairs` (de-duplicated after every other union); `container` for the cavity groups
@@ -933,12 +999,16 @@ def level_unions(graph: RegionGraph, depth_m: np.ndarray, depth_jump_m: float,
     cavities = cavity_groups(graph, depth_m, depth_jump_m, *area_range_px)
     occluded = occluded_part_pairs(graph, depth_jump_m, *area_range_px)
     front_walls = front_wall_pairs(graph, depth_m, depth_jump_m, *area_range_px, {group[0] for group in cavities})
-    return ([(0, group, False) for group in occluded] + [(0, group, True) for group in cavities]
-            + [(1, pair, True) for pair in front_walls])
+    return (
+        [(0, group, False) for group in occluded]
+        + [(0, group, True) for group in cavities]
+        + [(1, pair, True) for pair in front_walls]
+    )
 
 
-def union_stability(boxed: BoxedMask, next_level: np.ndarray, next_areas: np.ndarray,
-                    next_unions: list[BoxedMask]) -> float:
+def union_stability(
+    boxed: BoxedMask, next_level: np.ndarray, next_areas: np.ndarray, next_unions: list[BoxedMask]
+) -> float:
     """The `stability_score` of a union (boxed) of one level (module docstring, steps 4 and 5): the
     larger of its `mask_stability` with the next level's labels `next_level` (H, W) (their areas
     `next_areas`, pixels) and its IoU with the unions of the next level it may be found again as,
@@ -947,9 +1017,16 @@ def union_stability(boxed: BoxedMask, next_level: np.ndarray, next_areas: np.nda
     return max([mask_stability(boxed, next_level, next_areas)] + [window_iou(boxed, other) for other in next_unions])
 
 
-def union_records(cut: list[RegionGraph], hosts: list[np.ndarray], levels: list[np.ndarray],
-                  regions: list[tuple[np.ndarray, np.ndarray]], strength: np.ndarray, depth_m: np.ndarray,
-                  cfg: GeometricConfig, area_range_px: tuple[float, float]) -> list[MaskRecord]:
+def union_records(
+    cut: list[RegionGraph],
+    hosts: list[np.ndarray],
+    levels: list[np.ndarray],
+    regions: list[tuple[np.ndarray, np.ndarray]],
+    strength: np.ndarray,
+    depth_m: np.ndarray,
+    cfg: GeometricConfig,
+    area_range_px: tuple[float, float],
+) -> list[MaskRecord]:
     """The records of the occluded-part and cavity unions of every level (module docstring, steps
     4 and 5): found among the regions of `cut` (each level's regions as the threshold cuts them),
     each union's mask its regions and the fragments they hold (`hosts`, each level's
@@ -968,8 +1045,17 @@ def union_records(cut: list[RegionGraph], hosts: list[np.ndarray], levels: list[
         members = sorted({*group, *(fragment for region in group for fragment in held[k].get(region, ()))})
         top, left = boxes[members, 0].min(), boxes[members, 2].min()
         bottom, right = boxes[members, 1].max(), boxes[members, 3].max()
-        unions.append((k, container, (np.isin(labels[top:bottom, left:right], members), (top, bottom, left, right),
-                                      int(areas[members].sum()))))
+        unions.append(
+            (
+                k,
+                container,
+                (
+                    np.isin(labels[top:bottom, left:right], members),
+                    (top, bottom, left, right),
+                    int(areas[members].sum()),
+                ),
+            )
+        )
     containers = [[boxed for level, container, boxed in unions if level == k and container] for k in range(len(cut))]
     records, kept = [], []
     for k, container, boxed in unions:
@@ -977,13 +1063,17 @@ def union_records(cut: list[RegionGraph], hosts: list[np.ndarray], levels: list[
             continue
         kept.append(boxed)
         s = stability_level(len(levels), k)
-        records.append(union_record(boxed, strength, union_stability(boxed, levels[s], regions[s][1],
-                                                                     containers[s] if container else [])))
+        records.append(
+            union_record(
+                boxed, strength, union_stability(boxed, levels[s], regions[s][1], containers[s] if container else [])
+            )
+        )
     return records
 
 
-def region_records(levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.ndarray]],
-                   kept: list[Candidate]) -> list[MaskRecord]:
+def region_records(
+    levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.ndarray]], kept: list[Candidate]
+) -> list[MaskRecord]:
     """The records of the regions `kept` (of `levels` (H, W) int32 with their `region_boxes`
     `regions`), each made in its box."""
     h, w = levels[0].shape
@@ -993,8 +1083,18 @@ def region_records(levels: list[np.ndarray], regions: list[tuple[np.ndarray, np.
         top, bottom, left, right = regions[c.level][0][c.label]
         crop = levels[c.level][top:bottom, left:right] == c.label
         x, y = interior_point(crop, distances[c.level][top:bottom, left:right])
-        records.append(make_boxed_record(crop, (top, left), (h, w), c.predicted_iou, c.stability_score,
-                                         [[x + left, y + top]], [0, 0, w, h], BACKEND))
+        records.append(
+            make_boxed_record(
+                crop,
+                (top, left),
+                (h, w),
+                c.predicted_iou,
+                c.stability_score,
+                [[x + left, y + top]],
+                [0, 0, w, h],
+                BACKEND,
+            )
+        )
     return records
 
 
@@ -1021,8 +1121,12 @@ class GeometricProposer:
         def level(threshold: float) -> tuple[RegionGraph, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
             """The level's regions as the threshold cuts them, their `fragment_hosts`, and the level's
             labels with the fragments joined and their `region_boxes`."""
-            graph = region_graph(regions_below(edges, threshold, cfg.min_region_px, smooth_rgb, depth, measured,
-                                               seeds, cfg.depth_jump_m), measured_depth)
+            graph = region_graph(
+                regions_below(
+                    edges, threshold, cfg.min_region_px, smooth_rgb, depth, measured, seeds, cfg.depth_jump_m
+                ),
+                measured_depth,
+            )
             lookup = fragment_hosts(graph, min_area, measured_depth, cfg.depth_jump_m)
             return graph, lookup, lookup[graph.labels], joined_boxes(graph, lookup)
 
@@ -1035,8 +1139,9 @@ class GeometricProposer:
             for label in np.nonzero((areas >= min_area) & (areas <= max_area))[0]:
                 if label == 0:
                     continue
-                candidates.append(Candidate(k, int(label), int(areas[label]), float(quality[label]),
-                                            float(stabilities[k][label])))
+                candidates.append(
+                    Candidate(k, int(label), int(areas[label]), float(quality[label]), float(stabilities[k][label]))
+                )
         records = region_records(levels, regions, non_max_suppression(candidates, overlaps, cfg.nms_iou))
         if np.isfinite(depth).all():
             records += union_records(cut, hosts, levels, regions, strength, measured_depth, cfg, (min_area, max_area))

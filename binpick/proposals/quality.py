@@ -34,25 +34,37 @@ class BestProposal:
     f1: float
 
 
-def best_proposal_per_instance(records: list[MaskRecord], instances: tuple[Instance, ...],
-                               defined: np.ndarray | None) -> list[BestProposal]:
+def best_proposal_per_instance(
+    records: list[MaskRecord], instances: tuple[Instance, ...], defined: np.ndarray | None
+) -> list[BestProposal]:
     """Proposal quality (thesis Table 1): per ground-truth instance, the best IoU any proposal
     reaches; on the pixels `defined` (H, W) bool only, where not None (`Frame.ground_truth_defined`)."""
-    metrics = frame_pair_metrics([r["segmentation"] for r in records], np.array([r["area"] for r in records]),
-                                 instances, defined)
+    metrics = frame_pair_metrics(
+        [r["segmentation"] for r in records], np.array([r["area"] for r in records]), instances, defined
+    )
     best = []
     for g, instance in enumerate(instances):
         if len(records) == 0:
             best.append(BestProposal(instance.instance_id, instance.visible_fraction, -1, 0.0, 0.0, 0.0, 0.0))
             continue
         i = int(np.argmax(metrics.iou[:, g]))
-        best.append(BestProposal(instance.instance_id, instance.visible_fraction, i, float(metrics.iou[i, g]),
-                                 float(metrics.precision[i, g]), float(metrics.recall[i, g]), float(metrics.f1[i, g])))
+        best.append(
+            BestProposal(
+                instance.instance_id,
+                instance.visible_fraction,
+                i,
+                float(metrics.iou[i, g]),
+                float(metrics.precision[i, g]),
+                float(metrics.recall[i, g]),
+                float(metrics.f1[i, g]),
+            )
+        )
     return best
 
 
-def proposal_quality_tables(frame_ids: list[str], load_frame: Callable[[str], Frame], proposer_key: dict,
-                            cache_dir: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+def proposal_quality_tables(
+    frame_ids: list[str], load_frame: Callable[[str], Frame], proposer_key: dict, cache_dir: Path
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Per-instance and per-frame tables from the cached proposals of every frame.
 
     `proposer_key` is what the masks stage hashed (`binpick.proposals.runner.proposer_identity`).
@@ -65,12 +77,22 @@ def proposal_quality_tables(frame_ids: list[str], load_frame: Callable[[str], Fr
     for frame_id in tqdm(frame_ids, desc="proposal quality", unit="frame"):
         frame = load_frame(frame_id)
         cached = load_frame_proposals(cache_dir, frame, proposer_hash)
-        frame_rows.append({"frame_id": frame_id, "proposals": len(cached.records),
-                           "has_ground_truth": frame.has_ground_truth})
+        frame_rows.append(
+            {"frame_id": frame_id, "proposals": len(cached.records), "has_ground_truth": frame.has_ground_truth}
+        )
         for best in best_proposal_per_instance(cached.records, frame.instances or (), frame.ground_truth_defined):
-            instance_rows.append({"frame_id": frame_id, "instance_id": best.instance_id,
-                                  "visible_fraction": best.visible_fraction, "proposal_index": best.proposal_index,
-                                  "iou": best.iou, "precision": best.precision, "recall": best.recall, "f1": best.f1})
+            instance_rows.append(
+                {
+                    "frame_id": frame_id,
+                    "instance_id": best.instance_id,
+                    "visible_fraction": best.visible_fraction,
+                    "proposal_index": best.proposal_index,
+                    "iou": best.iou,
+                    "precision": best.precision,
+                    "recall": best.recall,
+                    "f1": best.f1,
+                }
+            )
     columns = ["frame_id", "instance_id", "visible_fraction", "proposal_index", *METRICS]
     return pd.DataFrame(instance_rows, columns=columns), pd.DataFrame(frame_rows)
 

@@ -48,8 +48,14 @@ def mask_bbox_xywh(mask: np.ndarray) -> list[float]:
     return [float(x), float(y), float(w - 1), float(h - 1)]
 
 
-def make_record(mask: np.ndarray, predicted_iou: float, stability_score: float,
-                point_coords: list[list[float]], crop_box: list[float], backend: str) -> MaskRecord:
+def make_record(
+    mask: np.ndarray,
+    predicted_iou: float,
+    stability_score: float,
+    point_coords: list[list[float]],
+    crop_box: list[float],
+    backend: str,
+) -> MaskRecord:
     """A record from a boolean mask (H, W) and its scores."""
     return MaskRecord(
         segmentation=encode_mask(mask),
@@ -63,9 +69,16 @@ def make_record(mask: np.ndarray, predicted_iou: float, stability_score: float,
     )
 
 
-def make_boxed_record(crop: np.ndarray, top_left: tuple[int, int], image_size: tuple[int, int], predicted_iou: float,
-                      stability_score: float, point_coords: list[list[float]], crop_box: list[float],
-                      backend: str) -> MaskRecord:
+def make_boxed_record(
+    crop: np.ndarray,
+    top_left: tuple[int, int],
+    image_size: tuple[int, int],
+    predicted_iou: float,
+    stability_score: float,
+    point_coords: list[list[float]],
+    crop_box: list[float],
+    backend: str,
+) -> MaskRecord:
     """`make_record` of the mask (H, W) = `image_size` that is `crop` (h, w) bool from pixel
     `top_left` (row, column) on and False elsewhere, computed in the crop; `crop` must hold a
     True pixel."""

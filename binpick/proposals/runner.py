@@ -3,6 +3,7 @@
 import ast
 import functools
 import hashlib
+import importlib
 import logging
 import os
 from collections.abc import Callable, Iterator
@@ -13,6 +14,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from binpick.core.config import (
+    ConfigValueError,
     ExecutorConfig,
     GeometricConfig,
     ProcessesExecutorConfig,
@@ -73,8 +75,11 @@ def backend_sources(module: str) -> tuple[str, ...]:
                 base = node.module.removeprefix("binpick.").replace(".", "/")
                 imported = [f"{base}/{a.name}.py" for a in node.names] if (PACKAGE / base).is_dir() else [f"{base}.py"]
             elif isinstance(node, ast.Import):
-                imported = [a.name.removeprefix("binpick.").replace(".", "/") + ".py" for a in node.names
-                            if a.name.startswith("binpick.")]
+                imported = [
+                    a.name.removeprefix("binpick.").replace(".", "/") + ".py"
+                    for a in node.names
+                    if a.name.startswith("binpick.")
+                ]
             else:
                 continue
             todo += [i for i in imported if (PACKAGE / i).is_file()]
@@ -107,15 +112,30 @@ def proposer_identity(config: ProposalsConfig) -> dict:
     return identity
 
 
+def require_extra(module: str, extra: str, choice: str) -> None:
+    """Raise a ConfigValueError naming `choice` and the pip extra to install when `module`, which
+    only an optional dependency set (pyproject.toml's `extra`) installs, cannot be imported."""
+    try:
+        importlib.import_module(module)
+    except ImportError as error:
+        raise ConfigValueError(
+            f"config value {choice}: needs the optional dependencies of binpick[{extra}], "
+            f"not installed here ({error}): pip install -e '.[{extra}]' "
+            f"(make test installs every extra)"
+        ) from None
+
+
 def build_proposer(config: ProposalsConfig) -> Propose:
     """The `propose` function of the configured backend.
 
-    The SAM backends import torch and load the checkpoint only when chosen.
+    The SAM backends import torch and load the checkpoint only when chosen; without the `sam`
+    extra installed they raise a ConfigValueError that says what to install.
     """
     if isinstance(config, GeometricConfig):
         from binpick.proposals.geometric import GeometricProposer
 
         return GeometricProposer(config).propose
+    require_extra("segment_anything", "sam", f"proposals.backend={config.backend}")
     from binpick.proposals.sam import SamAutomaticProposer, SamPromptedProposer
 
     proposer = SamAutomaticProposer if isinstance(config, SamConfig) else SamPromptedProposer
@@ -139,9 +159,12 @@ def make_executor(config: ExecutorConfig, proposals: ProposalsConfig) -> FrameEx
     """
     if isinstance(config, SerialExecutorConfig):
         return SerialExecutor(build_proposer(proposals))
+    if not isinstance(proposals, GeometricConfig):  # the workers build the proposer: say it here, once
+        require_extra("segment_anything", "sam", f"proposals.backend={proposals.backend}")
     make_proposer = partial(build_proposer, for_workers(proposals))
     if isinstance(config, ProcessesExecutorConfig):
         return ProcessExecutor(config.workers or available_cores(), make_proposer)
+    require_extra("ray", "ray", "executor.kind=ray")
     return RayExecutor(config, make_proposer, model_actors=not isinstance(proposals, GeometricConfig))
 
 
@@ -176,8 +199,10 @@ def raise_if_failed(run: ProposalRun, cache_dir: Path) -> None:
     """Raises FramesFailed naming each failed frame's cache file and its error, when any failed."""
     if run.failed:
         frames = "; ".join(f"{cache_path(cache_dir, frame_id)}: {error}" for frame_id, error in run.failed.items())
-        raise FramesFailed(f"{len(run.failed)} frames failed, their cache files not written ({frames}); the other "
-                           f"frames are cached: run the masks stage again to propose only these")
+        raise FramesFailed(
+            f"{len(run.failed)} frames failed, their cache files not written ({frames}); the other "
+            f"frames are cached: run the masks stage again to propose only these"
+        )
 
 
 def usable_set_aside_file(path: Path, frame_hash: str, proposer_hash: str, image_size: tuple[int, int]) -> bool:
@@ -217,8 +242,15 @@ def reuse_cached(frame: Frame, frame_hash: str, cache_dir: Path, proposer_hash: 
     return False
 
 
-def frames_to_propose(frames_ids: list[str], load_frame: Callable[[str], Frame], cache_dir: Path, proposer_hash: str,
-                      run: ProposalRun, frame_hashes: dict[str, str], progress: tqdm) -> Iterator[Frame]:
+def frames_to_propose(
+    frames_ids: list[str],
+    load_frame: Callable[[str], Frame],
+    cache_dir: Path,
+    proposer_hash: str,
+    run: ProposalRun,
+    frame_hashes: dict[str, str],
+    progress: tqdm,
+) -> Iterator[Frame]:
     """The frames that neither the cache nor its set-aside folder holds, loaded one by one as
     an executor pulls them (their content hashes kept in `frame_hashes`), as proposers see them
     (`proposer_input`); the frames found cached count on `progress` as they pass."""
@@ -232,8 +264,9 @@ def frames_to_propose(frames_ids: list[str], load_frame: Callable[[str], Frame],
         yield proposer_input(frame)
 
 
-def store_result(result: FrameResult, cache_dir: Path, frame_hash: str, proposer_hash: str, proposer_key: dict,
-                 run: ProposalRun) -> None:
+def store_result(
+    result: FrameResult, cache_dir: Path, frame_hash: str, proposer_hash: str, proposer_key: dict, run: ProposalRun
+) -> None:
     """Write a frame's cache file as its result arrives, or log and count its failure (no file)."""
     path = cache_path(cache_dir, result.frame_id)
     if result.error is not None:
@@ -245,8 +278,24 @@ def store_result(result: FrameResult, cache_dir: Path, frame_hash: str, proposer
     run.seconds[result.frame_id] = result.seconds
 
 
-def propose_dataset(frames_ids: list[str], load_frame: Callable[[str], Frame], propose: Propose | FrameExecutor,
-                    proposer_key: dict, cache_dir: Path) -> ProposalRun:
+def set_aside_frames_not_in_dataset(
+    frames_ids: list[str], cache_dir: Path, set_aside_dir: Path, run: ProposalRun
+) -> None:
+    """Move the cache files of frames not in `frames_ids` to the set-aside folder; counted in `run.stale`."""
+    wanted = {cache_path(cache_dir, f).name for f in frames_ids}
+    for stale in sorted(cache_dir.glob("*.json")):
+        if stale.name not in wanted:
+            set_aside(stale, set_aside_dir, stated_set_aside_name(stale))
+            run.stale.append(stale.stem)
+
+
+def propose_dataset(
+    frames_ids: list[str],
+    load_frame: Callable[[str], Frame],
+    propose: Propose | FrameExecutor,
+    proposer_key: dict,
+    cache_dir: Path,
+) -> ProposalRun:
     """Proposals of every frame, computed only where neither the cache folder nor its
     set-aside folder holds them for this content and config.
 
@@ -272,8 +321,11 @@ def propose_dataset(frames_ids: list[str], load_frame: Callable[[str], Frame], p
     executor = propose if isinstance(propose, FrameExecutor) else SerialExecutor(propose)
     run = ProposalRun(removed_temporaries=remove_leftover_temporaries(cache_dir))
     if run.removed_temporaries:
-        logger.warning("%s: removed %d leftover temporary files of writes that failed in an earlier run",
-                       cache_dir, len(run.removed_temporaries))
+        logger.warning(
+            "%s: removed %d leftover temporary files of writes that failed in an earlier run",
+            cache_dir,
+            len(run.removed_temporaries),
+        )
     frame_hashes: dict[str, str] = {}
     with tqdm(total=len(frames_ids), desc="proposals", unit="frame") as progress:
         to_propose = frames_to_propose(frames_ids, load_frame, cache_dir, proposer_hash, run, frame_hashes, progress)
@@ -281,13 +333,18 @@ def propose_dataset(frames_ids: list[str], load_frame: Callable[[str], Frame], p
             store_result(result, cache_dir, frame_hashes.pop(result.frame_id), proposer_hash, proposer_key, run)
             progress.update()
     run.in_dataset_order(frames_ids)
-    wanted = {cache_path(cache_dir, f).name for f in frames_ids}
-    for stale in sorted(cache_dir.glob("*.json")):
-        if stale.name not in wanted:
-            set_aside(stale, set_aside_dir, stated_set_aside_name(stale))
-            run.stale.append(stale.stem)
-    logger.info("proposals in %s: %d computed, %d reused from cache, %d restored from %s, %d failed; set aside "
-                "there: %d of other frame content or proposer, %d corrupt, %d no longer in the dataset",
-                cache_dir, len(run.computed), len(run.reused), len(run.restored), set_aside_dir, len(run.failed),
-                len(run.outdated), len(run.corrupt), len(run.stale))
+    set_aside_frames_not_in_dataset(frames_ids, cache_dir, set_aside_dir, run)
+    logger.info(
+        "proposals in %s: %d computed, %d reused from cache, %d restored from %s, %d failed; set aside "
+        "there: %d of other frame content or proposer, %d corrupt, %d no longer in the dataset",
+        cache_dir,
+        len(run.computed),
+        len(run.reused),
+        len(run.restored),
+        set_aside_dir,
+        len(run.failed),
+        len(run.outdated),
+        len(run.corrupt),
+        len(run.stale),
+    )
     return run

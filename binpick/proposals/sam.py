@@ -90,17 +90,23 @@ def _mismatch_problem(state: Mapping, model_type: str, error: RuntimeError) -> s
     """Why a loaded state dict does not fit `model_type`, naming the type it seems to be for."""
     weight = state.get(ENCODER_DIM_KEY)
     if not isinstance(weight, torch.Tensor):
-        return (f"the file does not match model_type {model_type!r}: it has no {ENCODER_DIM_KEY}, "
-                f"so it does not look like a SAM checkpoint ({_brief(error)})")
+        return (
+            f"the file does not match model_type {model_type!r}: it has no {ENCODER_DIM_KEY}, "
+            f"so it does not look like a SAM checkpoint ({_brief(error)})"
+        )
     dim = int(weight.shape[0])
     guess = ENCODER_DIM_MODEL_TYPES.get(dim)
     known = ", ".join(f"{d} {t}" for d, t in ENCODER_DIM_MODEL_TYPES.items())
     if guess is None:
-        return (f"the file does not match model_type {model_type!r}: its image encoder embedding dim is "
-                f"{dim}, which is none of SAM's ({known})")
+        return (
+            f"the file does not match model_type {model_type!r}: its image encoder embedding dim is "
+            f"{dim}, which is none of SAM's ({known})"
+        )
     if guess != _canonical_model_type(model_type):
-        return (f"the file does not match model_type {model_type!r}: it seems to be a {guess!r} checkpoint "
-                f"(image encoder embedding dim {dim}); set proposals.model_type={guess}")
+        return (
+            f"the file does not match model_type {model_type!r}: it seems to be a {guess!r} checkpoint "
+            f"(image encoder embedding dim {dim}); set proposals.model_type={guess}"
+        )
     return f"the file does not match model_type {model_type!r} ({_brief(error)})"
 
 
@@ -113,19 +119,27 @@ def load_sam(model_type: str, checkpoint: str | None, device: str = "auto") -> S
     another model.
     """
     if model_type not in sam_model_registry:
-        raise _checkpoint_error(f"unknown model_type {model_type!r} (config key proposals.model_type); "
-                                f"valid ones are {sorted(sam_model_registry)}", checkpoint, model_type)
+        raise _checkpoint_error(
+            f"unknown model_type {model_type!r} (config key proposals.model_type); "
+            f"valid ones are {sorted(sam_model_registry)}",
+            checkpoint,
+            model_type,
+        )
     if checkpoint in (None, ""):
         raise _checkpoint_error("no checkpoint is set", checkpoint, model_type)
     path = Path(checkpoint).expanduser()
     if not path.is_file():
-        raise _checkpoint_error("the file does not exist" if not path.exists() else "the path is not a file",
-                                checkpoint, model_type)
+        raise _checkpoint_error(
+            "the file does not exist" if not path.exists() else "the path is not a file", checkpoint, model_type
+        )
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except (pickle.UnpicklingError, RuntimeError, EOFError, OSError, ValueError) as error:
-        raise _checkpoint_error(f"the file cannot be read as a PyTorch state dict, it is corrupt or not a "
-                                f"checkpoint ({_brief(error)})", checkpoint, model_type) from error
+        raise _checkpoint_error(
+            f"the file cannot be read as a PyTorch state dict, it is corrupt or not a checkpoint ({_brief(error)})",
+            checkpoint,
+            model_type,
+        ) from error
     if not isinstance(state, Mapping):
         raise _checkpoint_error(f"the file holds a {type(state).__name__}, not a state dict", checkpoint, model_type)
     sam = sam_model_registry[model_type](checkpoint=None)
@@ -236,7 +250,7 @@ def _components(mask: np.ndarray, min_area_px: int, x0: int = 0, y0: int = 0) ->
     for i in range(1, count):
         left, top, width, height, area = stats[i]
         if area >= min_area_px:
-            crop = labels[top:top + height, left:left + width] == i
+            crop = labels[top : top + height, left : left + width] == i
             components.append(_Component(crop, x0 + int(left), y0 + int(top)))
     return components
 
@@ -248,13 +262,16 @@ def _slab_clusters(region: _Component, depth_m: np.ndarray, cfg: DepthPromptConf
     [d_min + k t, d_min + (k+1) t), t = slab_thickness_m, d_min the region's nearest depth.
     """
     h, w = region.mask.shape
-    depth = depth_m[region.y0:region.y0 + h, region.x0:region.x0 + w]
+    depth = depth_m[region.y0 : region.y0 + h, region.x0 : region.x0 + w]
     slabs = np.floor((depth - depth[region.mask].min()) / cfg.slab_thickness_m).astype(np.int64)
     region_slabs = np.unique(slabs[region.mask])
     if len(region_slabs) < 2:
         return []
-    return [c for k in region_slabs
-            for c in _components(region.mask & (slabs == k), cfg.min_region_area_px, region.x0, region.y0)]
+    return [
+        c
+        for k in region_slabs
+        for c in _components(region.mask & (slabs == k), cfg.min_region_area_px, region.x0, region.y0)
+    ]
 
 
 def _prompt_components(depth_m: np.ndarray, cfg: DepthPromptConfig) -> list[_Component]:
@@ -306,8 +323,9 @@ class SamPromptedProposer:
 
     backend = "sam_prompted"
 
-    def __init__(self, model: Sam, prompts: DepthPromptConfig, mask_filter: MaskFilterConfig,
-                 prompts_per_batch: int = 64) -> None:
+    def __init__(
+        self, model: Sam, prompts: DepthPromptConfig, mask_filter: MaskFilterConfig, prompts_per_batch: int = 64
+    ) -> None:
         self.predictor = SamPredictor(model)
         self.prompts = prompts
         self.mask_filter = mask_filter
@@ -315,8 +333,9 @@ class SamPromptedProposer:
 
     @classmethod
     def from_config(cls, cfg: SamPromptedConfig) -> "SamPromptedProposer":
-        return cls(load_sam(cfg.model_type, cfg.checkpoint, cfg.device), cfg.prompts, cfg.mask_filter,
-                   cfg.prompts_per_batch)
+        return cls(
+            load_sam(cfg.model_type, cfg.checkpoint, cfg.device), cfg.prompts, cfg.mask_filter, cfg.prompts_per_batch
+        )
 
     def propose(self, frame: Frame) -> list[MaskRecord]:
         """Records of the frame (RGB (H, W, 3) uint8, depth (H, W) metres); masks of size (H, W)."""
@@ -328,31 +347,44 @@ class SamPromptedProposer:
         self.predictor.set_image(frame.rgb)
         data = MaskData()
         box_centres = (regions.boxes_xyxy[:, :2] + regions.boxes_xyxy[:, 2:]) / 2
-        for (boxes, centres) in batch_iterator(self.prompts_per_batch, regions.boxes_xyxy, box_centres):
+        for boxes, centres in batch_iterator(self.prompts_per_batch, regions.boxes_xyxy, box_centres):
             data.cat(self._decode(self._box_prompt(boxes), centres))
         for (points,) in batch_iterator(self.prompts_per_batch, regions.points_xy):
             data.cat(self._decode(self._point_prompt(points), points))
         self.predictor.reset_image()
-        keep = batched_nms(data["boxes"].float(), data["iou_preds"],
-                           torch.zeros(len(data["boxes"]), device=data["boxes"].device),
-                           iou_threshold=self.mask_filter.box_nms_thresh)
+        keep = batched_nms(
+            data["boxes"].float(),
+            data["iou_preds"],
+            torch.zeros(len(data["boxes"]), device=data["boxes"].device),
+            iou_threshold=self.mask_filter.box_nms_thresh,
+        )
         data.filter(keep)
         data.to_numpy()
         records = [
-            make_record(rle_to_mask(rle), float(iou), float(stability), [point.tolist()],
-                        [0, 0, width, height], self.backend)
-            for rle, iou, stability, point in zip(data["rles"], data["iou_preds"], data["stability_score"],
-                                                  data["points"])
+            make_record(
+                rle_to_mask(rle), float(iou), float(stability), [point.tolist()], [0, 0, width, height], self.backend
+            )
+            for rle, iou, stability, point in zip(
+                data["rles"], data["iou_preds"], data["stability_score"], data["points"]
+            )
         ]
-        logger.debug("frame %s: %d regions, %d prompts, %d masks kept", frame.frame_id, len(regions),
-                     2 * len(regions), len(records))
+        logger.debug(
+            "frame %s: %d regions, %d prompts, %d masks kept",
+            frame.frame_id,
+            len(regions),
+            2 * len(regions),
+            len(records),
+        )
         return records
 
     def _box_prompt(self, boxes_xyxy: np.ndarray) -> dict[str, torch.Tensor | None]:
         """predict_torch arguments for box prompts (B, 4) px of the original image."""
         boxes = self.predictor.transform.apply_boxes(boxes_xyxy, self.predictor.original_size)
-        return {"point_coords": None, "point_labels": None,
-                "boxes": torch.as_tensor(boxes, dtype=torch.float, device=self.predictor.device)}
+        return {
+            "point_coords": None,
+            "point_labels": None,
+            "boxes": torch.as_tensor(boxes, dtype=torch.float, device=self.predictor.device),
+        }
 
     def _point_prompt(self, points_xy: np.ndarray) -> dict[str, torch.Tensor | None]:
         """predict_torch arguments for single foreground-point prompts (B, 2) px of the original image."""
@@ -373,7 +405,8 @@ class SamPromptedProposer:
         if cfg.pred_iou_thresh > 0.0:
             data.filter(data["iou_preds"] > cfg.pred_iou_thresh)
         data["stability_score"] = calculate_stability_score(
-            data["masks"], self.predictor.model.mask_threshold, cfg.stability_score_offset)
+            data["masks"], self.predictor.model.mask_threshold, cfg.stability_score_offset
+        )
         if cfg.stability_score_thresh > 0.0:
             data.filter(data["stability_score"] >= cfg.stability_score_thresh)
         data["masks"] = data["masks"] > self.predictor.model.mask_threshold

@@ -44,7 +44,13 @@ OKABE_ITO = {
     "reddish_purple": "#CC79A7",
 }
 
-METRIC_LABELS = {"iou": "IoU", "precision": "precision", "recall": "recall", "f1": "F1", "pickable_rate": "pickable rate"}
+METRIC_LABELS = {
+    "iou": "IoU",
+    "precision": "precision",
+    "recall": "recall",
+    "f1": "F1",
+    "pickable_rate": "pickable rate",
+}
 METRIC_STYLE = {  # colour, hatch; keys: binpick.scoring.scorer.SUMMARY_METRICS
     "iou": (OKABE_ITO["blue"], ""),
     "precision": (OKABE_ITO["orange"], "///"),
@@ -131,8 +137,16 @@ def _draw_metric_bars(ax: plt.Axes, table: pd.DataFrame, missing: np.ndarray, gr
         value, low, high = (_numeric_column(table, f"{metric}{s}") for s in ("", "_low", "_high"))
         y = np.arange(len(table)) - group / 2 + h * (j + 0.5)
         defined = np.isfinite(value) & ~missing
-        bars = ax.barh(y[defined], value[defined], height=h * 0.92, color=colour, hatch=hatch,
-                       edgecolor="black", linewidth=0.6, label=METRIC_LABELS[metric])
+        bars = ax.barh(
+            y[defined],
+            value[defined],
+            height=h * 0.92,
+            color=colour,
+            hatch=hatch,
+            edgecolor="black",
+            linewidth=0.6,
+            label=METRIC_LABELS[metric],
+        )
         for bar in bars:
             bar.set_gid(METRIC_BAR_GID)
         with_ci = defined & np.isfinite(low) & np.isfinite(high)
@@ -144,21 +158,38 @@ def _draw_metric_bars(ax: plt.Axes, table: pd.DataFrame, missing: np.ndarray, gr
             right = max(value[k], high[k]) if np.isfinite(high[k]) else value[k]
             ax.text(right + 0.012, y[k], f"{value[k]:.2f}", va="center", ha="left", fontsize=7)
         for k in np.nonzero(~np.isfinite(value) & ~missing)[0]:
-            ax.text(0.01, y[k], f"{METRIC_LABELS[metric]}: undefined", va="center", ha="left",
-                    fontsize=7, style="italic", color="0.25")
+            ax.text(
+                0.01,
+                y[k],
+                f"{METRIC_LABELS[metric]}: undefined",
+                va="center",
+                ha="left",
+                fontsize=7,
+                style="italic",
+                color="0.25",
+            )
 
 
 def _metrics_legend(fig: Figure, ax: plt.Axes, confidence: float) -> None:
     """The figure's legend: the metrics' encodings (also when no bar is drawn) and the interval."""
     handles, labels = ax.get_legend_handles_labels()
     if not handles:  # nothing defined at all: still explain the encoding
-        handles = [Patch(facecolor=METRIC_STYLE[m][0], hatch=METRIC_STYLE[m][1], edgecolor="black")
-                   for m in SUMMARY_METRICS]
+        handles = [
+            Patch(facecolor=METRIC_STYLE[m][0], hatch=METRIC_STYLE[m][1], edgecolor="black") for m in SUMMARY_METRICS
+        ]
         labels = [METRIC_LABELS[m] for m in SUMMARY_METRICS]
     handles.append(Line2D([], [], color="black", marker="|", markersize=8, linewidth=1.0))
     labels.append(f"{percent_text(confidence)} bootstrap CI")
-    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8.5, frameon=False, handlelength=2.2,
-               handleheight=1.2)
+    fig.legend(
+        handles,
+        labels,
+        loc="lower center",
+        ncol=len(labels),
+        fontsize=8.5,
+        frameon=False,
+        handlelength=2.2,
+        handleheight=1.2,
+    )
 
 
 def metrics_figure(table: pd.DataFrame, confidence: float) -> Figure:
@@ -179,8 +210,11 @@ def metrics_figure(table: pd.DataFrame, confidence: float) -> Figure:
         raise ValueError("metrics table needs a 'configuration' column")
     n_conf, group = len(table), 0.82
     fig, ax = plt.subplots(figsize=(9.5, 1.4 + 0.95 * max(n_conf, 1)))
-    missing = (table["missing"].fillna(False).astype(bool).to_numpy() if "missing" in table.columns
-               else np.zeros(n_conf, dtype=bool))
+    missing = (
+        table["missing"].fillna(False).astype(bool).to_numpy()
+        if "missing" in table.columns
+        else np.zeros(n_conf, dtype=bool)
+    )
     if n_conf == 0:
         ax.text(0.5, 0.5, "no configuration to show", ha="center", va="center", transform=ax.transAxes)
     _draw_metric_bars(ax, table, missing, group)
@@ -262,24 +296,56 @@ def mask_path(mask: np.ndarray) -> MplPath | None:
 def _overlay_legend_handles() -> tuple[list, list[str]]:
     best = Patch(facecolor=(*matplotlib.colors.to_rgb(BEST_COLOUR), 0.4), edgecolor=BEST_COLOUR, linewidth=2.5)
     top = Patch(facecolor="none", edgecolor=TOPMOST_COLOUR, hatch="///", linewidth=2.0, linestyle="--")
-    gt = Line2D([], [], color="white", linewidth=1.0,
-                path_effects=[path_effects.Stroke(linewidth=2.2, foreground="black"), path_effects.Normal()])
-    picks = [Line2D([], [], color=colour, marker=marker, markersize=8, markerfacecolor="white",
-                    markeredgecolor="black", linewidth=2.0, linestyle=style)
-             for colour, marker, style in ((BEST_COLOUR, "o", "-"), (TOPMOST_COLOUR, "s", "--"))]
-    return [best, top, gt, *picks], ["best mask (filled, solid outline)", "topmost mask (hatched, dashed outline)",
-                                     "ground-truth objects (thin outline)", "best mask's pick point and approach",
-                                     "topmost mask's pick point and approach"]
+    gt = Line2D(
+        [],
+        [],
+        color="white",
+        linewidth=1.0,
+        path_effects=[path_effects.Stroke(linewidth=2.2, foreground="black"), path_effects.Normal()],
+    )
+    picks = [
+        Line2D(
+            [],
+            [],
+            color=colour,
+            marker=marker,
+            markersize=8,
+            markerfacecolor="white",
+            markeredgecolor="black",
+            linewidth=2.0,
+            linestyle=style,
+        )
+        for colour, marker, style in ((BEST_COLOUR, "o", "-"), (TOPMOST_COLOUR, "s", "--"))
+    ]
+    return [best, top, gt, *picks], [
+        "best mask (filled, solid outline)",
+        "topmost mask (hatched, dashed outline)",
+        "ground-truth objects (thin outline)",
+        "best mask's pick point and approach",
+        "topmost mask's pick point and approach",
+    ]
 
 
-def _draw_pick(ax: plt.Axes, pick: tuple[tuple[float, float], tuple[float, float]], colour: str, marker: str,
-               style: str) -> None:
+def _draw_pick(
+    ax: plt.Axes, pick: tuple[tuple[float, float], tuple[float, float]], colour: str, marker: str, style: str
+) -> None:
     """The approach arrow (from its start onto the contact point) and the contact marker."""
     (u, v), (u0, v0) = pick
-    ax.annotate("", xy=(u, v), xytext=(u0, v0), zorder=7,
-                arrowprops=dict(arrowstyle="-|>", color=colour, linewidth=2.0, linestyle=style, shrinkA=0, shrinkB=4,
-                                path_effects=[path_effects.Stroke(linewidth=3.5, foreground="black"),
-                                              path_effects.Normal()]))
+    ax.annotate(
+        "",
+        xy=(u, v),
+        xytext=(u0, v0),
+        zorder=7,
+        arrowprops=dict(
+            arrowstyle="-|>",
+            color=colour,
+            linewidth=2.0,
+            linestyle=style,
+            shrinkA=0,
+            shrinkB=4,
+            path_effects=[path_effects.Stroke(linewidth=3.5, foreground="black"), path_effects.Normal()],
+        ),
+    )
     ax.plot([u], [v], marker=marker, markersize=8, markerfacecolor="white", markeredgecolor="black", zorder=8)
 
 
@@ -287,8 +353,11 @@ def _panel_note(panel: OverlayPanel) -> str:
     """What a panel lacks ("no candidate", "no best mask", ...), '' when it has both masks."""
     if panel.best is None and panel.topmost is None:
         return "no candidate"
-    return "\n".join(note for note, lacking in (("no best mask", panel.best is None),
-                                                 ("no topmost mask", panel.topmost is None)) if lacking)
+    return "\n".join(
+        note
+        for note, lacking in (("no best mask", panel.best is None), ("no topmost mask", panel.topmost is None))
+        if lacking
+    )
 
 
 def _draw_overlay_panel(ax: plt.Axes, panel: OverlayPanel) -> None:
@@ -299,29 +368,56 @@ def _draw_overlay_panel(ax: plt.Axes, panel: OverlayPanel) -> None:
     for gt in panel.ground_truth:
         path = mask_path(gt)
         if path is not None:
-            ax.add_artist(PathPatch(path, facecolor="none", edgecolor="white", linewidth=0.9, path_effects=gt_effects,
-                                    zorder=3))  # add_artist: the image sets the limits, no per-vertex update
+            ax.add_artist(
+                PathPatch(path, facecolor="none", edgecolor="white", linewidth=0.9, path_effects=gt_effects, zorder=3)
+            )  # add_artist: the image sets the limits, no per-vertex update
     if panel.best is not None and panel.best.any():
         fill = np.zeros((*panel.best.shape, 4), dtype=np.float32)
         fill[panel.best] = (*matplotlib.colors.to_rgb(BEST_COLOUR), 0.42)
         ax.imshow(fill, interpolation="nearest", zorder=2)
-        ax.add_artist(PathPatch(mask_path(panel.best), facecolor="none", edgecolor=BEST_COLOUR, linewidth=2.8, zorder=4))
+        ax.add_artist(
+            PathPatch(mask_path(panel.best), facecolor="none", edgecolor=BEST_COLOUR, linewidth=2.8, zorder=4)
+        )
     if panel.topmost is not None and panel.topmost.any():
-        ax.add_artist(PathPatch(mask_path(panel.topmost), facecolor="none", edgecolor=TOPMOST_COLOUR, hatch="///",
-                                linewidth=2.0, linestyle=(0, (4, 3)), zorder=5))
-    for pick, colour, marker, style in ((panel.best_pick, BEST_COLOUR, "o", "-"),
-                                        (panel.topmost_pick, TOPMOST_COLOUR, "s", "--")):
+        ax.add_artist(
+            PathPatch(
+                mask_path(panel.topmost),
+                facecolor="none",
+                edgecolor=TOPMOST_COLOUR,
+                hatch="///",
+                linewidth=2.0,
+                linestyle=(0, (4, 3)),
+                zorder=5,
+            )
+        )
+    for pick, colour, marker, style in (
+        (panel.best_pick, BEST_COLOUR, "o", "-"),
+        (panel.topmost_pick, TOPMOST_COLOUR, "s", "--"),
+    ):
         if pick is not None:
             _draw_pick(ax, pick, colour, marker, style)
     note = _panel_note(panel)
     if note:
-        ax.text(0.5, 0.5, note, ha="center", va="center", transform=ax.transAxes, fontsize=12, color="black",
-                bbox=dict(boxstyle="round", facecolor="white", edgecolor="black", alpha=0.9), zorder=6)
+        ax.text(
+            0.5,
+            0.5,
+            note,
+            ha="center",
+            va="center",
+            transform=ax.transAxes,
+            fontsize=12,
+            color="black",
+            bbox=dict(boxstyle="round", facecolor="white", edgecolor="black", alpha=0.9),
+            zorder=6,
+        )
     ax.set_xlim(-0.5, rgb.shape[1] - 0.5)
     ax.set_ylim(rgb.shape[0] - 0.5, -0.5)
     same = panel.best is not None and panel.topmost is not None and np.array_equal(panel.best, panel.topmost)
-    ax.set_title(f"{panel.frame_id}{' (best = topmost)' if same else ''}\n"
-                 f"best IoU {_fmt(panel.best_iou)} | topmost IoU {_fmt(panel.topmost_iou)}", fontsize=9.5)
+    ax.set_title(
+        f"{panel.frame_id}{' (best = topmost)' if same else ''}\n"
+        f"best IoU {_fmt(panel.best_iou)} | topmost IoU {_fmt(panel.topmost_iou)}",
+        fontsize=9.5,
+    )
 
 
 def overlay_montage(panels: Sequence[OverlayPanel], title: str, ncols: int = 3) -> Figure:
@@ -337,8 +433,9 @@ def overlay_montage(panels: Sequence[OverlayPanel], title: str, ncols: int = 3) 
     ncols = max(1, min(ncols, n)) if n else 1
     nrows = max(1, -(-n // ncols))
     aspect = panels[0].rgb.shape[0] / panels[0].rgb.shape[1] if n else 0.75
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.3 * ncols, nrows * (4.1 * aspect + 0.55) + 0.8), squeeze=False,
-                             layout="constrained")
+    fig, axes = plt.subplots(
+        nrows, ncols, figsize=(4.3 * ncols, nrows * (4.1 * aspect + 0.55) + 0.8), squeeze=False, layout="constrained"
+    )
     for ax in axes.ravel():
         ax.set_xticks([])
         ax.set_yticks([])
@@ -351,8 +448,16 @@ def overlay_montage(panels: Sequence[OverlayPanel], title: str, ncols: int = 3) 
         _draw_overlay_panel(ax, panel)
     handles, labels = _overlay_legend_handles()
     # One legend row across a wide grid; stacked entries when the grid is one or two frames wide.
-    fig.legend(handles, labels, loc="outside lower center", ncol=3 if min(ncols, n) >= 3 else 1,
-               fontsize=9, frameon=False, handlelength=2.6, handleheight=1.3)
+    fig.legend(
+        handles,
+        labels,
+        loc="outside lower center",
+        ncol=3 if min(ncols, n) >= 3 else 1,
+        fontsize=9,
+        frameon=False,
+        handlelength=2.6,
+        handleheight=1.3,
+    )
     fig.suptitle(title)
     return fig
 
@@ -362,8 +467,9 @@ def overlay_montage(panels: Sequence[OverlayPanel], title: str, ncols: int = 3) 
 # --------------------------------------------------------------------------------------
 
 
-def _draw_term_segments(ax: plt.Axes, values: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, list, list[str],
-                                                                                list[str]]:
+def _draw_term_segments(
+    ax: plt.Axes, values: dict[str, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, list, list[str], list[str]]:
     """Stacked segments of each term's (n,) weighted values at y = 0..n-1, positive ones to the
     right of zero, negative ones to the left. Returns the right and left ends of each bar, the
     legend's handles and labels, and the terms left out because they are zero everywhere."""
@@ -377,8 +483,9 @@ def _draw_term_segments(ax: plt.Axes, values: dict[str, np.ndarray]) -> tuple[np
             continue
         colour, hatch = TERM_STYLE[term]
         left = np.where(v >= 0, pos, neg + v)
-        bars = ax.barh(np.arange(n), np.abs(v), left=left, height=0.62, color=colour, hatch=hatch, edgecolor="black",
-                       linewidth=0.6)
+        bars = ax.barh(
+            np.arange(n), np.abs(v), left=left, height=0.62, color=colour, hatch=hatch, edgecolor="black", linewidth=0.6
+        )
         for bar, value in zip(bars, v):
             bar.set_gid(TERM_BAR_GID)
             if value == 0:  # a zero-width bar would still draw its edge as a line
@@ -431,25 +538,46 @@ def ranked_candidates_figure(ranked: pd.DataFrame, configuration: str, frame_id:
     for k, score in enumerate(ranked["score"]):
         ax.text(pos[k] + 0.01 * span, k, f"score {score:.2f}", va="center", ha="left", fontsize=8)
     ax.set_yticks(np.arange(n))
-    ax.set_yticklabels([f"#{int(r)} mask {m}, IoU {_fmt(i)}" for r, m, i in zip(ranked["rank"], ranked["mask_id"],
-                                                                                 ranked["iou"])])
+    ax.set_yticklabels(
+        [f"#{int(r)} mask {m}, IoU {_fmt(i)}" for r, m, i in zip(ranked["rank"], ranked["mask_id"], ranked["iou"])]
+    )
     ax.set_ylim(n - 0.5, -0.5)
     ax.set_xlim(min(float(neg.min()) * 1.05, 0), span * 1.15)
     ax.axvline(0, color="black", linewidth=0.8)
-    ax.set_xlabel("weighted penalty contribution (dimensionless, lower = better)\n"
-                  f"depth (relative to the nearest candidate): weighted depth term − {depth_min:.2f}")
+    ax.set_xlabel(
+        "weighted penalty contribution (dimensionless, lower = better)\n"
+        f"depth (relative to the nearest candidate): weighted depth term − {depth_min:.2f}"
+    )
     ax.set_ylabel("candidate (rank 1 = chosen)")
     ax.grid(axis="x", color="0.85", linewidth=0.6)
     ax.set_axisbelow(True)
-    if zero:
-        handles.append(Patch(facecolor="none", edgecolor="none"))
-        labels.append("zero for every candidate,\nnot drawn:\n"
-                      + "\n".join("· " + (TERM_LABELS[t] if t != "depth" else "depth differences") for t in zero))
-    ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False,
-              handleheight=1.5, handlelength=2.4, title="term", title_fontsize=9, alignment="left")
+    _term_legend(ax, handles, labels, zero)
     ax.set_title(title)
     fig.tight_layout()
     return fig
+
+
+def _term_legend(ax: plt.Axes, handles: list, labels: list[str], zero: list[str]) -> None:
+    """The terms' legend right of `ax`, with a note naming the terms `zero` for every candidate."""
+    if zero:
+        handles.append(Patch(facecolor="none", edgecolor="none"))
+        labels.append(
+            "zero for every candidate,\nnot drawn:\n"
+            + "\n".join("· " + (TERM_LABELS[t] if t != "depth" else "depth differences") for t in zero)
+        )
+    ax.legend(
+        handles,
+        labels,
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        fontsize=8,
+        frameon=False,
+        handleheight=1.5,
+        handlelength=2.4,
+        title="term",
+        title_fontsize=9,
+        alignment="left",
+    )
 
 
 # --------------------------------------------------------------------------------------
@@ -474,13 +602,47 @@ def border_distance_summary(distances: Mapping[str, np.ndarray]) -> pd.DataFrame
     rows = []
     for name, d in distances.items():
         a = _clean(d)
-        rows.append({
-            "configuration": name,
-            "frames": int(len(a)),
-            "median_px": float(np.median(a)) if len(a) else np.nan,
-            "share_at_border": float(np.mean(a <= BORDER_TOUCH_PX)) if len(a) else np.nan,
-        })
+        rows.append(
+            {
+                "configuration": name,
+                "frames": int(len(a)),
+                "median_px": float(np.median(a)) if len(a) else np.nan,
+                "share_at_border": float(np.mean(a <= BORDER_TOUCH_PX)) if len(a) else np.nan,
+            }
+        )
     return pd.DataFrame(rows, columns=["configuration", "frames", "median_px", "share_at_border"])
+
+
+def _frame_dots(ax: plt.Axes, data: list[np.ndarray], summary: pd.DataFrame, xmax: float) -> None:
+    """One jittered dot per frame on each configuration's row `i` of `data`, its median and share
+    at the border written right of `xmax`; "no frames" on a row without a frame."""
+    filled = [i for i, a in enumerate(data) if len(a)]
+    rng = np.random.default_rng(0)
+    for i, a in enumerate(data):
+        if len(a):
+            ax.scatter(
+                a,
+                i + rng.uniform(-0.18, 0.18, len(a)),
+                s=16,
+                marker="o",
+                facecolor="white",
+                edgecolor="black",
+                linewidth=0.8,
+                zorder=3,
+                label="one frame" if i == filled[0] else None,
+            )
+            row = summary.iloc[i]
+            ax.text(
+                xmax * 1.02,
+                i,
+                f"median {row.median_px:.1f} px, n = {row.frames}\n"
+                f"{row.share_at_border:.0%} within {BORDER_TOUCH_PX:g} px",
+                va="center",
+                ha="left",
+                fontsize=8,
+            )
+        else:
+            ax.text(xmax * 0.5, i, "no frames", va="center", ha="center", fontsize=9, style="italic", color="0.25")
 
 
 def border_distance_figure(distances: Mapping[str, np.ndarray]) -> Figure:
@@ -500,23 +662,26 @@ def border_distance_figure(distances: Mapping[str, np.ndarray]) -> Figure:
     xmax = max([float(a.max()) for a in data if len(a)] + [BORDER_TOUCH_PX * 4])
     filled = [i for i, a in enumerate(data) if len(a)]
     if filled:
-        ax.boxplot([data[i] for i in filled], positions=filled, orientation="horizontal", widths=0.55, patch_artist=True,
-                   showfliers=False, boxprops=dict(facecolor=OKABE_ITO["sky_blue"], edgecolor="black", hatch="///", alpha=0.55),
-                   medianprops=dict(color="black", linewidth=2.2), whiskerprops=dict(color="black"),
-                   capprops=dict(color="black"))
-    rng = np.random.default_rng(0)
-    for i, a in enumerate(data):
-        if len(a):
-            ax.scatter(a, i + rng.uniform(-0.18, 0.18, len(a)), s=16, marker="o", facecolor="white", edgecolor="black",
-                       linewidth=0.8, zorder=3, label="one frame" if i == filled[0] else None)
-            row = summary.iloc[i]
-            ax.text(xmax * 1.02, i, f"median {row.median_px:.1f} px, n = {row.frames}\n"
-                    f"{row.share_at_border:.0%} within {BORDER_TOUCH_PX:g} px",
-                    va="center", ha="left", fontsize=8)
-        else:
-            ax.text(xmax * 0.5, i, "no frames", va="center", ha="center", fontsize=9, style="italic", color="0.25")
-    ax.axvline(BORDER_TOUCH_PX, color=OKABE_ITO["vermillion"], linestyle=":", linewidth=1.6,
-               label=f"border contact (≤ {BORDER_TOUCH_PX:g} px)")
+        ax.boxplot(
+            [data[i] for i in filled],
+            positions=filled,
+            orientation="horizontal",
+            widths=0.55,
+            patch_artist=True,
+            showfliers=False,
+            boxprops=dict(facecolor=OKABE_ITO["sky_blue"], edgecolor="black", hatch="///", alpha=0.55),
+            medianprops=dict(color="black", linewidth=2.2),
+            whiskerprops=dict(color="black"),
+            capprops=dict(color="black"),
+        )
+    _frame_dots(ax, data, summary, xmax)
+    ax.axvline(
+        BORDER_TOUCH_PX,
+        color=OKABE_ITO["vermillion"],
+        linestyle=":",
+        linewidth=1.6,
+        label=f"border contact (≤ {BORDER_TOUCH_PX:g} px)",
+    )
     ax.set_yticks(np.arange(n))
     ax.set_yticklabels(names)
     ax.set_ylim(max(n, 1) - 0.5, -0.5)
@@ -534,8 +699,9 @@ def border_distance_figure(distances: Mapping[str, np.ndarray]) -> Figure:
     return fig
 
 
-def lift_figure(panels: Sequence[tuple[str, str, object]], configuration: str,
-                empty_note: str = "no pick poses to try") -> Figure:
+def lift_figure(
+    panels: Sequence[tuple[str, str, object]], configuration: str, empty_note: str = "no pick poses to try"
+) -> Figure:
     """Pick trials before and after the lift: one row per frame, for each choice (best, topmost) the
     snapshot before the cup comes and at the top of its lift (`binpick.trial.suction.LiftSnapshots`,
     or None where the mask had no pose), titled with the outcome; without panels, `empty_note`."""
@@ -543,14 +709,19 @@ def lift_figure(panels: Sequence[tuple[str, str, object]], configuration: str,
     choices = list(dict.fromkeys(choice for _, choice, _ in panels))
     if not frames:
         return _note_figure(empty_note, f"Pick trials of {configuration}")
-    fig, axes = plt.subplots(len(frames), 2 * len(choices), figsize=(3.2 * 2 * len(choices), 2.6 * len(frames)),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        len(frames), 2 * len(choices), figsize=(3.2 * 2 * len(choices), 2.6 * len(frames)), squeeze=False
+    )
     for ax in axes.ravel():
         ax.set_axis_off()
     for frame_id, choice, shots in panels:
         row, column = frames.index(frame_id), 2 * choices.index(choice)
-        for offset, (when, image) in enumerate((("before", None if shots is None else shots.before),
-                                                ("after the lift", None if shots is None else shots.after))):
+        for offset, (when, image) in enumerate(
+            (
+                ("before", None if shots is None else shots.before),
+                ("after the lift", None if shots is None else shots.after),
+            )
+        ):
             ax = axes[row, column + offset]
             if image is None:
                 ax.text(0.5, 0.5, "no pick pose", ha="center", va="center", transform=ax.transAxes)

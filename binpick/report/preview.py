@@ -70,7 +70,8 @@ def dataset_summary(frames: Iterable[Frame]) -> dict:
         "instances_per_frame_mean": float(np.mean(n_instances)) if n_instances else None,
         "instances_per_frame_min": int(min(n_instances)) if n_instances else None,
         "instances_per_frame_max": int(max(n_instances)) if n_instances else None,
-        "instances_visible_at_least_95_percent":
-            int(np.sum(np.array(visible) >= PICKABLE_VISIBLE_FRACTION)) if visible else None,
+        "instances_visible_at_least_95_percent": int(np.sum(np.array(visible) >= PICKABLE_VISIBLE_FRACTION))
+        if visible
+        else None,
         "instances_total": int(np.sum(n_instances)) if n_instances else 0,
     }

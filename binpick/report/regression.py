@@ -52,8 +52,9 @@ def regressions(current: dict[str, float | None], baseline: dict[str, float | No
         if now is None or (isinstance(now, float) and math.isnan(now)):
             lines.append(f"{name}: missing (baseline {base:.4f})")
         elif now < base - tolerance:
-            lines.append(f"{name}: {now:.4f}, worse than the baseline {base:.4f} by {base - now:.4f} "
-                         f"(tolerance {tolerance})")
+            lines.append(
+                f"{name}: {now:.4f}, worse than the baseline {base:.4f} by {base - now:.4f} (tolerance {tolerance})"
+            )
     return lines
 
 
@@ -63,8 +64,9 @@ def baseline_path(project: Path, dataset: str, backend: str) -> Path:
 
 def stale_stages(project: Path) -> list[str]:
     """The stages `dvc status` says are out of date (changed dependencies, params or outputs)."""
-    result = subprocess.run([sys.executable, "-m", "dvc", "status", "--json"], cwd=project,
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "dvc", "status", "--json"], cwd=project, capture_output=True, text=True
+    )
     if result.returncode != 0:
         raise RuntimeError(f"dvc status failed in {project}: {result.stderr.strip()}")
     return sorted(json.loads(result.stdout or "{}"))
@@ -87,7 +89,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.action == "update":
         absent = [k for k, v in current.items() if v is None]
         if absent:
-            print(f"cannot update {path}: metrics missing ({', '.join(absent)}); run `dvc repro` first", file=sys.stderr)
+            print(
+                f"cannot update {path}: metrics missing ({', '.join(absent)}); run `dvc repro` first", file=sys.stderr
+            )
             return 2
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(current, indent=1, sort_keys=True) + "\n")

@@ -52,8 +52,9 @@ THESIS_TABLE2_FRAME_INDEX = 8  # brick_0_008, the thesis's Table 2 frame, is the
 CONFIDENCE = 0.95  # of the bootstrap intervals
 
 
-def bootstrap_mean(values: np.ndarray, n_resamples: int, seed: int, statistic: str = "mean"
-                   ) -> tuple[float, float, float]:
+def bootstrap_mean(
+    values: np.ndarray, n_resamples: int, seed: int, statistic: str = "mean"
+) -> tuple[float, float, float]:
     """(statistic, low, high) of `values` (n,) with a percentile bootstrap interval; NaNs are dropped.
 
     `statistic` is "mean" or "median" (of the values and of each resample). All three are
@@ -135,10 +136,14 @@ def trial_metrics(trials: pd.DataFrame | None, who: str, n_resamples: int, seed:
     outcome = rows["outcome"]
     held = rows["disturbance_mm"][outcome.isin(TRIAL_HELD)] if trials is not None else pd.Series(dtype=float)
     row: dict = {}
-    for m, values, statistic in (("pick_success", outcome == "success", "mean"),
-                                 ("wrong_object", outcome == "wrong_object", "mean"), ("disturbance_mm", held, "median")):
-        row[m], row[f"{m}_low"], row[f"{m}_high"] = bootstrap_mean(values.to_numpy(np.float64), n_resamples, seed,
-                                                                    statistic)
+    for m, values, statistic in (
+        ("pick_success", outcome == "success", "mean"),
+        ("wrong_object", outcome == "wrong_object", "mean"),
+        ("disturbance_mm", held, "median"),
+    ):
+        row[m], row[f"{m}_low"], row[f"{m}_high"] = bootstrap_mean(
+            values.to_numpy(np.float64), n_resamples, seed, statistic
+        )
     return row
 
 
@@ -151,8 +156,9 @@ class PickResults:
     oracle_trials: pd.DataFrame | None
 
 
-def best_and_topmost_table(results: list[ConfigurationResult], n_resamples: int, seed: int,
-                           picks: PickResults | None = None) -> pd.DataFrame:
+def best_and_topmost_table(
+    results: list[ConfigurationResult], n_resamples: int, seed: int, picks: PickResults | None = None
+) -> pd.DataFrame:
     """One row per configuration (in the given order) plus the topmost mask; a missing
     configuration is a row with `missing` True and undefined metrics. With `picks`, the
     POSE_METRICS and TRIAL_METRICS columns too, and a last row, the oracle's trials."""
@@ -171,11 +177,21 @@ def best_and_topmost_table(results: list[ConfigurationResult], n_resamples: int,
     if not present:
         rows.append({"configuration": TOPMOST, "missing": True})
     if picks is not None:
-        rows.append({"configuration": ORACLE, "missing": picks.oracle_trials is None,
-                     **trial_metrics(picks.oracle_trials, TRIAL_ORACLE, n_resamples, seed)})
+        rows.append(
+            {
+                "configuration": ORACLE,
+                "missing": picks.oracle_trials is None,
+                **trial_metrics(picks.oracle_trials, TRIAL_ORACLE, n_resamples, seed),
+            }
+        )
     metrics = [*SUMMARY_METRICS, *((*POSE_METRICS, *TRIAL_METRICS) if picks is not None else ())]
-    columns = ["configuration", *(f"{m}{s}" for m in metrics for s in ("", "_low", "_high")), *TABLE11_COUNTS,
-               *(["frames_no_pose"] if picks is not None else []), "missing"]
+    columns = [
+        "configuration",
+        *(f"{m}{s}" for m in metrics for s in ("", "_low", "_high")),
+        *TABLE11_COUNTS,
+        *(["frames_no_pose"] if picks is not None else []),
+        "missing",
+    ]
     return pd.DataFrame(rows).reindex(columns=columns)
 
 
@@ -183,9 +199,13 @@ def table1(instances: pd.DataFrame, min_visible: float, n_resamples: int, seed: 
     """Proposal quality: mean best IoU/precision/recall/F1 over ground-truth instances (all, and
     those at least `min_visible` visible), intervals from resampling frames."""
     rows = []
-    for label, subset in (("all instances", instances),
-                          (f"instances >= {min_visible:.0%} visible",
-                           instances[instances["visible_fraction"].isna() | (instances["visible_fraction"] >= min_visible)])):
+    for label, subset in (
+        ("all instances", instances),
+        (
+            f"instances >= {min_visible:.0%} visible",
+            instances[instances["visible_fraction"].isna() | (instances["visible_fraction"] >= min_visible)],
+        ),
+    ):
         row: dict = {"instances": label, "count": len(subset)}
         for m in METRICS:
             row[m], row[f"{m}_low"], row[f"{m}_high"] = _frame_bootstrap(subset, m, n_resamples, seed)
@@ -209,8 +229,9 @@ def _require_frames(frame_ids: list[str], requested: list[str], key: str) -> Non
     unknown = [f for f in requested if f not in frame_ids]
     if unknown:
         shown = ", ".join(frame_ids[:3]) + (", ..." if len(frame_ids) > 3 else "")
-        raise ConfigValueError(f"config value {key}: {unknown} not frame(s) of the dataset ({len(frame_ids)} frames: "
-                               f"{shown})")
+        raise ConfigValueError(
+            f"config value {key}: {unknown} not frame(s) of the dataset ({len(frame_ids)} frames: {shown})"
+        )
 
 
 def table2_frame_id(frame_ids: list[str], requested: str | None) -> str | None:
@@ -239,11 +260,19 @@ def table2(instances: pd.DataFrame, frame_id: str | None) -> pd.DataFrame:
     without ground-truth objects gives the `mean` row alone, undefined (NaN).
     """
     rows = instances[instances["frame_id"] == frame_id].sort_values("instance_id")
-    table = pd.DataFrame({"object": rows["instance_id"].astype(str), "visible_fraction": rows["visible_fraction"],
-                          "proposal_index": rows["proposal_index"].astype("Int64"),
-                          **{m: rows[m].astype(np.float64) for m in METRICS}})
-    mean = {"object": "mean", "visible_fraction": rows["visible_fraction"].mean(),
-            **{m: rows[m].astype(np.float64).mean() for m in METRICS}}
+    table = pd.DataFrame(
+        {
+            "object": rows["instance_id"].astype(str),
+            "visible_fraction": rows["visible_fraction"],
+            "proposal_index": rows["proposal_index"].astype("Int64"),
+            **{m: rows[m].astype(np.float64) for m in METRICS},
+        }
+    )
+    mean = {
+        "object": "mean",
+        "visible_fraction": rows["visible_fraction"].mean(),
+        **{m: rows[m].astype(np.float64).mean() for m in METRICS},
+    }
     return pd.concat([table, pd.DataFrame([mean])], ignore_index=True).reindex(columns=list(table.columns))
 
 
@@ -261,8 +290,9 @@ def table4(per_frame: pd.DataFrame, frame_ids: list[str]) -> pd.DataFrame:
     return pd.concat([table, pd.DataFrame([mean])], ignore_index=True)
 
 
-def table5(prefiltered: ConfigurationResult, unfiltered: ConfigurationResult, prefilter_label: str,
-           n_resamples: int, seed: int) -> pd.DataFrame:
+def table5(
+    prefiltered: ConfigurationResult, unfiltered: ConfigurationResult, prefilter_label: str, n_resamples: int, seed: int
+) -> pd.DataFrame:
     """Thesis Table 5: what the pre-filter does, for one configuration (both results of the same name).
 
     Per setting (every proposal a candidate, then `prefilter_label`), the candidates per frame
@@ -275,13 +305,24 @@ def table5(prefiltered: ConfigurationResult, unfiltered: ConfigurationResult, pr
             if result.metrics is None:
                 rows.append({"masks": masks, "choice": label, "missing": True})
                 continue
-            row = {"masks": masks, "choice": label,
-                   **_row(label, result.per_frame, who, result.metrics, n_resamples, seed)}
+            row = {
+                "masks": masks,
+                "choice": label,
+                **_row(label, result.per_frame, who, result.metrics, n_resamples, seed),
+            }
             candidates = bootstrap_mean(result.per_frame["candidates"].to_numpy(), n_resamples, seed)
             row["candidates"], row["candidates_low"], row["candidates_high"] = candidates
             rows.append(row)
-    columns = ["masks", "choice", "candidates", "candidates_low", "candidates_high",
-               *(f"{m}{s}" for m in SUMMARY_METRICS for s in ("", "_low", "_high")), *TABLE11_COUNTS, "missing"]
+    columns = [
+        "masks",
+        "choice",
+        "candidates",
+        "candidates_low",
+        "candidates_high",
+        *(f"{m}{s}" for m in SUMMARY_METRICS for s in ("", "_low", "_high")),
+        *TABLE11_COUNTS,
+        "missing",
+    ]
     return pd.DataFrame(rows).reindex(columns=columns)
 
 
@@ -297,8 +338,10 @@ def display_table(table: pd.DataFrame, label_column: str, metrics: tuple[str, ..
     out = pd.DataFrame({label_column: table[label_column]})
     missing = table["missing"].fillna(False).astype(bool) if "missing" in table else pd.Series(False, index=table.index)
     for m in metrics:
-        out[m] = [("missing" if gap else format_interval(r[m], r[f"{m}_low"], r[f"{m}_high"]))
-                  for gap, (_, r) in zip(missing, table.iterrows())]
+        out[m] = [
+            ("missing" if gap else format_interval(r[m], r[f"{m}_low"], r[f"{m}_high"]))
+            for gap, (_, r) in zip(missing, table.iterrows())
+        ]
     for column in extra:
         out[column] = ["missing" if gap else (int(v) if pd.notna(v) else "") for gap, v in zip(missing, table[column])]
     return out
@@ -307,12 +350,14 @@ def display_table(table: pd.DataFrame, label_column: str, metrics: tuple[str, ..
 def point_display(table: pd.DataFrame, blank: str) -> pd.DataFrame:
     """Human-readable version of a table without intervals: whole numbers as integers, other
     numbers to 3 decimals, NaN as `blank`."""
+
     def text(value: object) -> object:
         if pd.isna(value):
             return blank
         if isinstance(value, (float, np.floating)):
             return str(int(value)) if float(value).is_integer() else f"{value:.3f}"
         return value
+
     return table.map(text)
 
 
@@ -330,8 +375,9 @@ def read_trials(path: Path) -> pd.DataFrame | None:
         return None
 
 
-def pick_marker(frame: Frame, poses: pd.DataFrame | None, who: str) -> tuple[tuple[float, float],
-                                                                             tuple[float, float]] | None:
+def pick_marker(
+    frame: Frame, poses: pd.DataFrame | None, who: str
+) -> tuple[tuple[float, float], tuple[float, float]] | None:
     """((u, v) of the contact point, (u, v) where the approach arrow starts: APPROACH_ARROW_M out
     along the normal) of a frame's `who` mask in `pick_poses.csv`; None without a pose."""
     if poses is None:
@@ -346,8 +392,14 @@ def pick_marker(frame: Frame, poses: pd.DataFrame | None, who: str) -> tuple[tup
     return (float(row["contact_u"]), float(row["contact_v"])), (float(start[0]), float(start[1]))
 
 
-def overlay_panels(dataset, per_frame: pd.DataFrame, frame_ids: list[str], cache_dir: Path, proposer_hash: str,
-                   poses: pd.DataFrame | None) -> list[OverlayPanel]:
+def overlay_panels(
+    dataset,
+    per_frame: pd.DataFrame,
+    frame_ids: list[str],
+    cache_dir: Path,
+    proposer_hash: str,
+    poses: pd.DataFrame | None,
+) -> list[OverlayPanel]:
     """Best and topmost masks of frames `frame_ids` as a configuration's per-frame table
     (`per_frame`) chose them, with their pick points (`poses`: the configuration's
     `pick_poses.csv`, None: none drawn)."""
@@ -361,25 +413,45 @@ def overlay_panels(dataset, per_frame: pd.DataFrame, frame_ids: list[str], cache
         for who in ("best", "topmost"):
             mask_id = row.get(f"{who}_mask_id")
             chosen[who] = None if pd.isna(mask_id) else decode_mask(records[int(mask_id)])
-        panels.append(OverlayPanel(
-            frame.frame_id, frame.rgb, chosen["best"], chosen["topmost"],
-            [i.mask for i in frame.instances or ()],
-            None if pd.isna(row.get("best_iou")) else float(row["best_iou"]),
-            None if pd.isna(row.get("topmost_iou")) else float(row["topmost_iou"]),
-            pick_marker(frame, poses, "best"), pick_marker(frame, poses, "topmost"),
-        ))
+        panels.append(
+            OverlayPanel(
+                frame.frame_id,
+                frame.rgb,
+                chosen["best"],
+                chosen["topmost"],
+                [i.mask for i in frame.instances or ()],
+                None if pd.isna(row.get("best_iou")) else float(row["best_iou"]),
+                None if pd.isna(row.get("topmost_iou")) else float(row["topmost_iou"]),
+                pick_marker(frame, poses, "best"),
+                pick_marker(frame, poses, "topmost"),
+            )
+        )
     return panels
 
 
 FIGURES = (
-    ("metrics.png", "Mean IoU, precision, recall, F1 and pickable rate per configuration, {confidence} bootstrap "
-                    "intervals over frames."),
-    ("overlays.png", "Best mask of {overlay} against the topmost mask, each with its pick point and approach arrow, "
-                     "ground-truth objects outlined (thesis figures 18-21)."),
-    ("ranked_candidates.png", "The top candidates of one frame under {ranked}, each term's weighted contribution (thesis figures 14-15)."),
-    ("border_distance.png", "Distance of the chosen best masks to the image border per configuration (thesis figure 16)."),
-    ("tuned_worst.png", "The cross-validated `tuned` masks that are not pickable, then those of lowest F1, against "
-                        "the topmost mask."),
+    (
+        "metrics.png",
+        "Mean IoU, precision, recall, F1 and pickable rate per configuration, {confidence} bootstrap "
+        "intervals over frames.",
+    ),
+    (
+        "overlays.png",
+        "Best mask of {overlay} against the topmost mask, each with its pick point and approach arrow, "
+        "ground-truth objects outlined (thesis figures 18-21).",
+    ),
+    (
+        "ranked_candidates.png",
+        "The top candidates of one frame under {ranked}, each term's weighted contribution (thesis figures 14-15).",
+    ),
+    (
+        "border_distance.png",
+        "Distance of the chosen best masks to the image border per configuration (thesis figure 16).",
+    ),
+    (
+        "tuned_worst.png",
+        "The cross-validated `tuned` masks that are not pickable, then those of lowest F1, against the topmost mask.",
+    ),
 )
 
 
@@ -403,17 +475,31 @@ def tuning_table(results: dict[str, ConfigurationResult], baseline: str, n_resam
             values = paired[column].to_numpy(np.float64)
             row[m], row[f"{m}_low"], row[f"{m}_high"] = bootstrap_mean(values, n_resamples, seed)
             difference = values - paired[f"{column}_base"].to_numpy(np.float64)
-            row[f"{m}_diff"], row[f"{m}_diff_low"], row[f"{m}_diff_high"] = bootstrap_mean(difference, n_resamples, seed)
+            row[f"{m}_diff"], row[f"{m}_diff_low"], row[f"{m}_diff_high"] = bootstrap_mean(
+                difference, n_resamples, seed
+            )
         row["frames_evaluated"] = int(paired["best_f1"].notna().sum())
         rows.append(row)
     metrics = [*TUNING_METRICS, *(f"{m}_diff" for m in TUNING_METRICS)]
-    columns = ["configuration", *(f"{m}{s}" for m in metrics for s in ("", "_low", "_high")), "frames_evaluated",
-               "missing"]
+    columns = [
+        "configuration",
+        *(f"{m}{s}" for m in metrics for s in ("", "_low", "_high")),
+        "frames_evaluated",
+        "missing",
+    ]
     return pd.DataFrame(rows).reindex(columns=columns)
 
 
-BIN_CLEARING_COLUMNS = ["configuration", "episodes", "objects", "cleared", "cleared_share", "attempts",
-                        "attempts_per_object", "main_failure"]
+BIN_CLEARING_COLUMNS = [
+    "configuration",
+    "episodes",
+    "objects",
+    "cleared",
+    "cleared_share",
+    "attempts",
+    "attempts_per_object",
+    "main_failure",
+]
 
 
 def bin_clearing_table(summaries: dict[str, dict | None]) -> pd.DataFrame:
@@ -426,17 +512,30 @@ def bin_clearing_table(summaries: dict[str, dict | None]) -> pd.DataFrame:
             rows.append({"configuration": name, "main_failure": "missing"})
             continue
         failures = {k: n for k, n in summary["outcomes"].items() if k != "success" and n}
-        rows.append({"configuration": name, **{k: summary[k] for k in BIN_CLEARING_COLUMNS[1:-1]},
-                     "main_failure": max(failures, key=failures.get) if failures else "none",
-                     **summary["outcomes"], **{f"ended_{k}": n for k, n in summary["ends"].items()}})
-    return pd.DataFrame(rows).reindex(columns=list(dict.fromkeys([*BIN_CLEARING_COLUMNS, *(k for r in rows for k in r)])))
+        rows.append(
+            {
+                "configuration": name,
+                **{k: summary[k] for k in BIN_CLEARING_COLUMNS[1:-1]},
+                "main_failure": max(failures, key=failures.get) if failures else "none",
+                **summary["outcomes"],
+                **{f"ended_{k}": n for k, n in summary["ends"].items()},
+            }
+        )
+    return pd.DataFrame(rows).reindex(
+        columns=list(dict.fromkeys([*BIN_CLEARING_COLUMNS, *(k for r in rows for k in r)]))
+    )
 
 
 def prefilter_label(filter_cfg: FilterConfig) -> str:
     """The pre-filter in words, as the tables label it: 'pre-filter: predicted_iou > 0.8, stability_score > 0.9'."""
-    parts = [f"{name} > {value:g}" for name, value in (("predicted_iou", filter_cfg.predicted_iou_above),
-                                                       ("stability_score", filter_cfg.stability_score_above))
-             if value is not None]
+    parts = [
+        f"{name} > {value:g}"
+        for name, value in (
+            ("predicted_iou", filter_cfg.predicted_iou_above),
+            ("stability_score", filter_cfg.stability_score_above),
+        )
+        if value is not None
+    ]
     return f"pre-filter: {', '.join(parts) if parts else 'none'}"
 
 
@@ -447,62 +546,103 @@ def proposer_text(proposals: ProposalsConfig) -> str:
     return f"SAM {proposals.model_type} (`{proposals.backend}`)"
 
 
-def thesis_sections(out: Path, table2_frame: str | None, without_prefilter: list[str], prefilter: str,
-                    proposals: ProposalsConfig, n_frames: int) -> list[str]:
+def thesis_sections(
+    out: Path,
+    table2_frame: str | None,
+    without_prefilter: list[str],
+    prefilter: str,
+    proposals: ProposalsConfig,
+    n_frames: int,
+) -> list[str]:
     """The page's sections for thesis Tables 2-5 and the comparison with the thesis's numbers
     (the tables' Markdown files in `out`)."""
     unfiltered = ", ".join(f"`{name}`" for name in without_prefilter)
     return [
-        f"## Table 2: proposal quality per object of frame `{table2_frame}`", "",
+        f"## Table 2: proposal quality per object of frame `{table2_frame}`",
+        "",
         "Per ground-truth object of one frame (`report.table2_frame`), the best proposal's IoU, precision, recall "
-        "and F1, and their mean.", "", (out / "table2.md").read_text(), "",
-        "## Table 3: without the pre-filter", "",
+        "and F1, and their mean.",
+        "",
+        (out / "table2.md").read_text(),
+        "",
+        "## Table 3: without the pre-filter",
+        "",
         f"Configuration(s) {unfiltered} scored again with every proposal a candidate (`without_prefilter`), "
-        "and the topmost mask among all proposals.", "", (out / "table3.md").read_text(), "",
-        "## Table 4: the topmost mask per frame", "",
+        "and the topmost mask among all proposals.",
+        "",
+        (out / "table3.md").read_text(),
+        "",
+        "## Table 4: the topmost mask per frame",
+        "",
         "The topmost mask (lowest median depth) among all proposals, on frames spread over the dataset "
-        "(`report.table4_frames`), and their mean.", "", (out / "table4.md").read_text(), "",
-        "## Table 5: what the pre-filter does", "",
+        "(`report.table4_frames`), and their mean.",
+        "",
+        (out / "table4.md").read_text(),
+        "",
+        "## Table 5: what the pre-filter does",
+        "",
         f"Candidates per frame and the chosen masks' metrics with every proposal a candidate and after the "
         f"{prefilter}. The proposer's own non-maximum suppression runs before the cache, so the counts are after "
-        "it (the cache does not keep the masks it suppressed).", "", (out / "table5.md").read_text(), "",
-        "## Comparison with the thesis's published numbers", "",
+        "it (the cache does not keep the masks it suppressed).",
+        "",
+        (out / "table5.md").read_text(),
+        "",
+        "## Comparison with the thesis's published numbers",
+        "",
         "The thesis's rows of Tables 1, 3 and 11 (`binpick/report/thesis_numbers.csv`, its source in the file's "
         "header) beside this run's row of the same table. They are not the same experiment: the thesis ran SAM "
         f"ViT-B on the synthetic Siléane bricks, 30 frames (Table 1 on the first 10); this run used "
         f"{proposer_text(proposals)} on this dataset, {n_frames} frames (Table 1 on all of them). The thesis's "
         f"weights of its Table 3 attempt are not restated, so its row is compared with {unfiltered} without the "
         "pre-filter. Table 5's numbers are not restated in the project's source for the thesis (METHOD.md), so it "
-        "has no row here.", "", (out / "thesis_comparison.md").read_text(), ""]
+        "has no row here.",
+        "",
+        (out / "thesis_comparison.md").read_text(),
+        "",
+    ]
 
 
 def bin_clearing_section(out: Path, overlay: str, episodes: EpisodesConfig) -> list[str]:
     """The page's section on the before/after-lift figure and the bin-clearing episodes."""
     return [
-        "## Pick trials before and after the lift", "",
+        "## Pick trials before and after the lift",
+        "",
         f"The trials of `{overlay}`'s best and topmost picks on a few frames (`trial.figure_frames`), seen from the "
-        "side: the object the mask matched green, another object the cup held red.", "",
-        f"![trial_lifts_{overlay}.png](trial_lifts_{overlay}.png)", "",
-        "## Bin-clearing episodes", "",
+        "side: the object the mask matched green, another object the cup held red.",
+        "",
+        f"![trial_lifts_{overlay}.png](trial_lifts_{overlay}.png)",
+        "",
+        "## Bin-clearing episodes",
+        "",
         f"Scenes 0-{episodes.scenes - 1} of the synthetic generator, each cleared once per configuration: render, "
         "propose, score, try the ranked candidates until one holds a body, remove what was lifted, let the rest "
         f"settle, render again; at most {episodes.attempts_per_object:g} attempts per brick. `cleared_share`: lifted "
         "bricks over bricks; `attempts_per_object`: attempts over lifted bricks; then the count of each attempt's "
         "outcome and of each way an episode ended (binpick/trial/episodes.py). Point values over "
-        f"{episodes.scenes} scenes, no intervals.", "", (out / "bin_clearing.md").read_text(), ""]
+        f"{episodes.scenes} scenes, no intervals.",
+        "",
+        (out / "bin_clearing.md").read_text(),
+        "",
+    ]
 
 
 def tuning_section(out: Path, baseline: str, tune: dict) -> list[str]:
     """The page's section on the terms beyond the thesis and the tuned weights (`tune`: folds.json,
     which says why when the tune stage could not tune)."""
     if "skipped" in tune:
-        return ["## Beyond the thesis: occlusion and separation terms, tuned weights", "",
-                f"Each configuration's best mask and the difference to `{baseline}` on the same frames (paired "
-                f"bootstrap). No `tuned` rows: the tune stage did not tune, {tune['skipped']}.", "",
-                (out / "tuning.md").read_text(), ""]
+        return [
+            "## Beyond the thesis: occlusion and separation terms, tuned weights",
+            "",
+            f"Each configuration's best mask and the difference to `{baseline}` on the same frames (paired "
+            f"bootstrap). No `tuned` rows: the tune stage did not tune, {tune['skipped']}.",
+            "",
+            (out / "tuning.md").read_text(),
+            "",
+        ]
     settings = tune["tune"]
     return [
-        "## Beyond the thesis: occlusion and separation terms, tuned weights", "",
+        "## Beyond the thesis: occlusion and separation terms, tuned weights",
+        "",
         "Each configuration's best mask beside the tune stage's `tuned` weights, and the difference to "
         f"`{baseline}` on the same frames with a paired bootstrap interval (frames resampled together). `tuned` is "
         f"never in-sample: the scenes are dealt into {settings['folds']} folds and each fold's masks are chosen "
@@ -510,48 +650,90 @@ def tuning_section(out: Path, baseline: str, tune: dict) -> list[str]:
         f"{1 - settings['pickable_share']:g} x F1 + {settings['pickable_share']:g} x pickable rate on the training "
         "frames; `folds.json` in the results holds each fold's weights). "
         "`final_occlusion_separation` adds the occlusion and separation terms (binpick/scoring/surroundings.py) "
-        "to `final`, hand-set on other data.", "", (out / "tuning.md").read_text(), ""]
+        "to `final`, hand-set on other data.",
+        "",
+        (out / "tuning.md").read_text(),
+        "",
+    ]
 
 
-def report_page(dataset: str, backend: str, out: Path, missing: list[str], border: pd.DataFrame,
-                overlay: str, ranked: str, thesis_tables: list[str], episodes: EpisodesConfig) -> str:
+def table11_intro() -> str:
+    """What report_page says of Table 11's columns, with the thresholds the code uses now."""
+    return (
+        f"Means over the evaluated frames with {percent_text(CONFIDENCE)} bootstrap intervals over frames "
+        "(`undefined` where no frame could be evaluated). `pickable_rate`: share of frames whose chosen mask "
+        f"is an object at least {percent_text(PICKABLE_VISIBLE_FRACTION)} visible (IoU >= {PICKABLE_MIN_IOU:g} "
+        "with it); frames whose ground truth gives no visible fractions are left out of it and counted in "
+        "`frames_pickability_unknown`. The pick pose of each chosen mask (the `pick` stages): "
+        "`contact_on_object`, the share of frames whose contact point lies on the object the mask matched "
+        "(frames whose mask matched one); `surface_distance_mm` and `normal_error_deg`, the medians of the "
+        "contact point's distance to that object's posed mesh and of the angle between the estimated normal "
+        "and the mesh's (undefined without meshes and poses); `frames_no_pose`, chosen masks without a pose. "
+        "The physics trial of each pick (the `trial` stages, pybullet): `pick_success`, the share of frames "
+        "whose pick lifted and held the matched object without dragging others; `wrong_object`, the share "
+        "that lifted another object; `disturbance_mm`, the median largest displacement of the other objects "
+        "when the cup held a body. The oracle row picks, per frame, the most visible ground-truth object "
+        "(the topmost among equals) at its own pick pose: the ceiling of any mask choice."
+    )
+
+
+def report_page(
+    dataset: str,
+    backend: str,
+    out: Path,
+    missing: list[str],
+    border: pd.DataFrame,
+    overlay: str,
+    ranked: str,
+    thesis_tables: list[str],
+    episodes: EpisodesConfig,
+) -> str:
     """`reports/<dataset>/README.md`: the tables and the figures on one page."""
-    lines = [f"# Results: dataset `{dataset}`, proposer `{backend}`", "",
-             "Generated by the `report` stage (`dvc repro`); every number comes from this run.", ""]
+    lines = [
+        f"# Results: dataset `{dataset}`, proposer `{backend}`",
+        "",
+        "Generated by the `report` stage (`dvc repro`); every number comes from this run.",
+        "",
+    ]
     if missing:
-        lines += [f"**Missing results** for configuration(s) {', '.join(f'`{m}`' for m in missing)}: "
-                  "their rows are marked `missing`; run their score stages.", ""]
-    lines += ["## Table 11: best mask per weight configuration, and the topmost mask", "",
-              f"Means over the evaluated frames with {percent_text(CONFIDENCE)} bootstrap intervals over frames "
-              "(`undefined` where no frame could be evaluated). `pickable_rate`: share of frames whose chosen mask "
-              f"is an object at least {percent_text(PICKABLE_VISIBLE_FRACTION)} visible (IoU >= {PICKABLE_MIN_IOU:g} "
-              "with it); frames whose ground truth gives no visible fractions are left out of it and counted in "
-              "`frames_pickability_unknown`. The pick pose of each chosen mask (the `pick` stages): "
-              "`contact_on_object`, the share of frames whose contact point lies on the object the mask matched "
-              "(frames whose mask matched one); `surface_distance_mm` and `normal_error_deg`, the medians of the "
-              "contact point's distance to that object's posed mesh and of the angle between the estimated normal "
-              "and the mesh's (undefined without meshes and poses); `frames_no_pose`, chosen masks without a pose. "
-              "The physics trial of each pick (the `trial` stages, pybullet): `pick_success`, the share of frames "
-              "whose pick lifted and held the matched object without dragging others; `wrong_object`, the share "
-              "that lifted another object; `disturbance_mm`, the median largest displacement of the other objects "
-              "when the cup held a body. The oracle row picks, per frame, the most visible ground-truth object "
-              "(the topmost among equals) at its own pick pose: the ceiling of any mask choice.",
-              "", (out / "table11.md").read_text(), "",
-              "## Table 1: proposal quality", "",
-              "Per ground-truth object, the best IoU any proposal reaches (and that proposal's precision, "
-              "recall, F1), averaged over objects; intervals from resampling frames.", "",
-              (out / "table1.md").read_text(), "",
-              *thesis_tables,
-              *bin_clearing_section(out, overlay, episodes),
-              "## Distance of the chosen mask to the image border", "",
-              f"Frames whose chosen best mask lies within {BORDER_TOUCH_PX:g} px of the image border, and the median "
-              "distance:", "",
-              border.to_markdown(index=False, floatfmt=".3f") if len(border) else "(no results)", "",
-              "## Figures", ""]
+        lines += [
+            f"**Missing results** for configuration(s) {', '.join(f'`{m}`' for m in missing)}: "
+            "their rows are marked `missing`; run their score stages.",
+            "",
+        ]
+    lines += [
+        "## Table 11: best mask per weight configuration, and the topmost mask",
+        "",
+        table11_intro(),
+        "",
+        (out / "table11.md").read_text(),
+        "",
+        "## Table 1: proposal quality",
+        "",
+        "Per ground-truth object, the best IoU any proposal reaches (and that proposal's precision, "
+        "recall, F1), averaged over objects; intervals from resampling frames.",
+        "",
+        (out / "table1.md").read_text(),
+        "",
+        *thesis_tables,
+        *bin_clearing_section(out, overlay, episodes),
+        "## Distance of the chosen mask to the image border",
+        "",
+        f"Frames whose chosen best mask lies within {BORDER_TOUCH_PX:g} px of the image border, and the median "
+        "distance:",
+        "",
+        border.to_markdown(index=False, floatfmt=".3f") if len(border) else "(no results)",
+        "",
+        "## Figures",
+        "",
+    ]
     captions = {"overlay": f"`{overlay}`", "ranked": f"`{ranked}`", "confidence": percent_text(CONFIDENCE)}
     for name, caption in FIGURES:
         if (out / "figures" / name).is_file():
             lines += [caption.format(**captions), "", f"![{name}](figures/{name})", ""]
-    lines += ["Tables as CSV and LaTeX beside this page: `table<N>.csv`, `table<N>.tex` for N = 1-5 and 11; the "
-              "comparison as `thesis_comparison.csv`; per frame and configuration: `per_frame.csv`.", ""]
+    lines += [
+        "Tables as CSV and LaTeX beside this page: `table<N>.csv`, `table<N>.tex` for N = 1-5 and 11; the "
+        "comparison as `thesis_comparison.csv`; per frame and configuration: `per_frame.csv`.",
+        "",
+    ]
     return "\n".join(lines)

@@ -37,9 +37,17 @@ def thesis_comparison(thesis: pd.DataFrame, project: Mapping[int, pd.DataFrame])
     for _, published in thesis.iterrows():
         ours = project[int(published["table"])]
         match = ours[ours.iloc[:, 0] == published["project_row"]]
-        label = {"table": int(published["table"]), "row": published["thesis_row"],
-                 "project_row": published["project_row"]}
+        label = {
+            "table": int(published["table"]),
+            "row": published["thesis_row"],
+            "project_row": published["project_row"],
+        }
         rows.append({**label, "source": THESIS, **{m: float(published[m]) for m in METRICS}})
-        rows.append({**label, "source": THIS_RUN,
-                     **{m: float(match[m].iloc[0]) if len(match) and m in match else np.nan for m in METRICS}})
+        rows.append(
+            {
+                **label,
+                "source": THIS_RUN,
+                **{m: float(match[m].iloc[0]) if len(match) and m in match else np.nan for m in METRICS},
+            }
+        )
     return pd.DataFrame(rows, columns=["table", "row", "project_row", "source", *METRICS])

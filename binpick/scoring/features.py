@@ -22,9 +22,9 @@ One row per proposal (the thesis's per-mask terms; lower is better for every sco
   `sam_stability_score = 1 - stability_score`.
 - Evaluation ("Evaluation protocol"): the ground-truth instance of highest IoU with the mask
   (`gt_instance_id`, `gt_visible_fraction`) and the mask's `iou`, `precision`, `recall`, `f1`
-  against it, on the pixels the ground truth labels (`Frame.ground_truth_defined`). In a frame without ground truth the metrics are NaN; a mask that overlaps
-  no instance (or a frame whose ground truth has no instance) gets metrics 0. In both
-  cases `gt_instance_id` is -1 and `gt_visible_fraction` NaN.
+  against it, on the pixels the ground truth labels (`Frame.ground_truth_defined`). In a frame
+  without ground truth the metrics are NaN; a mask that overlaps no instance (or a frame whose
+  ground truth has no instance) gets metrics 0. In both cases `gt_instance_id` is -1 and `gt_visible_fraction` NaN.
 
 Masks of zero area get no row (counted per frame). The Parquet file carries, as JSON
 under the schema metadata key `b"binpick"`, every frame of the dataset (including those
@@ -74,14 +74,34 @@ COMPACTNESS_EPSILON = 1e-6  # Polsby-Popper: C = 4*pi*|M| / (P^2 + 1e-6)
 METADATA_KEY = b"binpick"
 
 COLUMNS = {  # the table's columns and dtypes, in order
-    "frame_id": "str", "mask_id": "int64", "area_px": "int64", "area_norm": "float64",
-    "depth_score": "float64", "depth_std_m": "float64", "var_score": "float64", "depth_inpainted": "bool",
-    "area_score_range": "float64", "area_score_upper_limit": "float64", "area_score_gt_relative": "float64",
-    "compactness": "float64", "shape_score": "float64", "edge_dist_px": "int64", "border_penalty": "float64",
-    "occlusion_score": "float64", "separation_score": "float64",
-    "predicted_iou": "float64", "stability_score": "float64", "sam_iou_score": "float64",
-    "sam_stability_score": "float64", "gt_instance_id": "int64", "iou": "float64", "precision": "float64",
-    "recall": "float64", "f1": "float64", "gt_visible_fraction": "float64", "has_ground_truth": "bool",
+    "frame_id": "str",
+    "mask_id": "int64",
+    "area_px": "int64",
+    "area_norm": "float64",
+    "depth_score": "float64",
+    "depth_std_m": "float64",
+    "var_score": "float64",
+    "depth_inpainted": "bool",
+    "area_score_range": "float64",
+    "area_score_upper_limit": "float64",
+    "area_score_gt_relative": "float64",
+    "compactness": "float64",
+    "shape_score": "float64",
+    "edge_dist_px": "int64",
+    "border_penalty": "float64",
+    "occlusion_score": "float64",
+    "separation_score": "float64",
+    "predicted_iou": "float64",
+    "stability_score": "float64",
+    "sam_iou_score": "float64",
+    "sam_stability_score": "float64",
+    "gt_instance_id": "int64",
+    "iou": "float64",
+    "precision": "float64",
+    "recall": "float64",
+    "f1": "float64",
+    "gt_visible_fraction": "float64",
+    "has_ground_truth": "bool",
 }
 
 
@@ -179,14 +199,18 @@ def sam_penalty(confidence: np.ndarray) -> np.ndarray:
     return 1.0 - np.asarray(confidence, dtype=np.float64)
 
 
-def padded_window(bbox_xywh: np.ndarray, image_size: tuple[int, int], pad_px: int, align: int = 1) -> tuple[slice, slice]:
+def padded_window(
+    bbox_xywh: np.ndarray, image_size: tuple[int, int], pad_px: int, align: int = 1
+) -> tuple[slice, slice]:
     """The (rows, columns) slices of an XYWH integer bbox (SAM's inclusive `x + w`, `y + h`)
     grown by `pad_px` on every side, its start moved back to a multiple of `align`, and cut
     to the image."""
     x, y, w, h = (int(v) for v in bbox_xywh)
     height, width = image_size
     top, left = max(y - pad_px, 0), max(x - pad_px, 0)
-    return np.s_[top - top % align:min(y + h + 1 + pad_px, height), left - left % align:min(x + w + 1 + pad_px, width)]
+    return np.s_[
+        top - top % align : min(y + h + 1 + pad_px, height), left - left % align : min(x + w + 1 + pad_px, width)
+    ]
 
 
 def mask_measurements(frame: Frame, records: list[MaskRecord], bboxes: np.ndarray) -> dict[str, np.ndarray]:
@@ -198,19 +222,23 @@ def mask_measurements(frame: Frame, records: list[MaskRecord], bboxes: np.ndarra
     the record's area).
     """
     n = len(records)
-    measured = {name: np.empty(n) for name in ("depth_score", "depth_std_m", "perimeter_px", "occlusion_score",
-                                               "separation_score")}
+    measured = {
+        name: np.empty(n)
+        for name in ("depth_score", "depth_std_m", "perimeter_px", "occlusion_score", "separation_score")
+    }
     measured["depth_inpainted"] = np.zeros(n, dtype=bool)
     filled, surroundings_depth = None, depth_or_zero(frame.depth_m)
     for i, (record, bbox) in enumerate(zip(records, bboxes)):
         window = padded_window(bbox, frame.shape, SURROUNDINGS_PAD_PX, SAMPLE_STRIDE_PX)
         crop = padded_window(bbox, frame.shape, 0)
         around = decode_window(record["segmentation"], *window)
-        mask_u8 = np.ascontiguousarray(around[tuple(slice(c.start - w.start, c.stop - w.start)
-                                                    for c, w in zip(crop, window))])
+        mask_u8 = np.ascontiguousarray(
+            around[tuple(slice(c.start - w.start, c.stop - w.start) for c, w in zip(crop, window))]
+        )
         if cv2.countNonZero(mask_u8) != record["area"]:
-            raise ValueError(f"frame {frame.frame_id}: bbox {record['bbox']} does not hold its "
-                             f"record's mask of {record['area']} px")
+            raise ValueError(
+                f"frame {frame.frame_id}: bbox {record['bbox']} does not hold its record's mask of {record['area']} px"
+            )
         mask = mask_u8.view(bool)
         values = valid_depth(frame.depth_m[crop][mask])
         if values.size == 0:
@@ -226,8 +254,9 @@ def mask_measurements(frame: Frame, records: list[MaskRecord], bboxes: np.ndarra
     return measured
 
 
-def match_ground_truth(rles: list[dict], area_px: np.ndarray, instances: tuple[Instance, ...] | None,
-                       defined: np.ndarray | None) -> dict[str, np.ndarray]:
+def match_ground_truth(
+    rles: list[dict], area_px: np.ndarray, instances: tuple[Instance, ...] | None, defined: np.ndarray | None
+) -> dict[str, np.ndarray]:
     """Per mask: the instance of highest IoU and the mask's IoU, precision, recall, F1 against it,
     on the pixels `defined` (H, W) bool only where not None (`Frame.ground_truth_defined`).
 
@@ -246,9 +275,11 @@ def match_ground_truth(rles: list[dict], area_px: np.ndarray, instances: tuple[I
     matched = metrics.iou[rows, best] > 0
     ids = np.array([i.instance_id for i in instances], dtype=np.int64)
     visible = np.array([np.nan if i.visible_fraction is None else i.visible_fraction for i in instances])
-    return {"gt_instance_id": np.where(matched, ids[best], -1),
-            "gt_visible_fraction": np.where(matched, visible[best], np.nan),
-            **{m: getattr(metrics, m)[rows, best] for m in METRICS}}
+    return {
+        "gt_instance_id": np.where(matched, ids[best], -1),
+        "gt_visible_fraction": np.where(matched, visible[best], np.nan),
+        **{m: getattr(metrics, m)[rows, best] for m in METRICS},
+    }
 
 
 def empty_table() -> pd.DataFrame:
@@ -276,16 +307,27 @@ def frame_features(frame: Frame, records: list[MaskRecord], gt_mean_area_fractio
     predicted_iou = np.array([r["predicted_iou"] for r in kept], dtype=np.float64)
     stability = np.array([r["stability_score"] for r in kept], dtype=np.float64)
     columns = {
-        "frame_id": frame.frame_id, "mask_id": mask_id, "area_px": area_px, "area_norm": area_norm,
-        "depth_score": measured["depth_score"], "depth_std_m": measured["depth_std_m"],
-        "var_score": var_score(measured["depth_std_m"]), "depth_inpainted": measured["depth_inpainted"],
-        "area_score_range": area_score_range(area_norm), "area_score_upper_limit": area_score_upper_limit(area_norm),
+        "frame_id": frame.frame_id,
+        "mask_id": mask_id,
+        "area_px": area_px,
+        "area_norm": area_norm,
+        "depth_score": measured["depth_score"],
+        "depth_std_m": measured["depth_std_m"],
+        "var_score": var_score(measured["depth_std_m"]),
+        "depth_inpainted": measured["depth_inpainted"],
+        "area_score_range": area_score_range(area_norm),
+        "area_score_upper_limit": area_score_upper_limit(area_norm),
         "area_score_gt_relative": area_score_gt_relative(area_norm, gt_mean_area_fraction),
-        "compactness": compactness_, "shape_score": shape_score(compactness_),
-        "edge_dist_px": edge_dist, "border_penalty": border_penalty(edge_dist),
-        "occlusion_score": measured["occlusion_score"], "separation_score": measured["separation_score"],
-        "predicted_iou": predicted_iou, "stability_score": stability,
-        "sam_iou_score": sam_penalty(predicted_iou), "sam_stability_score": sam_penalty(stability),
+        "compactness": compactness_,
+        "shape_score": shape_score(compactness_),
+        "edge_dist_px": edge_dist,
+        "border_penalty": border_penalty(edge_dist),
+        "occlusion_score": measured["occlusion_score"],
+        "separation_score": measured["separation_score"],
+        "predicted_iou": predicted_iou,
+        "stability_score": stability,
+        "sam_iou_score": sam_penalty(predicted_iou),
+        "sam_stability_score": sam_penalty(stability),
         **match_ground_truth([r["segmentation"] for r in kept], area_px, frame.instances, frame.ground_truth_defined),
         "has_ground_truth": frame.has_ground_truth,
     }
@@ -311,14 +353,21 @@ def frame_entry(frame: Frame, proposals: int, zero_area_skipped: int) -> dict:
     known = [i.visible_fraction for i in instances if i.visible_fraction is not None]
     unknown = len(instances) - len(known)
     whole = sum(v >= PICKABLE_VISIBLE_FRACTION for v in known)
-    return {"frame_id": frame.frame_id, "scene": frame.scene, "has_ground_truth": frame.has_ground_truth,
-            "proposals": proposals,
-            "zero_area_skipped": zero_area_skipped, "instances": len(instances),
-            "instances_visible_95": None if unknown else int(whole), "instances_visibility_unknown": unknown}
+    return {
+        "frame_id": frame.frame_id,
+        "scene": frame.scene,
+        "has_ground_truth": frame.has_ground_truth,
+        "proposals": proposals,
+        "zero_area_skipped": zero_area_skipped,
+        "instances": len(instances),
+        "instances_visible_95": None if unknown else int(whole),
+        "instances_visibility_unknown": unknown,
+    }
 
 
-def features_table(frame_ids: list[str], load_frame: Callable[[str], Frame], proposer_key: dict,
-                   cache_dir: Path) -> tuple[pd.DataFrame, dict]:
+def features_table(
+    frame_ids: list[str], load_frame: Callable[[str], Frame], proposer_key: dict, cache_dir: Path
+) -> tuple[pd.DataFrame, dict]:
     """Feature rows of every cached proposal of every frame (frame order, then record order) and the metadata.
 
     Two passes over the frames: the dataset's mean ground-truth area fraction, then the
@@ -341,12 +390,23 @@ def features_table(frame_ids: list[str], load_frame: Callable[[str], Frame], pro
         tables.append(rows)
         entries.append(frame_entry(frame, len(records), zero_area))
     table = pd.concat([empty_table(), *tables], ignore_index=True).astype(COLUMNS)
-    logger.info("features: %d frames, %d rows, %d zero-area masks skipped, %d frame(s) without proposals, "
-                "%d frame(s) needed inpainted depth %s, mean ground-truth area fraction %s",
-                len(entries), len(table), sum(e["zero_area_skipped"] for e in entries),
-                sum(e["proposals"] == 0 for e in entries), len(inpainted_frames), inpainted_frames, a_gt)
-    metadata = {"frames": entries, "proposer_hash": proposer_hash, "proposer": proposer_key["config"],
-                "gt_mean_area_fraction": None if math.isnan(a_gt) else a_gt}
+    logger.info(
+        "features: %d frames, %d rows, %d zero-area masks skipped, %d frame(s) without proposals, "
+        "%d frame(s) needed inpainted depth %s, mean ground-truth area fraction %s",
+        len(entries),
+        len(table),
+        sum(e["zero_area_skipped"] for e in entries),
+        sum(e["proposals"] == 0 for e in entries),
+        len(inpainted_frames),
+        inpainted_frames,
+        a_gt,
+    )
+    metadata = {
+        "frames": entries,
+        "proposer_hash": proposer_hash,
+        "proposer": proposer_key["config"],
+        "gt_mean_area_fraction": None if math.isnan(a_gt) else a_gt,
+    }
     return table, metadata
 
 
@@ -354,7 +414,9 @@ def write_features(path: Path, table: pd.DataFrame, metadata: dict) -> None:
     """Write the table as Parquet with `metadata` as JSON under the schema key `b"binpick"`,
     atomically (`write_atomically`: raises OSError naming `path` when the write fails)."""
     arrow = pa.Table.from_pandas(table, preserve_index=False)
-    arrow = arrow.replace_schema_metadata({**(arrow.schema.metadata or {}), METADATA_KEY: json.dumps(metadata).encode()})
+    arrow = arrow.replace_schema_metadata(
+        {**(arrow.schema.metadata or {}), METADATA_KEY: json.dumps(metadata).encode()}
+    )
     parquet = pa.BufferOutputStream()
     pq.write_table(arrow, parquet)
     write_atomically(Path(path), parquet.getvalue().to_pybytes())
@@ -389,7 +451,10 @@ def read_proposer_features(config: Config) -> tuple[pd.DataFrame, dict]:
     table, metadata = read_features(path)
     expected = config_hash(proposer_identity(config.proposals))
     if metadata["proposer_hash"] != expected:
-        raise DatasetError(path, f"made by another proposer configuration (hash {metadata['proposer_hash'][:12]}) than "
-                                 f"the config says (hash {expected[:12]}); rerun the masks and features stages "
-                                 f"(dvc repro) or select the proposals config the table was made with")
+        raise DatasetError(
+            path,
+            f"made by another proposer configuration (hash {metadata['proposer_hash'][:12]}) than "
+            f"the config says (hash {expected[:12]}); rerun the masks and features stages "
+            f"(dvc repro) or select the proposals config the table was made with",
+        )
     return table, metadata

@@ -3,8 +3,9 @@
 `score = w.depth*depth_score + w.var*var_score + w.area*area_score + w.shape*shape_score
 + w.border*border_penalty + w.sam_iou*sam_iou_score + w.sam_stability*sam_stability_score`
 (the thesis) `+ w.occlusion*occlusion_score + w.separation*separation_score` (beyond it, weight 0
-in the thesis's configurations: `binpick.scoring.surroundings`); the *best mask* of a frame is its candidate with the lowest score, the
-*topmost mask* its candidate with the lowest median depth. Ties go to the lower mask id.
+in the thesis's configurations: `binpick.scoring.surroundings`); the *best mask* of a frame is
+its candidate with the lowest score, the *topmost mask* its candidate with the lowest median
+depth. Ties go to the lower mask id.
 
 Candidates are the rows of the features table that pass the confidence filter and have a
 depth (a mask with no depth even after inpainting is not a candidate: neither score
@@ -29,12 +30,21 @@ from binpick.core.evaluation import METRICS, PICKABLE_MIN_IOU, PICKABLE_VISIBLE_
 
 WEIGHT_NAMES = ("depth", "var", "area", "shape", "border", "sam_iou", "sam_stability", "occlusion", "separation")
 TERM_COLUMNS = {
-    "depth": "depth_score", "var": "var_score", "area": None, "shape": "shape_score",
-    "border": "border_penalty", "sam_iou": "sam_iou_score", "sam_stability": "sam_stability_score",
-    "occlusion": "occlusion_score", "separation": "separation_score",
+    "depth": "depth_score",
+    "var": "var_score",
+    "area": None,
+    "shape": "shape_score",
+    "border": "border_penalty",
+    "sam_iou": "sam_iou_score",
+    "sam_stability": "sam_stability_score",
+    "occlusion": "occlusion_score",
+    "separation": "separation_score",
 }
-AREA_COLUMNS = {"range": "area_score_range", "upper_limit": "area_score_upper_limit",
-                "gt_relative": "area_score_gt_relative"}  # one per mode of binpick.core.config.AREA_MODES
+AREA_COLUMNS = {
+    "range": "area_score_range",
+    "upper_limit": "area_score_upper_limit",
+    "gt_relative": "area_score_gt_relative",
+}  # one per mode of binpick.core.config.AREA_MODES
 SUMMARY_METRICS = (*METRICS, "pickable_rate")  # the means of a choice (best or topmost) in the metrics JSON
 CHOICES = ("best", "topmost")
 CHOSEN_MASK_COLUMNS = tuple(f"{choice}_mask_id" for choice in CHOICES)  # of per_frame_table
@@ -91,7 +101,8 @@ def candidate_rows(table: pd.DataFrame, frame_ids: list[str], filter_cfg: Filter
     """The rows of the features table that are candidates (valid depth, through the pre-filter),
     in frame order then mask order, with `_frame` the index of their frame in `frame_ids`."""
     keep = table["depth_score"].notna().to_numpy() & passes_prefilter(
-        table["predicted_iou"].to_numpy(), table["stability_score"].to_numpy(), filter_cfg)
+        table["predicted_iou"].to_numpy(), table["stability_score"].to_numpy(), filter_cfg
+    )
     unknown = sorted(set(table["frame_id"]) - set(frame_ids))
     if unknown:
         raise ValueError(f"features table has rows of frames its metadata does not list: {unknown[:5]}")
@@ -123,8 +134,8 @@ def candidates(table: pd.DataFrame, frames: list[dict], filter_cfg: FilterConfig
     return Candidates(
         frame_ids=frame_ids,
         has_ground_truth=has_ground_truth,
-        visibility_known=has_ground_truth & np.array([f["instances_visibility_unknown"] == 0 for f in frames],
-                                                     dtype=bool),
+        visibility_known=has_ground_truth
+        & np.array([f["instances_visibility_unknown"] == 0 for f in frames], dtype=bool),
         terms=term_matrix(rows, area),
         frame_index=frame_index,
         mask_id=rows["mask_id"].to_numpy(dtype=np.int64),
@@ -205,8 +216,8 @@ def many_weights_f1(c: Candidates, weights: np.ndarray, chunk: int = 2048) -> np
     f1 = c.metrics["f1"]
     out = np.empty(len(weights))
     for start in range(0, len(weights), chunk):
-        rows = best_rows(c, weights[start:start + chunk])[c.evaluated]
-        out[start:start + chunk] = f1[rows].mean(axis=0) if len(rows) else np.nan
+        rows = best_rows(c, weights[start : start + chunk])[c.evaluated]
+        out[start : start + chunk] = f1[rows].mean(axis=0) if len(rows) else np.nan
     return out
 
 
@@ -214,8 +225,17 @@ def per_frame_columns() -> list[str]:
     """The columns of `per_frame_table`, in order."""
     terms = [f"best_{name}_{kind}" for name in WEIGHT_NAMES for kind in ("term", "weighted")]
     evaluation = [f"{who}_{m}" for who in CHOICES for m in (*METRICS, "pickable")]
-    return ["frame_id", "has_ground_truth", "candidates", "best_mask_id", "topmost_mask_id", *terms,
-            "best_score", "best_edge_dist_px", *evaluation]
+    return [
+        "frame_id",
+        "has_ground_truth",
+        "candidates",
+        "best_mask_id",
+        "topmost_mask_id",
+        *terms,
+        "best_score",
+        "best_edge_dist_px",
+        *evaluation,
+    ]
 
 
 def per_frame_table(c: Candidates, weights: np.ndarray) -> pd.DataFrame:
@@ -226,8 +246,13 @@ def per_frame_table(c: Candidates, weights: np.ndarray) -> pd.DataFrame:
     Frames without candidates have empty choices (NaN, mask ids <NA>); frames without ground
     truth have no metrics; pickable is NaN where it is undefined (see `pickable`).
     """
-    table = pd.DataFrame({"frame_id": pd.Series(c.frame_ids, dtype=object), "has_ground_truth": c.has_ground_truth,
-                          "candidates": np.bincount(c.frame_index, minlength=len(c.frame_ids))})
+    table = pd.DataFrame(
+        {
+            "frame_id": pd.Series(c.frame_ids, dtype=object),
+            "has_ground_truth": c.has_ground_truth,
+            "candidates": np.bincount(c.frame_index, minlength=len(c.frame_ids)),
+        }
+    )
     table = table.reindex(columns=per_frame_columns()).astype({"best_mask_id": "Int64", "topmost_mask_id": "Int64"})
     at = c.candidate_frames
     chosen = {"best": best_rows(c, weights), "topmost": topmost_rows(c)}
@@ -261,7 +286,9 @@ def ranked_candidates(c: Candidates, frame_id: str | None, weights: np.ndarray, 
     """
     if frame_id is not None and frame_id not in c.frame_ids:
         raise ValueError(f"frame {frame_id!r} is not in the features table")
-    rows = np.zeros(0, dtype=np.int64) if frame_id is None else np.nonzero(c.frame_index == c.frame_ids.index(frame_id))[0]
+    rows = (
+        np.zeros(0, dtype=np.int64) if frame_id is None else np.nonzero(c.frame_index == c.frame_ids.index(frame_id))[0]
+    )
     scores = c.terms[rows] @ weights
     order = rows[np.lexsort((c.mask_id[rows], scores))][:k]
     table = pd.DataFrame({"rank": np.arange(1, len(order) + 1), "mask_id": c.mask_id[order]})

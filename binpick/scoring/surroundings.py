@@ -68,14 +68,22 @@ def outline_depth_steps(mask_u8: np.ndarray, depth_or_zero_m: np.ndarray) -> tup
     reach in pixels.
     """
     stride = SAMPLE_STRIDE_PX
-    mask, depth = np.ascontiguousarray(mask_u8[::stride, ::stride]), np.ascontiguousarray(depth_or_zero_m[::stride, ::stride])
+    mask, depth = (
+        np.ascontiguousarray(mask_u8[::stride, ::stride]),
+        np.ascontiguousarray(depth_or_zero_m[::stride, ::stride]),
+    )
     ring = (cv2.dilate(mask, np.ones((2 * RING_PX // stride + 1,) * 2, np.uint8)) > mask) & (depth > 0)
     band = mask - cv2.erode(mask, np.ones((2 * INNER_BAND_PX // stride + 1,) * 2, np.uint8))
     band_depth = band * depth
     size = (2 * REFERENCE_HALF_WIDTH_PX // stride + 1,) * 2
     depth_sum = cv2.boxFilter(band_depth, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
-    count = cv2.boxFilter((band_depth > 0).view(np.uint8), cv2.CV_16U, size, normalize=False,  # < 2**16: no overflow
-                          borderType=cv2.BORDER_CONSTANT)
+    count = cv2.boxFilter(
+        (band_depth > 0).view(np.uint8),
+        cv2.CV_16U,
+        size,
+        normalize=False,  # < 2**16: no overflow
+        borderType=cv2.BORDER_CONSTANT,
+    )
     ring &= count > 0
     references = depth_sum[ring] / count[ring]
     return (depth[ring] - references).astype(np.float64), references.astype(np.float64)

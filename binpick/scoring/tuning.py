@@ -11,10 +11,8 @@ ever reported on frames it was not tuned on:
   the frames that define it, as the scorer's; with none, the objective is the mean F1).
 - *Search* (`tune_weights`): Optuna's TPE sampler (seeded), `tune.trials_per_fold` trials;
   each trial draws the weights of `tune.max_weight` uniformly in [0, max], the others are
-  `tune.fixed_weight`'s; the best trial's weights win (the first on ties). This is the
-  computation Hydra's Optuna sweeper runs over conf/tune.yaml (same sampler, distributions
-  and order; a test compares them trial by trial), without its per-trial composition of
-  the whole configuration, which costs about 280 ms a trial here (benchmarks/tune_speed.py).
+  `tune.fixed_weight`'s; the best trial's weights win (the first on ties). It runs in
+  process, a trial costing the objective's evaluation only (benchmarks/tune_speed.py).
 - *Cross-validation* (`cross_validate`): for each fold, weights tuned on the other folds;
   `cross_validated_rows` chooses each frame's mask with the weights of its fold.
 """
@@ -77,11 +75,10 @@ def tuning_objective(c: Candidates, weights: np.ndarray, frames: np.ndarray, pic
 
 
 def search_space(max_weight: dict[str, float]) -> dict:
-    """Name -> Optuna distribution of each tuned weight, `uniform(0, max)`, in `max_weight`'s order:
-    the distributions the Hydra sweeper makes of conf/tune.yaml's `interval(0.0, max)` params."""
-    from optuna.distributions import UniformDistribution
+    """Name -> Optuna distribution of each tuned weight, uniform in [0, max], in `max_weight`'s order."""
+    from optuna.distributions import FloatDistribution
 
-    return {f"weights.{name}": UniformDistribution(0.0, float(high)) for name, high in max_weight.items()}
+    return {f"weights.{name}": FloatDistribution(0.0, float(high)) for name, high in max_weight.items()}
 
 
 def trial_weights(tune: TuneConfig, params: dict[str, float]) -> np.ndarray:

@@ -67,8 +67,18 @@ OBJECT_NAME = "brick"
 BOP_SPLIT = "test"  # the split folder synth.format=bop writes
 BOP_SCENE_ID = 1  # its one scene (module docstring)
 BRICK_OBJ_ID = 1  # the brick's BOP object id: models/obj_000001.ply
-DATASET_ENTRIES = {"rgb", "depth", "depth_gt", "segmentation", "gt", CAMERA_PARAMS_FILE, MESH_FILE,  # what the output
-                   CAMERA_FILE, MODELS_FOLDER, BOP_SPLIT}  # folder holds, in either format
+DATASET_ENTRIES = {
+    "rgb",
+    "depth",
+    "depth_gt",
+    "segmentation",
+    "gt",
+    CAMERA_PARAMS_FILE,
+    MESH_FILE,  # what the output
+    CAMERA_FILE,
+    MODELS_FOLDER,
+    BOP_SPLIT,
+}  # folder holds, in either format
 SCENARIO = 0
 HOLE_SEGMENTS = 24  # polygon sides of a hole (before the cell corners' rays are added)
 WALL_THICKNESS_M = 0.02
@@ -211,12 +221,14 @@ def _quaternion_product(a_wxyz: np.ndarray, b_wxyz: np.ndarray) -> np.ndarray:
     """Hamilton product a * b (4,) of (w, x, y, z) quaternions: rotation b first, then a."""
     aw, ax, ay, az = a_wxyz
     bw, bx, by, bz = b_wxyz
-    return np.array([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ])
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
 
 
 def view_matrix(camera_to_world: Pose) -> list[float]:
@@ -309,7 +321,9 @@ def _dropout_blobs(shape: tuple[int, int], n_blobs: int, rng: np.random.Generato
 # ---------------------------------------------------------------- physics scene
 
 
-def _random_rgb(rng: np.random.Generator, hue: float, saturation: tuple[float, float], value: tuple[float, float]) -> np.ndarray:
+def _random_rgb(
+    rng: np.random.Generator, hue: float, saturation: tuple[float, float], value: tuple[float, float]
+) -> np.ndarray:
     """An RGB colour (3,) in [0, 1] of the given hue (turns) and random saturation and value in the ranges."""
     hsv = np.rint([[[hue % 1.0 * 180, rng.uniform(*saturation) * 255, rng.uniform(*value) * 255]]]) % [180, 256, 256]
     return cv2.cvtColor(hsv.astype(np.uint8), cv2.COLOR_HSV2RGB)[0, 0] / 255.0
@@ -368,7 +382,14 @@ def _axis_angle(axis: list[float], angle_rad: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle_rad) * k + (1 - np.cos(angle_rad)) * k @ k
 
 
-def _drop_brick(client: int, config: SynthConfig, shapes: tuple[int, int], heaps_xy: np.ndarray, bodies: list[int], rng: np.random.Generator) -> int:
+def _drop_brick(
+    client: int,
+    config: SynthConfig,
+    shapes: tuple[int, int],
+    heaps_xy: np.ndarray,
+    bodies: list[int],
+    rng: np.random.Generator,
+) -> int:
     """Drop one brick near a random heap centre (heaps_xy: (K, 2) metres) onto the pile of `bodies`; returns its id.
 
     It starts in a random orientation (`_drop_orientation_xyzw`) `DROP_CLEARANCE_M` above
@@ -380,7 +401,9 @@ def _drop_brick(client: int, config: SynthConfig, shapes: tuple[int, int], heaps
     top = max([p.getAABB(b, physicsClientId=client)[1][2] for b in bodies], default=0.0)
     position = [float(xy[0]), float(xy[1]), top + max(config.brick_size_m) / 2 + DROP_CLEARANCE_M]
     collision, visual = shapes
-    body = p.createMultiBody(BRICK_MASS_KG, collision, visual, position, _drop_orientation_xyzw(rng), physicsClientId=client)
+    body = p.createMultiBody(
+        BRICK_MASS_KG, collision, visual, position, _drop_orientation_xyzw(rng), physicsClientId=client
+    )
     p.changeDynamics(body, -1, lateralFriction=FRICTION, physicsClientId=client)
     for _ in range(STEPS_PER_DROP):
         p.stepSimulation(physicsClientId=client)
@@ -388,7 +411,12 @@ def _drop_brick(client: int, config: SynthConfig, shapes: tuple[int, int], heaps
 
 
 def _pile(
-    client: int, config: SynthConfig, n_bricks: int, shapes: tuple[int, int], keep: Callable[[int], bool], rng: np.random.Generator
+    client: int,
+    config: SynthConfig,
+    n_bricks: int,
+    shapes: tuple[int, int],
+    keep: Callable[[int], bool],
+    rng: np.random.Generator,
 ) -> list[int]:
     """Body ids of a settled pile of `n_bricks` bricks that all pass `keep` (in the bin and in view).
 
@@ -470,7 +498,9 @@ def _render(client: int, camera: SileaneCamera, intrinsics: Intrinsics, lighting
     with np.errstate(invalid="ignore"):
         depth_m[~((depth_m >= camera.clip_start_m) & (depth_m <= camera.clip_end_m))] = np.nan
     return _Render(
-        np.reshape(np.asarray(rgba, dtype=np.uint8), (*shape, 4))[:, :, :3], depth_m, np.reshape(np.asarray(seg, dtype=np.int32), shape)
+        np.reshape(np.asarray(rgba, dtype=np.uint8), (*shape, 4))[:, :, :3],
+        depth_m,
+        np.reshape(np.asarray(seg, dtype=np.int32), shape),
     )
 
 
@@ -504,7 +534,9 @@ class _SilhouetteRenderer:
         self.mesh, self.camera = mesh, camera
         self.client = p.connect(p.DIRECT)
         vertices, normals, indices = _flat_shaded(mesh)
-        visual = p.createVisualShape(p.GEOM_MESH, vertices=vertices, normals=normals, indices=indices, physicsClientId=self.client)
+        visual = p.createVisualShape(
+            p.GEOM_MESH, vertices=vertices, normals=normals, indices=indices, physicsClientId=self.client
+        )
         self.body = p.createMultiBody(0.0, -1, visual, [FAR_AWAY_M, FAR_AWAY_M, 0.0], physicsClientId=self.client)
 
     def close(self) -> None:
@@ -521,9 +553,16 @@ class _SilhouetteRenderer:
         x, y, z, w = matrix_to_quaternion_xyzw(pose.R)
         p.resetBasePositionAndOrientation(self.body, pose.t.tolist(), [x, y, z, w], physicsClientId=self.client)
         window = _render(self.client, self.camera, crop_intrinsics(k, box), {}, shadow=False).body_ids == self.body
-        p.resetBasePositionAndOrientation(self.body, [FAR_AWAY_M, FAR_AWAY_M, 0.0], [0, 0, 0, 1], physicsClientId=self.client)
+        p.resetBasePositionAndOrientation(
+            self.body, [FAR_AWAY_M, FAR_AWAY_M, 0.0], [0, 0, 0, 1], physicsClientId=self.client
+        )
         mask = np.zeros((k.height, k.width), dtype=bool)
-        top, left, bottom, right = max(0, box[1]), max(0, box[0]), min(k.height, box[1] + box[3]), min(k.width, box[0] + box[2])
+        top, left, bottom, right = (
+            max(0, box[1]),
+            max(0, box[0]),
+            min(k.height, box[1] + box[3]),
+            min(k.width, box[0] + box[2]),
+        )
         if bottom > top and right > left:
             mask[top:bottom, left:right] = window[top - box[1] : bottom - box[1], left - box[0] : right - box[0]]
         return _Silhouette(mask, int(window.sum()), bounding_box(window, (box[0], box[1])))
@@ -563,8 +602,9 @@ def build_scene(config: SynthConfig, index: int, silhouettes: _SilhouetteRendere
     silhouette client) the scene makes and owns one."""
     owns = silhouettes is None
     if silhouettes is None:
-        silhouettes = _SilhouetteRenderer(brick_mesh(config.brick_size_m, config.n_holes, config.hole_radius_m),
-                                          dataset_camera(config))
+        silhouettes = _SilhouetteRenderer(
+            brick_mesh(config.brick_size_m, config.n_holes, config.hole_radius_m), dataset_camera(config)
+        )
     mesh = silhouettes.mesh
     rng = np.random.default_rng([config.seed, index])
     client = p.connect(p.DIRECT)
@@ -573,7 +613,9 @@ def build_scene(config: SynthConfig, index: int, silhouettes: _SilhouetteRendere
     brick_hue = rng.uniform()
     build_bin(client, config, rng, brick_hue)
     vertices, normals, indices = _flat_shaded(mesh)
-    visual = p.createVisualShape(p.GEOM_MESH, vertices=vertices, normals=normals, indices=indices, physicsClientId=client)
+    visual = p.createVisualShape(
+        p.GEOM_MESH, vertices=vertices, normals=normals, indices=indices, physicsClientId=client
+    )
     collision = brick_collision_shape(client, config)
 
     def in_bin_and_view(body: int) -> bool:
@@ -586,9 +628,16 @@ def build_scene(config: SynthConfig, index: int, silhouettes: _SilhouetteRendere
     for body in bodies:
         rgb = np.clip(brick_rgb * rng.uniform(0.92, 1.08, 3), 0, 1)
         p.changeVisualShape(body, -1, rgbaColor=[*rgb, 1.0], physicsClientId=client)
-    return LiveScene(scene_name(index), config, client, silhouettes,
-                     {body: segmentation_id for segmentation_id, body in enumerate(bodies, start=1)},
-                     _random_lighting(rng), rng, owns)
+    return LiveScene(
+        scene_name(index),
+        config,
+        client,
+        silhouettes,
+        {body: segmentation_id for segmentation_id, body in enumerate(bodies, start=1)},
+        _random_lighting(rng),
+        rng,
+        owns,
+    )
 
 
 def render_scene(live: LiveScene) -> tuple[SileaneScene, list[_Silhouette]]:
@@ -613,14 +662,25 @@ def render_scene(live: LiveScene) -> tuple[SileaneScene, list[_Silhouette]]:
 def scene_frame(live: LiveScene, scene: SileaneScene, frame_id: str) -> Frame:
     """A rendered scene as `SileaneDataset.load` reads it once written (depth through the PNG encoding)."""
     camera = live.silhouettes.camera
-    instances = tuple(Instance(o.segmentation_id, scene.segmentation == o.segmentation_id, o.visible_fraction)
-                      for o in scene.objects if (scene.segmentation == o.segmentation_id).any())
-    return Frame(frame_id, scene.rgb, decode_depth(encode_depth(scene.depth_m, camera), camera), camera.intrinsics,
-                 instances, decode_depth(encode_depth(scene.depth_gt_m, camera), camera),
-                 camera.camera_to_world.matrix)
+    instances = tuple(
+        Instance(o.segmentation_id, scene.segmentation == o.segmentation_id, o.visible_fraction)
+        for o in scene.objects
+        if (scene.segmentation == o.segmentation_id).any()
+    )
+    return Frame(
+        frame_id,
+        scene.rgb,
+        decode_depth(encode_depth(scene.depth_m, camera), camera),
+        camera.intrinsics,
+        instances,
+        decode_depth(encode_depth(scene.depth_gt_m, camera), camera),
+        camera.camera_to_world.matrix,
+    )
 
 
-def _generate_scene(config: SynthConfig, index: int, silhouettes: _SilhouetteRenderer) -> tuple[SileaneScene, list[_Silhouette]]:
+def _generate_scene(
+    config: SynthConfig, index: int, silhouettes: _SilhouetteRenderer
+) -> tuple[SileaneScene, list[_Silhouette]]:
     """Simulate and render scene `index` (`build_scene`, `render_scene`)."""
     live = build_scene(config, index, silhouettes)
     try:
@@ -632,9 +692,17 @@ def _generate_scene(config: SynthConfig, index: int, silhouettes: _SilhouetteRen
 def _bop_image(scene: SileaneScene, silhouettes: list[_Silhouette], camera: SileaneCamera) -> BopImage:
     """A generated scene as an image of a BOP scene: object -> camera poses, visible masks and full silhouettes."""
     world_to_camera = camera.camera_to_world.inverse()
-    objects = [BopAnnotation(BRICK_OBJ_ID, world_to_camera @ o.pose, scene.segmentation == o.segmentation_id,
-                             silhouette.mask, silhouette.pixel_count, silhouette.box)
-               for o, silhouette in zip(scene.objects, silhouettes)]
+    objects = [
+        BopAnnotation(
+            BRICK_OBJ_ID,
+            world_to_camera @ o.pose,
+            scene.segmentation == o.segmentation_id,
+            silhouette.mask,
+            silhouette.pixel_count,
+            silhouette.box,
+        )
+        for o, silhouette in zip(scene.objects, silhouettes)
+    ]
     return BopImage(scene.rgb, scene.depth_m, camera.intrinsics, camera.camera_to_world, objects)
 
 
@@ -643,7 +711,9 @@ def _clear_dataset_folder(out_dir: Path) -> None:
     if out_dir.exists():
         foreign = sorted(p.name for p in out_dir.iterdir() if p.name not in DATASET_ENTRIES)
         if foreign:
-            raise ValueError(f"{out_dir}: not deleting a folder that holds more than a synthetic dataset: {', '.join(foreign)}")
+            raise ValueError(
+                f"{out_dir}: not deleting a folder that holds more than a synthetic dataset: {', '.join(foreign)}"
+            )
         shutil.rmtree(out_dir)
     out_dir.mkdir(parents=True)
 

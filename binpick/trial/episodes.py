@@ -40,8 +40,17 @@ from binpick.trial.suction import body_positions, release, try_pick
 
 LIFTED = ("success", "wrong_object", "dragged_others")  # outcomes whose body left the bin on the cup
 END_REASONS = ("cleared", "attempt_limit", "nothing_to_pick", "no_candidate_held")
-ATTEMPT_COLUMNS = ["configuration", "scene", "attempt", "frame", "rank", "outcome", "attached_id", "matched_id",
-                   "objects_left"]
+ATTEMPT_COLUMNS = [
+    "configuration",
+    "scene",
+    "attempt",
+    "frame",
+    "rank",
+    "outcome",
+    "attached_id",
+    "matched_id",
+    "objects_left",
+]
 EPISODE_COLUMNS = ["configuration", "scene", "objects", "cleared", "attempts", "end"]
 
 
@@ -57,8 +66,11 @@ def matched_instance(frame: Frame, mask: np.ndarray) -> int:
     """The ground-truth instance of highest IoU with `mask` (H, W) bool (-1: it overlaps none),
     as the features stage matches proposals."""
     rle = mask_utils.encode(np.asfortranarray(mask.astype(np.uint8)))
-    return int(match_ground_truth([rle], np.array([mask.sum()]), frame.instances,
-                                  frame.ground_truth_defined)["gt_instance_id"][0])
+    return int(
+        match_ground_truth([rle], np.array([mask.sum()]), frame.instances, frame.ground_truth_defined)[
+            "gt_instance_id"
+        ][0]
+    )
 
 
 def try_frame(live: LiveScene, frame: Frame, picks: list[Pick], attempts_left: int, cfg: TrialConfig) -> list[dict]:
@@ -77,15 +89,24 @@ def try_frame(live: LiveScene, frame: Frame, picks: list[Pick], attempts_left: i
             body = next(b for b, segmentation_id in bodies.items() if segmentation_id == attached)
             p.removeBody(body, physicsClientId=live.client)
             del bodies[body]
-        rows.append({"rank": pick.rank, "outcome": outcome, "attached_id": attached, "matched_id": matched,
-                     "objects_left": len(bodies)})
+        rows.append(
+            {
+                "rank": pick.rank,
+                "outcome": outcome,
+                "attached_id": attached,
+                "matched_id": matched,
+                "objects_left": len(bodies),
+            }
+        )
         if outcome in ATTACHED:
             settle(live.client, list(bodies))
             break
     return rows
 
 
-def run_episode(synth: SynthConfig, scene: int, picker: Picker, cfg: EpisodesConfig, trial: TrialConfig) -> EpisodeResult:
+def run_episode(
+    synth: SynthConfig, scene: int, picker: Picker, cfg: EpisodesConfig, trial: TrialConfig
+) -> EpisodeResult:
     """Clear the generator's scene `scene` with `picker`'s configuration (module docstring)."""
     live = build_scene(synth, scene)
     try:
@@ -109,14 +130,16 @@ def run_episode(synth: SynthConfig, scene: int, picker: Picker, cfg: EpisodesCon
                 break
             frame_index += 1
         cleared = objects - len(live.segmentation_ids)
-        return EpisodeResult(attempts, {"scene": scene, "objects": objects, "cleared": cleared,
-                                        "attempts": len(attempts), "end": end})
+        return EpisodeResult(
+            attempts, {"scene": scene, "objects": objects, "cleared": cleared, "attempts": len(attempts), "end": end}
+        )
     finally:
         live.close()
 
 
-def run_episodes(synth: SynthConfig, picker: Picker, cfg: EpisodesConfig,
-                 trial: TrialConfig) -> tuple[pd.DataFrame, pd.DataFrame]:
+def run_episodes(
+    synth: SynthConfig, picker: Picker, cfg: EpisodesConfig, trial: TrialConfig
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(attempts, episodes) tables (ATTEMPT_COLUMNS, EPISODE_COLUMNS) of `picker`'s configuration
     on the generator's scenes 0 .. cfg.scenes - 1."""
     attempts, episodes = [], []
@@ -125,8 +148,10 @@ def run_episodes(synth: SynthConfig, picker: Picker, cfg: EpisodesConfig,
         result = run_episode(synth, scene, picker, cfg, trial)
         attempts += [{"configuration": name, **row} for row in result.attempts]
         episodes.append({"configuration": name, **result.episode})
-    return (pd.DataFrame(attempts).reindex(columns=ATTEMPT_COLUMNS),
-            pd.DataFrame(episodes).reindex(columns=EPISODE_COLUMNS))
+    return (
+        pd.DataFrame(attempts).reindex(columns=ATTEMPT_COLUMNS),
+        pd.DataFrame(episodes).reindex(columns=EPISODE_COLUMNS),
+    )
 
 
 def episode_summary(attempts: pd.DataFrame, episodes: pd.DataFrame) -> dict:
@@ -137,9 +162,14 @@ def episode_summary(attempts: pd.DataFrame, episodes: pd.DataFrame) -> dict:
     for name, rows in episodes.groupby("configuration", sort=False):
         tries = attempts[attempts["configuration"] == name]
         objects, cleared = int(rows["objects"].sum()), int(rows["cleared"].sum())
-        summary[name] = {"episodes": len(rows), "objects": objects, "cleared": cleared,
-                         "cleared_share": cleared / objects if objects else None,
-                         "attempts": len(tries), "attempts_per_object": len(tries) / cleared if cleared else None,
-                         "outcomes": {k: int((tries["outcome"] == k).sum()) for k in OUTCOMES},
-                         "ends": {k: int((rows["end"] == k).sum()) for k in END_REASONS}}
+        summary[name] = {
+            "episodes": len(rows),
+            "objects": objects,
+            "cleared": cleared,
+            "cleared_share": cleared / objects if objects else None,
+            "attempts": len(tries),
+            "attempts_per_object": len(tries) / cleared if cleared else None,
+            "outcomes": {k: int((tries["outcome"] == k).sum()) for k in OUTCOMES},
+            "ends": {k: int((rows["end"] == k).sum()) for k in END_REASONS},
+        }
     return summary

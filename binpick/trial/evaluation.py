@@ -24,8 +24,18 @@ from binpick.synth.generator import BOP_SPLIT
 from binpick.trial import ATTACHED, NO_POSE, ORACLE, OUTCOMES
 from binpick.trial.suction import LiftSnapshots, SuctionPick, lift_snapshots, run_trials, trial_scene
 
-TRIAL_COLUMNS = ["frame_id", "choice", "matched_id", "outcome", "attached_id", "seal_angle_deg", "lift_mm",
-                 "disturbance_mm", "settle_moved", "settle_max_mm"]
+TRIAL_COLUMNS = [
+    "frame_id",
+    "choice",
+    "matched_id",
+    "outcome",
+    "attached_id",
+    "seal_angle_deg",
+    "lift_mm",
+    "disturbance_mm",
+    "settle_moved",
+    "settle_max_mm",
+]
 
 
 def generator_scenes(dataset: DatasetConfig, synth: SynthConfig) -> SynthConfig | None:
@@ -36,17 +46,27 @@ def generator_scenes(dataset: DatasetConfig, synth: SynthConfig) -> SynthConfig 
     return synth if dataset.format == synth.format and Path(dataset.root) == written else None
 
 
-def world_pick(frame: Frame, point_m: np.ndarray, normal: np.ndarray, flatness_mm: float, matched_id: int) -> SuctionPick:
+def world_pick(
+    frame: Frame, point_m: np.ndarray, normal: np.ndarray, flatness_mm: float, matched_id: int
+) -> SuctionPick:
     """A camera-frame pick pose (point, normal towards the camera) as a world-frame SuctionPick."""
     point_world, approach_world = to_world(frame.camera_to_world, point_m, [-normal])
     return SuctionPick(point_world, approach_world, flatness_mm, matched_id)
 
 
-def frame_trials(frame: Frame, picks: list[tuple[str, int, SuctionPick | None]], objects: dict[int, Pose],
-                 mesh: TriangleMesh, generator: SynthConfig | None, cfg: TrialConfig) -> list[dict]:
+def frame_trials(
+    frame: Frame,
+    picks: list[tuple[str, int, SuctionPick | None]],
+    objects: dict[int, Pose],
+    mesh: TriangleMesh,
+    generator: SynthConfig | None,
+    cfg: TrialConfig,
+) -> list[dict]:
     """Rows (TRIAL_COLUMNS) of a frame's picks, given as (choice, matched id, pick or None: no pose)."""
     tried = [(choice, matched, pick) for choice, matched, pick in picks if pick is not None]
-    results = run_trials(trial_scene(frame, objects, mesh, generator), [pick for *_, pick in tried], cfg) if tried else []
+    results = (
+        run_trials(trial_scene(frame, objects, mesh, generator), [pick for *_, pick in tried], cfg) if tried else []
+    )
     by_choice = {choice: result for (choice, _, _), result in zip(tried, results)}
     rows = []
     for choice, matched, _ in picks:
@@ -55,10 +75,18 @@ def frame_trials(frame: Frame, picks: list[tuple[str, int, SuctionPick | None]],
         if result is None:
             rows.append({**row, "outcome": NO_POSE})
             continue
-        rows.append({**row, "outcome": result.outcome, "attached_id": result.attached_id,
-                     "seal_angle_deg": result.seal_angle_deg, "lift_mm": result.lift_mm,
-                     "disturbance_mm": result.disturbance_mm,
-                     "settle_moved": " ".join(map(str, result.settle_moved)), "settle_max_mm": result.settle_max_mm})
+        rows.append(
+            {
+                **row,
+                "outcome": result.outcome,
+                "attached_id": result.attached_id,
+                "seal_angle_deg": result.seal_angle_deg,
+                "lift_mm": result.lift_mm,
+                "disturbance_mm": result.disturbance_mm,
+                "settle_moved": " ".join(map(str, result.settle_moved)),
+                "settle_max_mm": result.settle_max_mm,
+            }
+        )
     return rows
 
 
@@ -66,17 +94,29 @@ def pose_picks(frame: Frame, rows: pd.DataFrame) -> list[tuple[str, int, Suction
     """The picks of a frame's rows of `pick_poses.csv` (binpick/picking/evaluation.py)."""
     picks = []
     for _, r in rows.iterrows():
-        pick = None if pd.notna(r["no_pose_reason"]) else world_pick(
-            frame, r[["point_x_m", "point_y_m", "point_z_m"]].to_numpy(np.float64),
-            r[["normal_x", "normal_y", "normal_z"]].to_numpy(np.float64), float(r["flatness_mm"]),
-            int(r["gt_instance_id"]))
+        pick = (
+            None
+            if pd.notna(r["no_pose_reason"])
+            else world_pick(
+                frame,
+                r[["point_x_m", "point_y_m", "point_z_m"]].to_numpy(np.float64),
+                r[["normal_x", "normal_y", "normal_z"]].to_numpy(np.float64),
+                float(r["flatness_mm"]),
+                int(r["gt_instance_id"]),
+            )
+        )
         picks.append((r["choice"], int(r["gt_instance_id"]), pick))
     return picks
 
 
-def chosen_mask_trials(poses: pd.DataFrame, load_frame: Callable[[str], Frame],
-                       object_poses: Callable[[str], dict[int, Pose]], mesh: TriangleMesh,
-                       generator: SynthConfig | None, cfg: TrialConfig) -> pd.DataFrame:
+def chosen_mask_trials(
+    poses: pd.DataFrame,
+    load_frame: Callable[[str], Frame],
+    object_poses: Callable[[str], dict[int, Pose]],
+    mesh: TriangleMesh,
+    generator: SynthConfig | None,
+    cfg: TrialConfig,
+) -> pd.DataFrame:
     """Trials of every pose of `pick_poses.csv`, frames in its order (columns TRIAL_COLUMNS)."""
     rows = []
     for frame_id, frame_rows in tqdm(poses.groupby("frame_id", sort=False), desc="pick trials", unit="frame"):
@@ -85,9 +125,15 @@ def chosen_mask_trials(poses: pd.DataFrame, load_frame: Callable[[str], Frame],
     return pd.DataFrame(rows).reindex(columns=TRIAL_COLUMNS)
 
 
-def lift_panels(poses: pd.DataFrame, frame_ids: list[str], load_frame: Callable[[str], Frame],
-                object_poses: Callable[[str], dict[int, Pose]], mesh: TriangleMesh, generator: SynthConfig | None,
-                cfg: TrialConfig) -> list[tuple[str, str, LiftSnapshots | None]]:
+def lift_panels(
+    poses: pd.DataFrame,
+    frame_ids: list[str],
+    load_frame: Callable[[str], Frame],
+    object_poses: Callable[[str], dict[int, Pose]],
+    mesh: TriangleMesh,
+    generator: SynthConfig | None,
+    cfg: TrialConfig,
+) -> list[tuple[str, str, LiftSnapshots | None]]:
     """(frame id, choice, snapshots; None: no pose) of each pose of `pick_poses.csv` on `frame_ids`,
     tried again with snapshots before and after the lift (`binpick.trial.suction.lift_snapshots`)."""
     panels = []
@@ -101,17 +147,25 @@ def lift_panels(poses: pd.DataFrame, frame_ids: list[str], load_frame: Callable[
 
 def oracle_instance(frame: Frame) -> int | None:
     """The most visible ground-truth object of a frame, the topmost among equals; None without one."""
+
     def key(instance) -> tuple[float, float]:
         depth = frame.depth_m[instance.mask]
         depth = depth[np.isfinite(depth)]
         return (-(instance.visible_fraction or 0.0), float(np.median(depth)) if depth.size else np.inf)
+
     instances = [i for i in frame.instances or () if i.mask.any()]
     return min(instances, key=key).instance_id if instances else None
 
 
-def oracle_trials(frame_ids: list[str], load_frame: Callable[[str], Frame],
-                  object_poses: Callable[[str], dict[int, Pose]], mesh: TriangleMesh, generator: SynthConfig | None,
-                  pick_cfg: PickConfig, cfg: TrialConfig) -> pd.DataFrame:
+def oracle_trials(
+    frame_ids: list[str],
+    load_frame: Callable[[str], Frame],
+    object_poses: Callable[[str], dict[int, Pose]],
+    mesh: TriangleMesh,
+    generator: SynthConfig | None,
+    pick_cfg: PickConfig,
+    cfg: TrialConfig,
+) -> pd.DataFrame:
     """The oracle's trial per frame with ground truth (columns TRIAL_COLUMNS, choice ORACLE)."""
     rows = []
     for frame_id in tqdm(frame_ids, desc="oracle trials", unit="frame"):
@@ -121,8 +175,11 @@ def oracle_trials(frame_ids: list[str], load_frame: Callable[[str], Frame],
             continue
         mask = next(i.mask for i in frame.instances if i.instance_id == chosen)
         pose = pick_pose(frame, mask, pick_cfg)
-        pick = world_pick(frame, pose.point_m, pose.normal, pose.flatness_mm, chosen) \
-            if isinstance(pose, PickPose) else None
+        pick = (
+            world_pick(frame, pose.point_m, pose.normal, pose.flatness_mm, chosen)
+            if isinstance(pose, PickPose)
+            else None
+        )
         rows += frame_trials(frame, [(ORACLE, chosen, pick)], object_poses(frame_id), mesh, generator, cfg)
     return pd.DataFrame(rows).reindex(columns=TRIAL_COLUMNS)
 
@@ -133,8 +190,11 @@ def trial_summary(trials: pd.DataFrame) -> dict:
     summary = {}
     for choice, rows in trials.groupby("choice", sort=False):
         held = rows[rows["outcome"].isin(ATTACHED)]["disturbance_mm"]
-        summary[choice] = {"trials": len(rows), "success_rate": float((rows["outcome"] == "success").mean()),
-                           "wrong_object_rate": float((rows["outcome"] == "wrong_object").mean()),
-                           "median_disturbance_mm": float(held.median()) if len(held) else None,
-                           "outcomes": {k: int((rows["outcome"] == k).sum()) for k in (*OUTCOMES, NO_POSE)}}
+        summary[choice] = {
+            "trials": len(rows),
+            "success_rate": float((rows["outcome"] == "success").mean()),
+            "wrong_object_rate": float((rows["outcome"] == "wrong_object").mean()),
+            "median_disturbance_mm": float(held.median()) if len(held) else None,
+            "outcomes": {k: int((rows["outcome"] == k).sum()) for k in (*OUTCOMES, NO_POSE)},
+        }
     return summary

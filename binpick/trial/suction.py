@@ -100,8 +100,9 @@ def fill_under_objects(values: np.ndarray, holes: np.ndarray) -> np.ndarray:
             lonely |= region.astype(bool)
             continue
         unknown |= ring & (values < values[ring].max() - FLOOR_BAND_M)  # nearer surfaces are no source
-    filled = cv2.inpaint(np.where(unknown, 0.0, values).astype(np.float32), unknown.astype(np.uint8), RING_PX,
-                         cv2.INPAINT_NS)
+    filled = cv2.inpaint(
+        np.where(unknown, 0.0, values).astype(np.float32), unknown.astype(np.uint8), RING_PX, cv2.INPAINT_NS
+    )
     return np.where(holes, np.where(lonely, np.nan, filled), values).astype(np.float32)
 
 
@@ -136,11 +137,18 @@ def _add_heightfield(client: int, field: Heightfield) -> int:
     nx, ny = field.heights_m.shape
     # pybullet's height field: x fastest in the data, centred on the body's origin in x, y and
     # halfway between its lowest and highest height in z.
-    shape = p.createCollisionShape(p.GEOM_HEIGHTFIELD, meshScale=[HEIGHTFIELD_CELL_M, HEIGHTFIELD_CELL_M, 1.0],
-                                   heightfieldData=field.heights_m.T.ravel().tolist(), numHeightfieldRows=nx,
-                                   numHeightfieldColumns=ny, physicsClientId=client)
-    centre = [*(field.origin_xy_m + np.array([nx, ny]) * HEIGHTFIELD_CELL_M / 2),
-              (field.heights_m.min() + field.heights_m.max()) / 2]
+    shape = p.createCollisionShape(
+        p.GEOM_HEIGHTFIELD,
+        meshScale=[HEIGHTFIELD_CELL_M, HEIGHTFIELD_CELL_M, 1.0],
+        heightfieldData=field.heights_m.T.ravel().tolist(),
+        numHeightfieldRows=nx,
+        numHeightfieldColumns=ny,
+        physicsClientId=client,
+    )
+    centre = [
+        *(field.origin_xy_m + np.array([nx, ny]) * HEIGHTFIELD_CELL_M / 2),
+        (field.heights_m.min() + field.heights_m.max()) / 2,
+    ]
     return p.createMultiBody(0.0, shape, -1, centre, physicsClientId=client)
 
 
@@ -157,8 +165,12 @@ def build_world(client: int, scene: TrialScene, cfg: TrialConfig) -> dict[int, i
     if isinstance(scene.surroundings, Heightfield):
         static = [_add_heightfield(client, scene.surroundings)]
         shape = p.createCollisionShape(p.GEOM_MESH, vertices=scene.mesh.vertices.tolist(), physicsClientId=client)
-        visual = p.createVisualShape(p.GEOM_MESH, vertices=scene.mesh.vertices.tolist(),
-                                     indices=scene.mesh.faces.ravel().tolist(), physicsClientId=client)
+        visual = p.createVisualShape(
+            p.GEOM_MESH,
+            vertices=scene.mesh.vertices.tolist(),
+            indices=scene.mesh.faces.ravel().tolist(),
+            physicsClientId=client,
+        )
     else:
         before = p.getNumBodies(physicsClientId=client)
         build_bin(client, scene.surroundings, np.random.default_rng(0), 0.0)  # colours are not simulated
@@ -167,8 +179,9 @@ def build_world(client: int, scene: TrialScene, cfg: TrialConfig) -> dict[int, i
     mass = mesh_volume_m3(scene.mesh) * cfg.density_kg_m3
     bodies = {}
     for segmentation_id, pose in sorted(scene.objects.items()):
-        body = p.createMultiBody(mass, shape, visual, pose.t.tolist(), matrix_to_quaternion_xyzw(pose.R),
-                                 physicsClientId=client)
+        body = p.createMultiBody(
+            mass, shape, visual, pose.t.tolist(), matrix_to_quaternion_xyzw(pose.R), physicsClientId=client
+        )
         bodies[body] = segmentation_id
     for body in [*static, *bodies]:
         p.changeDynamics(body, -1, lateralFriction=FRICTION, physicsClientId=client)
@@ -191,12 +204,14 @@ def _lift(client: int, body: int, hit_m: np.ndarray, cfg: TrialConfig) -> float:
     position, orientation = p.getBasePositionAndOrientation(body, physicsClientId=client)
     local = p.multiplyTransforms(*p.invertTransform(position, orientation), hit_m.tolist(), [0, 0, 0, 1])[0]
     weight = p.getDynamicsInfo(body, -1, physicsClientId=client)[0] * GRAVITY_M_S2
-    cup = p.createConstraint(body, -1, -1, -1, p.JOINT_POINT2POINT, [0, 0, 0], local, hit_m.tolist(),
-                             physicsClientId=client)
+    cup = p.createConstraint(
+        body, -1, -1, -1, p.JOINT_POINT2POINT, [0, 0, 0], local, hit_m.tolist(), physicsClientId=client
+    )
     for step in range(1, cfg.lift_steps + cfg.hold_steps + 1):
         rise = min(step, cfg.lift_steps) / cfg.lift_steps * cfg.lift_height_mm / 1000.0
-        p.changeConstraint(cup, (hit_m + [0, 0, rise]).tolist(), maxForce=cfg.holding_force_weights * weight,
-                           physicsClientId=client)
+        p.changeConstraint(
+            cup, (hit_m + [0, 0, rise]).tolist(), maxForce=cfg.holding_force_weights * weight, physicsClientId=client
+        )
         p.stepSimulation(physicsClientId=client)
     held = p.multiplyTransforms(*p.getBasePositionAndOrientation(body, physicsClientId=client), local, [0, 0, 0, 1])[0]
     return float((held[2] - hit_m[2]) * 1000.0)
@@ -213,14 +228,18 @@ class SuctionPick:
     matched_id: int
 
 
-def try_pick(client: int, bodies: dict[int, int], settled: dict[int, np.ndarray], pick: SuctionPick,
-              cfg: TrialConfig) -> tuple[str, int | None, float, float, float]:
+def try_pick(
+    client: int, bodies: dict[int, int], settled: dict[int, np.ndarray], pick: SuctionPick, cfg: TrialConfig
+) -> tuple[str, int | None, float, float, float]:
     """(outcome, attached segmentation id, seal angle degrees, lift mm, disturbance mm) of one
     pick from the `settled` positions of `bodies` (body id -> segmentation id); a body the cup
     held stays held (`release` lets go)."""
     reach = cfg.approach_distance_mm / 1000.0
-    hit = p.rayTest((pick.point_m - reach * pick.approach).tolist(), (pick.point_m + reach * pick.approach).tolist(),
-                    physicsClientId=client)[0]
+    hit = p.rayTest(
+        (pick.point_m - reach * pick.approach).tolist(),
+        (pick.point_m + reach * pick.approach).tolist(),
+        physicsClientId=client,
+    )[0]
     body, normal = hit[0], np.array(hit[4])
     if body not in bodies:
         return "no_contact", None, float("nan"), float("nan"), 0.0
@@ -239,7 +258,9 @@ def try_pick(client: int, bodies: dict[int, int], settled: dict[int, np.ndarray]
 
 def release(client: int) -> None:
     """The cup lets go of whatever it holds (every constraint of the client)."""
-    for uid in [p.getConstraintUniqueId(i, physicsClientId=client) for i in range(p.getNumConstraints(physicsClientId=client))]:
+    for uid in [
+        p.getConstraintUniqueId(i, physicsClientId=client) for i in range(p.getNumConstraints(physicsClientId=client))
+    ]:
         p.removeConstraint(uid, physicsClientId=client)
 
 
@@ -258,13 +279,15 @@ def snapshot(client: int, target_m: np.ndarray) -> np.ndarray:
     SNAPSHOT_EYE_OFFSET_M beside the world point `target_m` (pybullet's tiny renderer)."""
     view = p.computeViewMatrix((target_m + SNAPSHOT_EYE_OFFSET_M).tolist(), target_m.tolist(), [0, 0, 1])
     projection = p.computeProjectionMatrixFOV(SNAPSHOT_FOV_DEG, SNAPSHOT_WIDTH_PX / SNAPSHOT_HEIGHT_PX, 0.05, 5.0)
-    rgba = p.getCameraImage(SNAPSHOT_WIDTH_PX, SNAPSHOT_HEIGHT_PX, view, projection, renderer=p.ER_TINY_RENDERER,
-                            physicsClientId=client)[2]
+    rgba = p.getCameraImage(
+        SNAPSHOT_WIDTH_PX, SNAPSHOT_HEIGHT_PX, view, projection, renderer=p.ER_TINY_RENDERER, physicsClientId=client
+    )[2]
     return np.reshape(np.asarray(rgba, dtype=np.uint8), (SNAPSHOT_HEIGHT_PX, SNAPSHOT_WIDTH_PX, 4))[:, :, :3]
 
 
-def settled_world(client: int, scene: TrialScene, cfg: TrialConfig) -> tuple[dict[int, int], dict[int, np.ndarray],
-                                                                            dict[int, np.ndarray]]:
+def settled_world(
+    client: int, scene: TrialScene, cfg: TrialConfig
+) -> tuple[dict[int, int], dict[int, np.ndarray], dict[int, np.ndarray]]:
     """The scene built in `client` and settled for `cfg.settle_steps`: ({body id: segmentation
     id}, positions before settling, positions after)."""
     bodies = build_world(client, scene, cfg)
@@ -305,16 +328,18 @@ def run_trials(scene: TrialScene, picks: list[SuctionPick], cfg: TrialConfig) ->
         results = []
         for pick in picks:
             p.restoreState(state, physicsClientId=client)
-            results.append(TrialResult(*try_pick(client, bodies, settled, pick, cfg), moved,
-                                       max(settle.values(), default=0.0)))
+            results.append(
+                TrialResult(*try_pick(client, bodies, settled, pick, cfg), moved, max(settle.values(), default=0.0))
+            )
             release(client)
         return results
     finally:
         p.disconnect(client)
 
 
-def trial_scene(frame: Frame, objects: dict[int, Pose], mesh: TriangleMesh,
-                generator: SynthConfig | None = None) -> TrialScene:
+def trial_scene(
+    frame: Frame, objects: dict[int, Pose], mesh: TriangleMesh, generator: SynthConfig | None = None
+) -> TrialScene:
     """The trial scene of a frame with ground-truth object poses (segmentation id -> object to
     world) and their mesh: in the generator's own bin when the frame is one of the project's
     synthetic scenes (`generator`, the config that made it), else in the surroundings its

@@ -11,7 +11,7 @@ seed: 0
 pickable_share: 0.5     # objective = 0.5 * mean F1 + 0.5 * pickable rate of the best mask, training frames
 fixed_weight:
   depth: 30.0
-max_weight:             # floats: conf/tune.yaml hands them to Hydra's Optuna sweeper as interval(0.0, max)
+max_weight:
   var: 10.0
   area: 20.0
   shape: 10.0
@@ -20,4 +20,3 @@ max_weight:             # floats: conf/tune.yaml hands them to Hydra's Optuna sw
   sam_stability: 10.0
   occlusion: 20.0
   separation: 20.0
-fold: null              # a run by hand (stages/tune.py -m): tune on every fold but this one; null = every frame
