@@ -7,11 +7,11 @@
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
-UNIT := not stage and not pipeline
+UNIT := not stage and not pipeline and not nightly
 PIP_COMPILE := $(BIN)/pip-compile --quiet --allow-unsafe --strip-extras --no-emit-index-url --no-emit-find-links --upgrade
 ALL_EXTRAS := --extra sam --extra ray --extra test --extra lock
 
-.PHONY: repro check test lock bench
+.PHONY: repro check test nightly lock bench
 
 # $(1): the lock file to install. pip first (the lock pins it); what no lock pins (left by an
 # older lock) uninstalled; the project without dependencies (the lock holds them all); then
@@ -36,15 +36,20 @@ $(VENV)/.installed-all: requirements/all.txt pyproject.toml
 repro: $(VENV)/.installed-default
 	$(BIN)/dvc repro
 
-# The unit tier: no process spawned, no pipeline run (under two minutes).
+# The unit tier: no process spawned, no pipeline run (under two minutes), on every core.
 check: $(VENV)/.installed-all
-	$(BIN)/python -m pytest -m "$(UNIT)"
+	$(BIN)/python -m pytest -n auto -m "$(UNIT)"
 
-# Every tier, fastest first, stopping at the first failure (what .ci/run calls).
+# The unit, stage and pipeline tiers, fastest first, stopping at the first failure.
 test: $(VENV)/.installed-all
-	$(BIN)/python -m pytest -x -m "$(UNIT)"
-	$(BIN)/python -m pytest -x -m "stage and not pipeline"
+	$(BIN)/python -m pytest -x -n auto -m "$(UNIT)"
+	$(BIN)/python -m pytest -x -m "stage and not pipeline and not nightly"
 	$(BIN)/python -m pytest -x -m "pipeline"
+
+# A fresh clone's `dvc repro` on the whole default data: the committed dvc.lock byte for byte,
+# git clean, the regression guard against the committed baseline. CI runs it after `make test`.
+nightly: $(VENV)/.installed-all
+	$(BIN)/python -m pytest -x -m "nightly"
 
 lock: $(VENV)/.installed-all
 	$(PIP_COMPILE) $(ALL_EXTRAS) -o requirements/all.txt pyproject.toml

@@ -1,5 +1,6 @@
 """Shared fixtures: tiny datasets written by the tests themselves, and the shared real frame."""
 
+import copy
 import os
 import shutil
 import subprocess
@@ -9,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from binpick.core.compose import compose_conf, to_config
+from binpick.core.compose import compose_conf, params_text, to_config
 from binpick.core.config import Config
 from binpick.core.frame import Intrinsics
 from binpick.data.capture import CaptureIntrinsics, write_intrinsics_json
@@ -50,11 +51,18 @@ def dvc(*args: str, cwd: Path, venv_on_path: bool = True) -> subprocess.Complete
     return run([str(BIN / "dvc"), *args], cwd, venv_on_path)
 
 
-@pytest.fixture(scope="session")
-def pipeline_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A fresh clone of the project: its git files (tracked and unignored) committed to a new git
-    repository, the environment linked as .venv, and `dvc repro` run with the environment not
-    activated. The committed dvc.lock is kept as `<copy>.committed_dvc.lock` beside it."""
+GIT = ["git", "-c", "user.name=test", "-c", "user.email=test@example.org"]
+# The pipeline tier's copy: the default data with 6 scenes (enough for the tune stage's 5 folds)
+# and one bin-clearing episode per configuration.
+SMALL_DEFAULT_DATA = {
+    "conf/synth/default.yaml": ("n_scenes: 30", "n_scenes: 6"),
+    "conf/episodes/default.yaml": ("scenes: 5", "scenes: 1"),
+}
+
+
+def fresh_clone(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The project's git files (tracked and unignored) committed to a new git repository, the
+    environment linked as .venv; the committed dvc.lock is kept as `committed_dvc.lock` beside it."""
     listing = subprocess.run(
         ["git", "ls-files", "-co", "--exclude-standard"], cwd=PROJECT, capture_output=True, text=True
     )
@@ -65,32 +73,74 @@ def pipeline_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
             (copy / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(PROJECT / name, copy / name)
     shutil.copy2(copy / "dvc.lock", copy.parent / "committed_dvc.lock")
-    git = ["git", "-c", "user.name=test", "-c", "user.email=test@example.org"]
-    for command in (["git", "init", "-q"], ["git", "add", "-A"], [*git, "commit", "-qm", "clone"]):
-        assert subprocess.run(command, cwd=copy, capture_output=True).returncode == 0
+    assert subprocess.run(["git", "init", "-q"], cwd=copy).returncode == 0
+    commit(copy, "clone")
     (copy / ".venv").symlink_to(BIN.parent)
     # The tests restore the files they edit; DVC must not stage the edited versions meanwhile.
     assert dvc("config", "--local", "core.autostage", "false", cwd=copy).returncode == 0
+    return copy
+
+
+def commit(copy: Path, message: str) -> None:
+    for command in (["git", "add", "-A"], [*GIT, "commit", "-qm", message]):
+        result = subprocess.run(command, cwd=copy, capture_output=True, text=True)
+        assert result.returncode == 0, result.stdout + result.stderr
+
+
+def repro(copy: Path) -> None:
+    """`dvc repro` in `copy` with the environment not activated."""
     result = dvc("repro", cwd=copy, venv_on_path=False)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+
+
+@pytest.fixture(scope="session")
+def full_pipeline_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A fresh clone after `dvc repro` on the whole default data (the `nightly` tier)."""
+    copy = fresh_clone(tmp_path_factory)
+    repro(copy)
+    return copy
+
+
+@pytest.fixture(scope="session")
+def pipeline_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A fresh clone on the small default data (SMALL_DEFAULT_DATA) after `dvc repro`, its
+    results committed to the clone's git: for the properties that do not depend on the 30
+    scenes (which stages an edit reruns, sweeps, the tables' arithmetic, the guard's mechanism)."""
+    copy = fresh_clone(tmp_path_factory)
+    for relative, (old, new) in SMALL_DEFAULT_DATA.items():
+        text = (copy / relative).read_text()
+        assert old in text, relative
+        (copy / relative).write_text(text.replace(old, new))
+    # as a user composes it after editing conf/ (a fresh clone's config stage takes params.yaml as it is)
+    (copy / "params.yaml").write_text(params_text(compose_conf(conf_dir=copy / "conf")))
+    repro(copy)
+    commit(copy, "the small default data")
     return copy
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Tests on a copy of the whole pipeline are the `pipeline` tier and those on a Ray cluster the
-    `stage` tier, from the fixture they use."""
+    """Tests on a copy of the whole pipeline are the `pipeline` tier (the `nightly` one on the whole
+    default data) and those on a Ray cluster the `stage` tier, from the fixture they use."""
     for item in items:
         fixtures = getattr(item, "fixturenames", ())
         if "pipeline_copy" in fixtures:
             item.add_marker(pytest.mark.pipeline)
+        if "full_pipeline_copy" in fixtures:
+            item.add_marker(pytest.mark.nightly)
         if "ray_cluster" in fixtures:
             item.add_marker(pytest.mark.stage)
 
 
+COMPOSED: dict[tuple[str, ...], Config] = {}  # composed(overrides) of this test session
+
+
 def composed(*overrides: str) -> Config:
     """The project's conf/config.yaml composed with Hydra overrides and checked (the values
-    of every config group live there, not in the schema)."""
-    return to_config(compose_conf(overrides, conf_dir=PROJECT / "conf"))
+    of every config group live there, not in the schema). Composed once per set of overrides
+    in a session (Hydra takes 0.2-0.4 s); each call returns a copy of its own to change."""
+    if overrides not in COMPOSED:
+        COMPOSED[overrides] = to_config(compose_conf(overrides, conf_dir=PROJECT / "conf"))
+    return copy.deepcopy(COMPOSED[overrides])
 
 
 @pytest.fixture

@@ -5,6 +5,7 @@ import ast
 import re
 import subprocess
 import sys
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -38,13 +39,13 @@ def test_no_function_is_longer_than_60_lines(path: Path) -> None:
 
 def test_every_top_level_helper_is_used_by_the_code_not_only_by_tests() -> None:
     sources = {p: p.read_text() for folder in ("binpick", "stages") for p in (PROJECT / folder).rglob("*.py")}
+    words = Counter(word for text in sources.values() for word in re.findall(r"\w+", text))
     unused = {}
     for path in MODULES:
         tree = ast.parse(sources[path])
         names = [n.name for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef)) and n.name != "main"]
         for name in names:
-            pattern = re.compile(rf"\b{name}\b")
-            uses = sum(len(pattern.findall(text)) for text in sources.values()) - 1  # less its definition
+            uses = words[name] - 1  # less its definition
             if uses == 0 and name not in BENCHMARK_ONLY:
                 unused[name] = str(path.relative_to(PROJECT))
     assert len(MODULES) > 30, "is the module list right?"

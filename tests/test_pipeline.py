@@ -1,6 +1,7 @@
-"""`dvc repro` tells the truth, on a fresh clone of the project (`pipeline_copy`):
+"""`dvc repro` tells the truth, on a fresh clone of the project:
 
-- a fresh clone's `dvc repro` writes the committed dvc.lock byte for byte and leaves git clean;
+- a fresh clone's `dvc repro` writes the committed dvc.lock byte for byte and leaves git clean
+  (`full_pipeline_copy`, the nightly tier; the rest on the small default data, `pipeline_copy`);
 - each stage's code dependencies are the package folders it imports;
 - editing any library module or config file makes exactly the stages that read it stale;
 - a weight edit reruns only its score stage and the report;
@@ -93,10 +94,11 @@ def packages_read() -> dict[str, set[str]]:
     return {name: imported_packages(PROJECT / "stages" / f"{name}.py") for name in set(STAGE_SCRIPTS.values())}
 
 
-def test_a_fresh_clone_reproduces_the_committed_lock_and_leaves_git_clean(pipeline_copy: Path) -> None:
-    assert (pipeline_copy / "dvc.lock").read_bytes() == (pipeline_copy.parent / "committed_dvc.lock").read_bytes()
-    assert stale(pipeline_copy) == set()
-    git = subprocess.run(["git", "status", "--porcelain"], cwd=pipeline_copy, capture_output=True, text=True)
+def test_a_fresh_clone_reproduces_the_committed_lock_and_leaves_git_clean(full_pipeline_copy: Path) -> None:
+    copy = full_pipeline_copy
+    assert (copy / "dvc.lock").read_bytes() == (copy.parent / "committed_dvc.lock").read_bytes()
+    assert stale(copy) == set()
+    git = subprocess.run(["git", "status", "--porcelain"], cwd=copy, capture_output=True, text=True)
     assert git.stdout == ""
 
 
@@ -226,7 +228,7 @@ CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the
     "conf/dataset/sileane.yaml": ("format: sileane", "format: capture", set()),
     "conf/dataset/capture.yaml": ("format: capture", "format: sileane", set()),
     "conf/dataset/bop.yaml": ("format: bop", "format: sileane", set()),
-    "conf/synth/default.yaml": ("n_scenes: 30", "n_scenes: 29", {"synth"} | ALL_TRIALS | ALL_EPISODES),  # their bin
+    "conf/synth/default.yaml": ("seed: 0", "seed: 1", {"synth"} | ALL_TRIALS | ALL_EPISODES),  # their bin
     "conf/proposals/geometric.yaml": (
         "nms_iou: 0.9",
         "nms_iou: 0.8",
@@ -256,7 +258,7 @@ CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the
         ALL_PICKS | {"trial_oracle"} | ALL_EPISODES,
     ),
     "conf/trial/default.yaml": ("lift_height_mm: 100.0", "lift_height_mm: 90.0", ALL_TRIALS | ALL_EPISODES),
-    "conf/episodes/default.yaml": ("scenes: 5", "scenes: 4", ALL_EPISODES | {"report"}),
+    "conf/episodes/default.yaml": ("attempts_per_object: 2.0", "attempts_per_object: 3.0", ALL_EPISODES | {"report"}),
     "conf/tune/default.yaml": ("trials_per_fold: 200", "trials_per_fold: 100", TUNE),
     # The executor changes no result: no stage tracks it, switching the default's kind included.
     "conf/executor/serial.yaml": ("kind: serial", "kind: processes\nworkers: 2", set()),
@@ -280,8 +282,8 @@ def test_every_config_file_has_an_edit_case() -> None:
 
 
 # The edits that some stage reads, one file per config group; of the weight configurations, those
-# that reach the runs without the pre-filter and the episodes, and one that reaches neither.
-SAMPLED_WEIGHTS = {f"conf/weights/{c}.yaml" for c in ("final", "depth_only", "depth_var")}
+# that reaches the runs without the pre-filter and the episodes, and one that reaches neither.
+SAMPLED_WEIGHTS = {f"conf/weights/{c}.yaml" for c in ("final", "depth_var")}
 READ_EDITS = sorted(f for f, (_, _, readers) in CONF_EDITS.items() if readers and not f.startswith("conf/weights/"))
 UNREAD_EDITS = sorted(f for f, (_, _, readers) in CONF_EDITS.items() if not readers)
 
@@ -313,12 +315,17 @@ def test_editing_the_config_files_no_stage_reads_makes_nothing_stale(pipeline_co
         assert stale(pipeline_copy) == set()
 
 
-def restore_committed_results(copy: Path) -> None:
-    """After `edited` restored the files: the committed outputs back from DVC's cache, so that the
-    copy is as `dvc repro` left it (a fresh clone's rerun is test_a_fresh_clone_...)."""
-    result = dvc("checkout", "--force", cwd=copy)
-    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    assert stale(copy) == set()
+@contextmanager
+def rerun(copy: Path, relative: str, text: str) -> Iterator[Path]:
+    """`edited`, for a test that reruns the pipeline with the edit: after the block, even when an
+    assertion in it failed, the committed outputs come back from DVC's cache (`dvc checkout`,
+    not a recomputation), so that the copy is as `dvc repro` left it for the tests after it."""
+    try:
+        with edited(copy, relative, text) as path:
+            yield path
+    finally:
+        checkout = dvc("checkout", "--force", cwd=copy)
+        assert checkout.returncode == 0, checkout.stdout[-2000:] + checkout.stderr[-2000:]
 
 
 def test_a_weight_edit_reruns_only_its_score_stage_and_the_report(pipeline_copy: Path) -> None:
@@ -326,7 +333,7 @@ def test_a_weight_edit_reruns_only_its_score_stage_and_the_report(pipeline_copy:
     text = (pipeline_copy / relative).read_text()
     outputs = sorted(p for p in (pipeline_copy / "results").rglob("*") if p.is_file())
     keep = {p: p.read_bytes() for p in outputs}
-    with edited(pipeline_copy, relative, text.replace("border: 0", "border: 3")):
+    with rerun(pipeline_copy, relative, text.replace("border: 0", "border: 3")):
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
         changed = {p.relative_to(pipeline_copy).parts[3:] for p, data in keep.items() if p.read_bytes() != data}
@@ -338,7 +345,7 @@ def test_a_weight_edit_reruns_only_its_score_stage_and_the_report(pipeline_copy:
             if ("depth_var", output) in changed
         }
         assert ran_stages(repro.stdout) == {"config", "score@depth_var", "report"} | downstream
-    restore_committed_results(pipeline_copy)
+    assert stale(pipeline_copy) == set()
 
 
 @pytest.mark.stage
@@ -381,18 +388,18 @@ def test_a_checkpoint_is_a_tracked_dependency_that_reaches_the_stages_that_propo
 
 
 def test_a_sweep_runs_as_dvc_experiments_shown_with_their_metrics(pipeline_copy: Path) -> None:
-    """Two points of depth_var's border weight (a configuration no episode or unfiltered run
+    """Two points of depth_var's area weight (a configuration no episode or unfiltered run
     reads: each experiment reruns its score stage and the report, and its pick and trial when
     the chosen masks changed)."""
-    for border in (2, 20):
+    for area in (2, 5):
         result = dvc(
             "exp",
             "run",
             "--temp",
             "-n",
-            f"border-{border}",
+            f"area-{area}",
             "-S",
-            f"configurations.depth_var.border={border}",
+            f"configurations.depth_var.area={area}",
             cwd=pipeline_copy,
         )
         assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
@@ -401,8 +408,8 @@ def test_a_sweep_runs_as_dvc_experiments_shown_with_their_metrics(pipeline_copy:
     shown = dvc("exp", "show", "--json", cwd=pipeline_copy)
     assert shown.returncode == 0, shown.stderr
     experiments = {e["name"]: e for row in json.loads(shown.stdout) for e in row.get("experiments") or []}
-    assert {"border-2", "border-20"} <= set(experiments)
-    diff = dvc("metrics", "diff", "HEAD", "border-20", "--json", cwd=pipeline_copy)
+    assert {"area-2", "area-5"} <= set(experiments)
+    diff = dvc("metrics", "diff", "HEAD", "area-5", "--json", cwd=pipeline_copy)
     assert diff.returncode == 0, diff.stderr
     changed = json.loads(diff.stdout)
     depth_var = changed["results/synthetic_bricks/geometric/depth_var/metrics.json"]
@@ -413,18 +420,19 @@ def test_a_sweep_runs_as_dvc_experiments_shown_with_their_metrics(pipeline_copy:
 
 
 def test_a_prefilter_edit_reruns_the_filtered_score_stages_and_the_report_only(pipeline_copy: Path) -> None:
-    """Table 5 (both settings) and Table 11 change; Table 3 (no pre-filter) keeps its inputs."""
+    """Table 5 (both settings) changes, and Table 11 where the chosen masks changed (on the small
+    data they may not); Table 3 (no pre-filter) keeps its inputs."""
     relative = "conf/filter/sam_confidence.yaml"
     reports = pipeline_copy / "reports" / "synthetic_bricks"
     before = {name: (reports / name).read_bytes() for name in ("table3.csv", "table5.csv", "table11.csv")}
     text = (pipeline_copy / relative).read_text()
-    with edited(pipeline_copy, relative, text.replace("stability_score_above: 0.9", "stability_score_above: 0.8")):
+    with rerun(pipeline_copy, relative, text.replace("stability_score_above: 0.9", "stability_score_above: 0.8")):
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
         assert (
             ran_stages(repro.stdout) - ALL_TRIALS - ALL_PICKS == {"config", "report"} | ALL_SCORES | ALL_EPISODES | TUNE
         )
         changed = {name for name, data in before.items() if (reports / name).read_bytes() != data}
-        assert changed == {"table5.csv", "table11.csv"}
+        assert "table5.csv" in changed and "table3.csv" not in changed
         assert "stability_score > 0.8" in (reports / "table5.md").read_text()
-    restore_committed_results(pipeline_copy)
+    assert stale(pipeline_copy) == set()

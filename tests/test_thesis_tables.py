@@ -1,6 +1,7 @@
 """Thesis Tables 2-5 and the comparison with the thesis's numbers.
 
-The pipeline's tables (written by `dvc repro` in a fresh clone, `pipeline_copy`) are checked
+The pipeline's tables (written by `dvc repro` in a fresh clone of the small default data,
+`pipeline_copy`) are checked
 against an independent computation from the score stages' per-frame results and the
 proposal-quality stage's per-instance table; the table builders on hand-made inputs; the
 thesis's numbers against the method page they come from.
@@ -12,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
 from binpick.core.config import ConfigValueError, FilterConfig
 from binpick.core.evaluation import METRICS
@@ -47,10 +49,13 @@ def test_tables_2_to_5_and_11_equal_an_independent_computation_from_the_per_fram
         dtype={"frame_id": str},
     )
     frame_ids = sorted(filtered["frame_id"])
+    n = len(frame_ids)
+    assert n == yaml.safe_load((pipeline_copy / "params.yaml").read_text())["synth"]["n_scenes"]
 
-    t2 = tables["table2"]  # the ninth frame, brick_0_008 in the default data
-    objects = instances[instances["frame_id"] == frame_ids[8]].sort_values("instance_id")
-    assert frame_ids[8] == "brick_0_008" and t2["object"].tolist() == [*map(str, objects["instance_id"]), "mean"]
+    t2 = tables["table2"]  # the ninth frame (brick_0_008 in the default data), or the last
+    table2_frame = frame_ids[min(8, n - 1)]
+    objects = instances[instances["frame_id"] == table2_frame].sort_values("instance_id")
+    assert t2["object"].tolist() == [*map(str, objects["instance_id"]), "mean"]
     for m in METRICS:
         assert t2[m].to_numpy() == pytest.approx([*objects[m], objects[m].mean()])
 
@@ -61,7 +66,7 @@ def test_tables_2_to_5_and_11_equal_an_independent_computation_from_the_per_fram
     assert t3.loc["final", "f1"] != pytest.approx(filtered["best_f1"].mean())  # a real run without the filter
 
     t4 = tables["table4"]
-    spread = [frame_ids[i] for i in (0, 6, 12, 17, 23, 29)]  # six of 30 frames, evenly spaced
+    spread = [frame_ids[round(i * (n - 1) / 5)] for i in range(6)]  # six frames, evenly spaced (30: 0, 6, ..., 29)
     assert t4["frame_id"].tolist() == [*spread, "mean"]
     rows = unfiltered.set_index("frame_id").loc[spread]
     for m in METRICS:
@@ -88,7 +93,7 @@ def test_tables_2_to_5_and_11_equal_an_independent_computation_from_the_per_fram
     poses = pd.read_csv(results / "final" / "pick_poses.csv")  # Table 11's pick-pose columns
     for label, who in (("final", "best"), ("topmost mask", "topmost")):
         rows = poses[poses["choice"] == who]
-        assert len(rows) == 30 and t11.loc[label, "contact_on_object"] == pytest.approx(rows["on_object"].mean())
+        assert len(rows) == n and t11.loc[label, "contact_on_object"] == pytest.approx(rows["on_object"].mean())
         assert t11.loc[label, "surface_distance_mm"] == pytest.approx(rows["surface_distance_mm"].median())
         assert t11.loc[label, "normal_error_deg"] == pytest.approx(rows["normal_error_deg"].median())
 

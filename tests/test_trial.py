@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
 from binpick.core.config import TrialConfig
 from binpick.core.frame import Frame, Instance, Intrinsics
@@ -134,7 +135,8 @@ def test_trials_on_the_default_data_agree_with_the_report(pipeline_copy: Path) -
     trials = pd.read_csv(pipeline_copy / "results" / "synthetic_bricks" / "geometric" / "final" / "trial.csv")
     table = pd.read_csv(pipeline_copy / "reports" / "synthetic_bricks" / "table11.csv").set_index("configuration")
     best = trials[trials["choice"] == "best"]
-    assert len(best) == 30 and table.loc["final", "pick_success"] == pytest.approx(
+    n_scenes = yaml.safe_load((pipeline_copy / "params.yaml").read_text())["synth"]["n_scenes"]
+    assert len(best) == n_scenes and table.loc["final", "pick_success"] == pytest.approx(
         (best["outcome"] == "success").mean()
     )
     oracle = pd.read_csv(pipeline_copy / "results" / "synthetic_bricks" / "oracle" / "trial.csv")
