@@ -13,12 +13,12 @@ ALL_EXTRAS := --extra sam --extra ray --extra test --extra lock
 
 .PHONY: repro check test nightly lock bench
 
-# $(1): the lock file to install. pip first (the lock pins it); what no lock pins (left by an
-# older lock) uninstalled; the project without dependencies (the lock holds them all); then
+# $(1): the lock file to install. pip and setuptools first, at all.txt's pins (the venv brings
+# its own; pip-tools, in all.txt, needs them); what no lock pins (left by an older lock) uninstalled; the project without dependencies (the lock holds them all); then
 # `pip check` proves the lock complete.
 define install
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet $$(grep '^pip==' $(1))
+	$(BIN)/pip install --quiet $$(grep -E '^(pip|setuptools)==' requirements/all.txt)
 	$(BIN)/pip install --quiet -r $(1)
 	unlisted=$$($(BIN)/python requirements/unlisted.py); test -z "$$unlisted" || $(BIN)/pip uninstall --quiet -y $$unlisted
 	$(BIN)/pip install --quiet --no-deps -e .
