@@ -28,15 +28,15 @@ TARGET_TEST_S = 720.0
 HEAVY = ("torch", "torchvision", "triton", "ray", "nvidia-")  # what the default install must not hold
 
 
-def timed(command: list[str], cwd: Path) -> float:
-    """Seconds `command` took in `cwd`; it must succeed (its output's tail is printed if not)."""
+def timed(command: list[str], cwd: Path) -> tuple[float, str]:
+    """Seconds `command` took in `cwd`, and its output; it must succeed (its output's tail is printed if not)."""
     env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV", "PYTHONPATH")}
     start = time.perf_counter()
     result = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True)
     seconds = time.perf_counter() - start
     if result.returncode != 0:
         sys.exit(f"{' '.join(command)} failed in {cwd}:\n{result.stdout[-3000:]}\n{result.stderr[-3000:]}")
-    return seconds
+    return seconds, result.stdout
 
 
 def size_gb(folder: Path) -> float:
@@ -66,7 +66,7 @@ def main() -> None:
         clone = Path(folder) / "binpick"
         subprocess.run(["git", "clone", "-q", str(PROJECT), str(clone)], check=True)
         print(f"fresh clone of {PROJECT} at HEAD, {os.cpu_count()} CPUs")
-        seconds = timed(["make", ".venv/.installed-default"], clone)
+        seconds, _ = timed(["make", ".venv/.installed-default"], clone)
         default = freeze(clone / ".venv")
         gb = size_gb(clone / ".venv")
         print(
@@ -77,10 +77,14 @@ def main() -> None:
         second = Path(folder) / "second"
         subprocess.run([sys.executable, "-m", "venv", str(second)], check=True)
         pip = str(second / "bin" / "pip")
-        subprocess.run([pip, "install", "--quiet", "-r", str(clone / "requirements" / "default.txt")], check=True)
+        subprocess.run(
+            [pip, "install", "--quiet", "-r", str(clone / "requirements" / "default.txt")],
+            check=True,
+            capture_output=True,
+        )
         same = freeze(second) == default
         print(f"  the default lock installed again in a new environment: pip freeze {'equal' if same else 'DIFFERS'}")
-        seconds = timed(["make", ".venv/.installed-all"], clone)
+        seconds, _ = timed(["make", ".venv/.installed-all"], clone)
         everything = freeze(clone / ".venv")
         print(
             f"  every extra on top (make test's): {seconds:.0f} s, {size_gb(clone / '.venv'):.2f} GB, "
@@ -88,12 +92,15 @@ def main() -> None:
         )
         if args.tiers:
             for target, goal in (("check", TARGET_CHECK_S), ("test", TARGET_TEST_S)):
-                seconds = timed(["make", target], clone)
+                seconds, output = timed(["make", target], clone)
                 status = subprocess.run(["git", "status", "--porcelain"], cwd=clone, capture_output=True, text=True)
                 print(
                     f"  make {target}: {seconds:.0f} s (target < {goal:.0f} s: {verdict(seconds < goal)}); "
                     f"git status after it: {'clean' if not status.stdout else status.stdout.strip()}"
                 )
+                for line in output.splitlines():  # each tier's pytest summary
+                    if line.startswith("=") and " in " in line and ("passed" in line or "failed" in line):
+                        print(f"    {line.strip('= ')}")
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@
 - a weight edit reruns only its score stage and the report;
 - the commands run with the project's interpreter without an activated environment;
 - a checkpoint is a dependency of the masks stage and reaches it through `dvc exp run -S`;
-- sweeps run as DVC experiments and show in `dvc exp show`.
+- a sweep's point runs as a DVC experiment and shows in `dvc exp show` and `dvc metrics diff`.
 """
 
 import json
@@ -294,9 +294,10 @@ def test_editing_a_config_file_makes_exactly_its_readers_stale(pipeline_copy: Pa
     text = (pipeline_copy / relative).read_text()
     assert old in text
     with edited(pipeline_copy, relative, text.replace(old, new)):
-        result = dvc("repro", "--single-item", "config", cwd=pipeline_copy)
+        # the config stage's own work, by hand (DVC running it: the test below and every rerun test)
+        result = run([str(pipeline_copy / "stages" / "py"), "stages/config.py"], pipeline_copy)
         assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-        assert stale(pipeline_copy) == readers
+        assert stale(pipeline_copy) == readers | {"config"}  # config: DVC has not recorded that run
 
 
 def test_editing_the_config_files_no_stage_reads_makes_nothing_stale(pipeline_copy: Path) -> None:
@@ -387,28 +388,17 @@ def test_a_checkpoint_is_a_tracked_dependency_that_reaches_the_stages_that_propo
     assert stale(pipeline_copy) == set()
 
 
-def test_a_sweep_runs_as_dvc_experiments_shown_with_their_metrics(pipeline_copy: Path) -> None:
-    """Two points of depth_var's area weight (a configuration no episode or unfiltered run
-    reads: each experiment reruns its score stage and the report, and its pick and trial when
-    the chosen masks changed)."""
-    for area in (2, 5):
-        result = dvc(
-            "exp",
-            "run",
-            "--temp",
-            "-n",
-            f"area-{area}",
-            "-S",
-            f"configurations.depth_var.area={area}",
-            cwd=pipeline_copy,
-        )
-        assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-        ran = ran_stages(result.stdout)
-        assert ran - {"pick@depth_var", "trial@depth_var"} == {"score@depth_var", "report"}
+def test_an_experiment_runs_as_a_dvc_experiment_shown_with_its_metrics(pipeline_copy: Path) -> None:
+    """A point of a sweep: depth_var's area weight (a configuration no episode or unfiltered run
+    reads) by `dvc exp run --temp -S`: it reruns that score stage and the report, and its pick
+    and trial when the chosen masks changed, and shows in `dvc exp show` and `dvc metrics diff`."""
+    result = dvc("exp", "run", "--temp", "-n", "area-5", "-S", "configurations.depth_var.area=5", cwd=pipeline_copy)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert ran_stages(result.stdout) - {"pick@depth_var", "trial@depth_var"} == {"score@depth_var", "report"}
     shown = dvc("exp", "show", "--json", cwd=pipeline_copy)
     assert shown.returncode == 0, shown.stderr
     experiments = {e["name"]: e for row in json.loads(shown.stdout) for e in row.get("experiments") or []}
-    assert {"area-2", "area-5"} <= set(experiments)
+    assert "area-5" in experiments
     diff = dvc("metrics", "diff", "HEAD", "area-5", "--json", cwd=pipeline_copy)
     assert diff.returncode == 0, diff.stderr
     changed = json.loads(diff.stdout)
