@@ -47,6 +47,17 @@ def run(command: list[str], cwd: Path, venv_on_path: bool = True, timeout: int =
     return subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
 
 
+def stage(name: str, *overrides: str, cwd: Path) -> subprocess.CompletedProcess:
+    """`python stages/<name>.py <overrides>` of this checkout, run in `cwd` as a user runs a stage by hand."""
+    return subprocess.run(
+        [sys.executable, str(PROJECT / "stages" / f"{name}.py"), *overrides],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
 def dvc(*args: str, cwd: Path, venv_on_path: bool = True) -> subprocess.CompletedProcess:
     return run([str(BIN / "dvc"), *args], cwd, venv_on_path)
 

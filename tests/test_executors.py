@@ -39,7 +39,7 @@ from binpick.proposals.runner import (
     proposer_identity,
     raise_if_failed,
 )
-from tests.conftest import PROJECT, composed
+from tests.conftest import PROJECT, composed, stage
 
 H, W = 120, 160
 IDS = [f"f{i}" for i in range(6)]
@@ -368,14 +368,8 @@ def test_an_unknown_executor_key_is_refused() -> None:
         composed("+executor.workers=2")  # serial has no workers
 
 
-def stage(script: str, cwd: Path, *overrides: str) -> subprocess.CompletedProcess:
-    result = subprocess.run(
-        [sys.executable, str(PROJECT / "stages" / f"{script}.py"), *overrides],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+def stage_ok(script: str, cwd: Path, *overrides: str) -> subprocess.CompletedProcess:
+    result = stage(script, *overrides, cwd=cwd)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-3000:]
     return result
 
@@ -395,8 +389,8 @@ def test_the_masks_stage_and_its_downstream_are_byte_identical_whatever_executor
     }.items():
         work = tmp_path / name
         work.mkdir()
-        stage("masks", work, *dataset, *overrides)
-        stage("proposal_quality", work, *dataset)
+        stage_ok("masks", work, *dataset, *overrides)
+        stage_ok("proposal_quality", work, *dataset)
         log = json.loads((work / "logs/masks/sileane/geometric.json").read_text())
         assert log["executor"]["kind"] == name and log["computed"] == ["brick_0_000", "brick_0_001"]
         outputs[name] = {

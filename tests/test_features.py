@@ -3,8 +3,6 @@ inpainting fallback, the evaluation columns, the frame metadata, the Parquet fil
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +33,7 @@ from binpick.scoring.features import (
     var_score,
     write_features,
 )
-from tests.conftest import PROJECT, composed
+from tests.conftest import composed, stage
 
 H, W = 60, 80
 PROPOSER_KEY = {"config": {"backend": "geometric"}, "code_sha256": "test"}
@@ -315,14 +313,8 @@ def test_write_read_round_trip_and_broken_files(tmp_path: Path) -> None:
 @pytest.mark.stage
 def test_features_stage_on_any_dataset(tiny_sileane: Path, tmp_path: Path) -> None:
     overrides = ["dataset=sileane", f"dataset.root={tiny_sileane}"]
-    for stage in ("masks", "features"):
-        result = subprocess.run(
-            [sys.executable, str(PROJECT / "stages" / f"{stage}.py"), *overrides],
-            cwd=tmp_path,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
+    for name in ("masks", "features"):
+        result = stage(name, *overrides, cwd=tmp_path)
         assert result.returncode == 0, result.stderr
     table, metadata = read_features(tmp_path / "data/features/sileane/geometric.parquet")
     cached = [

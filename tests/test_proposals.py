@@ -17,7 +17,7 @@ from binpick.core.frame import Frame, Instance, Intrinsics
 from binpick.proposals.quality import best_proposal_per_instance, proposal_quality_tables, summarize
 from binpick.proposals.records import make_boxed_record, make_record, validate_record
 from binpick.proposals.runner import build_proposer, propose_dataset, proposer_identity
-from tests.conftest import PROJECT, composed
+from tests.conftest import PROJECT, composed, stage
 
 H, W = 120, 160
 
@@ -391,14 +391,8 @@ def test_proposal_quality_table_from_the_cache(tmp_path: Path) -> None:
 @pytest.mark.stage
 def test_masks_and_quality_stages_take_any_dataset(tiny_sileane: Path, tmp_path: Path) -> None:
     overrides = ["dataset=sileane", f"dataset.root={tiny_sileane}"]
-    for stage in ("masks", "proposal_quality"):
-        result = subprocess.run(
-            [sys.executable, str(PROJECT / "stages" / f"{stage}.py"), *overrides],
-            cwd=tmp_path,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
+    for name in ("masks", "proposal_quality"):
+        result = stage(name, *overrides, cwd=tmp_path)
         assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in (tmp_path / "data/proposals/sileane/geometric").iterdir()) == [
         "brick_0_000.json",

@@ -1,8 +1,6 @@
 """The report: bootstrap intervals, Table 11 with gaps, and the report stage end to end."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -39,7 +37,7 @@ from binpick.scoring.scorer import (
     score_summary,
     weight_vector,
 )
-from tests.conftest import PROJECT, composed
+from tests.conftest import composed, stage
 
 EPISODES = composed().episodes
 
@@ -206,16 +204,6 @@ def test_dataset_summary_counts_visible_instances_with_the_pickability_threshold
     assert preview.dataset_summary([frame])["instances_visible_at_least_95_percent"] == 1
     monkeypatch.setattr(preview, "PICKABLE_VISIBLE_FRACTION", 0.9)
     assert preview.dataset_summary([frame])["instances_visible_at_least_95_percent"] == 2
-
-
-def stage(name: str, *overrides: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, str(PROJECT / "stages" / f"{name}.py"), *overrides],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
 
 
 @pytest.mark.stage

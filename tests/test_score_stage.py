@@ -3,8 +3,6 @@
 (params.yaml), and a features table from another proposer."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
@@ -13,19 +11,9 @@ import yaml
 from omegaconf import OmegaConf
 
 from binpick.core.compose import compose_conf
-from tests.conftest import PROJECT
+from tests.conftest import PROJECT, stage
 
 pytestmark = pytest.mark.stage  # every test runs the stage scripts
-
-
-def stage(name: str, *overrides: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, str(PROJECT / "stages" / f"{name}.py"), *overrides],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
 
 
 @pytest.fixture(scope="module")
