@@ -47,7 +47,8 @@ test: $(VENV)/.installed-all
 	$(BIN)/python -m pytest -x -m "pipeline"
 
 # A fresh clone's `dvc repro` on the whole default data: the committed dvc.lock byte for byte,
-# git clean, the regression guard against the committed baseline. CI runs it after `make test`.
+# git clean, the regression guard against the committed baseline. Run it before committing a new
+# dvc.lock or baseline; CI runs `make test` only.
 nightly: $(VENV)/.installed-all
 	$(BIN)/python -m pytest -x -m "nightly"
 

@@ -86,7 +86,6 @@ def test_no_constant_is_defined_twice(folders: tuple[str, ...]) -> None:
 def test_the_code_passes_ruff(command: list[str]) -> None:
     """pyproject.toml's [tool.ruff] rules: `ruff check --fix . && ruff format .` repairs most findings."""
     ruff = Path(sys.executable).with_name("ruff")
-    if not ruff.is_file():
-        pytest.skip(f"ruff is not installed beside {sys.executable} (the test extra: make check installs it)")
+    assert ruff.is_file(), f"ruff is not installed beside {sys.executable}: pip install -e '.[test]' (make check does)"
     result = subprocess.run([str(ruff), *command, "--no-cache", str(PROJECT)], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]

@@ -131,6 +131,13 @@ def write_bricks_features(folder: Path, n_frames: int) -> tuple[pd.DataFrame, li
 
 
 @pytest.mark.stage
+def test_the_stage_without_its_flag_says_how_to_run_it(tmp_path: Path) -> None:
+    result = run([sys.executable, str(PROJECT / "stages" / "tune.py"), "-m"], tmp_path)  # the sweeper's old form
+    assert result.returncode == 2
+    assert result.stderr == "tune: error: usage: python stages/tune.py --cross-validate [Hydra overrides]\n"
+
+
+@pytest.mark.stage
 def test_the_stage_says_why_when_the_scenes_are_fewer_than_the_folds(tmp_path: Path) -> None:
     write_bricks_features(tmp_path, 8)  # two views per scene: 4 scenes, 5 folds
     result = run([sys.executable, str(PROJECT / "stages" / "tune.py"), "--cross-validate", "tune.folds=5"], tmp_path)
