@@ -31,7 +31,8 @@ from binpick.core.compose import compose_conf, to_config
 from binpick.core.config import Config, RayExecutorConfig
 from binpick.data.datasets import open_dataset
 from binpick.proposals.executors import FrameExecutor, ProcessExecutor, RayExecutor, SerialExecutor, available_cores
-from binpick.proposals.runner import build_proposer, propose_dataset, proposer_identity
+from binpick.proposals.identity import proposer_identity
+from binpick.proposals.runner import build_proposer, propose_dataset
 
 RAY_CPUS = 2
 ROUNDS = 3  # each executor runs this many times; the fastest run counts, of those on a quiet machine if any

@@ -27,7 +27,7 @@ from binpick.report.tables import bootstrap_mean
 from binpick.synth.generator import generate_dataset
 from binpick.trial.episodes import matched_instance
 from binpick.trial.evaluation import world_pick
-from binpick.trial.suction import run_trials, trial_scene
+from binpick.trial.suction import run_trial, trial_scene
 
 
 def seed_row(seed: int, folder: Path) -> dict:
@@ -45,9 +45,11 @@ def seed_row(seed: int, folder: Path) -> dict:
             continue
         matched = matched_instance(frame, chosen.mask)
         errors.append(pose_errors(frame, chosen.pose, matched, object_poses(frame.frame_id).get(matched), mesh))
-        pick = world_pick(frame, chosen.pose.point_m, chosen.pose.normal, chosen.pose.flatness_mm, matched)
+        pick = world_pick(
+            frame.camera_to_world, chosen.pose.point_m, chosen.pose.normal, chosen.pose.flatness_mm, matched
+        )
         outcomes[
-            run_trials(trial_scene(frame, object_poses(frame.frame_id), mesh, synth), [pick], config.trial)[0].outcome
+            run_trial(trial_scene(frame, object_poses(frame.frame_id), mesh, synth), pick, config.trial).outcome
         ] += 1
 
     def stat(key: str, reduce) -> float:

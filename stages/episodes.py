@@ -14,6 +14,7 @@ import logging
 
 from binpick.core.compose import configuration_parser, run_configuration_stage
 from binpick.core.config import Config
+from binpick.core.memo import Memo
 from binpick.core.paths import episode_paths
 from binpick.picking.picker import Picker
 from binpick.trial.episodes import episode_summary, run_episodes
@@ -23,7 +24,8 @@ logger = logging.getLogger(__name__)
 
 def main(config: Config, configuration: str) -> None:
     picker = Picker(dataclasses.replace(config, weights=config.configurations[configuration]), configuration)
-    attempts, episodes = run_episodes(config.synth, picker, config.episodes, config.trial)
+    memo = Memo()
+    attempts, episodes = run_episodes(config.synth, picker, config.episodes, config.trial, memo)
     attempts_csv, episodes_csv, metrics_json = episode_paths(config.proposals.backend, configuration)
     attempts_csv.parent.mkdir(parents=True, exist_ok=True)
     attempts.to_csv(attempts_csv, index=False)
@@ -31,12 +33,13 @@ def main(config: Config, configuration: str) -> None:
     summary = episode_summary(attempts, episodes)[configuration]
     metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
     logger.info(
-        "%s: %d bin-clearing episodes, %d of %d objects cleared in %d attempts -> %s",
+        "%s: %d bin-clearing episodes, %d of %d objects cleared in %d attempts (%s) -> %s",
         configuration,
         summary["episodes"],
         summary["cleared"],
         summary["objects"],
         summary["attempts"],
+        memo.summary(),
         episodes_csv,
     )
 

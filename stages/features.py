@@ -13,7 +13,7 @@ from binpick.core.compose import run_stage
 from binpick.core.config import Config
 from binpick.core.paths import features_path, proposals_dir
 from binpick.data.datasets import open_dataset
-from binpick.proposals.runner import proposer_identity
+from binpick.proposals.identity import proposer_identity
 from binpick.scoring.features import features_table, write_features
 
 logger = logging.getLogger(__name__)

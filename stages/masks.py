@@ -19,7 +19,8 @@ from binpick.core.compose import run_stage
 from binpick.core.config import Config
 from binpick.core.paths import log_path, proposals_dir
 from binpick.data.datasets import open_dataset
-from binpick.proposals.runner import make_executor, propose_dataset, proposer_identity, raise_if_failed
+from binpick.proposals.identity import proposer_identity
+from binpick.proposals.runner import make_executor, propose_dataset, raise_if_failed
 
 
 def main(config: Config) -> None:

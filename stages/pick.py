@@ -20,7 +20,7 @@ from binpick.core.paths import features_path, pick_paths, proposals_dir, results
 from binpick.data.datasets import open_dataset
 from binpick.picking.evaluation import chosen_pick_poses, ground_truth_geometry, pick_summary
 from binpick.proposals.cache import config_hash, load_frame_proposals
-from binpick.proposals.runner import proposer_identity
+from binpick.proposals.identity import proposer_identity
 from binpick.scoring.features import read_features
 
 logger = logging.getLogger(__name__)

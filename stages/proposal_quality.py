@@ -14,8 +14,8 @@ from binpick.core.compose import run_stage
 from binpick.core.config import Config
 from binpick.core.paths import proposal_quality_paths, proposals_dir
 from binpick.data.datasets import open_dataset
+from binpick.proposals.identity import proposer_identity
 from binpick.proposals.quality import proposal_quality_tables, summarize
-from binpick.proposals.runner import proposer_identity
 
 logger = logging.getLogger(__name__)
 

@@ -21,6 +21,7 @@ import pandas as pd
 from binpick.core.compose import run_stage
 from binpick.core.config import Config
 from binpick.core.evaluation import METRICS
+from binpick.core.figures import save_figure
 from binpick.core.paths import (
     TUNED,
     episode_paths,
@@ -37,8 +38,8 @@ from binpick.data.datasets import open_dataset, spread_frame_ids
 from binpick.data.sileane import SileaneDataset
 from binpick.picking.evaluation import read_pick_poses
 from binpick.proposals.cache import config_hash
+from binpick.proposals.identity import proposer_identity
 from binpick.proposals.quality import MIN_VISIBLE_FRACTION
-from binpick.proposals.runner import proposer_identity
 from binpick.report.figures import (
     border_distance_figure,
     border_distance_summary,
@@ -46,7 +47,6 @@ from binpick.report.figures import (
     overlay_montage,
     percent_text,
     ranked_candidates_figure,
-    save_figure,
 )
 from binpick.report.tables import (
     CONFIDENCE,

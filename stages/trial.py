@@ -20,10 +20,11 @@ import pandas as pd
 
 from binpick.core.compose import configuration_parser, run_configuration_stage
 from binpick.core.config import Config
+from binpick.core.figures import save_figure
+from binpick.core.memo import Memo
 from binpick.core.paths import pick_paths, trial_figure_path, trial_paths
 from binpick.data.datasets import open_dataset, spread_frame_ids
 from binpick.picking.evaluation import ground_truth_geometry, read_pick_poses
-from binpick.report.figures import lift_figure, save_figure
 from binpick.trial.evaluation import (
     TRIAL_COLUMNS,
     chosen_mask_trials,
@@ -32,6 +33,7 @@ from binpick.trial.evaluation import (
     oracle_trials,
     trial_summary,
 )
+from binpick.trial.figures import lift_figure
 
 logger = logging.getLogger(__name__)
 
@@ -54,27 +56,29 @@ def main(config: Config, configuration: str | None, oracle: bool) -> None:
         if configuration is not None:
             save_figure(lift_figure([], configuration, skipped), trial_figure_path(dataset_name, configuration))
         return
+    memo = Memo()
     if oracle:
         trials = oracle_trials(
-            dataset.frame_ids, dataset.load, object_poses, mesh, generator, config.pick, config.trial
+            dataset.frame_ids, dataset.load, object_poses, mesh, generator, config.pick, config.trial, memo
         )
     else:
         poses_csv = pick_paths(dataset_name, backend, configuration)[0]
         poses = read_pick_poses(poses_csv)
         if poses is None:
             raise FileNotFoundError(f"{poses_csv}: no pick poses; run the pick stage first (dvc repro)")
-        trials = chosen_mask_trials(poses, dataset.load, object_poses, mesh, generator, config.trial)
+        trials = chosen_mask_trials(poses, dataset.load, object_poses, mesh, generator, config.trial, memo)
         frame_ids = spread_frame_ids(list(dict.fromkeys(poses["frame_id"])), config.trial.figure_frames)
-        panels = lift_panels(poses, frame_ids, dataset.load, object_poses, mesh, generator, config.trial)
+        panels = lift_panels(poses, frame_ids, dataset.load, object_poses, mesh, generator, config.trial, memo)
         save_figure(lift_figure(panels, configuration), trial_figure_path(dataset_name, configuration))
     trials.to_csv(trials_csv, index=False)
     summary = trial_summary(trials)
     metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
     logger.info(
-        "%s: %d pick trials (%s) -> %s; %s",
+        "%s: %d pick trials (%s; %s) -> %s; %s",
         configuration or "oracle",
         len(trials),
         "the generator's bin" if generator is not None else "surroundings from depth",
+        memo.summary(),
         trials_csv,
         summary,
     )

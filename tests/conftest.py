@@ -104,6 +104,15 @@ def repro(copy: Path) -> None:
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
 
 
+@pytest.fixture(scope="session", autouse=True)
+def memo_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The store of results computed once (binpick.core.memo) of this test session (each xdist
+    worker its own): the tests, and the stages they run, never read or fill the user's."""
+    store = tmp_path_factory.mktemp("memo")
+    os.environ["BINPICK_CACHE_DIR"] = str(store)
+    return store
+
+
 @pytest.fixture(scope="session")
 def full_pipeline_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A fresh clone after `dvc repro` on the whole default data (the `nightly` tier)."""

@@ -17,6 +17,7 @@ import pytest
 
 from binpick.core.config import ConfigValueError
 from binpick.core.errors import DatasetError
+from binpick.core.memo import Memo
 from binpick.data.bop import DEPTH_SCALE_MM, MM_PER_M, BopDataset, bounding_box
 from binpick.data.datasets import open_dataset, open_dataset_folder
 from binpick.data.images import read_png
@@ -111,7 +112,14 @@ def test_the_oracle_trials_of_both_formats_agree_in_the_generators_bin(tmp_path:
     for dataset in (SileaneDataset(tmp_path / "sileane"), BopDataset(tmp_path / "bop" / BOP_SPLIT)):
         object_poses, mesh = ground_truth_geometry(dataset)
         trials = oracle_trials(
-            dataset.frame_ids, dataset.load, object_poses, mesh, config.synth, config.pick, config.trial
+            dataset.frame_ids,
+            dataset.load,
+            object_poses,
+            mesh,
+            config.synth,
+            config.pick,
+            config.trial,
+            Memo(tmp_path / type(dataset).__name__),
         )
         outcomes.append(trials[["matched_id", "outcome"]].values.tolist())
     assert outcomes[0] == outcomes[1] and any(outcome == "success" for _, outcome in outcomes[0]), outcomes

@@ -2,43 +2,69 @@
 rendered again, and an episode ends for the reason it reports."""
 
 import dataclasses
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from binpick.picking.picker import Pick, PickAnswer, Picker
-from binpick.picking.pose import PickPose, pick_pose
+import binpick.trial.episodes
+from binpick.core.frame import Frame
+from binpick.core.memo import Memo
+from binpick.picking.picker import FrameAnalysis, Pick, PickAnswer, Picker
+from binpick.picking.pose import NoPose, PickPose
+from binpick.proposals.records import decode_mask, make_record
+from binpick.scoring.features import frame_entry
 from binpick.synth.generator import build_scene, render_scene, scene_frame
 from binpick.trial import ATTACHED
 from binpick.trial.episodes import END_REASONS, LIFTED, episode_summary, run_episode
 from tests.conftest import composed
 
 CONFIG = composed("synth.min_bricks=3", "synth.max_bricks=3")
-FINAL = Picker(dataclasses.replace(CONFIG, weights=CONFIG.configurations["final"]), "final")
+
+
+def picker(name: str) -> Picker:
+    return Picker(dataclasses.replace(CONFIG, weights=CONFIG.configurations[name]), name)
+
+
+FINAL = picker("final")
 
 
 class FloorPicker:
-    """Answers every frame with picks on the bin floor beside the bricks (a proposer that sees no object)."""
+    """The Picker's interface answering every frame with picks on the bin floor beside the bricks
+    (a proposer that sees no object): strips of floor along the bottom of the image, in order."""
+
+    config = CONFIG
 
     def __init__(self, top_k: int) -> None:
         self.top_k = top_k
 
-    def __call__(self, frame) -> PickAnswer:
-        floor = np.zeros(frame.shape, dtype=bool)
+    def analysis_identity(self) -> dict:
+        return {"floor_strips": self.top_k}
+
+    def analyse(self, frame: Frame) -> FrameAnalysis:
+        records = []
+        for strip in range(1, self.top_k + 1):
+            mask = np.zeros(frame.shape, dtype=bool)
+            mask[440:470, 60 * strip : 60 * strip + 40] = True
+            records.append(make_record(mask, 1.0, 1.0, [], [0, 0, frame.shape[1], frame.shape[0]], "floor"))
+        return FrameAnalysis(frame_entry(frame, len(records), 0), records, pd.DataFrame(), {})
+
+    def rank(
+        self, analysis: FrameAnalysis, image_size: tuple[int, int], pose_of: Callable[[int], PickPose | NoPose]
+    ) -> PickAnswer:
         picks = []
-        for rank in range(1, self.top_k + 1):
-            mask = floor.copy()
-            mask[440:470, 60 * rank : 60 * rank + 40] = True  # strips of floor along the bottom of the image
-            pose = pick_pose(frame, mask, CONFIG.pick)
+        for mask_id, record in enumerate(analysis.records):
+            pose = pose_of(mask_id)
             assert isinstance(pose, PickPose)
-            picks.append(Pick(rank, rank, mask, [0.0, 0.0, 1.0, 1.0], 0.0, {}, {}, pose, None))
-        return PickAnswer(frame.frame_id, frame.shape, picks, self.top_k, self.top_k, {})
+            picks.append(Pick(mask_id + 1, mask_id, decode_mask(record), record["bbox"], 0.0, {}, {}, pose, None))
+        return PickAnswer(analysis.frame_entry["frame_id"], image_size, picks, len(picks), len(picks), {})
 
 
 @pytest.fixture(scope="module")
-def episode():
-    return run_episode(CONFIG.synth, 0, FINAL, CONFIG.episodes, CONFIG.trial)
+def episode(tmp_path_factory: pytest.TempPathFactory):
+    return run_episode(CONFIG.synth, 0, FINAL, CONFIG.episodes, CONFIG.trial, Memo(tmp_path_factory.mktemp("memo")))
 
 
 def test_an_episode_removes_what_it_lifts_and_counts_every_attempt(episode) -> None:
@@ -59,28 +85,59 @@ def test_an_episode_removes_what_it_lifts_and_counts_every_attempt(episode) -> N
     assert len(lifted) >= 1 and lifted.is_unique  # a lifted brick is gone: it is never held again
 
 
-def test_an_episode_is_deterministic(episode) -> None:
-    assert run_episode(CONFIG.synth, 0, FINAL, CONFIG.episodes, CONFIG.trial) == episode
+def test_an_episode_is_deterministic(episode, tmp_path: Path) -> None:
+    assert run_episode(CONFIG.synth, 0, FINAL, CONFIG.episodes, CONFIG.trial, Memo(tmp_path)) == episode
+
+
+def test_episodes_from_the_store_are_the_episodes_computed_afresh(tmp_path: Path, monkeypatch) -> None:
+    """Another configuration on the frames an earlier one left in the store, and the same one
+    again, give what they give on an empty store; the same configuration again renders nothing."""
+    shared = Memo(tmp_path / "shared")
+    for name in ("final", "depth_only"):
+        for scene in (0, 1):
+            alone = run_episode(CONFIG.synth, scene, picker(name), CONFIG.episodes, CONFIG.trial, Memo(tmp_path / name))
+            assert run_episode(CONFIG.synth, scene, picker(name), CONFIG.episodes, CONFIG.trial, shared) == alone
+    assert shared.hits["episode_analysis"] >= 2  # depth_only began on the first frames final left
+    monkeypatch.setattr(binpick.trial.episodes, "render_scene", lambda *_: pytest.fail("rendered a stored frame"))
+    again = Memo(tmp_path / "shared")
+    run_episode(CONFIG.synth, 0, FINAL, CONFIG.episodes, CONFIG.trial, again)
+    assert again.hits["episode_analysis"] >= 1 and not again.misses
+
+
+def test_the_first_frame_is_the_datasets_and_a_later_one_has_noise_of_its_state() -> None:
+    """The first frame of an episode draws the dataset frame's noise; the frame of a later state its own."""
+    from binpick.trial.episodes import frame_noise
+    from binpick.trial.suction import SuctionPick
+
+    held = [SuctionPick(np.array([0.0, 0.0, 0.1]), np.array([0.0, 0.0, -1.0]), 0.0, 1)]
+    live = build_scene(CONFIG.synth, 0)
+    try:
+        assert frame_noise(live, []) is live.rng
+        first, second = frame_noise(live, held).standard_normal(4), frame_noise(live, held).standard_normal(4)
+        other = frame_noise(live, [dataclasses.replace(held[0], point_m=np.array([0.0, 0.01, 0.1]))])
+        assert np.array_equal(first, second) and not np.array_equal(first, other.standard_normal(4))
+    finally:
+        live.close()
 
 
 def test_the_next_frame_shows_the_bin_without_the_lifted_brick(episode) -> None:
     live = build_scene(CONFIG.synth, 0)
     try:
-        first = scene_frame(live, render_scene(live)[0], "first")
+        first = scene_frame(live, render_scene(live, live.rng)[0], "first")
         body = next(iter(live.segmentation_ids))
         gone = live.segmentation_ids.pop(body)
         import pybullet as p
 
         p.removeBody(body, physicsClientId=live.client)
-        second = scene_frame(live, render_scene(live)[0], "second")
+        second = scene_frame(live, render_scene(live, live.rng)[0], "second")
     finally:
         live.close()
     assert gone in {i.instance_id for i in first.instances} and gone not in {i.instance_id for i in second.instances}
     assert not np.array_equal(first.depth_m, second.depth_m, equal_nan=True)
 
 
-def test_picks_that_touch_nothing_fall_back_then_end_the_episode() -> None:
-    result = run_episode(CONFIG.synth, 0, FloorPicker(4), CONFIG.episodes, CONFIG.trial)
+def test_picks_that_touch_nothing_fall_back_then_end_the_episode(tmp_path: Path) -> None:
+    result = run_episode(CONFIG.synth, 0, FloorPicker(4), CONFIG.episodes, CONFIG.trial, Memo(tmp_path))
     assert [a["outcome"] for a in result.attempts] == ["no_contact"] * 4 and [a["rank"] for a in result.attempts] == [
         1,
         2,
@@ -90,9 +147,9 @@ def test_picks_that_touch_nothing_fall_back_then_end_the_episode() -> None:
     assert result.episode == {"scene": 0, "objects": 3, "cleared": 0, "attempts": 4, "end": "no_candidate_held"}
 
 
-def test_the_attempt_limit_ends_an_episode() -> None:
+def test_the_attempt_limit_ends_an_episode(tmp_path: Path) -> None:
     cfg = dataclasses.replace(CONFIG.episodes, attempts_per_object=1.0)  # 3 attempts for 3 bricks
-    result = run_episode(CONFIG.synth, 0, FloorPicker(5), cfg, CONFIG.trial)
+    result = run_episode(CONFIG.synth, 0, FloorPicker(5), cfg, CONFIG.trial, Memo(tmp_path))
     assert len(result.attempts) == 3 and result.episode["end"] == "attempt_limit"
 
 

@@ -29,6 +29,7 @@ from binpick.proposals.executors import (
     SerialExecutor,
     WorkerStartError,
 )
+from binpick.proposals.identity import proposer_identity
 from binpick.proposals.records import MaskRecord, make_record
 from binpick.proposals.runner import (
     FramesFailed,
@@ -36,7 +37,6 @@ from binpick.proposals.runner import (
     for_workers,
     make_executor,
     propose_dataset,
-    proposer_identity,
     raise_if_failed,
 )
 from tests.conftest import PROJECT, composed, stage

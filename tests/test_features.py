@@ -13,8 +13,8 @@ import binpick.scoring.features as features
 from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame, Instance, Intrinsics
 from binpick.proposals.cache import cache_path, config_hash, frame_content_hash, write_cached
+from binpick.proposals.identity import proposer_identity
 from binpick.proposals.records import decode_mask, make_record
-from binpick.proposals.runner import proposer_identity
 from binpick.scoring.features import (
     COLUMNS,
     area_score_gt_relative,

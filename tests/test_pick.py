@@ -143,7 +143,7 @@ def synthetic_frame() -> Frame:
     as its loader reads it once written (so the tests run on a clone where `make repro` has not run)."""
     live = build_scene(composed().synth, 8)
     try:
-        scene, _ = render_scene(live)
+        scene, _ = render_scene(live, live.rng)
         return scene_frame(live, scene, scene.name)
     finally:
         live.close()

@@ -14,9 +14,10 @@ import pytest
 
 from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.proposals.identity import proposer_identity
 from binpick.proposals.quality import best_proposal_per_instance, proposal_quality_tables, summarize
 from binpick.proposals.records import make_boxed_record, make_record, validate_record
-from binpick.proposals.runner import build_proposer, propose_dataset, proposer_identity
+from binpick.proposals.runner import build_proposer, propose_dataset
 from tests.conftest import PROJECT, composed, stage
 
 H, W = 120, 160

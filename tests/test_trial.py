@@ -9,6 +9,7 @@ import yaml
 
 from binpick.core.config import TrialConfig
 from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.core.memo import Memo
 from binpick.data.mesh import Pose, TriangleMesh, quaternion_wxyz_to_matrix
 from binpick.trial.evaluation import generator_scenes
 from binpick.trial.suction import (
@@ -19,7 +20,7 @@ from binpick.trial.suction import (
     fill_under_objects,
     lift_snapshots,
     mesh_volume_m3,
-    run_trials,
+    run_trial,
     static_surroundings,
 )
 from tests.conftest import composed
@@ -39,7 +40,7 @@ def on_floor(x: float = 0.0, y: float = 0.0, z: float = SIZE[2] / 2, yaw_deg: fl
 
 def test_a_free_brick_on_the_floor_is_picked_and_lifted() -> None:
     scene = TrialScene(BRICK, {1: on_floor()}, FLOOR)
-    (result,) = run_trials(scene, [SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 1)], CFG)
+    result = run_trial(scene, SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 1), CFG)
     assert result.outcome == "success" and result.attached_id == 1
     assert result.lift_mm == pytest.approx(CFG.lift_height_mm, abs=CFG.lifted_tolerance_mm)
     assert result.seal_angle_deg < 3 and result.settle_moved == () and result.disturbance_mm == 0.0
@@ -49,7 +50,7 @@ def test_a_brick_under_another_fails_by_force_or_drag() -> None:
     top = on_floor(z=SIZE[2] * 1.5, yaw_deg=90)  # across the middle of the lower brick
     scene = TrialScene(BRICK, {1: on_floor(), 2: top}, FLOOR)
     end = np.array([0.04, 0.0, SIZE[2]])  # the lower brick's exposed end
-    (result,) = run_trials(scene, [SuctionPick(end, DOWN, 0.2, 1)], CFG)
+    result = run_trial(scene, SuctionPick(end, DOWN, 0.2, 1), CFG)
     assert result.attached_id == 1 and result.outcome in ("force_exceeded", "dragged_others")
     assert (
         result.disturbance_mm > CFG.max_disturbance_mm or result.lift_mm < CFG.lift_height_mm - CFG.lifted_tolerance_mm
@@ -59,26 +60,25 @@ def test_a_brick_under_another_fails_by_force_or_drag() -> None:
 def test_a_pick_on_the_floor_attaches_nothing_and_a_tilted_surface_does_not_seal() -> None:
     scene = TrialScene(BRICK, {1: on_floor()}, FLOOR)
     tilted = np.array([np.sin(np.radians(40)), 0.0, -np.cos(np.radians(40))])
-    floor, tilt, rough, matched_elsewhere = run_trials(
-        scene,
-        [
+    floor, tilt, rough, matched_elsewhere = (
+        run_trial(scene, pick, CFG)
+        for pick in (
             SuctionPick(np.array([0.2, 0.2, 0.0]), DOWN, 0.2, 1),
             SuctionPick(np.array([0.0, 0.0, SIZE[2]]), tilted, 0.2, 1),
             SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, CFG.seal_flatness_mm + 0.5, 1),
             SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 7),
-        ],
-        CFG,
+        )
     )
     assert floor.outcome == "no_contact" and floor.attached_id is None and np.isnan(floor.lift_mm)
     assert tilt.outcome == "no_seal" and tilt.seal_angle_deg == pytest.approx(40, abs=1)
     assert rough.outcome == "no_seal" and rough.seal_angle_deg < 3
-    assert matched_elsewhere.outcome == "wrong_object"  # each pick starts from the same settled scene
+    assert matched_elsewhere.outcome == "wrong_object"
 
 
 def test_the_trial_is_deterministic() -> None:
     scene = TrialScene(BRICK, {1: on_floor(), 2: on_floor(z=SIZE[2] * 1.5, yaw_deg=90)}, FLOOR)
-    picks = [SuctionPick(np.array([0.04, 0.0, SIZE[2]]), DOWN, 0.2, 1)]
-    assert run_trials(scene, picks, CFG) == run_trials(scene, picks, CFG)
+    pick = SuctionPick(np.array([0.04, 0.0, SIZE[2]]), DOWN, 0.2, 1)
+    assert run_trial(scene, pick, CFG) == run_trial(scene, pick, CFG)
 
 
 def test_the_lift_snapshots_show_the_matched_brick_risen_and_the_figure_draws_them() -> None:
@@ -92,7 +92,7 @@ def test_the_lift_snapshots_show_the_matched_brick_risen_and_the_figure_draws_th
 
     before, after = green_rows(shots.before), green_rows(shots.after)
     assert before.size and after.size and after.mean() < before.mean() - 20  # higher in the image: lifted
-    from binpick.report.figures import lift_figure
+    from binpick.trial.figures import lift_figure
 
     figure = lift_figure([("f", "best", shots), ("f", "topmost", None)], "final")
     assert len([ax for ax in figure.axes if ax.images]) == 2  # the best pick's two snapshots; topmost had no pose
@@ -165,7 +165,9 @@ def test_the_oracle_lifts_objects_of_another_generator_setting(tmp_path: Path) -
     dataset = SileaneDataset(tmp_path / "other")
     object_poses, mesh = ground_truth_geometry(dataset)
     assert np.ptp(mesh.vertices[:, 2]) == pytest.approx(0.025)
-    trials = oracle_trials(dataset.frame_ids, dataset.load, object_poses, mesh, config.synth, config.pick, config.trial)
+    trials = oracle_trials(
+        dataset.frame_ids, dataset.load, object_poses, mesh, config.synth, config.pick, config.trial, Memo(tmp_path)
+    )
     assert len(trials) == 2 and (trials["settle_max_mm"] < CFG.settle_tolerance_mm).all()
     assert (trials["outcome"] == "success").sum() >= 1
 

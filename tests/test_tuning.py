@@ -13,7 +13,7 @@ import pytest
 from binpick.core.config import ConfigValueError, TuneConfig
 from binpick.core.paths import features_path, tune_paths
 from binpick.proposals.cache import config_hash
-from binpick.proposals.runner import proposer_identity
+from binpick.proposals.identity import proposer_identity
 from binpick.report.tables import tuning_section
 from binpick.scoring.features import write_features
 from binpick.scoring.scorer import WEIGHT_NAMES, best_rows, candidates, per_frame_table

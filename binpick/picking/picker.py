@@ -10,17 +10,19 @@ answer: `chosen` is None and `reason` says why.
 
 import math
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from binpick.core.compose import CONF_DIR, compose_conf, to_config
 from binpick.core.config import Config, FilterConfig
 from binpick.core.frame import Frame
 from binpick.picking.pose import NoPose, PickPose, pick_pose
-from binpick.proposals.records import decode_mask
+from binpick.proposals.identity import proposer_identity
+from binpick.proposals.records import MaskRecord, decode_mask
 from binpick.proposals.runner import build_proposer
 from binpick.scoring.features import frame_entry, frame_features
 from binpick.scoring.scorer import WEIGHT_NAMES, candidates, passes_prefilter, ranked_candidates, weight_vector
@@ -105,8 +107,23 @@ def configuration_summary(config: Config, weights_name: str) -> dict:
     }
 
 
+@dataclass(frozen=True)
+class FrameAnalysis:
+    """What the pick of a frame computes before its weights: the proposals and the features of
+    those through the pre-filter (its `mask_id` the index in `records`). A function of the frame,
+    the proposer and the pre-filter (`Picker.analysis_identity`), shared by every weight configuration."""
+
+    frame_entry: dict  # binpick.scoring.features.frame_entry of the frame
+    records: list[MaskRecord]
+    features: pd.DataFrame
+    timings_s: dict[str, float]  # proposals, features: wall seconds
+
+
 class Picker:
-    """Answers frames with a fixed configuration (`pick_config`); the proposer is built once."""
+    """Answers frames with a fixed configuration (`pick_config`); the proposer is built once.
+
+    A frame's answer is its analysis (`analyse`, weight-free), then the ranking of its
+    candidates by the weights and the poses of the top ones (`rank`)."""
 
     def __init__(self, config: Config, weights_name: str) -> None:
         if config.weights is None:
@@ -116,10 +133,14 @@ class Picker:
         self.summary = configuration_summary(config, weights_name)
         self.propose = build_proposer(config.proposals)
 
-    def __call__(self, frame: Frame) -> PickAnswer:
-        timings, start = {}, time.perf_counter()
+    def analysis_identity(self) -> dict:
+        """What decides `analyse`'s output besides the frame: the proposer and the pre-filter."""
+        return {"proposer": proposer_identity(self.config.proposals), "filter": asdict(self.config.filter)}
+
+    def analyse(self, frame: Frame) -> FrameAnalysis:
+        start = time.perf_counter()
         records = self.propose(frame)
-        timings["proposals"] = time.perf_counter() - start
+        proposed = time.perf_counter()
         # Only the masks through the pre-filter can be candidates: the others' features are not needed.
         kept = np.nonzero(
             passes_prefilter(
@@ -130,21 +151,29 @@ class Picker:
         )[0]
         table, zero_area = frame_features(frame, [records[i] for i in kept], math.nan)
         table["mask_id"] = kept[table["mask_id"].to_numpy(dtype=np.int64)]  # the index in `records`
-        timings["features"] = time.perf_counter() - start - sum(timings.values())
-        c = candidates(table, [frame_entry(frame, len(records), zero_area)], self.config.filter, self.config.area)
-        ranked = ranked_candidates(c, frame.frame_id, self.weights, self.config.pick.top_k)
-        timings["score"] = time.perf_counter() - start - sum(timings.values())
+        timings = {"proposals": proposed - start, "features": time.perf_counter() - proposed}
+        return FrameAnalysis(frame_entry(frame, len(records), zero_area), records, table, timings)
+
+    def rank(
+        self, analysis: FrameAnalysis, image_size: tuple[int, int], pose_of: Callable[[int], PickPose | NoPose]
+    ) -> PickAnswer:
+        """The answer from a frame's analysis: its candidates ranked by the weights, and the pick
+        pose of each of the top `pick.top_k` (`pose_of(mask_id)`)."""
+        start = time.perf_counter()
+        frame_id, records = analysis.frame_entry["frame_id"], analysis.records
+        c = candidates(analysis.features, [analysis.frame_entry], self.config.filter, self.config.area)
+        ranked = ranked_candidates(c, frame_id, self.weights, self.config.pick.top_k)
+        timings = {**analysis.timings_s, "score": time.perf_counter() - start}
         picks = []
         for _, row in ranked.iterrows():
             mask_id = int(row["mask_id"])
             terms = c.terms[int(np.nonzero(c.mask_id == mask_id)[0][0])]
-            mask = decode_mask(records[mask_id])
-            pose = pick_pose(frame, mask, self.config.pick)
+            pose = pose_of(mask_id)
             picks.append(
                 Pick(
                     int(row["rank"]),
                     mask_id,
-                    mask,
+                    decode_mask(records[mask_id]),
                     [float(x) for x in records[mask_id]["bbox"]],
                     float(row["score"]),
                     dict(zip(WEIGHT_NAMES, map(float, terms))),
@@ -153,8 +182,16 @@ class Picker:
                     pose.reason if isinstance(pose, NoPose) else None,
                 )
             )
-        timings["pose"] = time.perf_counter() - start - sum(timings.values())
-        return PickAnswer(frame.frame_id, frame.shape, picks, len(records), len(c.mask_id), self.summary, timings)
+        timings["pose"] = time.perf_counter() - start - timings["score"]
+        return PickAnswer(frame_id, image_size, picks, len(records), len(c.mask_id), self.summary, timings)
+
+    def __call__(self, frame: Frame) -> PickAnswer:
+        analysis = self.analyse(frame)
+
+        def pose_of(mask_id: int) -> PickPose | NoPose:
+            return pick_pose(frame, decode_mask(analysis.records[mask_id]), self.config.pick)
+
+        return self.rank(analysis, frame.shape, pose_of)
 
 
 def pick(

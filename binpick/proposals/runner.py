@@ -1,13 +1,10 @@
 """Running a proposal backend over a dataset with the per-frame cache (the `masks` stage's logic)."""
 
-import ast
-import functools
-import hashlib
 import importlib
 import logging
 import os
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
 
@@ -49,67 +46,6 @@ from binpick.proposals.executors import (
 )
 
 logger = logging.getLogger(__name__)
-
-PACKAGE = Path(__file__).resolve().parents[1]  # binpick/, which the backends' source paths are relative to
-BACKEND_MODULES = {  # the module of each backend, relative to binpick/
-    "geometric": "proposals/geometric.py",
-    "sam": "proposals/sam.py",
-    "sam_prompted": "proposals/sam.py",
-}
-VALUE_ONLY_SOURCES = frozenset({"core/config.py"})  # the schema: the configuration's values are hashed instead
-
-
-@functools.cache
-def backend_sources(module: str) -> tuple[str, ...]:
-    """The files, relative to binpick/, whose code decides the proposals of the backend in `module`:
-    the module and every binpick module it imports, directly or through another (imports inside
-    functions included), less VALUE_ONLY_SOURCES and what only they import; sorted."""
-    found, todo = set(), [module]
-    while todo:
-        name = todo.pop()
-        if name in found or name in VALUE_ONLY_SOURCES:
-            continue
-        found.add(name)
-        for node in ast.walk(ast.parse((PACKAGE / name).read_text(), filename=name)):
-            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("binpick."):
-                base = node.module.removeprefix("binpick.").replace(".", "/")
-                imported = [f"{base}/{a.name}.py" for a in node.names] if (PACKAGE / base).is_dir() else [f"{base}.py"]
-            elif isinstance(node, ast.Import):
-                imported = [
-                    a.name.removeprefix("binpick.").replace(".", "/") + ".py"
-                    for a in node.names
-                    if a.name.startswith("binpick.")
-                ]
-            else:
-                continue
-            todo += [i for i in imported if (PACKAGE / i).is_file()]
-    return tuple(sorted(found))
-
-
-@functools.cache
-def file_sha256(path: Path, size: int, mtime_ns: int) -> str:
-    """SHA-256 of the file at `path`, computed once per size and modification time (a checkpoint
-    is hundreds of megabytes, and several stages ask)."""
-    with open(path, "rb") as stream:
-        return hashlib.file_digest(stream, "sha256").hexdigest()
-
-
-def proposer_identity(config: ProposalsConfig) -> dict:
-    """What decides a backend's output, as the proposal cache hashes it.
-
-    The checked configuration, the SHA-256 of the backend's source files (`backend_sources`), so
-    that a code change invalidates the cache as a configuration change does, and for SAM the
-    SHA-256 of the checkpoint file when it exists (a new model at the same path is a new proposer).
-    """
-    digest = hashlib.sha256()
-    for name in backend_sources(BACKEND_MODULES[config.backend]):
-        digest.update((PACKAGE / name).read_bytes())
-    identity = {"config": asdict(config), "code_sha256": digest.hexdigest()}
-    checkpoint = Path(config.checkpoint).expanduser() if getattr(config, "checkpoint", None) else None
-    if checkpoint is not None and checkpoint.is_file():
-        stat = checkpoint.stat()
-        identity["checkpoint_sha256"] = file_sha256(checkpoint.resolve(), stat.st_size, stat.st_mtime_ns)
-    return identity
 
 
 def require_extra(module: str, extra: str, choice: str) -> None:

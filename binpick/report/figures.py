@@ -16,7 +16,6 @@ its own.
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import matplotlib
 
@@ -30,6 +29,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, PathPatch
 from matplotlib.path import Path as MplPath
 
+from binpick.core.figures import note_figure
 from binpick.scoring.features import mask_outlines
 from binpick.scoring.scorer import SUMMARY_METRICS, WEIGHT_NAMES
 
@@ -91,12 +91,6 @@ BORDER_TOUCH_PX = 5.0
 # gid of the artists the tests (and anyone inspecting a figure) can count.
 METRIC_BAR_GID = "metric-bar"
 TERM_BAR_GID = "term-bar"
-
-
-def save_figure(figure: Figure, path: Path, dpi: int = 110) -> None:
-    """Write a figure as PNG and close it; fast zlib compression (level 1): a weight edit redraws every figure."""
-    figure.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 1})
-    plt.close(figure)
 
 
 def _finite(x: object) -> bool:
@@ -496,17 +490,6 @@ def _draw_term_segments(
     return pos, neg, handles, labels, zero
 
 
-def _note_figure(note: str, title: str) -> Figure:
-    """An empty ranked-candidates figure that says why it is empty."""
-    fig, ax = plt.subplots(figsize=(11.5, 3.6))
-    ax.text(0.5, 0.5, note, ha="center", va="center", transform=ax.transAxes, fontsize=12)
-    ax.set_xticks([])
-    ax.set_yticks([])
-    ax.set_title(title)
-    fig.tight_layout()
-    return fig
-
-
 def ranked_candidates_figure(ranked: pd.DataFrame, configuration: str, frame_id: str | None) -> Figure:
     """Why the top-k candidates of one frame rank as they do: stacked bars of weighted terms.
 
@@ -525,10 +508,10 @@ def ranked_candidates_figure(ranked: pd.DataFrame, configuration: str, frame_id:
     ranked = ranked.sort_values("rank", kind="stable").reset_index(drop=True)
     n = len(ranked)
     if frame_id is None:
-        return _note_figure("no frame in this dataset", f"Top candidates, configuration {configuration}")
+        return note_figure("no frame in this dataset", f"Top candidates, configuration {configuration}")
     title = f"Top-{n} candidates of {frame_id}, configuration {configuration}"
     if n == 0:
-        return _note_figure("no candidate in this frame", title)
+        return note_figure("no candidate in this frame", title)
     fig, ax = plt.subplots(figsize=(11.5, 2.1 + 0.5 * max(n, 3)))
     values = {t: ranked[f"{t}_weighted"].to_numpy(dtype=np.float64) for t in WEIGHT_NAMES}
     depth_min = float(values["depth"].min())
@@ -696,39 +679,4 @@ def border_distance_figure(distances: Mapping[str, np.ndarray]) -> Figure:
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8.5, frameon=False, handlelength=2.4)
     ax.set_title("Distance of the chosen mask to the image border, per configuration")
     fig.tight_layout(rect=(0, 0.4 / fig.get_figheight(), 1, 1))
-    return fig
-
-
-def lift_figure(
-    panels: Sequence[tuple[str, str, object]], configuration: str, empty_note: str = "no pick poses to try"
-) -> Figure:
-    """Pick trials before and after the lift: one row per frame, for each choice (best, topmost) the
-    snapshot before the cup comes and at the top of its lift (`binpick.trial.suction.LiftSnapshots`,
-    or None where the mask had no pose), titled with the outcome; without panels, `empty_note`."""
-    frames = list(dict.fromkeys(frame_id for frame_id, _, _ in panels))
-    choices = list(dict.fromkeys(choice for _, choice, _ in panels))
-    if not frames:
-        return _note_figure(empty_note, f"Pick trials of {configuration}")
-    fig, axes = plt.subplots(
-        len(frames), 2 * len(choices), figsize=(3.2 * 2 * len(choices), 2.6 * len(frames)), squeeze=False
-    )
-    for ax in axes.ravel():
-        ax.set_axis_off()
-    for frame_id, choice, shots in panels:
-        row, column = frames.index(frame_id), 2 * choices.index(choice)
-        for offset, (when, image) in enumerate(
-            (
-                ("before", None if shots is None else shots.before),
-                ("after the lift", None if shots is None else shots.after),
-            )
-        ):
-            ax = axes[row, column + offset]
-            if image is None:
-                ax.text(0.5, 0.5, "no pick pose", ha="center", va="center", transform=ax.transAxes)
-            else:
-                ax.imshow(image)
-            outcome = "" if shots is None else f": {shots.outcome}"
-            ax.set_title(f"{frame_id} {choice}, {when}{outcome if offset else ''}", fontsize=8)
-    fig.suptitle(f"Pick trials of {configuration}: the mask's object green, another held object red", fontsize=10)
-    fig.tight_layout()
     return fig

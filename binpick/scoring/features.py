@@ -53,8 +53,8 @@ from binpick.core.frame import Frame, Instance
 from binpick.core.paths import features_path
 from binpick.core.rle import decode_window
 from binpick.proposals.cache import config_hash, load_frame_proposals
+from binpick.proposals.identity import proposer_identity
 from binpick.proposals.records import MaskRecord
-from binpick.proposals.runner import proposer_identity
 from binpick.scoring.surroundings import (
     SAMPLE_STRIDE_PX,
     SURROUNDINGS_PAD_PX,

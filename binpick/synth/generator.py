@@ -582,12 +582,15 @@ class LiveScene:
     were moved or removed (the bin-clearing episodes, binpick/trial/episodes.py)."""
 
     name: str
+    index: int  # the scene's index (its name's last field)
     config: SynthConfig
     client: int
     silhouettes: _SilhouetteRenderer  # holds the mesh and the camera
     segmentation_ids: dict[int, int]  # body id -> segmentation id, of the bodies still in the scene
     lighting: dict  # the scene's lighting (getCameraImage keywords)
-    rng: np.random.Generator  # the scene's random stream: each render draws its sensor noise from it
+    rng: (
+        np.random.Generator
+    )  # the scene's random stream as the build left it: the dataset's frame draws its noise from it
     owns_silhouettes: bool  # `close` closes the silhouette client too
 
     def close(self) -> None:
@@ -630,6 +633,7 @@ def build_scene(config: SynthConfig, index: int, silhouettes: _SilhouetteRendere
         p.changeVisualShape(body, -1, rgbaColor=[*rgb, 1.0], physicsClientId=client)
     return LiveScene(
         scene_name(index),
+        index,
         config,
         client,
         silhouettes,
@@ -640,9 +644,9 @@ def build_scene(config: SynthConfig, index: int, silhouettes: _SilhouetteRendere
     )
 
 
-def render_scene(live: LiveScene) -> tuple[SileaneScene, list[_Silhouette]]:
+def render_scene(live: LiveScene, noise: np.random.Generator) -> tuple[SileaneScene, list[_Silhouette]]:
     """The scene as the camera sees it now, and the full silhouette of each of its objects (in
-    the order of `objects`); sensor noise from the scene's random stream."""
+    the order of `objects`); sensor noise drawn from `noise` (the dataset's frame: `live.rng`)."""
     camera = live.silhouettes.camera
     render = _render(live.client, camera, camera.intrinsics, live.lighting, shadow=True)
     segmentation = np.zeros(render.body_ids.shape, dtype=np.uint16)
@@ -653,9 +657,9 @@ def render_scene(live: LiveScene) -> tuple[SileaneScene, list[_Silhouette]]:
         visible = render.body_ids == body
         segmentation[visible] = segmentation_id
         objects.append(GroundTruthObject(segmentation_id, pose, min(1.0, float(visible.sum()) / full[-1].pixel_count)))
-    rgb_noise = live.rng.normal(0.0, RGB_NOISE_SIGMA, render.rgb.shape)
+    rgb_noise = noise.normal(0.0, RGB_NOISE_SIGMA, render.rgb.shape)
     rgb = np.clip(render.rgb + rgb_noise, 0, 255).astype(np.uint8)
-    depth = noisy_depth(render.depth_m, live.config, live.rng)
+    depth = noisy_depth(render.depth_m, live.config, noise)
     return SileaneScene(live.name, rgb, depth, render.depth_m, segmentation, objects), full
 
 
@@ -684,7 +688,7 @@ def _generate_scene(
     """Simulate and render scene `index` (`build_scene`, `render_scene`)."""
     live = build_scene(config, index, silhouettes)
     try:
-        return render_scene(live)
+        return render_scene(live, live.rng)
     finally:
         live.close()
 

@@ -3,8 +3,8 @@
 An episode is one of the generator's scenes (`binpick.synth.generator.build_scene`, the same
 pile as the dataset's scene of that index), cleared with one weight configuration:
 1. Render the bin as the dataset's frames are rendered (`render_scene`: the scene's lighting,
-   fresh sensor noise per frame) and answer the frame with the single-frame pick
-   (`binpick.picking.picker.Picker`: the top `pick.top_k` candidates with their poses).
+   sensor noise of the bin's state, `frame_noise`) and answer the frame with the single-frame
+   pick (`binpick.picking.picker.Picker`: the top `pick.top_k` candidates with their poses).
 2. Try the ranked candidates with a pose in order, in the live simulation (the trial's cup,
    `binpick.trial.suction.try_pick`, from the positions the bodies rest at). A try that
    changes nothing (`no_contact`, `no_seal`) falls back to the next candidate of the same
@@ -18,10 +18,24 @@ pile as the dataset's scene of that index), cleared with one weight configuratio
 Each try is one attempt; a lifted body counts as cleared whichever object it is (a
 `wrong_object` lift empties the bin too; the outcome still says that the mask's object was
 another). Deterministic for a given input.
+
+Frames computed once. The bin's state is a function of the scene and the picks that held a
+body so far (`held`: a try that held nothing moves nothing, and pybullet is deterministic),
+and so is its frame: the first frame's noise is the scene's random stream as the build
+left it (the dataset's frame of the scene), a later frame's a stream seeded by the state
+(`frame_noise`). What a frame costs (the render, the proposals and their features,
+`Picker.analyse`; the pick pose and matched object of a mask) is kept in the store of
+results computed once (`binpick.core.memo`) under that state (`state_key`), so that another
+configuration, or this one after a weight edit, takes the frames it shares with an earlier
+run from the store up to its first pick that differs, and renders and proposes only the
+frames after it. The tries themselves are simulated live all along, the store's frames
+included: they are a small part of the cost, and keep the live scene in the state its next
+frame shows.
 """
 
+import functools
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import pandas as pd
@@ -29,14 +43,18 @@ import pybullet as p
 from pycocotools import mask as mask_utils
 from tqdm import tqdm
 
+from binpick.core.code import code_sha256
 from binpick.core.config import EpisodesConfig, SynthConfig, TrialConfig
 from binpick.core.frame import Frame
-from binpick.picking.picker import Pick, Picker
+from binpick.core.memo import Memo, key_sha256
+from binpick.picking.picker import Pick, PickAnswer, Picker
+from binpick.picking.pose import NoPose, PickPose, pick_pose
+from binpick.proposals.records import decode_mask
 from binpick.scoring.features import match_ground_truth
 from binpick.synth.generator import LiveScene, build_scene, render_scene, scene_frame, settle
 from binpick.trial import ATTACHED, OUTCOMES
 from binpick.trial.evaluation import world_pick
-from binpick.trial.suction import body_positions, release, try_pick
+from binpick.trial.suction import SuctionPick, body_positions, release, try_pick
 
 LIFTED = ("success", "wrong_object", "dragged_others")  # outcomes whose body left the bin on the cup
 END_REASONS = ("cleared", "attempt_limit", "nothing_to_pick", "no_candidate_held")
@@ -52,6 +70,7 @@ ATTEMPT_COLUMNS = [
     "objects_left",
 ]
 EPISODE_COLUMNS = ["configuration", "scene", "objects", "cleared", "attempts", "end"]
+EPISODE_CODE = "binpick/trial/episodes.py"  # its import closure decides an episode's frames and answers
 
 
 @dataclass(frozen=True)
@@ -73,16 +92,38 @@ def matched_instance(frame: Frame, mask: np.ndarray) -> int:
     )
 
 
-def try_frame(live: LiveScene, frame: Frame, picks: list[Pick], attempts_left: int, cfg: TrialConfig) -> list[dict]:
-    """Try the picks with a pose in rank order (module docstring, step 2); rows `rank`,
-    `outcome`, `attached_id`, `matched_id`, `objects_left` (after the try), one per attempt, at
-    most `attempts_left`."""
+def state_key(synth: SynthConfig, scene: int, trial: TrialConfig, held: list[SuctionPick]) -> dict:
+    """What decides the bin's state (module docstring): the scene, the trial settings its picks
+    ran with, the picks that held a body, in order, and the episode code."""
+    settings = {k: v for k, v in asdict(trial).items() if k != "figure_frames"}
+    moves = [(pick.point_m, pick.approach) for pick in held]
+    return {"synth": synth, "scene": scene, "trial": settings, "held": moves, "code": code_sha256(EPISODE_CODE)}
+
+
+def frame_noise(live: LiveScene, held: list[SuctionPick]) -> np.random.Generator:
+    """The sensor noise of the bin's frame after the picks `held`: the scene's random stream as
+    the build left it for the first frame (the dataset's frame of the scene), else a stream
+    seeded by the generator's seed, the scene and the held picks' values (not by any setting or
+    code: the same bin gives the same frame)."""
+    if not held:
+        return live.rng
+    digest = key_sha256([(pick.point_m, pick.approach) for pick in held])
+    words = [int(digest[i : i + 8], 16) for i in range(0, 64, 8)]
+    return np.random.default_rng([live.config.seed, live.index, *words])
+
+
+def try_frame(
+    live: LiveScene, camera_to_world: np.ndarray, picks: list[tuple[Pick, int]], attempts_left: int, cfg: TrialConfig
+) -> tuple[list[dict], SuctionPick | None]:
+    """Try the picks (each with the ground-truth instance its mask matched) with a pose in rank
+    order (module docstring, step 2): rows `rank`, `outcome`, `attached_id`, `matched_id`,
+    `objects_left` (after the try), one per attempt, at most `attempts_left`; and the pick
+    that held a body (None: none did)."""
     bodies = live.segmentation_ids
     rested = body_positions(live.client, bodies)
     rows = []
-    for pick in [pick for pick in picks if pick.pose is not None][:attempts_left]:
-        matched = matched_instance(frame, pick.mask)
-        suction = world_pick(frame, pick.pose.point_m, pick.pose.normal, pick.pose.flatness_mm, matched)
+    for pick, matched in [(pick, matched) for pick, matched in picks if pick.pose is not None][:attempts_left]:
+        suction = world_pick(camera_to_world, pick.pose.point_m, pick.pose.normal, pick.pose.flatness_mm, matched)
         outcome, attached, *_ = try_pick(live.client, bodies, rested, suction, cfg)
         release(live.client)
         if outcome in LIFTED:
@@ -100,35 +141,65 @@ def try_frame(live: LiveScene, frame: Frame, picks: list[Pick], attempts_left: i
         )
         if outcome in ATTACHED:
             settle(live.client, list(bodies))
-            break
-    return rows
+            return rows, suction
+    return rows, None
+
+
+def answer_frame(
+    live: LiveScene, held: list[SuctionPick], picker: Picker, trial: TrialConfig, memo: Memo
+) -> tuple[PickAnswer, dict[int, int]]:
+    """The pick's answer to the bin's frame after the picks `held`, and the ground-truth instance
+    matched by the mask of each pick of it; the frame is rendered only when the store lacks
+    its analysis or a pose (module docstring)."""
+    state = {"state": state_key(live.config, live.index, trial, held), **picker.analysis_identity()}
+
+    @functools.cache
+    def frame() -> Frame:
+        return scene_frame(live, render_scene(live, frame_noise(live, held))[0], f"{live.name}_{len(held):03d}")
+
+    analysis = memo.get("episode_analysis", state, lambda: picker.analyse(frame()))
+    pick_settings = {k: v for k, v in asdict(picker.config.pick).items() if k != "top_k"}
+    matched: dict[int, int] = {}
+
+    def pose_of(mask_id: int) -> PickPose | NoPose:
+        def compute() -> tuple[PickPose | NoPose, int]:
+            mask = decode_mask(analysis.records[mask_id])
+            return pick_pose(frame(), mask, picker.config.pick), matched_instance(frame(), mask)
+
+        pose, matched[mask_id] = memo.get("episode_pose", {**state, "mask_id": mask_id, "pick": pick_settings}, compute)
+        return pose
+
+    return picker.rank(analysis, (live.config.height, live.config.width), pose_of), matched
 
 
 def run_episode(
-    synth: SynthConfig, scene: int, picker: Picker, cfg: EpisodesConfig, trial: TrialConfig
+    synth: SynthConfig, scene: int, picker: Picker, cfg: EpisodesConfig, trial: TrialConfig, memo: Memo
 ) -> EpisodeResult:
     """Clear the generator's scene `scene` with `picker`'s configuration (module docstring)."""
     live = build_scene(synth, scene)
+    camera_to_world = live.silhouettes.camera.camera_to_world.matrix
     try:
         objects = len(live.segmentation_ids)
         limit = math.ceil(cfg.attempts_per_object * objects)
-        attempts, end, frame_index = [], "cleared", 0
+        attempts, end, held = [], "cleared", []
         while live.segmentation_ids:
             if len(attempts) >= limit:
                 end = "attempt_limit"
                 break
-            frame = scene_frame(live, render_scene(live)[0], f"{live.name}_{frame_index:03d}")
-            answer = picker(frame)
+            answer, matched = answer_frame(live, held, picker, trial, memo)
             if answer.chosen is None:
                 end = "nothing_to_pick"
                 break
-            rows = try_frame(live, frame, answer.picks, limit - len(attempts), trial)
+            picks = [(pick, matched[pick.mask_id]) for pick in answer.picks]
+            rows, holding = try_frame(live, camera_to_world, picks, limit - len(attempts), trial)
             for row in rows:
-                attempts.append({"scene": scene, "attempt": len(attempts) + 1, "frame": frame_index, **row})
-            if not any(r["outcome"] in ATTACHED for r in rows) and len(attempts) < limit:
-                end = "no_candidate_held"
-                break
-            frame_index += 1
+                attempts.append({"scene": scene, "attempt": len(attempts) + 1, "frame": len(held), **row})
+            if holding is None:
+                if len(attempts) < limit:
+                    end = "no_candidate_held"
+                    break
+            else:
+                held.append(holding)
         cleared = objects - len(live.segmentation_ids)
         return EpisodeResult(
             attempts, {"scene": scene, "objects": objects, "cleared": cleared, "attempts": len(attempts), "end": end}
@@ -138,14 +209,14 @@ def run_episode(
 
 
 def run_episodes(
-    synth: SynthConfig, picker: Picker, cfg: EpisodesConfig, trial: TrialConfig
+    synth: SynthConfig, picker: Picker, cfg: EpisodesConfig, trial: TrialConfig, memo: Memo
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(attempts, episodes) tables (ATTEMPT_COLUMNS, EPISODE_COLUMNS) of `picker`'s configuration
     on the generator's scenes 0 .. cfg.scenes - 1."""
     attempts, episodes = [], []
     name = picker.summary["weights_name"]
     for scene in tqdm(range(cfg.scenes), desc=f"bin-clearing episodes ({name})", unit="scene"):
-        result = run_episode(synth, scene, picker, cfg, trial)
+        result = run_episode(synth, scene, picker, cfg, trial, memo)
         attempts += [{"configuration": name, **row} for row in result.attempts]
         episodes.append({"configuration": name, **result.episode})
     return (

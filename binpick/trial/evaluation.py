@@ -1,8 +1,14 @@
 """Pick trials of the chosen masks' poses, of the oracle's, and their summary.
 
-For each frame: the trial scene once (`binpick.trial.suction`), then one trial per chosen
-mask with a pick pose (the pick stage's `pick_poses.csv`: best and topmost mask), from the
-same settled state. A chosen mask without a pose is the outcome `no_pose`.
+For each frame: the trial scene (`binpick.trial.suction`), then one trial per chosen mask
+with a pick pose (the pick stage's `pick_poses.csv`: best and topmost mask), each from the
+freshly settled scene. A chosen mask without a pose is the outcome `no_pose`.
+
+Physics is computed once: a trial's result and a pick's lift snapshots are kept in the
+store of results computed once (`binpick.core.memo`) under what decides them (the scene:
+its objects' poses, mesh and surroundings; the pick; the trial settings; the code of
+`binpick/trial/suction.py` and what it imports), so that a pick another configuration, an
+earlier run or another experiment already tried on the same scene is not simulated again.
 
 The oracle, the ceiling of any mask choice: per frame the most visible ground-truth object
 (largest visible fraction; among equals the topmost, lowest median depth), picked at its
@@ -10,19 +16,23 @@ own pick pose (`binpick.picking.pose` on its ground-truth mask).
 """
 
 from collections.abc import Callable
+from dataclasses import asdict
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from binpick.core.code import code_sha256
 from binpick.core.config import DatasetConfig, PickConfig, SynthConfig, TrialConfig
 from binpick.core.frame import Frame
+from binpick.core.memo import Memo
 from binpick.data.mesh import Pose, TriangleMesh
 from binpick.picking.pose import PickPose, pick_pose, to_world
 from binpick.synth.generator import BOP_SPLIT
 from binpick.trial import ATTACHED, NO_POSE, ORACLE, OUTCOMES
-from binpick.trial.suction import LiftSnapshots, SuctionPick, lift_snapshots, run_trials, trial_scene
+from binpick.trial.suction import LiftSnapshots, SuctionPick, TrialScene, lift_snapshots, run_trial, trial_scene
 
 TRIAL_COLUMNS = [
     "frame_id",
@@ -36,6 +46,7 @@ TRIAL_COLUMNS = [
     "settle_moved",
     "settle_max_mm",
 ]
+TRIAL_CODE = "binpick/trial/suction.py"  # the module whose import closure decides a trial's result
 
 
 def generator_scenes(dataset: DatasetConfig, synth: SynthConfig) -> SynthConfig | None:
@@ -47,11 +58,19 @@ def generator_scenes(dataset: DatasetConfig, synth: SynthConfig) -> SynthConfig 
 
 
 def world_pick(
-    frame: Frame, point_m: np.ndarray, normal: np.ndarray, flatness_mm: float, matched_id: int
+    camera_to_world: np.ndarray, point_m: np.ndarray, normal: np.ndarray, flatness_mm: float, matched_id: int
 ) -> SuctionPick:
-    """A camera-frame pick pose (point, normal towards the camera) as a world-frame SuctionPick."""
-    point_world, approach_world = to_world(frame.camera_to_world, point_m, [-normal])
+    """A camera-frame pick pose (point, normal towards the camera) as a world-frame SuctionPick
+    (`camera_to_world` (4, 4): the frame's camera pose)."""
+    point_world, approach_world = to_world(camera_to_world, point_m, [-normal])
     return SuctionPick(point_world, approach_world, flatness_mm, matched_id)
+
+
+def trial_key(scene: TrialScene, pick: SuctionPick, cfg: TrialConfig) -> dict:
+    """What decides a trial's result and its lift snapshots (the memo's key, module docstring):
+    every trial setting but `figure_frames`, which only says which frames the figure shows."""
+    settings = {k: v for k, v in asdict(cfg).items() if k != "figure_frames"}
+    return {"scene": scene, "pick": pick, "trial": settings, "code": code_sha256(TRIAL_CODE)}
 
 
 def frame_trials(
@@ -61,13 +80,15 @@ def frame_trials(
     mesh: TriangleMesh,
     generator: SynthConfig | None,
     cfg: TrialConfig,
+    memo: Memo,
 ) -> list[dict]:
     """Rows (TRIAL_COLUMNS) of a frame's picks, given as (choice, matched id, pick or None: no pose)."""
-    tried = [(choice, matched, pick) for choice, matched, pick in picks if pick is not None]
-    results = (
-        run_trials(trial_scene(frame, objects, mesh, generator), [pick for *_, pick in tried], cfg) if tried else []
-    )
-    by_choice = {choice: result for (choice, _, _), result in zip(tried, results)}
+    tried = [(choice, pick) for choice, _, pick in picks if pick is not None]
+    scene = trial_scene(frame, objects, mesh, generator) if tried else None
+    by_choice = {
+        choice: memo.get("trial", trial_key(scene, pick, cfg), partial(run_trial, scene, pick, cfg))
+        for choice, pick in tried
+    }
     rows = []
     for choice, matched, _ in picks:
         row = {"frame_id": frame.frame_id, "choice": choice, "matched_id": matched}
@@ -98,7 +119,7 @@ def pose_picks(frame: Frame, rows: pd.DataFrame) -> list[tuple[str, int, Suction
             None
             if pd.notna(r["no_pose_reason"])
             else world_pick(
-                frame,
+                frame.camera_to_world,
                 r[["point_x_m", "point_y_m", "point_z_m"]].to_numpy(np.float64),
                 r[["normal_x", "normal_y", "normal_z"]].to_numpy(np.float64),
                 float(r["flatness_mm"]),
@@ -116,12 +137,14 @@ def chosen_mask_trials(
     mesh: TriangleMesh,
     generator: SynthConfig | None,
     cfg: TrialConfig,
+    memo: Memo,
 ) -> pd.DataFrame:
     """Trials of every pose of `pick_poses.csv`, frames in its order (columns TRIAL_COLUMNS)."""
     rows = []
     for frame_id, frame_rows in tqdm(poses.groupby("frame_id", sort=False), desc="pick trials", unit="frame"):
         frame = load_frame(str(frame_id))
-        rows += frame_trials(frame, pose_picks(frame, frame_rows), object_poses(frame.frame_id), mesh, generator, cfg)
+        picks = pose_picks(frame, frame_rows)
+        rows += frame_trials(frame, picks, object_poses(frame.frame_id), mesh, generator, cfg, memo)
     return pd.DataFrame(rows).reindex(columns=TRIAL_COLUMNS)
 
 
@@ -133,6 +156,7 @@ def lift_panels(
     mesh: TriangleMesh,
     generator: SynthConfig | None,
     cfg: TrialConfig,
+    memo: Memo,
 ) -> list[tuple[str, str, LiftSnapshots | None]]:
     """(frame id, choice, snapshots; None: no pose) of each pose of `pick_poses.csv` on `frame_ids`,
     tried again with snapshots before and after the lift (`binpick.trial.suction.lift_snapshots`)."""
@@ -141,7 +165,13 @@ def lift_panels(
         frame = load_frame(frame_id)
         scene = trial_scene(frame, object_poses(frame_id), mesh, generator)
         for choice, _, pick in pose_picks(frame, poses[poses["frame_id"] == frame_id]):
-            panels.append((frame_id, choice, None if pick is None else lift_snapshots(scene, pick, cfg)))
+            if pick is None:
+                panels.append((frame_id, choice, None))
+                continue
+            key = trial_key(scene, pick, cfg)
+            panels.append(
+                (frame_id, choice, memo.get("lift_snapshots", key, partial(lift_snapshots, scene, pick, cfg)))
+            )
     return panels
 
 
@@ -165,6 +195,7 @@ def oracle_trials(
     generator: SynthConfig | None,
     pick_cfg: PickConfig,
     cfg: TrialConfig,
+    memo: Memo,
 ) -> pd.DataFrame:
     """The oracle's trial per frame with ground truth (columns TRIAL_COLUMNS, choice ORACLE)."""
     rows = []
@@ -176,11 +207,11 @@ def oracle_trials(
         mask = next(i.mask for i in frame.instances if i.instance_id == chosen)
         pose = pick_pose(frame, mask, pick_cfg)
         pick = (
-            world_pick(frame, pose.point_m, pose.normal, pose.flatness_mm, chosen)
+            world_pick(frame.camera_to_world, pose.point_m, pose.normal, pose.flatness_mm, chosen)
             if isinstance(pose, PickPose)
             else None
         )
-        rows += frame_trials(frame, [(ORACLE, chosen, pick)], object_poses(frame_id), mesh, generator, cfg)
+        rows += frame_trials(frame, [(ORACLE, chosen, pick)], object_poses(frame_id), mesh, generator, cfg, memo)
     return pd.DataFrame(rows).reindex(columns=TRIAL_COLUMNS)
 
 

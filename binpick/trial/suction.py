@@ -298,7 +298,7 @@ def settled_world(
 
 
 def lift_snapshots(scene: TrialScene, pick: SuctionPick, cfg: TrialConfig) -> LiftSnapshots:
-    """One pick trial (as `run_trials` tries it) with a snapshot before the approach and one at
+    """One pick trial (as `run_trial` tries it) with a snapshot before the approach and one at
     the top of the lift, both looking at the contact point."""
     client = p.connect(p.DIRECT)
     try:
@@ -316,23 +316,17 @@ def lift_snapshots(scene: TrialScene, pick: SuctionPick, cfg: TrialConfig) -> Li
         p.disconnect(client)
 
 
-def run_trials(scene: TrialScene, picks: list[SuctionPick], cfg: TrialConfig) -> list[TrialResult]:
-    """Try each pick on `scene`, each from the same settled state (the scene settles once); see
-    the module docstring."""
+def run_trial(scene: TrialScene, pick: SuctionPick, cfg: TrialConfig) -> TrialResult:
+    """One pick trial (module docstring) in a client of its own: the scene built, settled and the
+    pick tried, so that the result depends on the scene, the pick and the settings alone (a
+    second pick tried in the same client after restoring the settled state would inherit the
+    solver's contact cache from the first)."""
     client = p.connect(p.DIRECT)
     try:
         bodies, initial, settled = settled_world(client, scene, cfg)
         settle = _moved_mm(initial, settled)
         moved = tuple(sorted(bodies[b] for b, mm in settle.items() if mm > cfg.settle_tolerance_mm))
-        state = p.saveState(physicsClientId=client)
-        results = []
-        for pick in picks:
-            p.restoreState(state, physicsClientId=client)
-            results.append(
-                TrialResult(*try_pick(client, bodies, settled, pick, cfg), moved, max(settle.values(), default=0.0))
-            )
-            release(client)
-        return results
+        return TrialResult(*try_pick(client, bodies, settled, pick, cfg), moved, max(settle.values(), default=0.0))
     finally:
         p.disconnect(client)
 

@@ -1,0 +1,124 @@
+"""The store of results computed once: keys by content, a result computed once per key, and a
+store that cannot be read or written costs only the computation."""
+
+import dataclasses
+import logging
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from binpick.core.memo import Memo, key_sha256, memo_dir
+from binpick.trial.evaluation import trial_key
+from binpick.trial.suction import SuctionPick, TrialScene, run_trial
+from tests.test_trial import BRICK, CFG, DOWN, FLOOR, SIZE, on_floor
+
+
+@dataclasses.dataclass(frozen=True)
+class Part:
+    name: str
+    values: np.ndarray
+
+
+def test_keys_are_equal_for_equal_content_and_differ_for_any_other() -> None:
+    key = {"a": Part("x", np.arange(3.0)), "b": [1, 2.5, None, "s"], "c": (True, float("nan"))}
+    same = {"c": [True, float("nan")], "b": [1, 2.5, None, "s"], "a": Part("x", np.arange(3.0))}
+    assert key_sha256(key) == key_sha256(same)  # key order, tuple or list, a fresh but equal array
+    for other in (
+        {**key, "a": Part("x", np.arange(3.0) + 1e-12)},  # any bit of an array
+        {**key, "a": Part("x", np.arange(3.0, dtype=np.float32))},  # its dtype
+        {**key, "a": Part("x", np.arange(3.0).reshape(3, 1))},  # its shape
+        {**key, "b": [1, 2.5000000000000004, None, "s"]},  # a float's last bit
+        {**key, "b": [1, 2.5, None]},
+    ):
+        assert key_sha256(other) != key_sha256(key)
+    with pytest.raises(TypeError, match="not a memo key part: object"):
+        key_sha256({"a": object()})
+
+
+def test_a_result_is_computed_once_per_key(tmp_path: Path) -> None:
+    memo, calls = Memo(tmp_path), []
+
+    def compute() -> dict:
+        calls.append(1)
+        return {"outcome": "success", "lift_mm": 99.5}
+
+    assert (
+        memo.get("kind", {"k": 1}, compute)
+        == memo.get("kind", {"k": 1}, compute)
+        == {"outcome": "success", "lift_mm": 99.5}
+    )
+    assert len(calls) == 1 and memo.hits["kind"] == 1 and memo.misses["kind"] == 1
+    assert Memo(tmp_path).get("kind", {"k": 1}, lambda: pytest.fail("computed again")) == compute()
+    assert Memo(tmp_path).get("other kind", {"k": 1}, lambda: "its own") == "its own"  # kinds do not share keys
+    assert f"kind: 1 of 2 from {tmp_path}" in memo.summary()
+
+
+def test_an_unreadable_result_is_computed_again_and_rewritten(tmp_path: Path) -> None:
+    memo = Memo(tmp_path)
+    memo.get("kind", "key", lambda: [1, 2])
+    (stored,) = (tmp_path / "kind").rglob("*.pickle")
+    for damage in (b"", b"not a pickle", stored.read_bytes()[:5]):
+        stored.write_bytes(damage)
+        assert Memo(tmp_path).get("kind", "key", lambda: [1, 2]) == [1, 2]
+        assert Memo(tmp_path).get("kind", "key", lambda: pytest.fail("not rewritten")) == [1, 2]
+
+
+def test_a_store_that_cannot_be_written_warns_once_and_loses_nothing(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    (tmp_path / "a file").write_text("")
+    memo = Memo(tmp_path / "a file" / "store")  # no folder can be made there, whoever runs the test
+    with caplog.at_level(logging.WARNING):
+        assert [memo.get("kind", i, lambda i=i: i * 2) for i in range(3)] == [0, 2, 4]
+    assert len([r for r in caplog.records if "not kept" in r.message]) == 1
+    assert memo.misses["kind"] == 3 and isinstance(memo.unwritable, OSError)
+
+
+def test_the_store_lives_where_the_environment_says(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setenv("BINPICK_CACHE_DIR", str(tmp_path / "mine"))
+    assert memo_dir() == tmp_path / "mine" and Memo().root == tmp_path / "mine"
+    monkeypatch.delenv("BINPICK_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert memo_dir() == tmp_path / "xdg" / "binpick"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    assert memo_dir() == Path.home() / ".cache" / "binpick"
+
+
+def test_a_stored_trial_is_the_trial_simulated_again_and_its_key_is_what_decides_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    scene = TrialScene(BRICK, {1: on_floor(), 2: on_floor(x=0.15)}, FLOOR)
+    pick = SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 1)
+    memo = Memo(tmp_path)
+    stored = memo.get("trial", trial_key(scene, pick, CFG), lambda: run_trial(scene, pick, CFG))
+    again = Memo(tmp_path).get("trial", trial_key(scene, pick, CFG), lambda: pytest.fail("simulated again"))
+    assert repr(again) == repr(stored) == repr(run_trial(scene, pick, CFG))
+    key = key_sha256(trial_key(scene, pick, CFG))
+    assert key_sha256(trial_key(scene, pick, dataclasses.replace(CFG, figure_frames=9))) == key  # only the figure's
+    for other in (
+        trial_key(scene, dataclasses.replace(pick, point_m=pick.point_m + [0.001, 0, 0]), CFG),
+        trial_key(scene, dataclasses.replace(pick, matched_id=2), CFG),  # success or wrong_object
+        trial_key(scene, pick, dataclasses.replace(CFG, lift_height_mm=80.0)),
+        trial_key(TrialScene(BRICK, {1: on_floor()}, FLOOR), pick, CFG),
+        trial_key(
+            TrialScene(
+                BRICK,
+                {1: on_floor(), 2: on_floor(x=0.15)},
+                dataclasses.replace(FLOOR, heights_m=FLOOR.heights_m + 0.001),
+            ),
+            pick,
+            CFG,
+        ),
+    ):
+        assert key_sha256(other) != key
+    real_read = Path.read_bytes
+    for edited, changes in (
+        ("binpick/trial/suction.py", True),
+        ("binpick/synth/generator.py", True),
+        ("binpick/report/tables.py", False),
+    ):
+        monkeypatch.setattr(
+            Path, "read_bytes", lambda self, e=edited: real_read(self) + (b"#" if self.as_posix().endswith(e) else b"")
+        )
+        assert (key_sha256(trial_key(scene, pick, CFG)) != key) == changes, edited
