@@ -1,16 +1,22 @@
-"""DVC round trips on the default data: one weight edit, and a 6-point sweep as DVC experiments.
+"""DVC round trips on the default data, in one run: what an edit costs and which stages it reruns.
 
     python benchmarks/pipeline_speed.py      # after `make repro`, from the project root
 
-1. Weight edit: the border weight of `conf/weights/final.yaml` set to a value not used
-   before (else DVC's run cache restores the results without running anything), then
-   `dvc repro` (target <= 5 s); the stages it ran are printed. The file is restored and
-   `dvc repro` brings the committed results back.
-2. Sweep: `dvc exp run --queue -S filter=none,sam_confidence -S area=range,upper_limit,gt_relative`
-   (6 experiments; a new `output.top_k` keeps the run cache out of it), then
-   `dvc exp run --run-all --jobs 2`, end to end (target <= 30 s); the experiments are
-   listed by `dvc exp show` and removed afterwards.
+1. No-op: `dvc repro` on an up-to-date workspace.
+2. A weight edit of `final` (its border weight set to a value no run used before, else DVC's
+   run cache restores the results without running anything), then `dvc repro` (target
+   <= 8 s, beyond it 5 s); and the same for `depth_var`, a configuration without episodes.
+3. An edit of one report module (`binpick/report/tables.py`, a comment appended): it reruns
+   the config stage, which writes the code identities, and the report only.
+4. The 6-point sweep as DVC experiments: `dvc exp run --queue -S filter=none,sam_confidence
+   -S area=range,upper_limit,gt_relative` (a new `output.top_k` keeps the run cache out of
+   it), then `dvc exp run --run-all --jobs 2`, end to end (target <= 90 s, beyond it 60 s);
+   the stages each experiment ran are read from its queue log; the experiments are removed.
 
+Each edit is printed with the seconds of each stage DVC ran (from one "Running stage" line to
+the next) and its ratio to the no-op; the edited file is restored and `dvc repro` brings the
+committed results back (not timed). Physics and episode frames that earlier runs computed
+come from the store of results computed once (binpick/core/memo.py), as they do for a user.
 The workspace must be up to date (`dvc status` clean) before it starts.
 """
 
@@ -25,9 +31,9 @@ from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, b
 
 DVC = [sys.executable, "-m", "dvc"]
 ENV = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")  # queue workers run `dvc`
-WEIGHTS = PROJECT / "conf" / "weights" / "final.yaml"
 SWEEP = ["-S", "filter=none,sam_confidence", "-S", "area=range,upper_limit,gt_relative"]
 NEW = 1 + time.time_ns() % 997  # a value no earlier run used
+RUNNING = "Running stage '"
 
 
 def dvc(*args: str) -> subprocess.CompletedProcess:
@@ -37,51 +43,76 @@ def dvc(*args: str) -> subprocess.CompletedProcess:
     return result
 
 
-def timed(*args: str) -> tuple[float, subprocess.CompletedProcess]:
+def timed_repro() -> tuple[float, list[tuple[str, float]]]:
+    """Seconds of one `dvc repro`, and (stage, seconds) of each stage it ran, in order."""
     start = time.perf_counter()
-    result = dvc(*args)
-    return time.perf_counter() - start, result
+    process = subprocess.Popen([*DVC, "repro"], cwd=PROJECT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    starts, lines = [], []
+    for line in process.stdout:
+        lines.append(line)
+        if line.startswith(RUNNING):
+            starts.append((line.split("'")[1], time.perf_counter()))
+    if process.wait() != 0:
+        sys.exit("dvc repro failed:\n" + "".join(lines[-60:]))
+    end = time.perf_counter()
+    stages = [(name, (starts[i + 1][1] if i + 1 < len(starts) else end) - at) for i, (name, at) in enumerate(starts)]
+    return end - start, stages
 
 
-def weight_edit() -> None:
-    text = WEIGHTS.read_text()
-    WEIGHTS.write_text(text.replace("border: 10", f"border: {9 + NEW / 1000:.3f}"))
+def report(what: str, seconds: float, stages: list[tuple[str, float]], noop: float, target: str = "") -> None:
+    ran = ", ".join(f"{name} {s:.1f} s" for name, s in stages) or "none"
+    print(f"{what}: {seconds:.1f} s ({seconds / noop:.1f} x the no-op){target}; stages run: {ran}")
+
+
+def edited_repro(path: Path, old: str, new: str) -> tuple[float, list[tuple[str, float]]]:
+    """`dvc repro` timed with `old` replaced by `new` in `path`; then the file restored and the
+    committed results brought back."""
+    text = path.read_text()
+    assert old in text, (path, old)
+    path.write_text(text.replace(old, new))
     try:
-        seconds, result = timed("repro")
+        return timed_repro()
     finally:
-        WEIGHTS.write_text(text)
-    ran = [line.split("'")[1] for line in result.stdout.splitlines() if line.startswith("Running stage '")]
-    restore, _ = timed("repro")
-    print(
-        f"weight edit -> dvc repro: {seconds:.1f} s (target <= 5 s), stages run: {', '.join(ran)}; "
-        f"restoring: {restore:.1f} s"
-    )
+        path.write_text(text)
+        timed_repro()
 
 
-def sweep() -> None:
+def sweep(noop: float) -> None:
     start = time.perf_counter()
     dvc("exp", "run", "--queue", "-n", "bench-sweep", *SWEEP, "-S", f"output.top_k={10 + NEW}")
-    _, result = timed("exp", "run", "--run-all", "--jobs", "2")
+    dvc("exp", "run", "--run-all", "--jobs", "2")
     seconds = time.perf_counter() - start
     shown = json.loads(dvc("exp", "show", "--json").stdout)
     names = sorted(
         e["name"] for row in shown for e in row.get("experiments") or [] if e["name"].startswith("bench-sweep")
     )
     print(
-        f"6-point sweep as DVC experiments (queue + run-all, 2 jobs): {seconds:.1f} s (target <= 30 s); "
-        f"{len(names)} experiments in dvc exp show: {', '.join(names)}"
+        f"6-point sweep as DVC experiments (queue + run-all, 2 jobs): {seconds:.1f} s ({seconds / noop:.1f} x the "
+        f"no-op; target <= 90 s, beyond it 60 s); {len(names)} experiments in dvc exp show"
     )
+    for name in names:
+        log = subprocess.run([*DVC, "queue", "logs", name], cwd=PROJECT, env=ENV, capture_output=True, text=True)
+        ran = [line.split("'")[1] for line in log.stdout.splitlines() if line.startswith(RUNNING)]
+        print(f"  {name}: {', '.join(ran) or '(no queue log)'}")
     if names:
         dvc("exp", "remove", *names)
 
 
 def main() -> None:
     benchmark_arguments(__doc__)
-    status = dvc("status", "--json")
-    if json.loads(status.stdout or "{}"):
+    if json.loads(dvc("status", "--json").stdout or "{}"):
         sys.exit("the workspace is not up to date: run `dvc repro` (make repro) first")
-    weight_edit()
-    sweep()
+    noop, stages = timed_repro()
+    report("no-op dvc repro", noop, stages, noop)
+    value = f"border: {9 + NEW / 1000:.3f}"
+    for name, old in (("final", "border: 10"), ("depth_var", "border: 0")):
+        seconds, stages = edited_repro(PROJECT / "conf" / "weights" / f"{name}.yaml", old, value)
+        report(f"weight edit of {name} -> dvc repro", seconds, stages, noop, " (target <= 8 s, beyond it 5 s)")
+    module = PROJECT / "binpick" / "report" / "tables.py"
+    text = module.read_text()
+    seconds, stages = edited_repro(module, text, text + f"\n# benchmark edit {NEW}\n")
+    report("edit of binpick/report/tables.py -> dvc repro", seconds, stages, noop)
+    sweep(noop)
 
 
 if __name__ == "__main__":

@@ -2,9 +2,9 @@
 
 For every frame of the default data (after `make repro`): the best and the topmost mask of
 `final` are tried, each in its freshly built and settled trial scene (the trial stage's work,
-from `pick_poses.csv`, on an empty store of results computed once). Prints the mean and max wall seconds per frame and per pick
-against the goal (<= 2 s per pick on 2 cores), and the machine's CPU count. Run from the
-project root:
+from `pick_poses.csv`, on an empty store of results computed once). Prints the mean and max
+wall seconds per frame and per pick against the goal (<= 2 s per pick on 2 cores), and the
+machine's CPU count. Run from the project root:
 
     python benchmarks/trial_speed.py
 """
@@ -48,7 +48,8 @@ def main() -> None:
     per_frame = np.array(seconds)
     per_pick = per_frame.sum() / max(picks, 1)
     print(
-        f"{len(per_frame)} frames, {picks} picks, {os.cpu_count()} CPUs: per frame (its picks, each with its scene and settling) mean "
+        f"{len(per_frame)} frames, {picks} picks, {os.cpu_count()} CPUs: per frame (its picks, each "
+        f"with its scene and settling) mean "
         f"{per_frame.mean():.3f} s, max {per_frame.max():.3f} s; per pick {per_pick:.3f} s "
         f"(goal <= {GOAL_PER_PICK_S} s: {'met' if per_pick <= GOAL_PER_PICK_S else 'missed'})"
     )

@@ -4,8 +4,11 @@
 
 Builds scenes 0 .. `episodes.scenes` - 1 of the synthetic generator (`synth` params: the
 default data's first piles) live in pybullet and clears each with the single-frame pick of
-the configuration (binpick/trial/episodes.py); writes `attempts.csv`, `episodes.csv` and
-`episode_metrics.json` in `results/bin_clearing/<backend>/<name>/`.
+the configuration (binpick/trial/episodes.py); writes `attempts.csv` and `episodes.csv` in
+`results/bin_clearing/<backend>/<name>/` and
+its summary `results/bin_clearing/metrics/<backend>/<name>.json`. The frames that an earlier run
+of any configuration rendered and proposed come from the store of results computed once
+(binpick/core/memo.py).
 """
 
 import dataclasses
@@ -27,7 +30,8 @@ def main(config: Config, configuration: str) -> None:
     memo = Memo()
     attempts, episodes = run_episodes(config.synth, picker, config.episodes, config.trial, memo)
     attempts_csv, episodes_csv, metrics_json = episode_paths(config.proposals.backend, configuration)
-    attempts_csv.parent.mkdir(parents=True, exist_ok=True)
+    for path in (attempts_csv, metrics_json):
+        path.parent.mkdir(parents=True, exist_ok=True)
     attempts.to_csv(attempts_csv, index=False)
     episodes.to_csv(episodes_csv, index=False)
     summary = episode_summary(attempts, episodes)[configuration]

@@ -1,12 +1,15 @@
-"""Stage `pick`: the pick pose of each frame's chosen masks under one weight configuration,
+"""Stage `pick`: the pick pose of each frame's chosen masks under every weight configuration,
 and its errors against ground truth.
 
-    python stages/pick.py --configuration final
+    python stages/pick.py
 
-Reads the configuration's chosen masks (`chosen_masks.csv` in `results/<dataset>/<backend>/<name>/`), the
-features table (which ground-truth object each mask matched), the cached proposals and the
-frames (with, for Siléane folders, the object poses and `mesh.ply`); writes
-`pick_poses.csv` (binpick/picking/evaluation.py) and `pick_metrics.json` beside the results.
+Reads each configuration's chosen masks (the score stage's
+`results/<dataset>/<backend>/chosen/<name>.csv`: the configurations it scored), the features
+table (which ground-truth object each mask matched), the cached proposals and the frames
+(with, for Siléane folders, the object poses and `mesh.ply`); writes `pick_poses.csv`
+(binpick/picking/evaluation.py) to `results/<dataset>/<backend>/pick/<name>/` and its summary
+to `results/<dataset>/<backend>/metrics/pick/<name>.json`. A mask several configurations
+chose is posed once.
 """
 
 import json
@@ -14,9 +17,9 @@ import logging
 
 import pandas as pd
 
-from binpick.core.compose import configuration_parser, run_configuration_stage
+from binpick.core.compose import run_stage
 from binpick.core.config import Config
-from binpick.core.paths import features_path, pick_paths, proposals_dir, results_dir
+from binpick.core.paths import features_path, pick_paths, proposals_dir, step_dir
 from binpick.data.datasets import open_dataset
 from binpick.picking.evaluation import chosen_pick_poses, ground_truth_geometry, pick_summary
 from binpick.proposals.cache import config_hash, load_frame_proposals
@@ -26,17 +29,19 @@ from binpick.scoring.features import read_features
 logger = logging.getLogger(__name__)
 
 
-def main(config: Config, configuration: str) -> None:
+def main(config: Config) -> None:
     dataset_name, backend = config.dataset.name, config.proposals.backend
-    folder = results_dir(dataset_name, backend, configuration)
-    per_frame = pd.read_csv(folder / "chosen_masks.csv", dtype={"frame_id": str})
+    chosen = {
+        path.stem: pd.read_csv(path, dtype={"frame_id": str})
+        for path in sorted(step_dir(dataset_name, backend, "chosen").glob("*.csv"))
+    }
     table, _ = read_features(features_path(dataset_name, backend))
     matched = table.set_index(["frame_id", "mask_id"])["gt_instance_id"]
     dataset = open_dataset(config.dataset)
     proposer_hash, cache = config_hash(proposer_identity(config.proposals)), proposals_dir(dataset_name, backend)
     object_poses, mesh = ground_truth_geometry(dataset)
     poses = chosen_pick_poses(
-        per_frame,
+        chosen,
         matched,
         dataset.load,
         lambda frame: load_frame_proposals(cache, frame, proposer_hash).records,
@@ -44,19 +49,22 @@ def main(config: Config, configuration: str) -> None:
         mesh,
         config.pick,
     )
-    poses_csv, metrics_json = pick_paths(dataset_name, backend, configuration)
-    poses.to_csv(poses_csv, index=False)
-    summary = pick_summary(poses)
-    metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
-    logger.info(
-        "%s: pick poses of %d chosen masks (%s) -> %s; best mask: %s",
-        configuration,
-        len(poses),
-        "with a mesh" if mesh is not None else "no mesh: no surface errors",
-        poses_csv,
-        summary["best"],
-    )
+    for name, configuration_poses in poses.items():
+        poses_csv, metrics_json = pick_paths(dataset_name, backend, name)
+        poses_csv.parent.mkdir(parents=True, exist_ok=True)
+        metrics_json.parent.mkdir(parents=True, exist_ok=True)
+        configuration_poses.to_csv(poses_csv, index=False)
+        summary = pick_summary(configuration_poses)
+        metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
+        logger.info(
+            "%s: pick poses of %d chosen masks (%s) -> %s; best mask: %s",
+            name,
+            len(configuration_poses),
+            "with a mesh" if mesh is not None else "no mesh: no surface errors",
+            poses_csv,
+            summary["best"],
+        )
 
 
 if __name__ == "__main__":
-    run_configuration_stage(main, configuration_parser("pick"))
+    run_stage(main, __file__)

@@ -23,6 +23,7 @@ from binpick.core.config import Config
 from binpick.core.evaluation import METRICS
 from binpick.core.figures import save_figure
 from binpick.core.paths import (
+    TABLES,
     TUNED,
     episode_paths,
     pick_paths,
@@ -30,6 +31,7 @@ from binpick.core.paths import (
     proposals_dir,
     reports_dir,
     results_dir,
+    score_metrics_path,
     trial_paths,
     tune_paths,
 )
@@ -268,12 +270,22 @@ def read_score_results(config: Config) -> tuple[dict, dict, dict | None, list[st
     not tune), those without the pre-filter, the tune stage's folds (None when absent), and the
     names of the configurations whose results are missing."""
     dataset, backend = config.dataset.name, config.proposals.backend
-    results = {name: read_configuration(results_dir(dataset, backend, name), name) for name in config.configurations}
+    results = {
+        name: read_configuration(
+            results_dir(dataset, backend, name) / "per_frame.csv", score_metrics_path(dataset, backend, name), name
+        )
+        for name in config.configurations
+    }
     folds = read_json(tune_paths(dataset, backend)["folds"])
     if folds is None or "skipped" not in folds:  # a tune stage that could not tune says why in the tuning section
-        results[TUNED] = read_configuration(results_dir(dataset, backend, TUNED), TUNED)
+        tuned = tune_paths(dataset, backend)
+        results[TUNED] = read_configuration(tuned["per_frame"], tuned["metrics"], TUNED)
     unfiltered = {
-        name: read_configuration(results_dir(dataset, backend, name, without_prefilter=True), name)
+        name: read_configuration(
+            results_dir(dataset, backend, name, True) / "per_frame.csv",
+            score_metrics_path(dataset, backend, name, True),
+            name,
+        )
         for name in config.without_prefilter
     }
     missing = [name for name, r in results.items() if r.metrics is None]
@@ -287,7 +299,9 @@ def main(config: Config) -> None:
     dataset_cfg, report, backend = config.dataset, config.report, config.proposals.backend
     names = list(config.configurations)
     out = reports_dir(dataset_cfg.name)
-    (out / "figures").mkdir(parents=True, exist_ok=True)
+    tables = out / TABLES
+    for folder in (tables, out / "figures"):
+        folder.mkdir(parents=True, exist_ok=True)
     dataset = open_dataset(dataset_cfg)
     frame_ids = dataset.frame_ids
 
@@ -298,15 +312,15 @@ def main(config: Config) -> None:
         read_trials(trial_paths(dataset_cfg.name, backend, None)[0]),
     )
     project_tables = {
-        1: proposal_tables(config, out, frame_ids),
-        **choice_tables(config, out, results, unfiltered, picks, frame_ids),
+        1: proposal_tables(config, tables, frame_ids),
+        **choice_tables(config, tables, results, unfiltered, picks, frame_ids),
     }
-    write_tuning_clearing_and_comparison(config, out, results, project_tables)
+    write_tuning_clearing_and_comparison(config, tables, results, project_tables)
 
     present = {name: r for name, r in results.items() if r.metrics is not None}
-    write_per_frame(out, present)
+    write_per_frame(tables, present)
     border = draw_figures(config, dataset, out / "figures", project_tables[11], present, picks.poses)
-    border.to_csv(out / "border_distance.csv", index=False)
+    border.to_csv(tables / "border_distance.csv", index=False)
 
     sections = thesis_sections(
         out,

@@ -1,13 +1,14 @@
-"""Stage `score`: score every candidate with one weight configuration, pick the best and the
+"""Stage `score`: score every candidate with each weight configuration, pick the best and the
 topmost mask per frame, and evaluate both against ground truth.
 
-As DVC runs it, one configuration of the pipeline (`configurations.<name>` of params.yaml),
-written to `results/<dataset>/<backend>/<name>/`; with `--without-prefilter` (the stages
-`score_without_prefilter`, thesis Tables 3 and 5) every proposal is a candidate, written to
-`results/<dataset>/<backend>/without_prefilter/<name>/`:
+As DVC runs it (`--pipeline`), every configuration of the pipeline (`configurations` of
+params.yaml), each written to `results/<dataset>/<backend>/score/<name>/` with its metrics in
+`results/<dataset>/<backend>/metrics/score/<name>.json`; and the configurations of
+`without_prefilter` again with every proposal a candidate (thesis Tables 3 and 5), in the
+`without_prefilter/` folders of both; the chosen masks of each configuration, what the pick
+stage reads, in `results/<dataset>/<backend>/chosen/<name>.csv`:
 
-    python stages/score.py --configuration final
-    python stages/score.py --configuration final --without-prefilter
+    python stages/score.py --pipeline
 
 By hand, a Hydra app on conf/score.yaml (the pipeline's config plus `weights`), written to
 Hydra's output folder (each sweep job its own, with its overrides in `.hydra/`):
@@ -16,26 +17,26 @@ Hydra's output folder (each sweep job its own, with its overrides in `.hydra/`):
     python stages/score.py -m weights=depth_only,final filter=none,sam_confidence
     python stages/score.py weights=final weights.border=8 area=upper_limit
 
-Reads `data/features/<dataset>/<backend>.parquet` (the features stage) and writes
-`metrics.json` (metrics only), `per_frame.csv`, `chosen_masks.csv` (its frame ids and
-chosen mask ids) and `ranked_candidates.csv` (the top
-candidates of one frame with each weighted term).
+Reads `data/features/<dataset>/<backend>.parquet` (the features stage) and writes the
+metrics (`metrics.json` by hand), `per_frame.csv`, `chosen_masks.csv` (its frame ids and
+chosen mask ids) and `ranked_candidates.csv` (the top candidates of one frame with each
+weighted term).
 """
 
 import json
 import logging
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 from omegaconf import DictConfig
 
-from binpick.core.compose import bad_input_in_one_line, configuration_parser, run_configuration_stage, to_config
+from binpick.core.compose import bad_input_in_one_line, run_stage, to_config
 from binpick.core.config import Config, ConfigValueError, FilterConfig, WeightsConfig
-from binpick.core.paths import results_dir
+from binpick.core.paths import chosen_masks_path, results_dir, score_metrics_path
 from binpick.scoring.features import read_proposer_features
 from binpick.scoring.scorer import (
     CHOSEN_MASK_COLUMNS,
+    Candidates,
     candidates,
     per_frame_table,
     ranked_candidates,
@@ -45,21 +46,23 @@ from binpick.scoring.scorer import (
 )
 
 logger = logging.getLogger(__name__)
+NO_PREFILTER = FilterConfig(predicted_iou_above=None, stability_score_above=None)  # every proposal a candidate
 
 
-def score(config: Config, weights_cfg: WeightsConfig, name: str, out_dir: Path) -> None:
-    """Score the features table of `config`'s dataset and proposer with `weights_cfg`; write into `out_dir`."""
+def score(
+    config: Config, cands: Candidates, weights_cfg: WeightsConfig, name: str, out_dir: Path, metrics: Path, chosen: Path
+) -> None:
+    """Score the candidates `cands` of `config`'s dataset and proposer with `weights_cfg`; write the
+    tables into `out_dir`, the metrics to `metrics` and the chosen masks to `chosen`."""
     weights = weight_vector(weights_cfg)
-    table, metadata = read_proposer_features(config)
-    cands = candidates(table, metadata["frames"], config.filter, config.area)
     frame = ranked_frame_id(config.output.ranked_frame, cands.frame_ids)
     summary = score_summary(cands, weights)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "metrics.json").write_text(json.dumps(summary, indent=1) + "\n")
+    for folder in (out_dir, metrics.parent, chosen.parent):
+        folder.mkdir(parents=True, exist_ok=True)
+    metrics.write_text(json.dumps(summary, indent=1) + "\n")
     per_frame = per_frame_table(cands, weights)
     per_frame.to_csv(out_dir / "per_frame.csv", index=False)
-    # The chosen masks alone: what the pick stage reads, so a weight edit that keeps the choices reruns no pick.
-    per_frame[["frame_id", *CHOSEN_MASK_COLUMNS]].to_csv(out_dir / "chosen_masks.csv", index=False)
+    per_frame[["frame_id", *CHOSEN_MASK_COLUMNS]].to_csv(chosen, index=False)
     ranked_candidates(cands, frame, weights, config.output.top_k).to_csv(out_dir / "ranked_candidates.csv", index=False)
     logger.info(
         "%s: best %s | topmost %s | %d frames evaluated, %d without candidate, %d without ground truth -> %s",
@@ -75,7 +78,7 @@ def score(config: Config, weights_cfg: WeightsConfig, name: str, out_dir: Path) 
 
 def hydra_app() -> None:
     """A run by hand: the Hydra app on conf/score.yaml (Hydra is imported only here, so the
-    DVC stage, run once per configuration, does not pay for it)."""
+    DVC stage does not pay for it)."""
     import hydra
     from hydra.core.hydra_config import HydraConfig
 
@@ -85,33 +88,34 @@ def hydra_app() -> None:
             config = to_config(cfg)
             if config.weights is None:
                 raise ConfigValueError("weights: none selected: give weights=<name> (conf/weights/)")
-            score(
-                config,
-                config.weights,
-                HydraConfig.get().runtime.choices.get("weights", "weights"),
-                Path(HydraConfig.get().runtime.output_dir),
-            )
+            table, metadata = read_proposer_features(config)
+            out_dir = Path(HydraConfig.get().runtime.output_dir)
+            name = HydraConfig.get().runtime.choices.get("weights", "weights")
+            cands = candidates(table, metadata["frames"], config.filter, config.area)
+            score(config, cands, config.weights, name, out_dir, out_dir / "metrics.json", out_dir / "chosen_masks.csv")
 
     main()
 
 
-def pipeline_configuration(config: Config, configuration: str, without_prefilter: bool) -> None:
-    """The DVC stage: `configuration` of params.yaml into its results folder; with
-    `without_prefilter`, every proposal a candidate (the `filter` params are not read)."""
-    if without_prefilter:
-        config = replace(config, filter=FilterConfig(predicted_iou_above=None, stability_score_above=None))
-    score(
-        config,
-        config.configurations[configuration],
-        configuration,
-        results_dir(config.dataset.name, config.proposals.backend, configuration, without_prefilter),
-    )
+def pipeline(config: Config) -> None:
+    """The DVC stage (module docstring): the features are read once, the candidates built once
+    per pre-filter setting."""
+    table, metadata = read_proposer_features(config)
+    dataset, backend = config.dataset.name, config.proposals.backend
+    for without_prefilter, names in ((False, list(config.configurations)), (True, config.without_prefilter)):
+        cands = candidates(table, metadata["frames"], NO_PREFILTER if without_prefilter else config.filter, config.area)
+        for name in names:
+            out_dir = results_dir(dataset, backend, name, without_prefilter)
+            metrics = score_metrics_path(dataset, backend, name, without_prefilter)
+            chosen = (
+                out_dir / "chosen_masks.csv" if without_prefilter else chosen_masks_path(dataset, backend, name)
+            )  # the pick stage's input: only the configurations' own
+            score(config, cands, config.configurations[name], name, out_dir, metrics, chosen)
 
 
 if __name__ == "__main__":
-    if sys.argv[1:2] == ["--configuration"]:
-        stage = configuration_parser("score")
-        stage.add_argument("--without-prefilter", action="store_true", help="every proposal a candidate")
-        run_configuration_stage(pipeline_configuration, stage)
+    if sys.argv[1:] == ["--pipeline"]:
+        sys.argv[1:] = []
+        run_stage(pipeline, __file__)
     else:
         hydra_app()

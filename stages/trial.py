@@ -1,28 +1,35 @@
 """Stage `trial`: a physics pick trial (pybullet) of each chosen mask's pick pose, or of the oracle's.
 
-    python stages/trial.py --configuration final   # the best and topmost masks of `final`
-    python stages/trial.py --oracle                # per frame the most visible, topmost object
+    python stages/trial.py            # the best and topmost masks of every configuration the pick stage posed
+    python stages/trial.py --oracle   # per frame the most visible, topmost object
 
-Reads the pick stage's `pick_poses.csv` (or, for the oracle, the frames' ground truth), the
-frames, the ground-truth object poses and `mesh.ply`; writes `trial.csv` and
-`trial_metrics.json` (binpick/trial/evaluation.py) beside the configuration's results, or
-in `results/<dataset>/oracle/`; for a configuration also the figure of `trial.figure_frames`
-frames' picks before and after the lift, `reports/<dataset>/trial_lifts_<name>.png`. Data
-without a mesh and object poses (captures) has no trials: the files say why. The project's synthetic scenes (the
-generator's output, in either format) are rebuilt in the generator's own bin (`synth` params), other data in
-the surroundings their depth shows.
+Reads the pick stage's `pick_poses.csv` of each configuration (or, for the oracle, the
+frames' ground truth), the frames, the ground-truth object poses and `mesh.ply`; writes
+`trial.csv` to `results/<dataset>/<backend>/trial/<name>/` and its summary to
+`results/<dataset>/<backend>/metrics/trial/<name>.json` (binpick/trial/evaluation.py), or
+both to `results/<dataset>/oracle/`; for a configuration also the figure of
+`trial.figure_frames` frames' picks before and after the lift,
+`reports/<dataset>/trial_lifts/<name>.png`. A pick any configuration, run or experiment
+already tried on the same scene comes from the store of results computed once
+(binpick/core/memo.py). Data without a mesh and object poses (captures) has no trials: the
+files say why. The project's synthetic scenes (the generator's output, in either format) are
+rebuilt in the generator's own bin (`synth` params), other data in the surroundings their
+depth shows.
 """
 
+import argparse
 import json
 import logging
+import sys
+from pathlib import Path
 
 import pandas as pd
 
-from binpick.core.compose import configuration_parser, run_configuration_stage
+from binpick.core.compose import run_stage
 from binpick.core.config import Config
 from binpick.core.figures import save_figure
 from binpick.core.memo import Memo
-from binpick.core.paths import pick_paths, trial_figure_path, trial_paths
+from binpick.core.paths import pick_paths, step_dir, trial_figures_dir, trial_paths
 from binpick.data.datasets import open_dataset, spread_frame_ids
 from binpick.picking.evaluation import ground_truth_geometry, read_pick_poses
 from binpick.trial.evaluation import (
@@ -38,51 +45,64 @@ from binpick.trial.figures import lift_figure
 logger = logging.getLogger(__name__)
 
 
-def main(config: Config, configuration: str | None, oracle: bool) -> None:
+def write_trials(trials: pd.DataFrame, summary: dict, paths: tuple[Path, Path]) -> None:
+    trials_csv, metrics_json = paths
+    for path in paths:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    trials.to_csv(trials_csv, index=False)
+    metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
+
+
+def main(config: Config, oracle: bool) -> None:
     dataset_name, backend = config.dataset.name, config.proposals.backend
     dataset = open_dataset(config.dataset)
     object_poses, mesh = ground_truth_geometry(dataset)
     generator = generator_scenes(config.dataset, config.synth)
-    trials_csv, metrics_json = trial_paths(dataset_name, backend, configuration)
-    trials_csv.parent.mkdir(parents=True, exist_ok=True)
+    posed = sorted(p.parent.name for p in step_dir(dataset_name, backend, "pick").glob("*/pick_poses.csv"))
+    names = [None] if oracle else posed
+    figures = trial_figures_dir(dataset_name)
+    if not oracle:
+        figures.mkdir(parents=True, exist_ok=True)
     if mesh is None:
         skipped = (
             f"{config.dataset.root}: no mesh.ply and object poses, so no object can be simulated (a trial "
             f"needs a Siléane-format folder with both)"
         )
-        logger.warning("%s: no pick trials: %s", configuration or "oracle", skipped)
-        pd.DataFrame(columns=TRIAL_COLUMNS).to_csv(trials_csv, index=False)
-        metrics_json.write_text(json.dumps({"skipped": skipped}, indent=1) + "\n")
-        if configuration is not None:
-            save_figure(lift_figure([], configuration, skipped), trial_figure_path(dataset_name, configuration))
+        logger.warning("no pick trials: %s", skipped)
+        for name in names:
+            write_trials(
+                pd.DataFrame(columns=TRIAL_COLUMNS), {"skipped": skipped}, trial_paths(dataset_name, backend, name)
+            )
+            if name is not None:
+                save_figure(lift_figure([], name, skipped), figures / f"{name}.png")
         return
     memo = Memo()
-    if oracle:
-        trials = oracle_trials(
-            dataset.frame_ids, dataset.load, object_poses, mesh, generator, config.pick, config.trial, memo
+    for name in names:
+        if name is None:
+            trials = oracle_trials(
+                dataset.frame_ids, dataset.load, object_poses, mesh, generator, config.pick, config.trial, memo
+            )
+        else:
+            poses = read_pick_poses(pick_paths(dataset_name, backend, name)[0])
+            trials = chosen_mask_trials(poses, dataset.load, object_poses, mesh, generator, config.trial, memo)
+            frame_ids = spread_frame_ids(list(dict.fromkeys(poses["frame_id"])), config.trial.figure_frames)
+            panels = lift_panels(poses, frame_ids, dataset.load, object_poses, mesh, generator, config.trial, memo)
+            save_figure(lift_figure(panels, name), figures / f"{name}.png")
+        summary = trial_summary(trials)
+        write_trials(trials, summary, trial_paths(dataset_name, backend, name))
+        logger.info(
+            "%s: %d pick trials (%s) -> %s; %s",
+            name or "oracle",
+            len(trials),
+            "the generator's bin" if generator is not None else "surroundings from depth",
+            trial_paths(dataset_name, backend, name)[0],
+            summary,
         )
-    else:
-        poses_csv = pick_paths(dataset_name, backend, configuration)[0]
-        poses = read_pick_poses(poses_csv)
-        if poses is None:
-            raise FileNotFoundError(f"{poses_csv}: no pick poses; run the pick stage first (dvc repro)")
-        trials = chosen_mask_trials(poses, dataset.load, object_poses, mesh, generator, config.trial, memo)
-        frame_ids = spread_frame_ids(list(dict.fromkeys(poses["frame_id"])), config.trial.figure_frames)
-        panels = lift_panels(poses, frame_ids, dataset.load, object_poses, mesh, generator, config.trial, memo)
-        save_figure(lift_figure(panels, configuration), trial_figure_path(dataset_name, configuration))
-    trials.to_csv(trials_csv, index=False)
-    summary = trial_summary(trials)
-    metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
-    logger.info(
-        "%s: %d pick trials (%s; %s) -> %s; %s",
-        configuration or "oracle",
-        len(trials),
-        "the generator's bin" if generator is not None else "surroundings from depth",
-        memo.summary(),
-        trials_csv,
-        summary,
-    )
+    logger.info("results computed once: %s", memo.summary())
 
 
 if __name__ == "__main__":
-    run_configuration_stage(main, configuration_parser("trial", ("--oracle", "the oracle's picks")))
+    parser = argparse.ArgumentParser(prog="trial", description="The trial stage as DVC runs it (see dvc.yaml).")
+    parser.add_argument("--oracle", action="store_true", help="the oracle's picks")
+    arguments, sys.argv[1:] = parser.parse_known_args()  # the rest: Hydra overrides of a run by hand
+    run_stage(lambda config: main(config, arguments.oracle), __file__)

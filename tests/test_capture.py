@@ -12,7 +12,7 @@ from binpick.core.errors import DatasetError
 from binpick.core.frame import Intrinsics
 from binpick.data.capture import CaptureDataset, CaptureIntrinsics, write_intrinsics_json
 from binpick.data.images import read_png, write_png
-from binpick.data.realsense import main as realsense_main
+from binpick.hardware.realsense import main as realsense_main
 from tests.conftest import PROJECT, TINY_H, TINY_W
 from tests.test_sileane import assert_error, deny_reading
 

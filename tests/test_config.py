@@ -166,9 +166,9 @@ def test_refresh_keeps_experiment_overrides_and_carries_conf_edits(
 
 
 def test_the_keys_dvc_yaml_interpolates_are_the_ones_the_config_stage_watches() -> None:
-    """Stage names and paths come from them (the configuration list apart, checked on its own)."""
-    used = set(re.findall(r"\$\{([\w.]+)\}", (PROJECT / "dvc.yaml").read_text())) - {"item", "key"}
-    assert used - {"configurations"} == set(INTERPOLATED_KEYS)
+    """Stage names and paths come from them."""
+    used = set(re.findall(r"\$\{([\w.]+)\}", (PROJECT / "dvc.yaml").read_text())) - {"item"}
+    assert used == set(INTERPOLATED_KEYS)
 
 
 def test_a_conf_edit_of_an_interpolated_key_stops_the_running_repro(

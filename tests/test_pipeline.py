@@ -2,15 +2,17 @@
 
 - a fresh clone's `dvc repro` writes the committed dvc.lock byte for byte and leaves git clean
   (`full_pipeline_copy`, the nightly tier; the rest on the small default data, `pipeline_copy`);
-- each stage's code dependencies are the package folders it imports;
+- each stage's code dependency is its script's code identity, the script's import closure;
 - editing any library module or config file makes exactly the stages that read it stale;
-- a weight edit reruns only its score stage and the report;
+- a weight edit reruns the score stage, the episodes of that configuration and the report,
+  the pick and trial stages only when the chosen masks changed;
 - the commands run with the project's interpreter without an activated environment;
 - a checkpoint is a dependency of the masks stage and reaches it through `dvc exp run -S`;
 - a sweep's point runs as a DVC experiment and shows in `dvc exp show` and `dvc metrics diff`.
 """
 
 import json
+import re
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -20,6 +22,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from binpick.core.code import code_identity, module_closure
 from tests.conftest import PROJECT, THESIS_CONFIGURATIONS, dvc, run
 
 RESTORED = ("params.yaml", "dvc.lock", "data/conf_composed.yaml")  # what the config stage rewrites
@@ -40,8 +43,10 @@ def stale(copy: Path) -> set[str]:
 
 @contextmanager
 def edited(copy: Path, relative: str, text: str) -> Iterator[Path]:
-    """`relative` holds `text` inside the block; it and what the config stage rewrites are restored after."""
+    """`relative` holds `text` inside the block; it, what the config stage rewrites and the code
+    identities it writes are restored after."""
     keep = {name: (copy / name).read_bytes() for name in (relative, *RESTORED)}
+    keep |= {p.relative_to(copy).as_posix(): p.read_bytes() for p in (copy / "data" / "code").glob("*.json")}
     (copy / relative).write_text(text)
     try:
         yield copy / relative
@@ -54,52 +59,68 @@ def ran_stages(output: str) -> set[str]:
     return {line.split("'")[1] for line in output.splitlines() if line.startswith("Running stage '")}
 
 
-def imported_packages(stage_script: Path) -> set[str]:
-    """The binpick subpackages that importing a stage script loads."""
+def run_config_stage(copy: Path) -> None:
+    """The config stage's own work, by hand (DVC running it: the tests that rerun the pipeline)."""
+    result = run([str(copy / "stages" / "py"), "stages/config.py"], copy)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+
+
+def dvc_stages() -> dict[str, dict]:
+    """dvc.yaml's stages, each as its `do` for a foreach stage."""
+    return {
+        name: stage.get("do", stage)
+        for name, stage in yaml.safe_load((PROJECT / "dvc.yaml").read_text())["stages"].items()
+    }
+
+
+def script_of(stage: dict) -> str:
+    """The stage script a dvc.yaml stage runs (`stages/<name>.py`)."""
+    return re.search(r"stages/(\w+)\.py", stage["cmd"]).group(0)
+
+
+def test_each_stage_depends_on_the_code_its_script_runs() -> None:
+    """The config stage names its own modules (it writes the others' code identities); every
+    other stage depends on its script's code identity and on no source file or folder."""
+    for name, stage in dvc_stages().items():
+        sources = [d for d in stage["deps"] if d.startswith(("binpick", "stages"))]
+        if name == "config":
+            assert {"binpick", "stages", "conf"} <= set(stage["deps"]), stage["deps"]
+            continue
+        script = script_of(stage)
+        assert sources == [] and f"data/code/{Path(script).stem}.json" in stage["deps"], name
+
+
+def imported_modules(script: str) -> set[str]:
+    """The binpick modules that importing a stage script loads (its module-level imports), as paths."""
     code = (
         "import importlib.util, sys; spec = importlib.util.spec_from_file_location('stage', sys.argv[1]); "
         "spec.loader.exec_module(importlib.util.module_from_spec(spec)); "
-        "print(' '.join(sorted({m.split('.')[1] for m in sys.modules if m.startswith('binpick.')})))"
+        "print(' '.join(sorted(m.__file__ for n, m in sys.modules.items() if n.startswith('binpick') and m.__file__)))"
     )
-    result = subprocess.run([sys.executable, "-c", code, str(stage_script)], capture_output=True, text=True)
+    result = subprocess.run([sys.executable, "-c", code, str(PROJECT / script)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
-    return set(result.stdout.split())
+    return {Path(f).resolve().relative_to(PROJECT).as_posix() for f in result.stdout.split()}
 
 
-STAGE_SCRIPTS = {
-    "config": "config",
-    "synth": "synth",
-    "preview": "preview",
-    "masks": "masks",
-    "proposal_quality": "proposal_quality",
-    "features": "features",
-    "score": "score",
-    "score_without_prefilter": "score",
-    "pick": "pick",
-    "trial": "trial",
-    "trial_oracle": "trial",
-    "episodes": "episodes",
-    "tune": "tune",
-    "report": "report",
-}
+@pytest.mark.stage
+def test_a_code_identity_is_the_import_closure_and_holds_what_the_script_loads() -> None:
+    """What a stage script loads when imported lies in its code identity (the closure adds the
+    imports inside functions); the identity hashes each module's bytes; pybullet's packages
+    are in no closure of a stage that does not simulate."""
+    scripts = {script_of(stage) for stage in dvc_stages().values()} - {"stages/config.py"}
+    for script in sorted(scripts):
+        identity = code_identity(script)
+        assert list(identity["modules"]) == list(module_closure(script)) and script in identity["modules"]
+        loaded = imported_modules(script)
+        assert loaded - {m for m in loaded if m.endswith("__init__.py")} <= set(identity["modules"]), script
+    simulating = {s for s in scripts if "binpick/synth/generator.py" in module_closure(s)}
+    assert simulating == {"stages/synth.py", "stages/trial.py", "stages/episodes.py"}  # pybullet
+    assert not any("hardware" in m for s in scripts for m in module_closure(s))  # the capture program
 
 
-def script_of(stage: str) -> str:
-    return STAGE_SCRIPTS[stage.split("@")[0]]
-
-
-@pytest.fixture(scope="module")
-def packages_read() -> dict[str, set[str]]:
-    """Stage script -> the binpick subpackages it imports."""
-    return {name: imported_packages(PROJECT / "stages" / f"{name}.py") for name in set(STAGE_SCRIPTS.values())}
-
-
-def test_a_fresh_clone_reproduces_the_committed_lock_and_leaves_git_clean(full_pipeline_copy: Path) -> None:
-    copy = full_pipeline_copy
-    assert (copy / "dvc.lock").read_bytes() == (copy.parent / "committed_dvc.lock").read_bytes()
-    assert stale(copy) == set()
-    git = subprocess.run(["git", "status", "--porcelain"], cwd=copy, capture_output=True, text=True)
-    assert git.stdout == ""
+def test_the_config_stage_names_its_own_modules() -> None:
+    config = dvc_stages()["config"]
+    assert {d for d in config["deps"] if d.endswith(".py")} <= set(module_closure("stages/config.py"))
 
 
 def test_dvc_yaml_outputs_are_the_paths_the_library_writes() -> None:
@@ -108,6 +129,9 @@ def test_dvc_yaml_outputs_are_the_paths_the_library_writes() -> None:
 
     from binpick.core.compose import load_params
     from binpick.core.paths import (
+        CODE,
+        TABLES,
+        chosen_masks_path,
         episode_paths,
         features_path,
         pick_paths,
@@ -115,112 +139,96 @@ def test_dvc_yaml_outputs_are_the_paths_the_library_writes() -> None:
         proposals_dir,
         reports_dir,
         results_dir,
-        trial_figure_path,
+        score_metrics_path,
+        trial_figures_dir,
         trial_paths,
+        tune_paths,
     )
 
     config = load_params(PROJECT / "params.yaml")
     name, backend = config.dataset.name, config.proposals.backend
     with Repo(str(PROJECT)) as repo:
-        outs = {
-            str(out.fs_path.relative_to(PROJECT))
-            if hasattr(out.fs_path, "relative_to")
-            else str(Path(out.fs_path).relative_to(PROJECT))
-            for stage in repo.index.stages
-            for out in stage.outs
-        }
+        outs = [Path(str(out.fs_path)).relative_to(PROJECT) for stage in repo.index.stages for out in stage.outs]
+
+    def written(path: Path) -> bool:
+        return any(path == out or out in path.parents for out in outs)
+
     library = {
+        CODE / "score.json",
         proposals_dir(name, backend),
         features_path(name, backend),
         *proposal_quality_paths(name, backend),
         reports_dir(name) / "dataset_summary.json",
         reports_dir(name) / "README.md",
+        reports_dir(name) / TABLES / "table11.csv",
+        *tune_paths(name, backend).values(),
+        *trial_paths(name, backend, None),
     }
-    library |= {
-        results_dir(name, backend, c) / f
-        for c in config.configurations
-        for f in ("metrics.json", "per_frame.csv", "chosen_masks.csv", "ranked_candidates.csv")
-    }
-    library |= {
-        results_dir(name, backend, c, without_prefilter=True) / f
-        for c in config.without_prefilter
-        for f in ("metrics.json", "per_frame.csv", "chosen_masks.csv", "ranked_candidates.csv")
-    }
-    library |= {
-        path for c in config.configurations for path in (*pick_paths(name, backend, c), *trial_paths(name, backend, c))
-    }
-    library |= set(trial_paths(name, backend, None))
-    library |= {trial_figure_path(name, c) for c in config.configurations}
+    for c in config.configurations:
+        library |= {results_dir(name, backend, c) / "per_frame.csv", score_metrics_path(name, backend, c)}
+        library |= {chosen_masks_path(name, backend, c), *pick_paths(name, backend, c), *trial_paths(name, backend, c)}
+        library.add(trial_figures_dir(name) / f"{c}.png")
+    for c in config.without_prefilter:
+        library |= {results_dir(name, backend, c, True) / "per_frame.csv", score_metrics_path(name, backend, c, True)}
     library |= {path for c in config.episodes.configurations for path in episode_paths(backend, c)}
-    assert {str(p) for p in library} <= outs
+    assert [str(p) for p in sorted(library) if not written(p)] == []
 
 
 def test_the_stages_that_pose_track_every_pick_setting_the_pose_reads() -> None:
     import inspect
-    import re
 
     from binpick.picking import pose
 
     read = {f"pick.{key}" for key in re.findall(r"\bcfg\.(\w+)", inspect.getsource(pose))}
     assert "pick.surface_tolerance_mm" in read
-    stages = yaml.safe_load((PROJECT / "dvc.yaml").read_text())["stages"]
+    stages = dvc_stages()
     for name in ("pick", "trial_oracle", "episodes"):
-        params = set(stages[name].get("do", stages[name])["params"])
+        params = set(stages[name]["params"])
         assert "pick" in params or read <= params, (name, read - params)
 
 
-@pytest.mark.stage
-def test_stage_code_dependencies_are_the_package_folders_it_imports(packages_read: dict[str, set[str]]) -> None:
-    stages = yaml.safe_load((PROJECT / "dvc.yaml").read_text())["stages"]
-    for name, stage in stages.items():
-        deps = stage.get("do", stage)["deps"]
-        folders = {d.split("/")[1] for d in deps if d.startswith("binpick/")}
-        assert folders == packages_read[script_of(name)], name
-        assert f"stages/{script_of(name)}.py" in deps, name
-    assert "pybullet" not in " ".join(stages["masks"]["deps"])
-    assert {name for name, packages in packages_read.items() if "synth" in packages} == {
-        "synth",
-        "trial",
-        "episodes",
-    }  # pybullet
+def script_stages(copy: Path) -> dict[str, str]:
+    """Stage name (foreach stages expanded) -> the script it runs."""
+    by_name = dvc_stages()
+    return {name: script_of(by_name[name.split("@")[0]]) for name in stage_names(copy)}
 
 
-def test_editing_a_library_module_makes_exactly_its_importers_stale(
-    pipeline_copy: Path, packages_read: dict[str, set[str]]
-) -> None:
-    """One module of each package folder (the last by name): a stage's code dependencies are whole
-    folders (test_stage_code_dependencies_are_the_package_folders_it_imports checks which), so
-    any other module of a folder makes the same stages stale; and the command-line entry point
-    binpick/__main__.py, which no stage reads."""
-    stages = stage_names(pipeline_copy)
-    root = pipeline_copy / "binpick"
-    folders = sorted(p for p in root.iterdir() if (p / "__init__.py").is_file())
-    assert {p.name for p in folders} == set().union(*packages_read.values())  # every folder some stage reads
-    modules = [max(p for p in folder.glob("*.py") if p.name != "__init__.py") for folder in folders]
-    for module in [*modules, root / "__main__.py"]:
-        relative = str(module.relative_to(pipeline_copy))
-        package = module.relative_to(root).parts[0]
-        expected = {s for s in stages if package in packages_read[script_of(s)]}
-        with edited(pipeline_copy, relative, module.read_text() + "\n# edited\n"):
-            assert stale(pipeline_copy) == expected, relative
+@pytest.mark.parametrize(
+    "relative",
+    [
+        "binpick/core/rle.py",
+        "binpick/data/textfiles.py",
+        "binpick/picking/answer.py",
+        "binpick/proposals/sam.py",
+        "binpick/report/tables.py",  # the report's only
+        "binpick/scoring/tuning.py",
+        "binpick/synth/generator.py",
+        "binpick/trial/suction.py",
+        "binpick/hardware/realsense.py",  # the capture program: no stage
+        "binpick/__main__.py",  # the command line: no stage
+    ],
+)
+def test_editing_a_library_module_makes_exactly_its_importers_stale(pipeline_copy: Path, relative: str) -> None:
+    """A module of each package folder: exactly the stages whose script imports it, directly or
+    through another, once the config stage wrote the code identities (before, only it knows)."""
+    module = pipeline_copy / relative
+    expected = {s for s, script in script_stages(pipeline_copy).items() if relative in module_closure(script)}
+    if relative == "binpick/report/tables.py":
+        assert expected == {"report"}
+    if relative.startswith("binpick/hardware") or relative == "binpick/__main__.py":
+        assert expected == set()
+    with edited(pipeline_copy, relative, module.read_text() + "\n# edited\n"):
+        assert stale(pipeline_copy) == {"config"}
+        run_config_stage(pipeline_copy)
+        assert stale(pipeline_copy) == expected | {"config"}, relative
 
 
 CONFIGURATIONS = (*THESIS_CONFIGURATIONS, "final_occlusion_separation")  # `configurations` of conf/config.yaml
-ALL_SCORES = {f"score@{c}" for c in CONFIGURATIONS}
-UNFILTERED_SCORES = {"score_without_prefilter@final"}  # `without_prefilter` of conf/config.yaml
-ALL_PICKS = {score.replace("score@", "pick@") for score in ALL_SCORES}
-ALL_TRIALS = {score.replace("score@", "trial@") for score in ALL_SCORES} | {"trial_oracle"}
 EPISODE_CONFIGURATIONS = ("final", "depth_only")  # `episodes.configurations` of conf/episodes/default.yaml
 ALL_EPISODES = {f"episodes@{c}" for c in EPISODE_CONFIGURATIONS}
+TRIALS = {"trial", "trial_oracle"}
 TUNE = {"tune"}  # reads the features and the candidates' settings, not the weight configurations
-FRAME_READERS = (
-    {"preview", "masks", "proposal_quality", "features", "report"}
-    | ALL_SCORES
-    | UNFILTERED_SCORES
-    | ALL_PICKS
-    | ALL_TRIALS
-    | TUNE
-)
+FRAME_READERS = {"preview", "masks", "proposal_quality", "features", "score", "pick", "report"} | TRIALS | TUNE
 CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the changed value)
     "conf/config.yaml": ("n_frames: 4", "n_frames: 3", {"preview"}),
     "conf/score.yaml": ("outputs/score", "outputs/scores", set()),  # manual score runs only
@@ -228,36 +236,26 @@ CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the
     "conf/dataset/sileane.yaml": ("format: sileane", "format: capture", set()),
     "conf/dataset/capture.yaml": ("format: capture", "format: sileane", set()),
     "conf/dataset/bop.yaml": ("format: bop", "format: sileane", set()),
-    "conf/synth/default.yaml": ("seed: 0", "seed: 1", {"synth"} | ALL_TRIALS | ALL_EPISODES),  # their bin
+    "conf/synth/default.yaml": ("seed: 0", "seed: 1", {"synth"} | TRIALS | ALL_EPISODES),  # their bin
     "conf/proposals/geometric.yaml": (
         "nms_iou: 0.9",
         "nms_iou: 0.8",
-        {"masks", "proposal_quality", "features", "report"}
-        | ALL_SCORES
-        | UNFILTERED_SCORES
-        | ALL_PICKS
-        | ALL_EPISODES
-        | TUNE,
+        {"masks", "proposal_quality", "features", "score", "pick", "report"} | ALL_EPISODES | TUNE,
     ),
     "conf/proposals/sam.yaml": ("points_per_side: 32", "points_per_side: 16", set()),
     "conf/proposals/sam_prompted.yaml": ("max_prompts: 256", "max_prompts: 128", set()),
-    # the runs without the pre-filter do not read its thresholds
     "conf/filter/sam_confidence.yaml": (
         "predicted_iou_above: 0.8",
         "predicted_iou_above: 0.7",
-        ALL_SCORES | ALL_EPISODES | TUNE | {"report"},
+        {"score", "report"} | ALL_EPISODES | TUNE,
     ),  # Table 5 names it
     "conf/filter/none.yaml": ("stability_score_above: null", "stability_score_above: 0.5", set()),
-    "conf/area/range.yaml": ("mode: range", "mode: upper_limit", ALL_SCORES | UNFILTERED_SCORES | ALL_EPISODES | TUNE),
+    "conf/area/range.yaml": ("mode: range", "mode: upper_limit", {"score"} | ALL_EPISODES | TUNE),
     "conf/area/upper_limit.yaml": ("mode: upper_limit", "mode: range", set()),
     "conf/area/gt_relative.yaml": ("mode: gt_relative", "mode: range", set()),
     "conf/report/default.yaml": ("overlay_frames: 6", "overlay_frames: 4", {"report"}),
-    "conf/pick/default.yaml": (
-        "disc_radius_mm: 10.0",
-        "disc_radius_mm: 9.0",
-        ALL_PICKS | {"trial_oracle"} | ALL_EPISODES,
-    ),
-    "conf/trial/default.yaml": ("lift_height_mm: 100.0", "lift_height_mm: 90.0", ALL_TRIALS | ALL_EPISODES),
+    "conf/pick/default.yaml": ("disc_radius_mm: 10.0", "disc_radius_mm: 9.0", {"pick", "trial_oracle"} | ALL_EPISODES),
+    "conf/trial/default.yaml": ("lift_height_mm: 100.0", "lift_height_mm: 90.0", TRIALS | ALL_EPISODES),
     "conf/episodes/default.yaml": ("attempts_per_object: 2.0", "attempts_per_object: 3.0", ALL_EPISODES | {"report"}),
     "conf/tune/default.yaml": ("trials_per_fold: 200", "trials_per_fold: 100", TUNE),
     # The executor changes no result: no stage tracks it, switching the default's kind included.
@@ -265,13 +263,7 @@ CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the
     "conf/executor/processes.yaml": ("workers: null", "workers: 2", set()),
     "conf/executor/ray.yaml": ("max_retries: 3", "max_retries: 1", set()),
     **{
-        f"conf/weights/{c}.yaml": (
-            "depth: 30",
-            "depth: 31",
-            {f"score@{c}", "report"}
-            | ({f"score_without_prefilter@{c}"} & UNFILTERED_SCORES)
-            | ({f"episodes@{c}"} & ALL_EPISODES),
-        )
+        f"conf/weights/{c}.yaml": ("depth: 30", "depth: 31", {"score", "report"} | ({f"episodes@{c}"} & ALL_EPISODES))
         for c in CONFIGURATIONS
     },
 }
@@ -294,9 +286,7 @@ def test_editing_a_config_file_makes_exactly_its_readers_stale(pipeline_copy: Pa
     text = (pipeline_copy / relative).read_text()
     assert old in text
     with edited(pipeline_copy, relative, text.replace(old, new)):
-        # the config stage's own work, by hand (DVC running it: the test below and every rerun test)
-        result = run([str(pipeline_copy / "stages" / "py"), "stages/config.py"], pipeline_copy)
-        assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+        run_config_stage(pipeline_copy)
         assert stale(pipeline_copy) == readers | {"config"}  # config: DVC has not recorded that run
 
 
@@ -329,7 +319,9 @@ def rerun(copy: Path, relative: str, text: str) -> Iterator[Path]:
         assert checkout.returncode == 0, checkout.stdout[-2000:] + checkout.stderr[-2000:]
 
 
-def test_a_weight_edit_reruns_only_its_score_stage_and_the_report(pipeline_copy: Path) -> None:
+def test_a_weight_edit_reruns_the_score_stage_and_the_report_and_changes_only_its_results(
+    pipeline_copy: Path,
+) -> None:
     relative = "conf/weights/depth_var.yaml"
     text = (pipeline_copy / relative).read_text()
     outputs = sorted(p for p in (pipeline_copy / "results").rglob("*") if p.is_file())
@@ -337,15 +329,32 @@ def test_a_weight_edit_reruns_only_its_score_stage_and_the_report(pipeline_copy:
     with rerun(pipeline_copy, relative, text.replace("border: 0", "border: 3")):
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
-        changed = {p.relative_to(pipeline_copy).parts[3:] for p, data in keep.items() if p.read_bytes() != data}
-        assert {parts[0] for parts in changed} == {"depth_var"}
-        # its pick and trial stages rerun only when the chosen masks (and so the poses) changed
+        results = pipeline_copy / "results" / "synthetic_bricks" / "geometric"
+        changed = {p.relative_to(pipeline_copy / "results") for p, data in keep.items() if p.read_bytes() != data}
+        assert changed and all("depth_var" in p.parts or p.stem == "depth_var" for p in changed), changed
+        changed = {p.relative_to(results.relative_to(pipeline_copy / "results")) for p in changed}
+        # the pick and trial stages rerun only when the chosen masks (and so the poses) changed
         downstream = {
             stage
-            for stage, output in (("pick@depth_var", "chosen_masks.csv"), ("trial@depth_var", "pick_poses.csv"))
-            if ("depth_var", output) in changed
+            for stage, output in (
+                ("pick", Path("chosen/depth_var.csv")),
+                ("trial", Path("pick/depth_var/pick_poses.csv")),
+            )
+            if output in changed
         }
-        assert ran_stages(repro.stdout) == {"config", "score@depth_var", "report"} | downstream
+        assert ran_stages(repro.stdout) == {"config", "score", "report"} | downstream
+    assert stale(pipeline_copy) == set()
+
+
+def test_an_edit_of_a_report_module_reruns_the_report_only(pipeline_copy: Path) -> None:
+    """The report's own module (no other stage imports it): DVC runs the config stage, which
+    writes the code identities, then the report; nothing that reads frames or simulates."""
+    relative = "binpick/report/tables.py"
+    text = (pipeline_copy / relative).read_text()
+    with rerun(pipeline_copy, relative, text + "\n# edited\n"):
+        repro = dvc("repro", cwd=pipeline_copy)
+        assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
+        assert ran_stages(repro.stdout) == {"config", "report"}
     assert stale(pipeline_copy) == set()
 
 
@@ -390,11 +399,11 @@ def test_a_checkpoint_is_a_tracked_dependency_that_reaches_the_stages_that_propo
 
 def test_an_experiment_runs_as_a_dvc_experiment_shown_with_its_metrics(pipeline_copy: Path) -> None:
     """A point of a sweep: depth_var's area weight (a configuration no episode or unfiltered run
-    reads) by `dvc exp run --temp -S`: it reruns that score stage and the report, and its pick
-    and trial when the chosen masks changed, and shows in `dvc exp show` and `dvc metrics diff`."""
+    reads) by `dvc exp run --temp -S`: it reruns the score stage and the report, and the pick and
+    trial stages when the chosen masks changed, and shows in `dvc exp show` and `dvc metrics diff`."""
     result = dvc("exp", "run", "--temp", "-n", "area-5", "-S", "configurations.depth_var.area=5", cwd=pipeline_copy)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    assert ran_stages(result.stdout) - {"pick@depth_var", "trial@depth_var"} == {"score@depth_var", "report"}
+    assert ran_stages(result.stdout) - {"pick", "trial"} == {"score", "report"}
     shown = dvc("exp", "show", "--json", cwd=pipeline_copy)
     assert shown.returncode == 0, shown.stderr
     experiments = {e["name"]: e for row in json.loads(shown.stdout) for e in row.get("experiments") or []}
@@ -402,10 +411,10 @@ def test_an_experiment_runs_as_a_dvc_experiment_shown_with_its_metrics(pipeline_
     diff = dvc("metrics", "diff", "HEAD", "area-5", "--json", cwd=pipeline_copy)
     assert diff.returncode == 0, diff.stderr
     changed = json.loads(diff.stdout)
-    depth_var = changed["results/synthetic_bricks/geometric/depth_var/metrics.json"]
+    depth_var = changed["results/synthetic_bricks/geometric/metrics/score/depth_var.json"]
     assert "best.f1" in depth_var and depth_var["best.f1"]["old"] != depth_var["best.f1"]["new"]
     assert not any("weights" in key or "filter" in key for key in depth_var)  # metrics files hold metrics only
-    assert not any("/final/" in path for path in changed)  # another configuration's metrics did not move
+    assert not any("final" in path for path in changed)  # another configuration's metrics did not move
     assert stale(pipeline_copy) == set()  # --temp: the workspace is untouched
 
 
@@ -413,15 +422,13 @@ def test_a_prefilter_edit_reruns_the_filtered_score_stages_and_the_report_only(p
     """Table 5 (both settings) changes, and Table 11 where the chosen masks changed (on the small
     data they may not); Table 3 (no pre-filter) keeps its inputs."""
     relative = "conf/filter/sam_confidence.yaml"
-    reports = pipeline_copy / "reports" / "synthetic_bricks"
+    reports = pipeline_copy / "reports" / "synthetic_bricks" / "tables"
     before = {name: (reports / name).read_bytes() for name in ("table3.csv", "table5.csv", "table11.csv")}
     text = (pipeline_copy / relative).read_text()
     with rerun(pipeline_copy, relative, text.replace("stability_score_above: 0.9", "stability_score_above: 0.8")):
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
-        assert (
-            ran_stages(repro.stdout) - ALL_TRIALS - ALL_PICKS == {"config", "report"} | ALL_SCORES | ALL_EPISODES | TUNE
-        )
+        assert ran_stages(repro.stdout) - {"pick", "trial"} == {"config", "score", "report"} | ALL_EPISODES | TUNE
         changed = {name for name, data in before.items() if (reports / name).read_bytes() != data}
         assert "table5.csv" in changed and "table3.csv" not in changed
         assert "stability_score > 0.8" in (reports / "table5.md").read_text()

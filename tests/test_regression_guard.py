@@ -59,19 +59,12 @@ def test_a_planted_regression_fails_naming_the_metric(pipeline_copy: Path) -> No
         with rerun(pipeline_copy, FINAL, text.replace("area: 5", "area: 0")):
             repro = dvc("repro", cwd=pipeline_copy)
             assert repro.returncode == 0, repro.stderr[-3000:]
-            # area 0 changes the chosen masks of final: its pick stage reruns, its trial when the poses change
-            assert ran_stages(repro.stdout) - {"trial@final"} == {
-                "config",
-                "score@final",
-                "score_without_prefilter@final",
-                "pick@final",
-                "episodes@final",
-                "report",
-            }
+            # area 0 changes the chosen masks of final: the pick stage reruns, the trial when the poses change
+            assert ran_stages(repro.stdout) - {"trial"} == {"config", "score", "pick", "episodes@final", "report"}
             result = check(pipeline_copy)
             assert result.returncode == 1
             assert "final/best.f1:" in result.stderr and "worse than the baseline" in result.stderr
-            table = pd.read_csv(pipeline_copy / "reports" / "synthetic_bricks" / "table11.csv")
+            table = pd.read_csv(pipeline_copy / "reports" / "synthetic_bricks" / "tables" / "table11.csv")
             table = table.set_index("configuration")
             assert table.loc["final", "f1"] < baseline["final/best.f1"] - 0.01  # the report shows the change
             assert table.loc["depth_only", "f1"] == pytest.approx(baseline["depth_only/best.f1"])

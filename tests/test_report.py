@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.core.paths import TABLES, results_dir, score_metrics_path
 from binpick.report.figures import (
     METRIC_BAR_GID,
     border_distance_figure,
@@ -122,7 +123,7 @@ def test_the_report_of_a_dataset_without_any_candidate_says_undefined(tmp_path: 
     folder.mkdir(parents=True)
     (folder / "metrics.json").write_text(json.dumps(score_summary(c, w)))
     per_frame_table(c, w).to_csv(folder / "per_frame.csv", index=False)
-    result = read_configuration(folder, "final")
+    result = read_configuration(folder / "per_frame.csv", folder / "metrics.json", "final")
     assert result.metrics is not None and len(result.per_frame) == 3  # present, not "missing"
     table = best_and_topmost_table([result], 100, 0)
     metric_names = ["iou", "precision", "recall", "f1", "pickable_rate"]
@@ -132,9 +133,10 @@ def test_the_report_of_a_dataset_without_any_candidate_says_undefined(tmp_path: 
     shown = display_table(table, "configuration", tuple(metric_names), counts)
     assert (shown[metric_names] == "undefined").all().all()
     out = tmp_path / "report"
-    out.mkdir()
-    write_table(shown, out / "table11", "Table 11")
-    write_table(bin_clearing_table({"final": None}), out / "bin_clearing", "Bin clearing")
+    tables = out / TABLES
+    tables.mkdir(parents=True)
+    write_table(shown, tables / "table11", "Table 11")
+    write_table(bin_clearing_table({"final": None}), tables / "bin_clearing", "Bin clearing")
     write_table(
         display_table(
             table1(
@@ -144,7 +146,7 @@ def test_the_report_of_a_dataset_without_any_candidate_says_undefined(tmp_path: 
             ("iou", "precision", "recall", "f1"),
             ["count"],
         ),
-        out / "table1",
+        tables / "table1",
         "Table 1",
     )
     border = border_distance_summary({"final": result.per_frame["best_edge_dist_px"].to_numpy()})
@@ -167,8 +169,9 @@ def test_the_page_states_the_thresholds_the_code_uses(tmp_path: Path, monkeypatc
     monkeypatch.setattr(tables, "PICKABLE_MIN_IOU", 0.6)
     monkeypatch.setattr(tables, "BORDER_TOUCH_PX", 7.0)
     monkeypatch.setattr(tables, "CONFIDENCE", 0.9)
+    (tmp_path / TABLES).mkdir()
     for name in ("table11", "table1", "bin_clearing"):
-        (tmp_path / f"{name}.md").write_text("|table|\n")
+        (tmp_path / TABLES / f"{name}.md").write_text("|table|\n")
     page = report_page("tiny", "geometric", tmp_path, [], pd.DataFrame(), "final", "final", [], EPISODES)
     assert "at least 90 % visible (IoU >= 0.6 with it)" in page and "within 7 px of the image border" in page
     assert "90 % bootstrap intervals" in page and "95" not in page
@@ -215,35 +218,26 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
     result = stage("tune", "--cross-validate", *data, "tune.folds=2", "tune.trials_per_fold=4", cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
     features = tmp_path / "data" / "features" / "synthetic_bricks" / "geometric.parquet"
-    for weights in ("depth_only", "final", "depth_var"):
+    runs = [(w, [f"weights={w}"], False) for w in ("depth_only", "final", "depth_var")]
+    runs.append(("final", ["weights=final", "filter=none"], True))  # as the score stage runs it without the pre-filter
+    for weights, overrides, without_prefilter in runs:
         if weights == "depth_var":  # as if no frame had any depth: no mask is a candidate
             table, metadata = read_features(features)
             write_features(features, table.assign(depth_score=np.nan), metadata)
-        result = stage(
-            "score",
-            *data,
-            f"weights={weights}",
-            f"hydra.run.dir=results/synthetic_bricks/geometric/{weights}",
-            cwd=tmp_path,
-        )
+        folder = results_dir("synthetic_bricks", "geometric", weights, without_prefilter)
+        result = stage("score", *data, *overrides, f"hydra.run.dir={folder}", cwd=tmp_path)
         assert result.returncode == 0, result.stderr[-2000:]
-    result = stage(
-        "score",
-        *data,
-        "weights=final",
-        "filter=none",  # as score_without_prefilter@final runs it
-        "hydra.run.dir=results/synthetic_bricks/geometric/without_prefilter/final",
-        cwd=tmp_path,
-    )
-    assert result.returncode == 0, result.stderr[-2000:]
+        metrics = tmp_path / score_metrics_path("synthetic_bricks", "geometric", weights, without_prefilter)
+        metrics.parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / folder / "metrics.json").rename(metrics)  # where the pipeline's score stage writes it
     result = stage("report", *data, "report.overlay_frames=2", "report.bootstrap_resamples=200", cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
-    out = tmp_path / "reports" / "synthetic_bricks"
-    page = (out / "README.md").read_text()
+    page = (tmp_path / "reports" / "synthetic_bricks" / "README.md").read_text()
+    out = tmp_path / "reports" / "synthetic_bricks" / "tables"
     unscored = ["depth_var_area", "depth_var_area_shape", "depth_var_area_shape_border", "final_occlusion_separation"]
     assert f"**Missing results** for configuration(s) {', '.join(f'`{m}`' for m in unscored)}" in page
     for figure in ("metrics.png", "overlays.png", "ranked_candidates.png", "border_distance.png"):
-        assert f"](figures/{figure})" in page and (out / "figures" / figure).stat().st_size > 10_000
+        assert f"](figures/{figure})" in page and (out.parent / "figures" / figure).stat().st_size > 10_000
     table = pd.read_csv(out / "table11.csv").set_index("configuration")
     oracle = "oracle: most visible, topmost object"  # no trial stage ran: marked missing
     assert table.index.tolist() == [
@@ -267,7 +261,7 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
     shown = (out / "table11.md").read_text().splitlines()
     assert [line for line in shown if line.startswith("| depth_var ")][0].count("undefined") == 11  # poses, trials: 6
     assert "\\begin{tabular}" in (out / "table11.tex").read_text()
-    assert json.loads((out / "report_summary.json").read_text())["missing"] == unscored
+    assert json.loads((out.parent / "report_summary.json").read_text())["missing"] == unscored
     assert pd.read_csv(out / "table4.csv")["frame_id"].tolist() == ["brick_0_000", "brick_0_001", "mean"]
     assert pd.read_csv(out / "table5.csv")["candidates"].notna().all()
 
@@ -278,4 +272,5 @@ def test_numeric_frame_ids_stay_text(tmp_path: Path) -> None:
 
     (tmp_path / "metrics.json").write_text(json.dumps({"frames_evaluated": 1}))
     pd.DataFrame({"frame_id": ["000012"], "has_ground_truth": [True]}).to_csv(tmp_path / "per_frame.csv", index=False)
-    assert read_configuration(tmp_path, "final").per_frame["frame_id"].tolist() == ["000012"]
+    result = read_configuration(tmp_path / "per_frame.csv", tmp_path / "metrics.json", "final")
+    assert result.per_frame["frame_id"].tolist() == ["000012"]

@@ -106,21 +106,32 @@ def test_a_missing_features_table_ends_the_run_in_one_line(name: str, arguments:
     ]
 
 
-def test_the_dvc_stage_scores_a_configuration_of_params_yaml(workdir) -> None:
+def test_the_dvc_stage_scores_every_configuration_of_params_yaml(workdir) -> None:
+    """Each configuration with its own weights, the runs without the pre-filter with every
+    proposal a candidate, and the chosen masks apart, for the pick stage."""
     work, data = workdir
     params = OmegaConf.merge(
         compose_conf(data, conf_dir=PROJECT / "conf"), {"configurations": {"final": {"border": 4}}}
     )
     (work / "params.yaml").write_text(OmegaConf.to_yaml(params))
-    result = stage("score", "--configuration", "final", cwd=work)
+    result = stage("score", "--pipeline", cwd=work)
     assert result.returncode == 0, result.stderr[-2000:]
-    frames = pd.read_csv(work / "results/synthetic_bricks/geometric/final/per_frame.csv")
+    results = work / "results/synthetic_bricks/geometric"
+    frames = pd.read_csv(results / "score/final/per_frame.csv")
     assert (frames["best_border_weighted"] == 4 * frames["best_border_term"]).all()
+    depth_only = pd.read_csv(results / "score/depth_only/per_frame.csv")
+    assert (depth_only["best_border_weighted"] == 0).all()
+    assert sorted(p.stem for p in (results / "chosen").glob("*.csv")) == sorted(params.configurations)
+    chosen = pd.read_csv(results / "chosen/final.csv")
+    assert chosen["best_mask_id"].tolist() == frames["best_mask_id"].tolist()
+    unfiltered = json.loads((results / "metrics/score/without_prefilter/final.json").read_text())
+    filtered = json.loads((results / "metrics/score/final.json").read_text())
+    assert unfiltered["candidates"] > filtered["candidates"]  # every proposal a candidate
 
 
-@pytest.mark.parametrize("name", ["score", "pick", "trial", "episodes"])
-def test_an_unknown_configuration_ends_a_dvc_stage_in_one_line(name: str, tmp_path: Path) -> None:
-    """The stages that DVC runs once per weight configuration check the name against params.yaml."""
+def test_an_unknown_configuration_ends_a_dvc_stage_in_one_line(tmp_path: Path) -> None:
+    """The stage that DVC runs once per weight configuration checks the name against params.yaml."""
+    name = "episodes"
     (tmp_path / "params.yaml").write_text(OmegaConf.to_yaml(compose_conf([], conf_dir=PROJECT / "conf")))
     result = stage(name, "--configuration", "tuned", cwd=tmp_path)
     assert result.returncode == 2, result.stderr[-2000:]

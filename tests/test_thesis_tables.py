@@ -33,11 +33,11 @@ METHOD = PROJECT.parent / "shared" / "METHOD.md"
 
 
 def pipeline_tables(copy: Path) -> tuple[dict[str, pd.DataFrame], Path]:
-    reports = copy / "reports" / "synthetic_bricks"
+    reports = copy / "reports" / "synthetic_bricks" / "tables"
     names = ("table1", "table2", "table3", "table4", "table5", "table11", "thesis_comparison")
     return {
         n: pd.read_csv(reports / f"{n}.csv", dtype={"object": str, "frame_id": str}) for n in names
-    }, copy / "results" / "synthetic_bricks" / "geometric"
+    }, copy / "results" / "synthetic_bricks" / "geometric" / "score"
 
 
 def test_tables_2_to_5_and_11_equal_an_independent_computation_from_the_per_frame_results(pipeline_copy: Path) -> None:
@@ -90,7 +90,7 @@ def test_tables_2_to_5_and_11_equal_an_independent_computation_from_the_per_fram
         per_frame = pd.read_csv(results / name / "per_frame.csv")
         assert t11.loc[name, "iou"] == pytest.approx(per_frame["best_iou"].mean())
     assert tables["table1"].loc[0, "iou"] == pytest.approx(instances["iou"].mean())
-    poses = pd.read_csv(results / "final" / "pick_poses.csv")  # Table 11's pick-pose columns
+    poses = pd.read_csv(results.parent / "pick" / "final" / "pick_poses.csv")  # Table 11's pick-pose columns
     for label, who in (("final", "best"), ("topmost mask", "topmost")):
         rows = poses[poses["choice"] == who]
         assert len(rows) == n and t11.loc[label, "contact_on_object"] == pytest.approx(rows["on_object"].mean())

@@ -132,8 +132,9 @@ def test_the_surroundings_from_depth_are_the_floor_the_camera_saw() -> None:
 
 
 def test_trials_on_the_default_data_agree_with_the_report(pipeline_copy: Path) -> None:
-    trials = pd.read_csv(pipeline_copy / "results" / "synthetic_bricks" / "geometric" / "final" / "trial.csv")
-    table = pd.read_csv(pipeline_copy / "reports" / "synthetic_bricks" / "table11.csv").set_index("configuration")
+    trials = pd.read_csv(pipeline_copy / "results" / "synthetic_bricks" / "geometric" / "trial" / "final" / "trial.csv")
+    table = pd.read_csv(pipeline_copy / "reports" / "synthetic_bricks" / "tables" / "table11.csv")
+    table = table.set_index("configuration")
     best = trials[trials["choice"] == "best"]
     n_scenes = yaml.safe_load((pipeline_copy / "params.yaml").read_text())["synth"]["n_scenes"]
     assert len(best) == n_scenes and table.loc["final", "pick_success"] == pytest.approx(

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from binpick.core.config import ConfigValueError, TuneConfig
-from binpick.core.paths import features_path, tune_paths
+from binpick.core.paths import TABLES, features_path, tune_paths
 from binpick.proposals.cache import config_hash
 from binpick.proposals.identity import proposer_identity
 from binpick.report.tables import tuning_section
@@ -146,5 +146,6 @@ def test_the_stage_says_why_when_the_scenes_are_fewer_than_the_folds(tmp_path: P
     reason = "4 scene(s) cannot be dealt into 5 folds (tune.folds)"
     assert json.loads(paths["metrics"].read_text()) == {"skipped": reason} == json.loads(paths["folds"].read_text())
     assert pd.read_csv(paths["per_frame"]).empty and reason in paths["weights"].read_text()
-    (tmp_path / "tuning.md").write_text("|table|\n")
+    (tmp_path / TABLES).mkdir()
+    (tmp_path / TABLES / "tuning.md").write_text("|table|\n")
     assert reason in "\n".join(tuning_section(tmp_path, "final", {"skipped": reason}))

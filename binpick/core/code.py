@@ -62,3 +62,13 @@ def sources_sha256(modules: Iterable[str]) -> str:
 def code_sha256(module: str, value_only: frozenset[str] = frozenset()) -> str:
     """SHA-256 of `module`'s import closure (`module_closure`): what changes when any code it runs changes."""
     return sources_sha256(module_closure(module, value_only))
+
+
+def code_identity(script: str) -> dict:
+    """What code a stage script runs, as the code stage writes it for DVC (`data/code/<stage>.json`,
+    the dependency of the stages that run it): each module of its import closure with the
+    SHA-256 of its bytes. It changes exactly when one of those files does."""
+    return {
+        "script": script,
+        "modules": {name: hashlib.sha256((PROJECT / name).read_bytes()).hexdigest() for name in module_closure(script)},
+    }

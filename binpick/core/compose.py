@@ -116,17 +116,11 @@ def run_stage(main: Callable[[Config], None], script: str) -> None:
         main(stage_config(sys.argv[1:], Path(script).resolve().parents[1] / CONF_DIR))
 
 
-def configuration_parser(stage: str, alternative: tuple[str, str] | None = None) -> argparse.ArgumentParser:
+def configuration_parser(stage: str) -> argparse.ArgumentParser:
     """The command line of a stage that DVC runs once per weight configuration: `--configuration NAME`
-    (a key of `configurations` in params.yaml), or else the flag `alternative` (name, help) where the
-    stage also runs without one; a stage adds its own flags to it."""
+    (a key of `configurations` in params.yaml)."""
     parser = argparse.ArgumentParser(prog=stage, description=f"The {stage} stage as DVC runs it (see dvc.yaml).")
-    options = parser.add_mutually_exclusive_group(required=True) if alternative else parser
-    options.add_argument(
-        "--configuration", required=alternative is None, help="a key of `configurations` in params.yaml"
-    )
-    if alternative:
-        options.add_argument(alternative[0], action="store_true", help=alternative[1])
+    parser.add_argument("--configuration", required=True, help="a key of `configurations` in params.yaml")
     return parser
 
 
@@ -140,7 +134,7 @@ def run_configuration_stage(main: Callable[..., None], parser: argparse.Argument
     with bad_input_in_one_line(parser.prog):
         config = load_params()
         name = arguments.configuration
-        if name is not None and name not in config.configurations:
+        if name not in config.configurations:
             raise ConfigValueError(
                 f"{PARAMS_FILE}: no weight configuration {name!r} in configurations "
                 f"({', '.join(config.configurations)})"
@@ -154,10 +148,9 @@ INTERPOLATED_KEYS = (
     "dataset.root",
     "dataset.models",
     "proposals.backend",
-    "synth.out_dir",  # dvc.yaml uses them,
-    "without_prefilter",
+    "synth.out_dir",
     "episodes.configurations",
-)  # and the configuration names
+)  # what dvc.yaml interpolates into its paths and stage names
 MISSING_VALUE = object()  # a key absent from one side of `merge_conf_edit`
 
 
@@ -219,8 +212,6 @@ def refresh_params(params_path: Path = PARAMS_FILE, composed_path: Path = CONF_C
     Path(composed_path).write_text(params_text(OmegaConf.create(after)))
     logger.info("params.yaml %s", f"updated from conf/: {', '.join(changed)}" if changed else "is current with conf/")
     stale = [k for k in INTERPOLATED_KEYS if k in changed]
-    if list(params.get("configurations", {})) != list(merged["configurations"]):
-        stale.append("the list of configurations")
     if stale:
         raise ParamsRecomposed(
             f"params.yaml: {', '.join(stale)} changed, and dvc.yaml's stage names and paths "

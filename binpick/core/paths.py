@@ -20,24 +20,47 @@ def features_path(dataset: str, backend: str) -> Path:
     return DATA / "features" / dataset / f"{backend}.parquet"
 
 
-WITHOUT_PREFILTER = "without_prefilter"  # the results folder of the runs without the pre-filter
+WITHOUT_PREFILTER = "without_prefilter"  # the folder of the runs without the pre-filter
+TUNED = "tuned"  # the tune stage's configuration (weights tuned on folds of scenes): results/<dataset>/<backend>/tuned/
+
+
+def step_dir(dataset: str, backend: str, step: str) -> Path:
+    """The tables of a step (`score`, `pick`, `trial`) of every weight configuration, one folder per
+    configuration: a DVC output of the step's stage."""
+    return RESULTS / dataset / backend / step
+
+
+def step_metrics_path(dataset: str, backend: str, step: str, configuration: str) -> Path:
+    """The metrics JSON of a step and configuration, in the step's metrics folder
+    (`results/<dataset>/<backend>/metrics/<step>/`: JSON only, what `dvc metrics show` reads)."""
+    return RESULTS / dataset / backend / "metrics" / step / f"{configuration}.json"
 
 
 def results_dir(dataset: str, backend: str, configuration: str, without_prefilter: bool = False) -> Path:
-    """The score stage's metrics, per-frame table and ranked candidates of one weight configuration;
-    with `without_prefilter`, those of its run with every proposal a candidate."""
-    folder = RESULTS / dataset / backend
+    """The score stage's per-frame table, chosen masks and ranked candidates of one weight
+    configuration; with `without_prefilter`, those of its run with every proposal a candidate."""
+    folder = step_dir(dataset, backend, "score")
     return (folder / WITHOUT_PREFILTER if without_prefilter else folder) / configuration
 
 
-TUNED = "tuned"  # the tune stage's configuration (weights tuned on folds of scenes): results/<dataset>/<backend>/tuned/
+def chosen_masks_path(dataset: str, backend: str, configuration: str) -> Path:
+    """The score stage's chosen masks of one configuration (frame ids, best and topmost mask ids):
+    what the pick stage reads, in a folder of their own, so that a weight edit that keeps the
+    choices leaves the pick stage's inputs as they were."""
+    return step_dir(dataset, backend, "chosen") / f"{configuration}.csv"
+
+
+def score_metrics_path(dataset: str, backend: str, configuration: str, without_prefilter: bool = False) -> Path:
+    """The score stage's metrics JSON of one configuration (`results_dir`'s)."""
+    step = f"score/{WITHOUT_PREFILTER}" if without_prefilter else "score"
+    return step_metrics_path(dataset, backend, step, configuration)
 
 
 def tune_paths(dataset: str, backend: str) -> dict[str, Path]:
     """The tune stage's outputs: `weights` (the tuned configuration, tuned on every frame, a
     conf/weights file), `folds` (each fold's weights, scenes and objectives, JSON),
     `per_frame` and `metrics` (the cross-validated choices, as the score stage writes them)."""
-    folder = results_dir(dataset, backend, TUNED)
+    folder = RESULTS / dataset / backend / TUNED
     return {
         "weights": folder / "weights.yaml",
         "folds": folder / "folds.json",
@@ -48,15 +71,27 @@ def tune_paths(dataset: str, backend: str) -> dict[str, Path]:
 
 def pick_paths(dataset: str, backend: str, configuration: str) -> tuple[Path, Path]:
     """(per-frame pick poses CSV, summary JSON) of the pick stage of one weight configuration."""
-    folder = results_dir(dataset, backend, configuration)
-    return folder / "pick_poses.csv", folder / "pick_metrics.json"
+    return (
+        step_dir(dataset, backend, "pick") / configuration / "pick_poses.csv",
+        step_metrics_path(dataset, backend, "pick", configuration),
+    )
 
 
 def trial_paths(dataset: str, backend: str, configuration: str | None) -> tuple[Path, Path]:
     """(per-pick trial CSV, summary JSON) of the trial stage of one weight configuration, or
     (`configuration` None) of the oracle's trials, which no proposer or weights decide."""
-    folder = RESULTS / dataset / "oracle" if configuration is None else results_dir(dataset, backend, configuration)
-    return folder / "trial.csv", folder / "trial_metrics.json"
+    if configuration is None:
+        folder = RESULTS / dataset / "oracle"
+        return folder / "trial.csv", folder / "trial_metrics.json"
+    return (
+        step_dir(dataset, backend, "trial") / configuration / "trial.csv",
+        step_metrics_path(dataset, backend, "trial", configuration),
+    )
+
+
+def trial_figures_dir(dataset: str) -> Path:
+    """The trial stage's figures, `<configuration>.png` each: its picks before and after the lift."""
+    return reports_dir(dataset) / "trial_lifts"
 
 
 BIN_CLEARING = "bin_clearing"  # the results folder of the bin-clearing episodes, which run on the generator's scenes
@@ -66,7 +101,11 @@ def episode_paths(backend: str, configuration: str) -> tuple[Path, Path, Path]:
     """(per-attempt CSV, per-episode CSV, summary JSON) of the bin-clearing episodes of one
     weight configuration; they run on the synthetic generator's scenes, whatever the dataset."""
     folder = RESULTS / BIN_CLEARING / backend / configuration
-    return folder / "attempts.csv", folder / "episodes.csv", folder / "episode_metrics.json"
+    metrics = RESULTS / BIN_CLEARING / "metrics" / backend / f"{configuration}.json"
+    return folder / "attempts.csv", folder / "episodes.csv", metrics
+
+
+CODE = DATA / "code"  # the config stage's output: what code each stage script runs (binpick/core/code.py)
 
 
 def reports_dir(dataset: str) -> Path:
@@ -74,9 +113,7 @@ def reports_dir(dataset: str) -> Path:
     return REPORTS / dataset
 
 
-def trial_figure_path(dataset: str, configuration: str) -> Path:
-    """The trial stage's figure of a configuration's picks before and after the lift."""
-    return reports_dir(dataset) / f"trial_lifts_{configuration}.png"
+TABLES = "tables"  # the report stage's tables (CSV, Markdown, LaTeX): reports/<dataset>/tables/, beside its page
 
 
 def proposal_quality_paths(dataset: str, backend: str) -> tuple[Path, Path]:

@@ -107,34 +107,50 @@ def pose_row(
 
 
 def chosen_pick_poses(
-    per_frame: pd.DataFrame,
+    chosen: dict[str, pd.DataFrame],
     matched: pd.Series,
     load_frame: Callable[[str], Frame],
     load_records: Callable[[Frame], list[MaskRecord]],
     object_poses: Callable[[str], dict[int, Pose]],
     mesh: TriangleMesh | None,
     cfg: PickConfig,
-) -> pd.DataFrame:
-    """One row per frame and choice with a chosen mask (columns POSE_COLUMNS, frames in
-    `per_frame` order, best before topmost).
+) -> dict[str, pd.DataFrame]:
+    """Per weight configuration, one row per frame and choice with a chosen mask (columns
+    POSE_COLUMNS, frames in its table's order, best before topmost).
 
-    `per_frame` holds a score stage's chosen masks (`frame_id`, `<choice>_mask_id`); `matched` maps
-    (frame_id, mask_id) to the matched ground-truth instance (-1: none), as the features
+    `chosen[name]` holds a score stage's chosen masks (`frame_id`, `<choice>_mask_id`); `matched`
+    maps (frame_id, mask_id) to the matched ground-truth instance (-1: none), as the features
     table has it; `object_poses(frame_id)` gives segmentation id -> object-to-world pose
-    (empty without ground-truth poses).
+    (empty without ground-truth poses). Each frame is loaded once and each of its masks posed
+    once, whichever configurations and choices chose it.
     """
-    rows = []
-    for _, frame_row in tqdm(per_frame.iterrows(), total=len(per_frame), desc="pick poses", unit="frame"):
-        chosen = {c: frame_row[f"{c}_mask_id"] for c in CHOICES if pd.notna(frame_row[f"{c}_mask_id"])}
-        if not chosen:
+    masks = {
+        name: {
+            str(row["frame_id"]): {c: int(row[f"{c}_mask_id"]) for c in CHOICES if pd.notna(row[f"{c}_mask_id"])}
+            for _, row in table.iterrows()
+        }
+        for name, table in chosen.items()
+    }
+    frame_ids = list(dict.fromkeys(frame_id for by_frame in masks.values() for frame_id in by_frame))
+    rows: dict[str, dict[str, list[dict]]] = {name: {} for name in chosen}
+    for frame_id in tqdm(frame_ids, desc="pick poses", unit="frame"):
+        if not any(by_frame.get(frame_id) for by_frame in masks.values()):
             continue
-        frame = load_frame(str(frame_row["frame_id"]))
-        records, poses = load_records(frame), object_poses(frame.frame_id)
-        for choice, mask_id in chosen.items():
-            gt = int(matched.get((frame.frame_id, int(mask_id)), -1))
-            result = pick_pose(frame, decode_mask(records[int(mask_id)]), cfg)
-            rows.append(pose_row(frame, choice, int(mask_id), gt, result, poses.get(gt), mesh))
-    return pd.DataFrame(rows).reindex(columns=POSE_COLUMNS)
+        frame = load_frame(frame_id)
+        records, poses, posed = load_records(frame), object_poses(frame.frame_id), {}
+        for name, by_frame in masks.items():
+            for choice, mask_id in by_frame.get(frame_id, {}).items():
+                if mask_id not in posed:
+                    gt = int(matched.get((frame.frame_id, mask_id), -1))
+                    result = pick_pose(frame, decode_mask(records[mask_id]), cfg)
+                    posed[mask_id] = pose_row(frame, choice, mask_id, gt, result, poses.get(gt), mesh)
+                rows[name].setdefault(frame_id, []).append({**posed[mask_id], "choice": choice})
+    return {
+        name: pd.DataFrame([row for frame_id in by_frame for row in rows[name].get(frame_id, [])]).reindex(
+            columns=POSE_COLUMNS
+        )
+        for name, by_frame in masks.items()
+    }
 
 
 def ground_truth_geometry(

@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 from binpick.core.compose import PARAMS_FILE, load_params
-from binpick.core.paths import proposal_quality_paths, results_dir
+from binpick.core.paths import proposal_quality_paths, score_metrics_path
 from binpick.scoring.scorer import SUMMARY_METRICS
 
 TOLERANCE = 0.01  # absolute: metrics are means in [0, 1] over 30 frames
@@ -31,7 +31,7 @@ def tracked_metrics(project: Path, dataset: str, backend: str, configurations: l
     """Flat `name -> value` of the tracked metrics of a finished run (None where a file or value is missing)."""
     values: dict[str, float | None] = {}
     for configuration in configurations:
-        path = project / results_dir(dataset, backend, configuration) / "metrics.json"
+        path = project / score_metrics_path(dataset, backend, configuration)
         metrics = json.loads(path.read_text()) if path.is_file() else {}
         for m in SUMMARY_METRICS:
             values[f"{configuration}/best.{m}"] = metrics.get("best", {}).get(m)

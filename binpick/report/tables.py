@@ -30,6 +30,7 @@ import pandas as pd
 from binpick.core.config import ConfigValueError, EpisodesConfig, FilterConfig, ProposalsConfig
 from binpick.core.evaluation import METRICS, PICKABLE_MIN_IOU, PICKABLE_VISIBLE_FRACTION
 from binpick.core.frame import Frame
+from binpick.core.paths import TABLES
 from binpick.data.datasets import spread_frame_ids
 from binpick.picking.answer import APPROACH_ARROW_M
 from binpick.proposals.cache import load_frame_proposals
@@ -88,13 +89,12 @@ def read_json(path: Path) -> dict | None:
         return None
 
 
-def read_configuration(folder: Path, name: str) -> ConfigurationResult:
-    """The metrics and per-frame table of configuration `name` in its results `folder`; missing or
-    unreadable files give None."""
-    folder = Path(folder)
-    metrics = read_json(folder / "metrics.json")
+def read_configuration(per_frame_csv: Path, metrics_json: Path, name: str) -> ConfigurationResult:
+    """The metrics and per-frame table of configuration `name` (the score or tune stage's
+    `per_frame.csv` and metrics JSON); missing or unreadable files give None."""
+    metrics = read_json(metrics_json)
     try:
-        per_frame = pd.read_csv(folder / "per_frame.csv", dtype={"frame_id": str})  # ids such as 000012 stay text
+        per_frame = pd.read_csv(per_frame_csv, dtype={"frame_id": str})  # ids such as 000012 stay text
     except (FileNotFoundError, pd.errors.EmptyDataError):
         per_frame = None
     if metrics is None or per_frame is None:
@@ -563,21 +563,21 @@ def thesis_sections(
         "Per ground-truth object of one frame (`report.table2_frame`), the best proposal's IoU, precision, recall "
         "and F1, and their mean.",
         "",
-        (out / "table2.md").read_text(),
+        (out / TABLES / "table2.md").read_text(),
         "",
         "## Table 3: without the pre-filter",
         "",
         f"Configuration(s) {unfiltered} scored again with every proposal a candidate (`without_prefilter`), "
         "and the topmost mask among all proposals.",
         "",
-        (out / "table3.md").read_text(),
+        (out / TABLES / "table3.md").read_text(),
         "",
         "## Table 4: the topmost mask per frame",
         "",
         "The topmost mask (lowest median depth) among all proposals, on frames spread over the dataset "
         "(`report.table4_frames`), and their mean.",
         "",
-        (out / "table4.md").read_text(),
+        (out / TABLES / "table4.md").read_text(),
         "",
         "## Table 5: what the pre-filter does",
         "",
@@ -585,7 +585,7 @@ def thesis_sections(
         f"{prefilter}. The proposer's own non-maximum suppression runs before the cache, so the counts are after "
         "it (the cache does not keep the masks it suppressed).",
         "",
-        (out / "table5.md").read_text(),
+        (out / TABLES / "table5.md").read_text(),
         "",
         "## Comparison with the thesis's published numbers",
         "",
@@ -597,7 +597,7 @@ def thesis_sections(
         "pre-filter. Table 5's numbers are not restated in the project's source for the thesis (METHOD.md), so it "
         "has no row here.",
         "",
-        (out / "thesis_comparison.md").read_text(),
+        (out / TABLES / "thesis_comparison.md").read_text(),
         "",
     ]
 
@@ -610,7 +610,7 @@ def bin_clearing_section(out: Path, overlay: str, episodes: EpisodesConfig) -> l
         f"The trials of `{overlay}`'s best and topmost picks on a few frames (`trial.figure_frames`), seen from the "
         "side: the object the mask matched green, another object the cup held red.",
         "",
-        f"![trial_lifts_{overlay}.png](trial_lifts_{overlay}.png)",
+        f"![trial_lifts/{overlay}.png](trial_lifts/{overlay}.png)",
         "",
         "## Bin-clearing episodes",
         "",
@@ -621,7 +621,7 @@ def bin_clearing_section(out: Path, overlay: str, episodes: EpisodesConfig) -> l
         "outcome and of each way an episode ended (binpick/trial/episodes.py). Point values over "
         f"{episodes.scenes} scenes, no intervals.",
         "",
-        (out / "bin_clearing.md").read_text(),
+        (out / TABLES / "bin_clearing.md").read_text(),
         "",
     ]
 
@@ -636,7 +636,7 @@ def tuning_section(out: Path, baseline: str, tune: dict) -> list[str]:
             f"Each configuration's best mask and the difference to `{baseline}` on the same frames (paired "
             f"bootstrap). No `tuned` rows: the tune stage did not tune, {tune['skipped']}.",
             "",
-            (out / "tuning.md").read_text(),
+            (out / TABLES / "tuning.md").read_text(),
             "",
         ]
     settings = tune["tune"]
@@ -652,7 +652,7 @@ def tuning_section(out: Path, baseline: str, tune: dict) -> list[str]:
         "`final_occlusion_separation` adds the occlusion and separation terms (binpick/scoring/surroundings.py) "
         "to `final`, hand-set on other data.",
         "",
-        (out / "tuning.md").read_text(),
+        (out / TABLES / "tuning.md").read_text(),
         "",
     ]
 
@@ -706,14 +706,14 @@ def report_page(
         "",
         table11_intro(),
         "",
-        (out / "table11.md").read_text(),
+        (out / TABLES / "table11.md").read_text(),
         "",
         "## Table 1: proposal quality",
         "",
         "Per ground-truth object, the best IoU any proposal reaches (and that proposal's precision, "
         "recall, F1), averaged over objects; intervals from resampling frames.",
         "",
-        (out / "table1.md").read_text(),
+        (out / TABLES / "table1.md").read_text(),
         "",
         *thesis_tables,
         *bin_clearing_section(out, overlay, episodes),
@@ -732,8 +732,8 @@ def report_page(
         if (out / "figures" / name).is_file():
             lines += [caption.format(**captions), "", f"![{name}](figures/{name})", ""]
     lines += [
-        "Tables as CSV and LaTeX beside this page: `table<N>.csv`, `table<N>.tex` for N = 1-5 and 11; the "
-        "comparison as `thesis_comparison.csv`; per frame and configuration: `per_frame.csv`.",
+        f"Tables as CSV and LaTeX in `{TABLES}/` beside this page: `table<N>.csv`, `table<N>.tex` for N = 1-5 and 11; "
+        "the comparison as `thesis_comparison.csv`; per frame and configuration: `per_frame.csv`.",
         "",
     ]
     return "\n".join(lines)

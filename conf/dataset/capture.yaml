@@ -1,4 +1,4 @@
-# RGB-D captures as written by `python -m binpick.data.realsense` (intrinsics.json, color/, depth/, masks/):
+# RGB-D captures as written by `python -m binpick.hardware.realsense` (intrinsics.json, color/, depth/, masks/):
 #   dataset=capture dataset.root=/path/to/captures
 # Masks annotated on point clouds (as the OSD captures' are) label only pixels with depth:
 #   dataset=capture dataset.root=/path/to/osd_learn dataset.masks_on_depth_only=true

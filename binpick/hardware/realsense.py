@@ -9,7 +9,7 @@ and `coeffs` its 5 coefficients (k1, k2, p1, p2, k3 for Brown-Conrady), which th
 loader undoes (binpick/data/capture.py, "Lens distortion"). Read the result with
 `dataset=capture dataset.root=OUT`.
 
-    python -m binpick.data.realsense --out data/captures --frames 20
+    python -m binpick.hardware.realsense --out data/captures --frames 20
 
 Needs the optional extra (`.venv/bin/pip install -e '.[realsense]'`) and a connected camera.
 """
