@@ -123,6 +123,14 @@ def test_the_config_stage_names_its_own_modules() -> None:
     assert {d for d in config["deps"] if d.endswith(".py")} <= set(module_closure("stages/config.py"))
 
 
+def test_a_fresh_clone_reproduces_the_committed_lock_and_leaves_git_clean(full_pipeline_copy: Path) -> None:
+    copy = full_pipeline_copy
+    assert (copy / "dvc.lock").read_bytes() == (copy.parent / "committed_dvc.lock").read_bytes()
+    assert stale(copy) == set()
+    git = subprocess.run(["git", "status", "--porcelain"], cwd=copy, capture_output=True, text=True)
+    assert git.stdout == ""
+
+
 def test_dvc_yaml_outputs_are_the_paths_the_library_writes() -> None:
     """Output paths are defined once in binpick/core/paths.py; dvc.yaml names the same ones."""
     from dvc.repo import Repo
