@@ -46,7 +46,9 @@ def dvc(*args: str) -> subprocess.CompletedProcess:
 def timed_repro() -> tuple[float, list[tuple[str, float]]]:
     """Seconds of one `dvc repro`, and (stage, seconds) of each stage it ran, in order."""
     start = time.perf_counter()
-    process = subprocess.Popen([*DVC, "repro"], cwd=PROJECT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    process = subprocess.Popen(
+        [*DVC, "repro"], cwd=PROJECT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
     starts, lines = [], []
     for line in process.stdout:
         lines.append(line)

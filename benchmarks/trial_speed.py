@@ -17,12 +17,14 @@ import numpy as np
 import pandas as pd
 from arguments import benchmark_arguments  # benchmarks/arguments.py, beside this script
 
+from binpick.core.code import code_sha256
 from binpick.core.compose import load_params
 from binpick.core.memo import Memo
 from binpick.core.paths import pick_paths
 from binpick.data.datasets import open_dataset
 from binpick.picking.evaluation import ground_truth_geometry
-from binpick.trial.evaluation import frame_trials, pose_picks
+from binpick.trial.evaluation import TRIAL_CODE, frame_trials, pose_picks
+from binpick.trial.suction import trial_scene
 
 GOAL_PER_PICK_S = 2.0
 
@@ -38,11 +40,13 @@ def main() -> None:
     )
     seconds, picks = [], 0
     memo = Memo(tempfile.mkdtemp())  # an empty store: every trial is simulated
+    code = code_sha256(TRIAL_CODE)
     for frame_id, rows in poses.groupby("frame_id", sort=False):
         frame = dataset.load(frame_id)
         frame_picks = pose_picks(frame, rows)
         start = time.perf_counter()
-        frame_trials(frame, frame_picks, object_poses(frame_id), mesh, config.synth, config.trial, memo)
+        scene = trial_scene(frame, object_poses(frame_id), mesh, config.synth)
+        frame_trials(frame, frame_picks, scene, config.trial, memo, code)
         seconds.append(time.perf_counter() - start)
         picks += sum(pick is not None for *_, pick in frame_picks)
     per_frame = np.array(seconds)

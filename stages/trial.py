@@ -21,13 +21,15 @@ import argparse
 import json
 import logging
 import sys
+from functools import partial
 from pathlib import Path
 
 import pandas as pd
 
+from binpick.core.code import code_sha256
 from binpick.core.compose import run_stage
 from binpick.core.config import Config
-from binpick.core.figures import save_figure
+from binpick.core.figures import figure_png, save_figure
 from binpick.core.memo import Memo
 from binpick.core.paths import pick_paths, step_dir, trial_figures_dir, trial_paths
 from binpick.data.datasets import open_dataset, spread_frame_ids
@@ -43,6 +45,7 @@ from binpick.trial.evaluation import (
 from binpick.trial.figures import lift_figure
 
 logger = logging.getLogger(__name__)
+LIFT_FIGURE_CODE = "binpick/trial/figures.py"  # its import closure draws the lift figure
 
 
 def write_trials(trials: pd.DataFrame, summary: dict, paths: tuple[Path, Path]) -> None:
@@ -51,6 +54,10 @@ def write_trials(trials: pd.DataFrame, summary: dict, paths: tuple[Path, Path]) 
         path.parent.mkdir(parents=True, exist_ok=True)
     trials.to_csv(trials_csv, index=False)
     metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
+
+
+def draw_lift_figure(panels: list, name: str) -> bytes:
+    return figure_png(lift_figure(panels, name))
 
 
 def main(config: Config, oracle: bool) -> None:
@@ -77,23 +84,33 @@ def main(config: Config, oracle: bool) -> None:
                 save_figure(lift_figure([], name, skipped), figures / f"{name}.png")
         return
     memo = Memo()
-    for name in names:
-        if name is None:
-            trials = oracle_trials(
+    if oracle:
+        trials = {
+            None: oracle_trials(
                 dataset.frame_ids, dataset.load, object_poses, mesh, generator, config.pick, config.trial, memo
             )
-        else:
-            poses = read_pick_poses(pick_paths(dataset_name, backend, name)[0])
-            trials = chosen_mask_trials(poses, dataset.load, object_poses, mesh, generator, config.trial, memo)
-            frame_ids = spread_frame_ids(list(dict.fromkeys(poses["frame_id"])), config.trial.figure_frames)
-            panels = lift_panels(poses, frame_ids, dataset.load, object_poses, mesh, generator, config.trial, memo)
-            save_figure(lift_figure(panels, name), figures / f"{name}.png")
-        summary = trial_summary(trials)
-        write_trials(trials, summary, trial_paths(dataset_name, backend, name))
+        }
+    else:
+        poses = {name: read_pick_poses(pick_paths(dataset_name, backend, name)[0]) for name in names}
+        trials = chosen_mask_trials(poses, dataset.load, object_poses, mesh, generator, config.trial, memo)
+        figure_code = code_sha256(LIFT_FIGURE_CODE)
+        for name, configuration_poses in poses.items():
+            frame_ids = spread_frame_ids(
+                list(dict.fromkeys(configuration_poses["frame_id"])), config.trial.figure_frames
+            )
+            panels = lift_panels(
+                configuration_poses, frame_ids, dataset.load, object_poses, mesh, generator, config.trial, memo
+            )
+            key = {"panels": panels, "configuration": name, "code": figure_code}
+            png = memo.get("lift_figure", key, partial(draw_lift_figure, panels, name))
+            (figures / f"{name}.png").write_bytes(png)
+    for name, configuration_trials in trials.items():
+        summary = trial_summary(configuration_trials)
+        write_trials(configuration_trials, summary, trial_paths(dataset_name, backend, name))
         logger.info(
             "%s: %d pick trials (%s) -> %s; %s",
             name or "oracle",
-            len(trials),
+            len(configuration_trials),
             "the generator's bin" if generator is not None else "surroundings from depth",
             trial_paths(dataset_name, backend, name)[0],
             summary,

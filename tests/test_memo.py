@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from binpick.core.code import code_sha256
 from binpick.core.memo import Memo, key_sha256, memo_dir
-from binpick.trial.evaluation import trial_key
+from binpick.trial.evaluation import TRIAL_CODE, trial_key
 from binpick.trial.suction import SuctionPick, TrialScene, run_trial
 from tests.test_trial import BRICK, CFG, DOWN, FLOOR, SIZE, on_floor
 
@@ -90,35 +91,38 @@ def test_a_stored_trial_is_the_trial_simulated_again_and_its_key_is_what_decides
 ) -> None:
     scene = TrialScene(BRICK, {1: on_floor(), 2: on_floor(x=0.15)}, FLOOR)
     pick = SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 1)
+    code = code_sha256(TRIAL_CODE)
     memo = Memo(tmp_path)
-    stored = memo.get("trial", trial_key(scene, pick, CFG), lambda: run_trial(scene, pick, CFG))
-    again = Memo(tmp_path).get("trial", trial_key(scene, pick, CFG), lambda: pytest.fail("simulated again"))
+    stored = memo.get("trial", trial_key(scene, pick, CFG, code), lambda: run_trial(scene, pick, CFG))
+    again = Memo(tmp_path).get("trial", trial_key(scene, pick, CFG, code), lambda: pytest.fail("simulated again"))
     assert repr(again) == repr(stored) == repr(run_trial(scene, pick, CFG))
-    key = key_sha256(trial_key(scene, pick, CFG))
-    assert key_sha256(trial_key(scene, pick, dataclasses.replace(CFG, figure_frames=9))) == key  # only the figure's
+    key = key_sha256(trial_key(scene, pick, CFG, code))
+    assert key_sha256(trial_key(scene, pick, dataclasses.replace(CFG, figure_frames=9), code)) == key  # the figure's
+    raised = dataclasses.replace(FLOOR, heights_m=FLOOR.heights_m + 0.001)
     for other in (
-        trial_key(scene, dataclasses.replace(pick, point_m=pick.point_m + [0.001, 0, 0]), CFG),
-        trial_key(scene, dataclasses.replace(pick, matched_id=2), CFG),  # success or wrong_object
-        trial_key(scene, pick, dataclasses.replace(CFG, lift_height_mm=80.0)),
-        trial_key(TrialScene(BRICK, {1: on_floor()}, FLOOR), pick, CFG),
-        trial_key(
-            TrialScene(
-                BRICK,
-                {1: on_floor(), 2: on_floor(x=0.15)},
-                dataclasses.replace(FLOOR, heights_m=FLOOR.heights_m + 0.001),
-            ),
-            pick,
-            CFG,
-        ),
+        trial_key(scene, dataclasses.replace(pick, point_m=pick.point_m + [0.001, 0, 0]), CFG, code),
+        trial_key(scene, dataclasses.replace(pick, matched_id=2), CFG, code),  # success or wrong_object
+        trial_key(scene, pick, dataclasses.replace(CFG, lift_height_mm=80.0), code),
+        trial_key(TrialScene(BRICK, {1: on_floor()}, FLOOR), pick, CFG, code),
+        trial_key(TrialScene(BRICK, {1: on_floor(), 2: on_floor(x=0.15)}, raised), pick, CFG, code),
     ):
         assert key_sha256(other) != key
     real_read = Path.read_bytes
     for edited, changes in (
         ("binpick/trial/suction.py", True),
-        ("binpick/synth/generator.py", True),
+        ("binpick/synth/generator.py", True),  # the generator's bin
         ("binpick/report/tables.py", False),
     ):
         monkeypatch.setattr(
             Path, "read_bytes", lambda self, e=edited: real_read(self) + (b"#" if self.as_posix().endswith(e) else b"")
         )
-        assert (key_sha256(trial_key(scene, pick, CFG)) != key) == changes, edited
+        assert (code_sha256(TRIAL_CODE) != code) == changes, edited
+
+
+def test_an_upgraded_library_is_a_new_key(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import binpick.core.memo as memo_module
+
+    Memo(tmp_path).get("kind", "key", lambda: "before")
+    versions = {**memo_module.library_versions(), "pybullet": "0.0.1"}
+    monkeypatch.setattr(memo_module, "library_versions", lambda: versions)
+    assert Memo(tmp_path).get("kind", "key", lambda: "after the upgrade") == "after the upgrade"

@@ -37,6 +37,12 @@ def imported_modules(source: str, path: str) -> list[str]:
 
 
 @functools.cache
+def module_imports(name: str) -> tuple[str, ...]:
+    """`imported_modules` of the module `name` (a path relative to the project root), parsed once."""
+    return tuple(imported_modules((PROJECT / name).read_text(), name))
+
+
+@functools.cache
 def module_closure(module: str, value_only: frozenset[str] = frozenset()) -> tuple[str, ...]:
     """`module` and every binpick module it imports, directly or through another, sorted;
     less the modules of `value_only` and what only they import (a schema whose values the
@@ -47,7 +53,7 @@ def module_closure(module: str, value_only: frozenset[str] = frozenset()) -> tup
         if name in found or name in value_only:
             continue
         found.add(name)
-        todo += imported_modules((PROJECT / name).read_text(), name)
+        todo += module_imports(name)
     return tuple(sorted(found))
 
 

@@ -3,6 +3,7 @@
 The stages' figures are drawn with matplotlib's Agg backend (no display) and written as PNG.
 """
 
+import io
 from pathlib import Path
 
 import matplotlib
@@ -12,10 +13,17 @@ import matplotlib.pyplot as plt
 from matplotlib.figure import Figure
 
 
-def save_figure(figure: Figure, path: Path, dpi: int = 110) -> None:
-    """Write a figure as PNG and close it; fast zlib compression (level 1): a weight edit redraws every figure."""
-    figure.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 1})
+def figure_png(figure: Figure, dpi: int = 110) -> bytes:
+    """A figure as PNG bytes, and closed; fast zlib compression (level 1): a weight edit redraws figures."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=dpi, pil_kwargs={"compress_level": 1})
     plt.close(figure)
+    return buffer.getvalue()
+
+
+def save_figure(figure: Figure, path: Path, dpi: int = 110) -> None:
+    """Write a figure as PNG (`figure_png`) and close it."""
+    Path(path).write_bytes(figure_png(figure, dpi))
 
 
 def note_figure(note: str, title: str) -> Figure:

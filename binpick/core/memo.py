@@ -4,7 +4,8 @@ A physics trial, the lift snapshots of a pick and a bin-clearing frame's analysi
 functions of their inputs. A `Memo` keeps each under the SHA-256 of its key: a description
 of everything that decides it (the inputs, the settings, and the SHA-256 of the code that
 computes it, `binpick.core.code.code_sha256`), as nested dicts, lists, numbers, strings,
-NumPy arrays and dataclasses (`key_sha256`). A result is computed once per key, whichever
+NumPy arrays and dataclasses (`key_sha256`), with the versions of the libraries that compute
+it (`library_versions`). A result is computed once per key, whichever
 stage, weight configuration, DVC experiment or clone asks for it.
 
 A stored result is the result computed afresh (the tests check it byte for byte), so the
@@ -17,6 +18,7 @@ is a miss, computed again and rewritten.
 """
 
 import dataclasses
+import functools
 import hashlib
 import json
 import logging
@@ -24,6 +26,7 @@ import os
 import pickle
 from collections import Counter
 from collections.abc import Callable
+from importlib import metadata
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -33,6 +36,20 @@ from binpick.core.files import write_atomically
 
 logger = logging.getLogger(__name__)
 T = TypeVar("T")
+LIBRARIES = ("numpy", "pybullet", "opencv-python-headless", "pycocotools", "pandas", "matplotlib", "scipy", "torch")
+
+
+@functools.cache
+def library_versions() -> dict[str, str | None]:
+    """The installed versions of the libraries whose code computes the stored results (None: not
+    installed): part of every key, so that an upgrade computes them again."""
+    versions = {}
+    for name in LIBRARIES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return versions
 
 
 def memo_dir() -> Path:
@@ -82,8 +99,8 @@ class Memo:
         return self.root / kind / digest[:2] / f"{digest}.pickle"
 
     def get(self, kind: str, key: Any, compute: Callable[[], T]) -> T:
-        """The stored result of `kind` under `key`, or `compute()` stored."""
-        path = self.path(kind, key_sha256(key))
+        """The stored result of `kind` under `key` (and the library versions), or `compute()` stored."""
+        path = self.path(kind, key_sha256({"key": key, "libraries": library_versions()}))
         try:
             value = pickle.loads(path.read_bytes())
         except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError, ValueError):

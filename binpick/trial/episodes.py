@@ -92,12 +92,13 @@ def matched_instance(frame: Frame, mask: np.ndarray) -> int:
     )
 
 
-def state_key(synth: SynthConfig, scene: int, trial: TrialConfig, held: list[SuctionPick]) -> dict:
+def state_key(synth: SynthConfig, scene: int, trial: TrialConfig, held: list[SuctionPick], code: str) -> dict:
     """What decides the bin's state (module docstring): the scene, the trial settings its picks
-    ran with, the picks that held a body, in order, and the episode code."""
+    ran with, the picks that held a body, in order, and the episode code (`code`, the SHA-256 of
+    EPISODE_CODE's import closure)."""
     settings = {k: v for k, v in asdict(trial).items() if k != "figure_frames"}
     moves = [(pick.point_m, pick.approach) for pick in held]
-    return {"synth": synth, "scene": scene, "trial": settings, "held": moves, "code": code_sha256(EPISODE_CODE)}
+    return {"synth": synth, "scene": scene, "trial": settings, "held": moves, "code": code}
 
 
 def frame_noise(live: LiveScene, held: list[SuctionPick]) -> np.random.Generator:
@@ -146,12 +147,12 @@ def try_frame(
 
 
 def answer_frame(
-    live: LiveScene, held: list[SuctionPick], picker: Picker, trial: TrialConfig, memo: Memo
+    live: LiveScene, held: list[SuctionPick], picker: Picker, trial: TrialConfig, memo: Memo, code: str
 ) -> tuple[PickAnswer, dict[int, int]]:
     """The pick's answer to the bin's frame after the picks `held`, and the ground-truth instance
     matched by the mask of each pick of it; the frame is rendered only when the store lacks
     its analysis or a pose (module docstring)."""
-    state = {"state": state_key(live.config, live.index, trial, held), **picker.analysis_identity()}
+    state = {"state": state_key(live.config, live.index, trial, held, code), **picker.analysis_identity()}
 
     @functools.cache
     def frame() -> Frame:
@@ -176,7 +177,7 @@ def run_episode(
     synth: SynthConfig, scene: int, picker: Picker, cfg: EpisodesConfig, trial: TrialConfig, memo: Memo
 ) -> EpisodeResult:
     """Clear the generator's scene `scene` with `picker`'s configuration (module docstring)."""
-    live = build_scene(synth, scene)
+    live, code = build_scene(synth, scene), code_sha256(EPISODE_CODE)
     camera_to_world = live.silhouettes.camera.camera_to_world.matrix
     try:
         objects = len(live.segmentation_ids)
@@ -186,7 +187,7 @@ def run_episode(
             if len(attempts) >= limit:
                 end = "attempt_limit"
                 break
-            answer, matched = answer_frame(live, held, picker, trial, memo)
+            answer, matched = answer_frame(live, held, picker, trial, memo, code)
             if answer.chosen is None:
                 end = "nothing_to_pick"
                 break

@@ -66,28 +66,28 @@ def world_pick(
     return SuctionPick(point_world, approach_world, flatness_mm, matched_id)
 
 
-def trial_key(scene: TrialScene, pick: SuctionPick, cfg: TrialConfig) -> dict:
+def trial_key(scene: TrialScene, pick: SuctionPick, cfg: TrialConfig, code: str) -> dict:
     """What decides a trial's result and its lift snapshots (the memo's key, module docstring):
-    every trial setting but `figure_frames`, which only says which frames the figure shows."""
+    every trial setting but `figure_frames`, which only says which frames the figure shows, and
+    `code`, the SHA-256 of the trial's code (`code_sha256(TRIAL_CODE)`)."""
     settings = {k: v for k, v in asdict(cfg).items() if k != "figure_frames"}
-    return {"scene": scene, "pick": pick, "trial": settings, "code": code_sha256(TRIAL_CODE)}
+    return {"scene": scene, "pick": pick, "trial": settings, "code": code}
 
 
 def frame_trials(
     frame: Frame,
     picks: list[tuple[str, int, SuctionPick | None]],
-    objects: dict[int, Pose],
-    mesh: TriangleMesh,
-    generator: SynthConfig | None,
+    scene: TrialScene,
     cfg: TrialConfig,
     memo: Memo,
+    code: str,
 ) -> list[dict]:
-    """Rows (TRIAL_COLUMNS) of a frame's picks, given as (choice, matched id, pick or None: no pose)."""
-    tried = [(choice, pick) for choice, _, pick in picks if pick is not None]
-    scene = trial_scene(frame, objects, mesh, generator) if tried else None
+    """Rows (TRIAL_COLUMNS) of a frame's picks, given as (choice, matched id, pick or None: no
+    pose), tried on the frame's trial `scene` (`trial_key`'s `code`)."""
     by_choice = {
-        choice: memo.get("trial", trial_key(scene, pick, cfg), partial(run_trial, scene, pick, cfg))
-        for choice, pick in tried
+        choice: memo.get("trial", trial_key(scene, pick, cfg, code), partial(run_trial, scene, pick, cfg))
+        for choice, _, pick in picks
+        if pick is not None
     }
     rows = []
     for choice, matched, _ in picks:
@@ -131,21 +131,31 @@ def pose_picks(frame: Frame, rows: pd.DataFrame) -> list[tuple[str, int, Suction
 
 
 def chosen_mask_trials(
-    poses: pd.DataFrame,
+    poses: dict[str, pd.DataFrame],
     load_frame: Callable[[str], Frame],
     object_poses: Callable[[str], dict[int, Pose]],
     mesh: TriangleMesh,
     generator: SynthConfig | None,
     cfg: TrialConfig,
     memo: Memo,
-) -> pd.DataFrame:
-    """Trials of every pose of `pick_poses.csv`, frames in its order (columns TRIAL_COLUMNS)."""
-    rows = []
-    for frame_id, frame_rows in tqdm(poses.groupby("frame_id", sort=False), desc="pick trials", unit="frame"):
+) -> dict[str, pd.DataFrame]:
+    """Per weight configuration, the trials of every pose of its `pick_poses.csv`, frames in its
+    order (columns TRIAL_COLUMNS); each frame is loaded and its trial scene built once, and a
+    pick several configurations chose is tried once (the store)."""
+    code = code_sha256(TRIAL_CODE)
+    by_frame = {name: dict(tuple(table.groupby("frame_id", sort=False))) for name, table in poses.items()}
+    frame_ids = list(dict.fromkeys(frame_id for frames in by_frame.values() for frame_id in frames))
+    rows: dict[str, dict[str, list[dict]]] = {name: {} for name in poses}
+    for frame_id in tqdm(frame_ids, desc="pick trials", unit="frame"):
         frame = load_frame(str(frame_id))
-        picks = pose_picks(frame, frame_rows)
-        rows += frame_trials(frame, picks, object_poses(frame.frame_id), mesh, generator, cfg, memo)
-    return pd.DataFrame(rows).reindex(columns=TRIAL_COLUMNS)
+        scene = trial_scene(frame, object_poses(frame.frame_id), mesh, generator)
+        for name, frames in by_frame.items():
+            if frame_id in frames:
+                rows[name][frame_id] = frame_trials(frame, pose_picks(frame, frames[frame_id]), scene, cfg, memo, code)
+    return {
+        name: pd.DataFrame([row for frame_id in frames for row in rows[name][frame_id]]).reindex(columns=TRIAL_COLUMNS)
+        for name, frames in by_frame.items()
+    }
 
 
 def lift_panels(
@@ -160,7 +170,7 @@ def lift_panels(
 ) -> list[tuple[str, str, LiftSnapshots | None]]:
     """(frame id, choice, snapshots; None: no pose) of each pose of `pick_poses.csv` on `frame_ids`,
     tried again with snapshots before and after the lift (`binpick.trial.suction.lift_snapshots`)."""
-    panels = []
+    panels, code = [], code_sha256(TRIAL_CODE)
     for frame_id in tqdm(frame_ids, desc="lift snapshots", unit="frame"):
         frame = load_frame(frame_id)
         scene = trial_scene(frame, object_poses(frame_id), mesh, generator)
@@ -168,7 +178,7 @@ def lift_panels(
             if pick is None:
                 panels.append((frame_id, choice, None))
                 continue
-            key = trial_key(scene, pick, cfg)
+            key = trial_key(scene, pick, cfg, code)
             panels.append(
                 (frame_id, choice, memo.get("lift_snapshots", key, partial(lift_snapshots, scene, pick, cfg)))
             )
@@ -198,7 +208,7 @@ def oracle_trials(
     memo: Memo,
 ) -> pd.DataFrame:
     """The oracle's trial per frame with ground truth (columns TRIAL_COLUMNS, choice ORACLE)."""
-    rows = []
+    rows, code = [], code_sha256(TRIAL_CODE)
     for frame_id in tqdm(frame_ids, desc="oracle trials", unit="frame"):
         frame = load_frame(frame_id)
         chosen = oracle_instance(frame)
@@ -211,7 +221,8 @@ def oracle_trials(
             if isinstance(pose, PickPose)
             else None
         )
-        rows += frame_trials(frame, [(ORACLE, chosen, pick)], object_poses(frame_id), mesh, generator, cfg, memo)
+        scene = trial_scene(frame, object_poses(frame_id), mesh, generator)
+        rows += frame_trials(frame, [(ORACLE, chosen, pick)], scene, cfg, memo, code)
     return pd.DataFrame(rows).reindex(columns=TRIAL_COLUMNS)
 
 
