@@ -40,15 +40,22 @@ class FloorPicker:
     def __init__(self, top_k: int) -> None:
         self.top_k = top_k
 
-    def analysis_identity(self) -> dict:
+    def proposer_identity(self) -> dict:
         return {"floor_strips": self.top_k}
 
-    def analyse(self, frame: Frame) -> FrameAnalysis:
+    def analysis_identity(self) -> dict:
+        return self.proposer_identity()
+
+    def propose(self, frame: Frame) -> list:
         records = []
         for strip in range(1, self.top_k + 1):
             mask = np.zeros(frame.shape, dtype=bool)
             mask[440:470, 60 * strip : 60 * strip + 40] = True
             records.append(make_record(mask, 1.0, 1.0, [], [0, 0, frame.shape[1], frame.shape[0]], "floor"))
+        return records
+
+    def analyse(self, frame: Frame, records: list | None = None) -> FrameAnalysis:
+        records = self.propose(frame) if records is None else records
         return FrameAnalysis(frame_entry(frame, len(records), 0), records, pd.DataFrame(), {})
 
     def rank(
@@ -98,6 +105,14 @@ def test_episodes_from_the_store_are_the_episodes_computed_afresh(tmp_path: Path
             alone = run_episode(CONFIG.synth, scene, picker(name), CONFIG.episodes, CONFIG.trial, Memo(tmp_path / name))
             assert run_episode(CONFIG.synth, scene, picker(name), CONFIG.episodes, CONFIG.trial, shared) == alone
     assert shared.hits["episode_analysis"] >= 2  # depth_only began on the first frames final left
+    other_filter = dataclasses.replace(
+        FINAL.config, filter=dataclasses.replace(FINAL.config.filter, stability_score_above=0.5)
+    )
+    alone = run_episode(
+        CONFIG.synth, 0, Picker(other_filter, "final"), CONFIG.episodes, CONFIG.trial, Memo(tmp_path / "f")
+    )
+    assert run_episode(CONFIG.synth, 0, Picker(other_filter, "final"), CONFIG.episodes, CONFIG.trial, shared) == alone
+    assert shared.hits["episode_proposals"] >= 1  # another pre-filter proposes nothing again
     monkeypatch.setattr(binpick.trial.episodes, "render_scene", lambda *_: pytest.fail("rendered a stored frame"))
     again = Memo(tmp_path / "shared")
     run_episode(CONFIG.synth, 0, FINAL, CONFIG.episodes, CONFIG.trial, again)

@@ -133,13 +133,18 @@ class Picker:
         self.summary = configuration_summary(config, weights_name)
         self.propose = build_proposer(config.proposals)
 
+    def proposer_identity(self) -> dict:
+        """What decides the proposals of a frame besides the frame (`binpick.proposals.identity`)."""
+        return {"proposer": proposer_identity(self.config.proposals)}
+
     def analysis_identity(self) -> dict:
         """What decides `analyse`'s output besides the frame: the proposer and the pre-filter."""
-        return {"proposer": proposer_identity(self.config.proposals), "filter": asdict(self.config.filter)}
+        return {**self.proposer_identity(), "filter": asdict(self.config.filter)}
 
-    def analyse(self, frame: Frame) -> FrameAnalysis:
+    def analyse(self, frame: Frame, records: list[MaskRecord] | None = None) -> FrameAnalysis:
+        """The frame's analysis; `records`: its proposals when they are known (else proposed here)."""
         start = time.perf_counter()
-        records = self.propose(frame)
+        records = self.propose(frame) if records is None else records
         proposed = time.perf_counter()
         # Only the masks through the pre-filter can be candidates: the others' features are not needed.
         kept = np.nonzero(

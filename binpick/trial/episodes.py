@@ -24,7 +24,8 @@ body so far (`held`: a try that held nothing moves nothing, and pybullet is dete
 and so is its frame: the first frame's noise is the scene's random stream as the build
 left it (the dataset's frame of the scene), a later frame's a stream seeded by the state
 (`frame_noise`). What a frame costs (the render, the proposals and their features,
-`Picker.analyse`; the pick pose and matched object of a mask) is kept in the store of
+`Picker.analyse`, the proposals also apart for another pre-filter; the pick pose and
+matched object of a mask) is kept in the store of
 results computed once (`binpick.core.memo`) under that state (`state_key`), so that another
 configuration, or this one after a weight edit, takes the frames it shares with an earlier
 run from the store up to its first pick that differs, and renders and proposes only the
@@ -47,7 +48,7 @@ from binpick.core.code import code_sha256
 from binpick.core.config import EpisodesConfig, SynthConfig, TrialConfig
 from binpick.core.frame import Frame
 from binpick.core.memo import Memo, key_sha256
-from binpick.picking.picker import Pick, PickAnswer, Picker
+from binpick.picking.picker import FrameAnalysis, Pick, PickAnswer, Picker
 from binpick.picking.pose import NoPose, PickPose, pick_pose
 from binpick.proposals.records import decode_mask
 from binpick.scoring.features import match_ground_truth
@@ -152,13 +153,18 @@ def answer_frame(
     """The pick's answer to the bin's frame after the picks `held`, and the ground-truth instance
     matched by the mask of each pick of it; the frame is rendered only when the store lacks
     its analysis or a pose (module docstring)."""
-    state = {"state": state_key(live.config, live.index, trial, held, code), **picker.analysis_identity()}
+    bin_state = state_key(live.config, live.index, trial, held, code)
+    state = {"state": bin_state, **picker.analysis_identity()}
 
     @functools.cache
     def frame() -> Frame:
         return scene_frame(live, render_scene(live, frame_noise(live, held))[0], f"{live.name}_{len(held):03d}")
 
-    analysis = memo.get("episode_analysis", state, lambda: picker.analyse(frame()))
+    def analyse() -> FrameAnalysis:  # the proposals apart: another pre-filter shares them
+        proposals = {"state": bin_state, **picker.proposer_identity()}
+        return picker.analyse(frame(), memo.get("episode_proposals", proposals, lambda: picker.propose(frame())))
+
+    analysis = memo.get("episode_analysis", state, analyse)
     pick_settings = {k: v for k, v in asdict(picker.config.pick).items() if k != "top_k"}
     matched: dict[int, int] = {}
 
