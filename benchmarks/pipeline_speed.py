@@ -9,9 +9,11 @@
 3. An edit of one report module (`binpick/report/tables.py`, a comment appended): it reruns
    the config stage, which writes the code identities, and the report only.
 4. The 6-point sweep as DVC experiments: `dvc exp run --queue -S filter=none,sam_confidence
-   -S area=range,upper_limit,gt_relative` (a new `output.top_k` keeps the run cache out of
-   it), then `dvc exp run --run-all --jobs 2`, end to end (target <= 90 s, beyond it 60 s);
-   the stages each experiment ran are read from its queue log; the experiments are removed.
+   -S area=range,upper_limit,gt_relative`, then `dvc exp run --run-all --jobs 2`, end to end
+   (target <= 90 s, beyond it 60 s). DVC's run cache (`.dvc/cache/runs`) is emptied first, so
+   that every stage an experiment changes runs (an earlier sweep would otherwise restore
+   them); the stages each experiment ran are read from its queue log; the experiments are
+   removed.
 
 Each edit is printed with the seconds of each stage DVC ran (from one "Running stage" line to
 the next) and its ratio to the no-op; the edited file is restored and `dvc repro` brings the
@@ -22,6 +24,7 @@ The workspace must be up to date (`dvc status` clean) before it starts.
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -80,8 +83,9 @@ def edited_repro(path: Path, old: str, new: str) -> tuple[float, list[tuple[str,
 
 
 def sweep(noop: float) -> None:
+    shutil.rmtree(PROJECT / ".dvc" / "cache" / "runs", ignore_errors=True)
     start = time.perf_counter()
-    dvc("exp", "run", "--queue", "-n", "bench-sweep", *SWEEP, "-S", f"output.top_k={10 + NEW}")
+    dvc("exp", "run", "--queue", "-n", "bench-sweep", *SWEEP)
     dvc("exp", "run", "--run-all", "--jobs", "2")
     seconds = time.perf_counter() - start
     shown = json.loads(dvc("exp", "show", "--json").stdout)
