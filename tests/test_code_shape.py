@@ -89,3 +89,25 @@ def test_the_code_passes_ruff(command: list[str]) -> None:
     assert ruff.is_file(), f"ruff is not installed beside {sys.executable}: pip install -e '.[test]' (make check does)"
     result = subprocess.run([str(ruff), *command, "--no-cache", str(PROJECT)], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+
+
+# The library's packages in the order its imports run: a package imports only those before it.
+LAYERS = ("core", "data", "hardware", "synth", "proposals", "scoring", "picking", "trial", "report")
+
+
+def test_imports_run_one_way() -> None:
+    """Each package imports only the packages before it in LAYERS (the command line, binpick/__main__.py,
+    any); the report reads trials only through binpick/trial/__init__.py, which imports no pybullet."""
+    from binpick.core.code import module_imports
+
+    for module in sorted((PROJECT / "binpick").rglob("*.py")):
+        name = module.relative_to(PROJECT).as_posix()
+        parts = name.split("/")
+        if len(parts) < 3:
+            continue
+        allowed = set(LAYERS[: LAYERS.index(parts[1]) + 1])
+        imported = {m.split("/")[1] for m in module_imports(name) if m.count("/") > 1}
+        assert imported <= allowed, (name, sorted(imported - allowed))
+        if parts[1] == "report":
+            assert {m for m in module_imports(name) if m.startswith("binpick/trial/")} <= {"binpick/trial/__init__.py"}
+    assert "import pybullet" not in (PROJECT / "binpick" / "trial" / "__init__.py").read_text()
