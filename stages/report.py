@@ -13,15 +13,19 @@ whose results are missing is marked, the rest renders.
 
 import json
 import logging
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 
+from binpick.core.code import code_sha256
 from binpick.core.compose import run_stage
 from binpick.core.config import Config
 from binpick.core.evaluation import METRICS
-from binpick.core.figures import save_figure
+from binpick.core.figures import figure_png
+from binpick.core.memo import Memo
 from binpick.core.paths import (
     TABLES,
     TUNED,
@@ -84,6 +88,7 @@ from binpick.scoring.scorer import SUMMARY_METRICS, ranked_frame_id
 
 logger = logging.getLogger(__name__)
 TUNED_WORST_SHOWN = 6  # frames of the figure of the tuned configuration's worst choices
+FIGURES_CODE = "binpick/report/figures.py"  # its import closure draws the report's figures
 
 
 def write_both(table: pd.DataFrame, display: pd.DataFrame, stem: Path, caption: str) -> None:
@@ -169,6 +174,13 @@ def choice_tables(
     return {11: t11, 3: t3}
 
 
+def write_figure(memo: Memo, path: Path, dpi: int, draw: Callable[..., Figure], *inputs: object) -> None:
+    """Write the PNG of `draw(*inputs)` to `path`; from the store of results computed once when
+    the same inputs were drawn before with the same figure code (binpick/core/memo.py)."""
+    key = {"figure": path.name, "draw": draw.__name__, "inputs": inputs, "dpi": dpi, "code": code_sha256(FIGURES_CODE)}
+    path.write_bytes(memo.get("report_figure", key, lambda: figure_png(draw(*inputs), dpi)))
+
+
 def draw_figures(
     config: Config,
     dataset: SileaneDataset | CaptureDataset,
@@ -177,16 +189,17 @@ def draw_figures(
     present: dict[str, ConfigurationResult],
     poses: dict[str, pd.DataFrame | None],
 ) -> pd.DataFrame:
-    """The four figures; returns the border-distance summary."""
+    """The five figures; returns the border-distance summary."""
     dataset_cfg, report, backend = config.dataset, config.report, config.proposals.backend
-    save_figure(metrics_figure(t11, CONFIDENCE), figures / "metrics.png")
+    memo = Memo()
+    write_figure(memo, figures / "metrics.png", 110, metrics_figure, t11, CONFIDENCE)
     distances = {
         name: r.per_frame["best_edge_dist_px"].dropna().to_numpy()
         if "best_edge_dist_px" in r.per_frame
         else np.array([])
         for name, r in present.items()
     }
-    save_figure(border_distance_figure(distances), figures / "border_distance.png")
+    write_figure(memo, figures / "border_distance.png", 110, border_distance_figure, distances)
     overlay_name, ranked_name = report.overlay_configuration, report.ranked_configuration
     cache_dir, proposer_hash = (
         proposals_dir(dataset_cfg.name, backend),
@@ -201,30 +214,27 @@ def draw_figures(
             proposer_hash,
             poses.get(overlay_name),
         )
-        save_figure(
-            overlay_montage(panels, f"best mask ({overlay_name}) vs topmost mask"), figures / "overlays.png", dpi=90
-        )
+        title = f"best mask ({overlay_name}) vs topmost mask"
+        write_figure(memo, figures / "overlays.png", 90, overlay_montage, panels, title)
     if TUNED in present:
         tuned = present[TUNED].per_frame
         worst = tuned.sort_values(["best_pickable", "best_f1"], kind="stable").dropna(subset=["best_f1"])
         panels = overlay_panels(
             dataset, tuned, worst["frame_id"].tolist()[:TUNED_WORST_SHOWN], cache_dir, proposer_hash, None
         )
-        save_figure(
-            overlay_montage(
-                panels,
-                f"{TUNED} (cross-validated): its {int((tuned['best_pickable'] == 0).sum())} "
-                f"not pickable choices, then the lowest F1, vs the topmost mask",
-            ),
-            figures / "tuned_worst.png",
-            dpi=90,
+        title = (
+            f"{TUNED} (cross-validated): its {int((tuned['best_pickable'] == 0).sum())} "
+            f"not pickable choices, then the lowest F1, vs the topmost mask"
         )
+        write_figure(memo, figures / "tuned_worst.png", 90, overlay_montage, panels, title)
     ranked_path = results_dir(dataset_cfg.name, backend, ranked_name) / "ranked_candidates.csv"
     if ranked_path.is_file() and ranked_name in present:
         frame_id = ranked_frame_id(config.output.ranked_frame, list(present[ranked_name].per_frame["frame_id"]))
-        save_figure(
-            ranked_candidates_figure(pd.read_csv(ranked_path), ranked_name, frame_id), figures / "ranked_candidates.png"
+        ranked = pd.read_csv(ranked_path)
+        write_figure(
+            memo, figures / "ranked_candidates.png", 110, ranked_candidates_figure, ranked, ranked_name, frame_id
         )
+    logger.info("figures: %s", memo.summary())
     return border_distance_summary(distances)
 
 

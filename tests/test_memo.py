@@ -6,6 +6,7 @@ import logging
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from binpick.core.code import code_sha256
@@ -33,6 +34,10 @@ def test_keys_are_equal_for_equal_content_and_differ_for_any_other() -> None:
         {**key, "b": [1, 2.5, None]},
     ):
         assert key_sha256(other) != key_sha256(key)
+    table = pd.DataFrame({"frame_id": ["000012", "b"], "f1": [0.5, float("nan")]})
+    assert key_sha256(table) == key_sha256(table.copy())
+    for other in (table.assign(f1=[0.5, 0.25]), table.rename(columns={"f1": "iou"}), table.astype({"f1": "float32"})):
+        assert key_sha256(other) != key_sha256(table)
     with pytest.raises(TypeError, match="not a memo key part: object"):
         key_sha256({"a": object()})
 

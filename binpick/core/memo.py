@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
+import pandas as pd
 
 from binpick.core.files import write_atomically
 
@@ -61,12 +62,16 @@ def memo_dir() -> Path:
 
 def _canonical(value: Any) -> Any:
     """`value` as JSON-serialisable data that two equal values share: arrays by dtype, shape and
-    the SHA-256 of their bytes, dataclasses as dicts, tuples as lists, paths as strings."""
+    the SHA-256 of their bytes, data frames by their columns, dtypes and pandas' hash of each
+    row, dataclasses as dicts, tuples as lists, paths as strings."""
     if isinstance(value, np.ndarray):
         array = np.ascontiguousarray(value)
         return {"ndarray": [array.dtype.str, list(array.shape), hashlib.sha256(array.tobytes()).hexdigest()]}
     if isinstance(value, np.generic):
         return value.item()
+    if isinstance(value, pd.DataFrame):
+        rows = pd.util.hash_pandas_object(value, index=True).to_numpy()
+        return {"DataFrame": [[str(c) for c in value.columns], [str(t) for t in value.dtypes], _canonical(rows)]}
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {type(value).__name__: {f.name: _canonical(getattr(value, f.name)) for f in dataclasses.fields(value)}}
     if isinstance(value, dict):
