@@ -174,10 +174,11 @@ def choice_tables(
     return {11: t11, 3: t3}
 
 
-def write_figure(memo: Memo, path: Path, dpi: int, draw: Callable[..., Figure], *inputs: object) -> None:
+def write_figure(memo: Memo, code: str, path: Path, dpi: int, draw: Callable[..., Figure], *inputs: object) -> None:
     """Write the PNG of `draw(*inputs)` to `path`; from the store of results computed once when
-    the same inputs were drawn before with the same figure code (binpick/core/memo.py)."""
-    key = {"figure": path.name, "draw": draw.__name__, "inputs": inputs, "dpi": dpi, "code": code_sha256(FIGURES_CODE)}
+    the same inputs were drawn before with the same figure code (`code`: the SHA-256 of
+    FIGURES_CODE's import closure; binpick/core/memo.py)."""
+    key = {"figure": path.name, "draw": draw.__name__, "inputs": inputs, "dpi": dpi, "code": code}
     path.write_bytes(memo.get("report_figure", key, lambda: figure_png(draw(*inputs), dpi)))
 
 
@@ -191,15 +192,15 @@ def draw_figures(
 ) -> pd.DataFrame:
     """The five figures; returns the border-distance summary."""
     dataset_cfg, report, backend = config.dataset, config.report, config.proposals.backend
-    memo = Memo()
-    write_figure(memo, figures / "metrics.png", 110, metrics_figure, t11, CONFIDENCE)
+    memo, code = Memo(), code_sha256(FIGURES_CODE)
+    write_figure(memo, code, figures / "metrics.png", 110, metrics_figure, t11, CONFIDENCE)
     distances = {
         name: r.per_frame["best_edge_dist_px"].dropna().to_numpy()
         if "best_edge_dist_px" in r.per_frame
         else np.array([])
         for name, r in present.items()
     }
-    write_figure(memo, figures / "border_distance.png", 110, border_distance_figure, distances)
+    write_figure(memo, code, figures / "border_distance.png", 110, border_distance_figure, distances)
     overlay_name, ranked_name = report.overlay_configuration, report.ranked_configuration
     cache_dir, proposer_hash = (
         proposals_dir(dataset_cfg.name, backend),
@@ -215,7 +216,7 @@ def draw_figures(
             poses.get(overlay_name),
         )
         title = f"best mask ({overlay_name}) vs topmost mask"
-        write_figure(memo, figures / "overlays.png", 90, overlay_montage, panels, title)
+        write_figure(memo, code, figures / "overlays.png", 90, overlay_montage, panels, title)
     if TUNED in present:
         tuned = present[TUNED].per_frame
         worst = tuned.sort_values(["best_pickable", "best_f1"], kind="stable").dropna(subset=["best_f1"])
@@ -226,13 +227,13 @@ def draw_figures(
             f"{TUNED} (cross-validated): its {int((tuned['best_pickable'] == 0).sum())} "
             f"not pickable choices, then the lowest F1, vs the topmost mask"
         )
-        write_figure(memo, figures / "tuned_worst.png", 90, overlay_montage, panels, title)
+        write_figure(memo, code, figures / "tuned_worst.png", 90, overlay_montage, panels, title)
     ranked_path = results_dir(dataset_cfg.name, backend, ranked_name) / "ranked_candidates.csv"
     if ranked_path.is_file() and ranked_name in present:
         frame_id = ranked_frame_id(config.output.ranked_frame, list(present[ranked_name].per_frame["frame_id"]))
         ranked = pd.read_csv(ranked_path)
         write_figure(
-            memo, figures / "ranked_candidates.png", 110, ranked_candidates_figure, ranked, ranked_name, frame_id
+            memo, code, figures / "ranked_candidates.png", 110, ranked_candidates_figure, ranked, ranked_name, frame_id
         )
     logger.info("figures: %s", memo.summary())
     return border_distance_summary(distances)

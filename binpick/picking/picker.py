@@ -8,6 +8,7 @@ first is unreachable. A frame with no candidate, or no candidate with a pose, is
 answer: `chosen` is None and `reason` says why.
 """
 
+import functools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -133,9 +134,13 @@ class Picker:
         self.summary = configuration_summary(config, weights_name)
         self.propose = build_proposer(config.proposals)
 
+    @functools.cached_property
+    def _proposer_identity(self) -> dict:
+        return proposer_identity(self.config.proposals)  # hashed once: the proposer does not change
+
     def proposer_identity(self) -> dict:
         """What decides the proposals of a frame besides the frame (`binpick.proposals.identity`)."""
-        return {"proposer": proposer_identity(self.config.proposals)}
+        return {"proposer": self._proposer_identity}
 
     def analysis_identity(self) -> dict:
         """What decides `analyse`'s output besides the frame: the proposer and the pre-filter."""

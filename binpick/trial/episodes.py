@@ -54,7 +54,7 @@ from binpick.proposals.records import decode_mask
 from binpick.scoring.features import match_ground_truth
 from binpick.synth.generator import LiveScene, build_scene, render_scene, scene_frame, settle
 from binpick.trial import ATTACHED, OUTCOMES
-from binpick.trial.evaluation import world_pick
+from binpick.trial.evaluation import trial_settings, world_pick
 from binpick.trial.suction import SuctionPick, body_positions, release, try_pick
 
 LIFTED = ("success", "wrong_object", "dragged_others")  # outcomes whose body left the bin on the cup
@@ -97,9 +97,8 @@ def state_key(synth: SynthConfig, scene: int, trial: TrialConfig, held: list[Suc
     """What decides the bin's state (module docstring): the scene, the trial settings its picks
     ran with, the picks that held a body, in order, and the episode code (`code`, the SHA-256 of
     EPISODE_CODE's import closure)."""
-    settings = {k: v for k, v in asdict(trial).items() if k != "figure_frames"}
     moves = [(pick.point_m, pick.approach) for pick in held]
-    return {"synth": synth, "scene": scene, "trial": settings, "held": moves, "code": code}
+    return {"synth": synth, "scene": scene, "trial": trial_settings(trial), "held": moves, "code": code}
 
 
 def frame_noise(live: LiveScene, held: list[SuctionPick]) -> np.random.Generator:

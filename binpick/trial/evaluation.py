@@ -66,12 +66,17 @@ def world_pick(
     return SuctionPick(point_world, approach_world, flatness_mm, matched_id)
 
 
+def trial_settings(cfg: TrialConfig) -> dict:
+    """The trial settings that decide a trial's physics: every one but `figure_frames`, which only
+    says which frames the figure shows."""
+    return {k: v for k, v in asdict(cfg).items() if k != "figure_frames"}
+
+
 def trial_key(scene: TrialScene, pick: SuctionPick, cfg: TrialConfig, code: str) -> dict:
     """What decides a trial's result and its lift snapshots (the memo's key, module docstring):
-    every trial setting but `figure_frames`, which only says which frames the figure shows, and
-    `code`, the SHA-256 of the trial's code (`code_sha256(TRIAL_CODE)`)."""
-    settings = {k: v for k, v in asdict(cfg).items() if k != "figure_frames"}
-    return {"scene": scene, "pick": pick, "trial": settings, "code": code}
+    the scene, the pick, `trial_settings` and `code`, the SHA-256 of the trial's code
+    (`code_sha256(TRIAL_CODE)`)."""
+    return {"scene": scene, "pick": pick, "trial": trial_settings(cfg), "code": code}
 
 
 def frame_trials(
