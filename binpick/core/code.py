@@ -10,10 +10,20 @@ project root (`PROJECT`), e.g. `binpick/trial/suction.py` or `stages/trial.py`.
 import ast
 import functools
 import hashlib
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 PROJECT = Path(__file__).resolve().parents[2]  # the project root: binpick/ and stages/ lie in it
+
+
+def _statements(node: ast.AST) -> Iterator[ast.stmt]:
+    """Every statement under `node`, at any depth (in function bodies, branches, handlers and
+    cases too), without visiting the expressions, where no import can stand."""
+    for field in ("body", "orelse", "finalbody", "handlers", "cases"):
+        for child in getattr(node, field, ()):
+            if isinstance(child, ast.stmt):
+                yield child
+            yield from _statements(child)
 
 
 def imported_modules(source: str, path: str) -> list[str]:
@@ -21,7 +31,7 @@ def imported_modules(source: str, path: str) -> list[str]:
     the file `path` imports; a name imported from a package that is not a module file of it
     (`from binpick.trial import ATTACHED`) is the package's `__init__.py`."""
     imported = []
-    for node in ast.walk(ast.parse(source, filename=path)):
+    for node in _statements(ast.parse(source, filename=path)):
         if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "binpick":
             base = node.module.replace(".", "/")
             if (PROJECT / base).is_dir():
