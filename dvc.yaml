@@ -214,10 +214,34 @@ stages:
       metrics:
         - results/bin_clearing/metrics/${proposals.backend}/${item}.json
 
+  cell_shift:
+    # Every weight configuration and the tuned weights in cells shifted from the default data's
+    # (binpick/shift/cells.py): the generator's settings of conf/cell_shift/default.yaml, Table 11
+    # and pick success per setting.
+    cmd: stages/py stages/cell_shift.py
+    deps:
+      - data/code/cell_shift.json
+      - results/${dataset.name}/${proposals.backend}/tuned/weights.yaml
+      - models  # a SAM backend's checkpoint: the benchmark proposes live
+    params:
+      - synth
+      - proposals
+      - filter
+      - area
+      - pick
+      - trial
+      - cell_shift
+      - configurations
+    outs:
+      - results/cell_shift/${proposals.backend}/frames.csv
+    metrics:
+      - results/cell_shift/metrics/${proposals.backend}.json
+
   report:
     cmd: stages/py stages/report.py
     deps:
       - data/code/report.json
+      - results/cell_shift/${proposals.backend}/frames.csv
       - results/${dataset.name}/${proposals.backend}
       - results/${dataset.name}/oracle/trial.csv
       - results/bin_clearing/metrics/${proposals.backend}
@@ -234,6 +258,7 @@ stages:
       - without_prefilter
       - episodes
       - tune.baseline
+      - cell_shift.scenes
     outs:
       - reports/${dataset.name}/tables
       - reports/${dataset.name}/figures

@@ -37,6 +37,13 @@ synth:
   noise_sigma_quadratic_per_m: 0.001
   edge_jump_m: 0.01
   dropout_blobs: 6
+  depth_sensor: gaussian
+  projector_baseline_m: 0.075
+  dropout_share: 0.5
+  bin_hue_offset:
+  - 0.2
+  - 0.8
+  light_scale: 1.0
 proposals:
   backend: geometric
   depth_jump_m: 0.008
@@ -77,6 +84,7 @@ configurations:
     sam_stability: 0
     occlusion: 0
     separation: 0
+    metric_area: 0
   depth_var:
     depth: 30
     var: 0.5
@@ -87,6 +95,7 @@ configurations:
     sam_stability: 1
     occlusion: 0
     separation: 0
+    metric_area: 0
   depth_var_area:
     depth: 30
     var: 0.5
@@ -97,6 +106,7 @@ configurations:
     sam_stability: 1
     occlusion: 0
     separation: 0
+    metric_area: 0
   depth_var_area_shape:
     depth: 30
     var: 0.5
@@ -107,6 +117,7 @@ configurations:
     sam_stability: 1
     occlusion: 0
     separation: 0
+    metric_area: 0
   depth_var_area_shape_border:
     depth: 30
     var: 0.5
@@ -117,6 +128,7 @@ configurations:
     sam_stability: 1
     occlusion: 0
     separation: 0
+    metric_area: 0
   final:
     depth: 30
     var: 0
@@ -127,6 +139,7 @@ configurations:
     sam_stability: 0.5
     occlusion: 0
     separation: 0
+    metric_area: 0
   final_occlusion_separation:
     depth: 30
     var: 0
@@ -137,6 +150,18 @@ configurations:
     sam_stability: 0.5
     occlusion: 2
     separation: 2
+    metric_area: 0
+  final_metric_area:
+    depth: 30
+    var: 0
+    area: 0
+    shape: 1.5
+    border: 10
+    sam_iou: 0.5
+    sam_stability: 0.5
+    occlusion: 0
+    separation: 0
+    metric_area: 5
 pick:
   surface_tolerance_mm: 2.0
   disc_radius_mm: 10.0
@@ -162,6 +187,106 @@ episodes:
   - depth_only
   scenes: 5
   attempts_per_object: 2.0
+cell_shift:
+  seed: 1
+  scenes: 8
+  settings:
+    home: {}
+    camera_0.7m:
+      camera_location_m:
+      - 0.0
+      - -0.077
+      - 0.7
+      clip_m:
+      - 0.45
+      - 0.8
+    camera_1.5m:
+      camera_location_m:
+      - 0.0
+      - -0.165
+      - 1.5
+      clip_m:
+      - 1.25
+      - 1.6
+    focal_600px:
+      focal_px: 600.0
+    focal_1400px:
+      focal_px: 1400.0
+    resolution_1280x960:
+      width: 1280
+      height: 960
+      focal_px: 2000.0
+    parts_half:
+      brick_size_m:
+      - 0.05
+      - 0.025
+      - 0.0175
+      hole_radius_m: 0.0055
+    parts_double:
+      brick_size_m:
+      - 0.2
+      - 0.1
+      - 0.07
+      hole_radius_m: 0.022
+      min_bricks: 3
+      max_bricks: 6
+    holes_1:
+      n_holes: 1
+    holes_2:
+      n_holes: 2
+    bin_small:
+      bin_inner_size_m:
+      - 0.35
+      - 0.28
+    bin_large:
+      bin_inner_size_m:
+      - 0.6
+      - 0.45
+    bin_same_hue:
+      bin_hue_offset:
+      - 0.0
+      - 0.04
+    light_dim:
+      light_scale: 0.5
+    light_bright:
+      light_scale: 1.5
+    clutter_2:
+      min_bricks: 2
+      max_bricks: 3
+    clutter_20:
+      min_bricks: 18
+      max_bricks: 20
+    kinect:
+      depth_sensor: kinect
+    realsense_30:
+      depth_sensor: realsense
+      dropout_share: 0.3
+    realsense_50:
+      depth_sensor: realsense
+      dropout_share: 0.5
+    realsense_70:
+      depth_sensor: realsense
+      dropout_share: 0.7
+    far_small_parts:
+      camera_location_m:
+      - 0.0
+      - -0.143
+      - 1.3
+      clip_m:
+      - 1.05
+      - 1.4
+      brick_size_m:
+      - 0.05
+      - 0.025
+      - 0.0175
+      hole_radius_m: 0.0055
+      n_holes: 2
+    dim_realsense_clutter:
+      light_scale: 0.6
+      depth_sensor: realsense
+      dropout_share: 0.5
+      min_bricks: 14
+      max_bricks: 18
 tune:
   baseline: final
   folds: 5
@@ -179,6 +304,7 @@ tune:
     sam_stability: 10.0
     occlusion: 20.0
     separation: 20.0
+    metric_area: 20.0
 report:
   overlay_configuration: final
   overlay_frames: 6

@@ -20,9 +20,11 @@ defaults:
   - weights@configurations.depth_var_area_shape_border: depth_var_area_shape_border
   - weights@configurations.final: final
   - weights@configurations.final_occlusion_separation: final_occlusion_separation  # beyond the thesis
+  - weights@configurations.final_metric_area: final_metric_area  # beyond the thesis
   - pick: default
   - trial: default
   - episodes: default
+  - cell_shift: default
   - tune: default
   - report: default
   - _self_

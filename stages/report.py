@@ -29,6 +29,7 @@ from binpick.core.memo import Memo
 from binpick.core.paths import (
     TABLES,
     TUNED,
+    cell_shift_paths,
     episode_paths,
     pick_paths,
     proposal_quality_paths,
@@ -49,12 +50,15 @@ from binpick.proposals.quality import MIN_VISIBLE_FRACTION
 from binpick.report.figures import (
     border_distance_figure,
     border_distance_summary,
+    cell_shift_figure,
     metrics_figure,
     overlay_montage,
     percent_text,
     ranked_candidates_figure,
 )
 from binpick.report.tables import (
+    CELL_SHIFT_METRICS,
+    CELL_SHIFT_SHOWN,
     CONFIDENCE,
     POSE_METRICS,
     TABLE11_COUNTS,
@@ -64,6 +68,9 @@ from binpick.report.tables import (
     PickResults,
     best_and_topmost_table,
     bin_clearing_table,
+    cell_shift_display,
+    cell_shift_section,
+    cell_shift_table,
     display_table,
     overlay_panels,
     point_display,
@@ -189,11 +196,15 @@ def draw_figures(
     t11: pd.DataFrame,
     present: dict[str, ConfigurationResult],
     poses: dict[str, pd.DataFrame | None],
+    cell_shift: pd.DataFrame,
 ) -> pd.DataFrame:
-    """The five figures; returns the border-distance summary."""
+    """The six figures; returns the border-distance summary."""
     dataset_cfg, report, backend = config.dataset, config.report, config.proposals.backend
     memo, code = Memo(), code_sha256(FIGURES_CODE)
     write_figure(memo, code, figures / "metrics.png", 110, metrics_figure, t11, CONFIDENCE)
+    write_figure(
+        memo, code, figures / "cell_shift.png", 110, cell_shift_figure, cell_shift, CELL_SHIFT_SHOWN, CONFIDENCE
+    )
     distances = {
         name: r.per_frame["best_edge_dist_px"].dropna().to_numpy()
         if "best_edge_dist_px" in r.per_frame
@@ -266,6 +277,19 @@ def write_tuning_clearing_and_comparison(config: Config, out: Path, results: dic
     (out / "thesis_comparison.md").write_text(comparison.to_markdown(index=False, floatfmt=".3f") + "\n")
 
 
+def write_cell_shift(config: Config, out: Path) -> pd.DataFrame:
+    """The cell-shift table (every configuration, CSV; CELL_SHIFT_SHOWN on the page), returned."""
+    frames = pd.read_csv(cell_shift_paths(config.proposals.backend)[0], dtype={"frame_id": str})
+    table = cell_shift_table(frames, config.report.bootstrap_resamples, config.report.seed)
+    write_both(
+        table,
+        cell_shift_display(table, CELL_SHIFT_SHOWN),
+        out / "cell_shift",
+        f"The cell-shift benchmark: {', '.join(CELL_SHIFT_METRICS)} of the best mask per setting",
+    )
+    return table
+
+
 def write_per_frame(out: Path, present: dict) -> None:
     """`per_frame.csv`: every present configuration's per-frame rows, with its name."""
     per_frame = (
@@ -327,10 +351,11 @@ def main(config: Config) -> None:
         **choice_tables(config, tables, results, unfiltered, picks, frame_ids),
     }
     write_tuning_clearing_and_comparison(config, tables, results, project_tables)
+    cell_shift = write_cell_shift(config, tables)
 
     present = {name: r for name, r in results.items() if r.metrics is not None}
     write_per_frame(tables, present)
-    border = draw_figures(config, dataset, out / "figures", project_tables[11], present, picks.poses)
+    border = draw_figures(config, dataset, out / "figures", project_tables[11], present, picks.poses, cell_shift)
     border.to_csv(tables / "border_distance.csv", index=False)
 
     sections = thesis_sections(
@@ -343,6 +368,7 @@ def main(config: Config) -> None:
     )
     if folds is not None:
         sections += tuning_section(out, config.tune.baseline, folds)
+    sections += cell_shift_section(out, config.cell_shift.scenes, CELL_SHIFT_SHOWN, CONFIDENCE)
     page = report_page(
         dataset_cfg.name,
         backend,

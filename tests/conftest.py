@@ -63,11 +63,12 @@ def dvc(*args: str, cwd: Path, venv_on_path: bool = True) -> subprocess.Complete
 
 
 GIT = ["git", "-c", "user.name=test", "-c", "user.email=test@example.org"]
-# The pipeline tier's copy: the default data with 6 scenes (enough for the tune stage's 5 folds)
-# and one bin-clearing episode per configuration.
+# The pipeline tier's copy: the default data with 6 scenes (enough for the tune stage's 5 folds),
+# one bin-clearing episode per configuration and one scene per cell-shift setting.
 SMALL_DEFAULT_DATA = {
     "conf/synth/default.yaml": ("n_scenes: 30", "n_scenes: 6"),
     "conf/episodes/default.yaml": ("scenes: 5", "scenes: 1"),
+    "conf/cell_shift/default.yaml": ("scenes: 8", "scenes: 1"),
 }
 
 

@@ -64,7 +64,7 @@ def test_params_yaml_is_the_composition_of_conf_byte_for_byte() -> None:
 def test_default_config_is_the_embedded_synthetic_dataset() -> None:
     config = load_params(PROJECT / "params.yaml")
     assert config.dataset.name == "synthetic_bricks" and config.dataset.root == "data/synthetic_bricks"
-    assert list(config.configurations) == [*THESIS_CONFIGURATIONS, "final_occlusion_separation"]
+    assert list(config.configurations) == [*THESIS_CONFIGURATIONS, "final_occlusion_separation", "final_metric_area"]
 
 
 def test_unknown_key_is_rejected_naming_it() -> None:

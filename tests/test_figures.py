@@ -231,6 +231,7 @@ def _ranked() -> pd.DataFrame:
             "sam_stability_weighted": 0.01,
             "occlusion_weighted": 0.0,
             "separation_weighted": 0.0,
+            "metric_area_weighted": 0.0,
         }
         rows.append(
             {

@@ -231,11 +231,12 @@ def test_editing_a_library_module_makes_exactly_its_importers_stale(pipeline_cop
         assert stale(pipeline_copy) == expected | {"config"}, relative
 
 
-CONFIGURATIONS = (*THESIS_CONFIGURATIONS, "final_occlusion_separation")  # `configurations` of conf/config.yaml
+CONFIGURATIONS = (*THESIS_CONFIGURATIONS, "final_occlusion_separation", "final_metric_area")  # of conf/config.yaml
 EPISODE_CONFIGURATIONS = ("final", "depth_only")  # `episodes.configurations` of conf/episodes/default.yaml
 ALL_EPISODES = {f"episodes@{c}" for c in EPISODE_CONFIGURATIONS}
 TRIALS = {"trial", "trial_oracle"}
 TUNE = {"tune"}  # reads the features and the candidates' settings, not the weight configurations
+SHIFT = {"cell_shift"}  # renders, proposes, scores and tries on the generator's shifted settings
 FRAME_READERS = {"preview", "masks", "proposal_quality", "features", "score", "pick", "report"} | TRIALS | TUNE
 CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the changed value)
     "conf/config.yaml": ("n_frames: 4", "n_frames: 3", {"preview"}),
@@ -244,34 +245,43 @@ CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the
     "conf/dataset/sileane.yaml": ("format: sileane", "format: capture", set()),
     "conf/dataset/capture.yaml": ("format: capture", "format: sileane", set()),
     "conf/dataset/bop.yaml": ("format: bop", "format: sileane", set()),
-    "conf/synth/default.yaml": ("seed: 0", "seed: 1", {"synth"} | TRIALS | ALL_EPISODES),  # their bin
+    "conf/synth/default.yaml": ("seed: 0", "seed: 1", {"synth"} | TRIALS | ALL_EPISODES | SHIFT),  # their bin
     "conf/proposals/geometric.yaml": (
         "nms_iou: 0.9",
         "nms_iou: 0.8",
-        {"masks", "proposal_quality", "features", "score", "pick", "report"} | ALL_EPISODES | TUNE,
+        {"masks", "proposal_quality", "features", "score", "pick", "report"} | ALL_EPISODES | TUNE | SHIFT,
     ),
     "conf/proposals/sam.yaml": ("points_per_side: 32", "points_per_side: 16", set()),
     "conf/proposals/sam_prompted.yaml": ("max_prompts: 256", "max_prompts: 128", set()),
     "conf/filter/sam_confidence.yaml": (
         "predicted_iou_above: 0.8",
         "predicted_iou_above: 0.7",
-        {"score", "report"} | ALL_EPISODES | TUNE,
+        {"score", "report"} | ALL_EPISODES | TUNE | SHIFT,
     ),  # Table 5 names it
     "conf/filter/none.yaml": ("stability_score_above: null", "stability_score_above: 0.5", set()),
-    "conf/area/range.yaml": ("mode: range", "mode: upper_limit", {"score"} | ALL_EPISODES | TUNE),
+    "conf/area/range.yaml": ("mode: range", "mode: upper_limit", {"score"} | ALL_EPISODES | TUNE | SHIFT),
     "conf/area/upper_limit.yaml": ("mode: upper_limit", "mode: range", set()),
     "conf/area/gt_relative.yaml": ("mode: gt_relative", "mode: range", set()),
     "conf/report/default.yaml": ("overlay_frames: 6", "overlay_frames: 4", {"report"}),
-    "conf/pick/default.yaml": ("disc_radius_mm: 10.0", "disc_radius_mm: 9.0", {"pick", "trial_oracle"} | ALL_EPISODES),
-    "conf/trial/default.yaml": ("lift_height_mm: 100.0", "lift_height_mm: 90.0", TRIALS | ALL_EPISODES),
+    "conf/pick/default.yaml": (
+        "disc_radius_mm: 10.0",
+        "disc_radius_mm: 9.0",
+        {"pick", "trial_oracle"} | ALL_EPISODES | SHIFT,
+    ),
+    "conf/trial/default.yaml": ("lift_height_mm: 100.0", "lift_height_mm: 90.0", TRIALS | ALL_EPISODES | SHIFT),
     "conf/episodes/default.yaml": ("attempts_per_object: 2.0", "attempts_per_object: 3.0", ALL_EPISODES | {"report"}),
     "conf/tune/default.yaml": ("trials_per_fold: 200", "trials_per_fold: 100", TUNE),
+    "conf/cell_shift/default.yaml": ("seed: 1", "seed: 2", SHIFT),
     # The executor changes no result: no stage tracks it, switching the default's kind included.
     "conf/executor/serial.yaml": ("kind: serial", "kind: processes\nworkers: 2", set()),
     "conf/executor/processes.yaml": ("workers: null", "workers: 2", set()),
     "conf/executor/ray.yaml": ("max_retries: 3", "max_retries: 1", set()),
     **{
-        f"conf/weights/{c}.yaml": ("depth: 30", "depth: 31", {"score", "report"} | ({f"episodes@{c}"} & ALL_EPISODES))
+        f"conf/weights/{c}.yaml": (
+            "depth: 30",
+            "depth: 31",
+            {"score", "report"} | SHIFT | ({f"episodes@{c}"} & ALL_EPISODES),
+        )
         for c in CONFIGURATIONS
     },
 }

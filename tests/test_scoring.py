@@ -55,6 +55,7 @@ def row(
         "sam_stability_score": 1 - stability,
         "occlusion_score": 0.0,
         "separation_score": 0.0,
+        "area_m2": 0.004,
         "iou": iou,
         "precision": iou,
         "recall": 1.0,
@@ -165,8 +166,8 @@ def test_every_area_mode_of_the_schema_has_its_column_and_no_other_mode_exists()
 
 def test_the_six_thesis_configurations_are_there_with_depth_weight_30_and_no_terms_beyond_the_thesis() -> None:
     configurations = composed().configurations
-    assert list(configurations) == [*THESIS_CONFIGURATIONS, "final_occlusion_separation"]
-    assert [weight_vector(w)[WEIGHT_NAMES.index("depth")] for w in configurations.values()] == [30] * 7
+    assert list(configurations) == [*THESIS_CONFIGURATIONS, "final_occlusion_separation", "final_metric_area"]
+    assert [weight_vector(w)[WEIGHT_NAMES.index("depth")] for w in configurations.values()] == [30] * 8
     assert vars(configurations["final"]) == {
         "depth": 30,
         "var": 0,
@@ -177,10 +178,16 @@ def test_the_six_thesis_configurations_are_there_with_depth_weight_30_and_no_ter
         "sam_stability": 0.5,
         "occlusion": 0,
         "separation": 0,
+        "metric_area": 0,
     }
-    assert all(configurations[c].occlusion == configurations[c].separation == 0 for c in THESIS_CONFIGURATIONS)
+    assert all(
+        configurations[c].occlusion == configurations[c].separation == configurations[c].metric_area == 0
+        for c in THESIS_CONFIGURATIONS
+    )
     beyond = vars(configurations["final_occlusion_separation"])
     assert beyond == vars(configurations["final"]) | {"occlusion": 2, "separation": 2}
+    metric = vars(configurations["final_metric_area"])
+    assert metric == vars(configurations["final"]) | {"area": 0, "metric_area": 5}
 
 
 def test_inline_weight_override_of_the_score_config() -> None:

@@ -29,7 +29,7 @@ from tests.conftest import PROJECT, composed, run
 from tests.test_scoring import NO_FILTER, frame, row
 
 AREA = composed().area
-BASE = np.array([30, 0, 5, 1.5, 10, 0.5, 0.5, 0, 0], dtype=np.float64)  # final
+BASE = np.array([30, 0, 5, 1.5, 10, 0.5, 0.5, 0, 0, 0], dtype=np.float64)  # final
 
 
 def with_border(weights: np.ndarray, border: float) -> np.ndarray:

@@ -20,6 +20,11 @@ SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # dataset and configurati
 AREA_MODES = ("range", "upper_limit", "gt_relative")
 DATASET_FORMATS = ("sileane", "capture", "bop")  # the loaders of binpick.data.datasets
 SYNTH_FORMATS = ("sileane", "bop")  # what the synthetic generator writes (binpick.synth.generator)
+DEPTH_SENSORS = (  # the generator's depth sensor models (binpick.synth.generator.noisy_depth)
+    "gaussian",  # noise a + b z^2, depth lost on steps and in random blobs
+    "kinect",  # and a structured-light projector's shadow band beside each depth step
+    "realsense",  # and dropout on dark, shiny and oblique surfaces, `dropout_share` of the pixels in all
+)
 
 
 class ConfigValueError(ValueError):
@@ -125,6 +130,11 @@ class SynthConfig:
     noise_sigma_quadratic_per_m: float = MISSING  # ... with a = noise_sigma_m, b = this
     edge_jump_m: float = MISSING  # depth steps larger than this between neighbours lose depth
     dropout_blobs: int = MISSING  # at most this many random holes in the depth map per scene
+    depth_sensor: str = MISSING  # one of DEPTH_SENSORS (binpick/synth/generator.py, noisy_depth)
+    projector_baseline_m: float = MISSING  # depth_sensor=kinect: the camera-to-projector baseline along image x
+    dropout_share: float = MISSING  # depth_sensor=realsense: the share of the image's pixels without depth, [0, 1)
+    bin_hue_offset: list[float] = MISSING  # the bin's hue is the bricks' plus a value drawn in [low, high], turns
+    light_scale: float = MISSING  # the light's ambient and diffuse coefficients, as drawn, times this
 
     def __post_init__(self) -> None:
         require_positive(
@@ -150,6 +160,25 @@ class SynthConfig:
         require(
             self.format in SYNTH_FORMATS, "synth.format", f"must be one of {list(SYNTH_FORMATS)}, got {self.format!r}"
         )
+        require(
+            self.depth_sensor in DEPTH_SENSORS,
+            "synth.depth_sensor",
+            f"must be one of {list(DEPTH_SENSORS)}, got {self.depth_sensor!r}",
+        )
+        require(
+            0.0 <= self.dropout_share < 1.0, "synth.dropout_share", f"need 0 <= share < 1, got {self.dropout_share}"
+        )
+        require(
+            self.projector_baseline_m >= 0.0,
+            "synth.projector_baseline_m",
+            f"must be >= 0, got {self.projector_baseline_m}",
+        )
+        require(
+            len(self.bin_hue_offset) == 2 and self.bin_hue_offset[0] <= self.bin_hue_offset[1],
+            "synth.bin_hue_offset",
+            f"need [low, high] with low <= high, got {self.bin_hue_offset}",
+        )
+        require_positive({"light_scale": self.light_scale}, "synth")
 
 
 @dataclass
@@ -361,6 +390,7 @@ class WeightsConfig:
     sam_stability: float = MISSING
     occlusion: float = MISSING  # beyond the thesis: binpick/scoring/surroundings.py
     separation: float = MISSING
+    metric_area: float = MISSING  # beyond the thesis: the area in square metres against the frame's typical object
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -479,6 +509,21 @@ class TrialConfig:
 
 
 @dataclass
+class CellShiftConfig:
+    """The cell-shift benchmark (binpick/shift/cells.py, conf/cell_shift/default.yaml)."""
+
+    seed: int = MISSING  # the generator seed of every setting's scenes; not the default data's (synth.seed)
+    scenes: int = MISSING  # scenes 0 .. scenes - 1 of every setting, >= 1
+    settings: dict[str, dict[str, Any]] = MISSING  # name -> the generator values it changes (SynthConfig fields)
+
+    def __post_init__(self) -> None:
+        require(self.scenes >= 1, "cell_shift.scenes", f"must be >= 1, got {self.scenes}")
+        require(len(self.settings) > 0, "cell_shift.settings", "at least one setting is needed")
+        for name in self.settings:
+            require_safe_name(name, f"cell_shift.settings.{name}")
+
+
+@dataclass
 class EpisodesConfig:
     """Bin-clearing episodes (binpick/trial/episodes.py, conf/episodes/default.yaml)."""
 
@@ -581,6 +626,7 @@ class Config:
     pick: PickConfig = MISSING
     trial: TrialConfig = MISSING
     episodes: EpisodesConfig = MISSING
+    cell_shift: CellShiftConfig = MISSING
     tune: TuneConfig = MISSING
     report: ReportConfig = MISSING
     weights: WeightsConfig | None = None

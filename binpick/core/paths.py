@@ -105,6 +105,12 @@ def episode_paths(backend: str, configuration: str) -> tuple[Path, Path, Path]:
     return folder / "attempts.csv", folder / "episodes.csv", metrics
 
 
+def cell_shift_paths(backend: str) -> tuple[Path, Path]:
+    """(per-frame CSV, summary JSON) of the cell-shift benchmark (binpick/shift/cells.py); it runs
+    on the generator's settings, whatever the dataset."""
+    return RESULTS / "cell_shift" / backend / "frames.csv", RESULTS / "cell_shift" / "metrics" / f"{backend}.json"
+
+
 CODE = DATA / "code"  # the config stage's output: what code each stage script runs (binpick/core/code.py)
 
 

@@ -69,6 +69,7 @@ TERM_LABELS = {  # keys: binpick.scoring.scorer.WEIGHT_NAMES
     "sam_stability": "SAM stability",
     "occlusion": "occlusion (outline under something nearer)",
     "separation": "separation (no depth step around)",
+    "metric_area": "area in square metres (against the frame's typical object)",
 }
 TERM_STYLE = {  # colour, hatch
     "depth": (OKABE_ITO["blue"], ""),
@@ -78,8 +79,9 @@ TERM_STYLE = {  # colour, hatch
     "border": (OKABE_ITO["vermillion"], "..."),
     "sam_iou": (OKABE_ITO["yellow"], "---"),
     "sam_stability": (OKABE_ITO["reddish_purple"], "ooo"),
-    "occlusion": (OKABE_ITO["blue"], "+++"),  # the two terms beyond the thesis reuse colours, told apart by hatch
+    "occlusion": (OKABE_ITO["blue"], "+++"),  # the terms beyond the thesis reuse colours, told apart by hatch
     "separation": (OKABE_ITO["orange"], "**"),
+    "metric_area": (OKABE_ITO["bluish_green"], "||"),
 }
 
 BEST_COLOUR = OKABE_ITO["sky_blue"]
@@ -679,4 +681,33 @@ def border_distance_figure(distances: Mapping[str, np.ndarray]) -> Figure:
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8.5, frameon=False, handlelength=2.4)
     ax.set_title("Distance of the chosen mask to the image border, per configuration")
     fig.tight_layout(rect=(0, 0.4 / fig.get_figheight(), 1, 1))
+    return fig
+
+
+def cell_shift_figure(table: pd.DataFrame, shown: tuple[str, ...], confidence: float) -> Figure:
+    """Mean F1 and pick success of the best mask per cell-shift setting (rows, the table's order,
+    first on top) for each configuration of `shown` present (a marker each, with its bootstrap
+    interval); `table`: binpick.report.tables.cell_shift_table's rows."""
+    settings = list(dict.fromkeys(table["setting"]))
+    present = [c for c in shown if c in set(table["configuration"])]
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 1.2 + 0.32 * max(len(settings), 1)), sharey=True)
+    colours = list(OKABE_ITO.values())
+    step = 0.8 / max(len(present), 1)
+    for ax, (metric, label) in zip(axes, (("best_f1", "F1 of the best mask"), ("success", "pick success"))):
+        for k, configuration in enumerate(present):
+            rows = table[table["configuration"] == configuration].set_index("setting").reindex(settings)
+            y = np.arange(len(settings)) - 0.4 + step * (k + 0.5)
+            mean = rows[metric].to_numpy(np.float64)
+            error = np.abs(np.vstack([mean - rows[f"{metric}_low"], rows[f"{metric}_high"] - mean]))
+            ax.errorbar(mean, y, xerr=error, fmt="o", ms=4, color=colours[k], label=configuration, capsize=2)
+        ax.set_xlim(-0.02, 1.02)
+        ax.set_xlabel(f"{label} (mean over the setting's frames, {percent_text(confidence)} bootstrap CI)")
+        ax.grid(axis="x", color="0.85", linewidth=0.6)
+        ax.set_axisbelow(True)
+    axes[0].set_yticks(np.arange(len(settings)))
+    axes[0].set_yticklabels(settings)
+    axes[0].set_ylim(len(settings) - 0.5, -0.5)
+    axes[0].legend(loc="lower left", fontsize=8)
+    fig.suptitle("Cell shift: the generator's settings, each scored with weights never tuned on it")
+    fig.tight_layout()
     return fig

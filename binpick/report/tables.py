@@ -737,3 +737,66 @@ def report_page(
         "",
     ]
     return "\n".join(lines)
+
+
+CELL_SHIFT_METRICS = ("best_f1", "best_pickable", "success")  # of the cell-shift table, with intervals
+CELL_SHIFT_SHOWN = ("final", "final_metric_area", "tuned")  # the page's columns (the CSV holds every configuration)
+
+
+def cell_shift_table(frames: pd.DataFrame, n_resamples: int, seed: int) -> pd.DataFrame:
+    """One row per setting and configuration of the cell-shift benchmark's frames
+    (binpick/shift/cells.py FRAME_COLUMNS), in their order: `frames`, `proposals_per_frame`, the
+    proposals' mean best IoU (`proposal_best_iou`, objects at least half visible) and for each
+    of CELL_SHIFT_METRICS its mean with a bootstrap interval (`_low`, `_high`)."""
+    rows = []
+    for (setting, configuration), group in frames.groupby(["setting", "configuration"], sort=False):
+        row = {
+            "setting": setting,
+            "configuration": configuration,
+            "frames": len(group),
+            "proposals_per_frame": float(group["proposals"].mean()),
+            "proposal_best_iou": float(group["proposal_best_iou"].mean()),
+        }
+        for m in CELL_SHIFT_METRICS:
+            row[m], row[f"{m}_low"], row[f"{m}_high"] = bootstrap_mean(group[m].to_numpy(), n_resamples, seed)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def cell_shift_display(table: pd.DataFrame, shown: tuple[str, ...]) -> pd.DataFrame:
+    """The page's form of `cell_shift_table`: one row per setting, 'mean [low, high]' of F1 and
+    pick success for each configuration of `shown` present, and the proposals per frame."""
+    out = []
+    for setting, group in table.groupby("setting", sort=False):
+        row = {
+            "setting": setting,
+            "proposals/frame": round(float(group["proposals_per_frame"].iloc[0])),
+            "proposals' best IoU": round(float(group["proposal_best_iou"].iloc[0]), 3),
+        }
+        for _, r in group[group["configuration"].isin(shown)].iterrows():
+            for m, label in (("best_f1", "F1"), ("best_pickable", "pickable"), ("success", "success")):
+                row[f"{r['configuration']} {label}"] = format_interval(r[m], r[f"{m}_low"], r[f"{m}_high"])
+        out.append(row)
+    return pd.DataFrame(out)
+
+
+def cell_shift_section(out: Path, scenes: int, shown: tuple[str, ...], confidence: float) -> list[str]:
+    """The page's section on the cell-shift benchmark (`tables/cell_shift.md`, `figures/cell_shift.png`)."""
+    return [
+        "## Cell shift: the pick in cells it was never tuned for",
+        "",
+        f"The generator with one factor changed at a time, or a few together, {scenes} scenes per setting drawn "
+        "with the benchmark's own seed (conf/cell_shift/default.yaml; binpick/shift/cells.py): camera height, "
+        "focal length, resolution, part size and holes, bin, colour and light, clutter, and the depth sensor "
+        "(a Kinect-like projector shadow; RealSense-like dropout on dark, shiny and oblique surfaces, 30-70 % of "
+        "the pixels). Mean F1, pickable rate and physics pick success of the best mask with "
+        f"{percent_text(confidence)} bootstrap intervals over the frames, for "
+        f"{', '.join(f'`{s}`' for s in shown)}; `tuned` is tuned on the "
+        "default data only (the home setting's generator), never on a setting. Every configuration: "
+        "`tables/cell_shift.csv`.",
+        "",
+        (out / TABLES / "cell_shift.md").read_text(),
+        "",
+        "![figures/cell_shift.png](figures/cell_shift.png)",
+        "",
+    ]

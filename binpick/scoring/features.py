@@ -13,6 +13,10 @@ One row per proposal (the thesis's per-mask terms; lower is better for every sco
   ideal range 2 %-5 %), `area_score_upper_limit` (penalise only above 15 %),
   `area_score_gt_relative` (`|a - a_gt| / a_gt`, `a_gt` the dataset's mean ground-truth
   area fraction; NaN when the dataset has no ground truth).
+- `area_m2 = area_px * depth_score^2 / (fx * fy)`: the mask's area in the world at its median
+  depth, square metres, free of the camera's distance, focal length and resolution (NaN
+  without depth). The scorer compares it with the frame's typical object area
+  (`typical_object_area_m2`, `metric_area_score`).
 - `compactness` (Polsby-Popper) and `shape_score = 1 / (compactness + 1)`.
 - `edge_dist_px` (from the record's bbox) and `border_penalty = 1 / (edge_dist_px + 1)`.
 - `occlusion_score` and `separation_score` (beyond the thesis; `binpick.scoring.surroundings`):
@@ -68,6 +72,8 @@ logger = logging.getLogger(__name__)
 
 DEPTH_STD_NORMALISER_M = 0.02  # var_score: "standard deviation normalised by 2 cm, capped" at 1
 IDEAL_AREA_RANGE = (0.02, 0.05)  # area_score_range: the ideal area, 2 %-5 % of the image (thesis code)
+METRIC_AREA_BAND = (0.5, 1.5)  # metric_area_score: no penalty from half to 1.5 times the frame's typical object area
+TYPICAL_AREA_KERNEL = math.log(1.3)  # typical_object_area_m2: the width of its kernel in log area
 AREA_UPPER_LIMIT = 0.15  # area_score_upper_limit: penalise only above a limit "around 15 %"
 COMPACTNESS_EPSILON = 1e-6  # Polsby-Popper: C = 4*pi*|M| / (P^2 + 1e-6)
 
@@ -85,6 +91,7 @@ COLUMNS = {  # the table's columns and dtypes, in order
     "area_score_range": "float64",
     "area_score_upper_limit": "float64",
     "area_score_gt_relative": "float64",
+    "area_m2": "float64",
     "compactness": "float64",
     "shape_score": "float64",
     "edge_dist_px": "int64",
@@ -133,6 +140,40 @@ def area_score_upper_limit(area_norm: np.ndarray) -> np.ndarray:
     """`(a - 0.15)/0.15` above 15 % of the image, else 0."""
     a = np.asarray(area_norm, dtype=np.float64)
     return np.where(a > AREA_UPPER_LIMIT, (a - AREA_UPPER_LIMIT) / AREA_UPPER_LIMIT, 0.0)
+
+
+def metric_area_m2(area_px: np.ndarray, depth_m: np.ndarray, fx_px: float, fy_px: float) -> np.ndarray:
+    """Area (N,) in square metres of masks of `area_px` pixels at median depth `depth_m` (N,),
+    metres: each pixel covers (z / fx) x (z / fy) of a surface facing the camera."""
+    return area_px * depth_m**2 / (fx_px * fy_px)
+
+
+def typical_object_area_m2(area_m2: np.ndarray, separation: np.ndarray) -> float:
+    """The area, square metres, of a frame's typical object, from its candidate masks alone (no
+    ground truth, no model): a bin holds many parts of one kind, and a mask that stands out from
+    its surroundings in depth (low `separation_score`) is more often a whole part than a face
+    of one or a merge. The mode of the candidates' log area, each weighted by 1 - separation,
+    under a Gaussian kernel of width TYPICAL_AREA_KERNEL; NaN without a candidate of area."""
+    keep = np.isfinite(area_m2) & (area_m2 > 0) & np.isfinite(separation)
+    if not keep.any():
+        return math.nan
+    log_area = np.log(area_m2[keep])
+    grid = np.linspace(log_area.min(), log_area.max(), 200)
+    density = np.exp(-0.5 * ((grid[:, None] - log_area[None, :]) / TYPICAL_AREA_KERNEL) ** 2) @ (1 - separation[keep])
+    return float(np.exp(grid[np.argmax(density)]))
+
+
+def metric_area_score(area_m2: np.ndarray, typical_m2: float) -> np.ndarray:
+    """The area penalty in world units: `(lo - a)/lo` below lo, `(a - hi)/hi` above hi, else 0,
+    with [lo, hi] = METRIC_AREA_BAND times the frame's typical object area `typical_m2` (the
+    thesis's range term, with a band that moves with the parts instead of 2 %-5 % of the
+    image); 0 for every mask when the typical area is unknown (NaN), and for a mask without
+    area (NaN)."""
+    if not math.isfinite(typical_m2):
+        return np.zeros(len(area_m2))
+    low, high = (typical_m2 * f for f in METRIC_AREA_BAND)
+    a = np.nan_to_num(np.asarray(area_m2, dtype=np.float64), nan=low)
+    return np.where(a < low, (low - a) / low, np.where(a > high, (a - high) / high, 0.0))
 
 
 def area_score_gt_relative(area_norm: np.ndarray, gt_mean_area_fraction: float) -> np.ndarray:
@@ -318,6 +359,7 @@ def frame_features(frame: Frame, records: list[MaskRecord], gt_mean_area_fractio
         "area_score_range": area_score_range(area_norm),
         "area_score_upper_limit": area_score_upper_limit(area_norm),
         "area_score_gt_relative": area_score_gt_relative(area_norm, gt_mean_area_fraction),
+        "area_m2": metric_area_m2(area_px, measured["depth_score"], frame.intrinsics.fx, frame.intrinsics.fy),
         "compactness": compactness_,
         "shape_score": shape_score(compactness_),
         "edge_dist_px": edge_dist,

@@ -27,8 +27,20 @@ import pandas as pd
 
 from binpick.core.config import AreaConfig, FilterConfig, WeightsConfig
 from binpick.core.evaluation import METRICS, PICKABLE_MIN_IOU, PICKABLE_VISIBLE_FRACTION
+from binpick.scoring.features import metric_area_score, typical_object_area_m2
 
-WEIGHT_NAMES = ("depth", "var", "area", "shape", "border", "sam_iou", "sam_stability", "occlusion", "separation")
+WEIGHT_NAMES = (
+    "depth",
+    "var",
+    "area",
+    "shape",
+    "border",
+    "sam_iou",
+    "sam_stability",
+    "occlusion",
+    "separation",
+    "metric_area",
+)
 TERM_COLUMNS = {
     "depth": "depth_score",
     "var": "var_score",
@@ -39,6 +51,7 @@ TERM_COLUMNS = {
     "sam_stability": "sam_stability_score",
     "occlusion": "occlusion_score",
     "separation": "separation_score",
+    "metric_area": "metric_area_score",  # computed per frame from its candidates (`candidate_rows`)
 }
 AREA_COLUMNS = {
     "range": "area_score_range",
@@ -51,7 +64,7 @@ CHOSEN_MASK_COLUMNS = tuple(f"{choice}_mask_id" for choice in CHOICES)  # of per
 
 
 def weight_vector(weights: WeightsConfig) -> np.ndarray:
-    """(9,) weights in WEIGHT_NAMES order (the schema has checked them: finite, >= 0)."""
+    """(10,) weights in WEIGHT_NAMES order (the schema has checked them: finite, >= 0)."""
     return np.array([float(getattr(weights, name)) for name in WEIGHT_NAMES])
 
 
@@ -65,7 +78,7 @@ class Candidates:
     frame_ids: list[str]  # (F,)
     has_ground_truth: np.ndarray  # (F,) bool
     visibility_known: np.ndarray  # (F,) bool: ground truth whose every instance has a visible fraction
-    terms: np.ndarray  # (N, 9) float64, columns in WEIGHT_NAMES order
+    terms: np.ndarray  # (N, 10) float64, columns in WEIGHT_NAMES order
     frame_index: np.ndarray  # (N,) index into frame_ids
     mask_id: np.ndarray  # (N,) the mask's index in its frame's proposal list
     starts: np.ndarray  # (F',) first candidate row of each frame with candidates
@@ -99,7 +112,9 @@ def passes_prefilter(predicted_iou: np.ndarray, stability_score: np.ndarray, fil
 
 def candidate_rows(table: pd.DataFrame, frame_ids: list[str], filter_cfg: FilterConfig) -> pd.DataFrame:
     """The rows of the features table that are candidates (valid depth, through the pre-filter),
-    in frame order then mask order, with `_frame` the index of their frame in `frame_ids`."""
+    in frame order then mask order, with `_frame` the index of their frame in `frame_ids` and
+    `metric_area_score`, the metric area term against the typical object area of the frame's
+    candidates (`binpick.scoring.features.typical_object_area_m2`)."""
     keep = table["depth_score"].notna().to_numpy() & passes_prefilter(
         table["predicted_iou"].to_numpy(), table["stability_score"].to_numpy(), filter_cfg
     )
@@ -108,11 +123,25 @@ def candidate_rows(table: pd.DataFrame, frame_ids: list[str], filter_cfg: Filter
         raise ValueError(f"features table has rows of frames its metadata does not list: {unknown[:5]}")
     position = {f: i for i, f in enumerate(frame_ids)}
     rows = table[keep].assign(_frame=lambda t: t["frame_id"].map(position).astype(np.int64))
-    return rows.sort_values(["_frame", "mask_id"], kind="stable")
+    rows = rows.sort_values(["_frame", "mask_id"], kind="stable")
+    score = np.zeros(len(rows))
+    frame_index = rows["_frame"].to_numpy()
+    area, separation = rows["area_m2"].to_numpy(np.float64), rows["separation_score"].to_numpy(np.float64)
+    for start, end in zip(*_segments(frame_index)):
+        score[start:end] = metric_area_score(
+            area[start:end], typical_object_area_m2(area[start:end], separation[start:end])
+        )
+    return rows.assign(metric_area_score=score)
+
+
+def _segments(sorted_index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(starts, ends) of the runs of equal values of a sorted array."""
+    _, starts = np.unique(sorted_index, return_index=True)
+    return starts, np.append(starts[1:], len(sorted_index)).astype(np.int64)
 
 
 def term_matrix(rows: pd.DataFrame, area: AreaConfig) -> np.ndarray:
-    """(N, 9) the candidates' terms in WEIGHT_NAMES order, the area term of `area.mode`; NaN is refused."""
+    """(N, 10) the candidates' terms in WEIGHT_NAMES order, the area term of `area.mode`; NaN is refused."""
     columns = [AREA_COLUMNS[area.mode] if c is None else c for c in TERM_COLUMNS.values()]
     terms = rows[columns].to_numpy(dtype=np.float64).reshape(len(rows), len(columns))
     if np.isnan(terms).any():
@@ -164,7 +193,7 @@ def segment_argmin(values: np.ndarray, starts: np.ndarray) -> np.ndarray:
 def best_rows(c: Candidates, weights: np.ndarray) -> np.ndarray:
     """The best mask's candidate row per frame with candidates, for each weight vector.
 
-    `weights` (K, 9) or (9,). Returns (F', K) (or (F',) for one vector).
+    `weights` (K, 10) or (10,). Returns (F', K) (or (F',) for one vector).
     """
     w = np.atleast_2d(weights)
     rows = segment_argmin(c.terms @ w.T, c.starts) if len(c.starts) else np.zeros((0, len(w)), dtype=int)
@@ -210,7 +239,7 @@ def mean_metrics(c: Candidates, rows: np.ndarray) -> dict:
 
 
 def many_weights_f1(c: Candidates, weights: np.ndarray, chunk: int = 2048) -> np.ndarray:
-    """Mean best-mask F1 over evaluated frames for each of K weight vectors (K, 9) -> (K,), NaN without one.
+    """Mean best-mask F1 over evaluated frames for each of K weight vectors (K, 10) -> (K,), NaN without one.
 
     Used by benchmarks/scorer_speed.py, the documented measure of the scorer's speed."""
     f1 = c.metrics["f1"]
@@ -301,7 +330,7 @@ def ranked_candidates(c: Candidates, frame_id: str | None, weights: np.ndarray, 
 
 
 def score_summary(c: Candidates, weights: np.ndarray) -> dict:
-    """The metrics JSON of one configuration (`weights` (9,)): `choices_summary` of its best masks."""
+    """The metrics JSON of one configuration (`weights` (10,)): `choices_summary` of its best masks."""
     return choices_summary(c, best_rows(c, weights))
 
 

@@ -271,13 +271,19 @@ def crop_intrinsics(intrinsics: Intrinsics, box: tuple[int, int, int, int]) -> I
 # ---------------------------------------------------------------- depth sensor model
 
 
-def noisy_depth(depth_gt_m: np.ndarray, config: SynthConfig, rng: np.random.Generator) -> np.ndarray:
-    """Sensor-like depth (H, W) float32 metres from ideal depth (H, W) metres (NaN = none).
+def noisy_depth(
+    depth_gt_m: np.ndarray, rgb: np.ndarray, intrinsics: Intrinsics, config: SynthConfig, rng: np.random.Generator
+) -> np.ndarray:
+    """Sensor-like depth (H, W) float32 metres from ideal depth (H, W) metres (NaN = none) and
+    the rendered colour image `rgb` (H, W, 3) uint8 before its noise.
 
-    Gaussian noise with sigma `a + b z^2`; no depth (NaN) on depth discontinuities larger
-    than `config.edge_jump_m` (2 pixels wide, dilated by 0-1 pixel), in up to `config.dropout_blobs`
-    random elliptic blobs, and where the noise took it out of the clip range `config.clip_m`
-    (which the Siléane depth PNG cannot hold: both output formats hold the same depth).
+    Every model (`config.depth_sensor`): Gaussian noise with sigma `a + b z^2`; no depth (NaN)
+    on depth discontinuities larger than `config.edge_jump_m` (2 pixels wide, dilated by 0-1
+    pixel), in up to `config.dropout_blobs` random elliptic blobs, and where the noise took it
+    out of the clip range `config.clip_m` (which the Siléane depth PNG cannot hold: both output
+    formats hold the same depth). "kinect" also loses the projector's shadow beside each depth
+    step (`projector_shadow`), "realsense" the hardest surfaces for an active stereo sensor until
+    `config.dropout_share` of the image has no depth (`hard_surfaces`).
     """
     z = depth_gt_m.astype(np.float64)
     sigma = config.noise_sigma_m + config.noise_sigma_quadratic_per_m * np.nan_to_num(z) ** 2
@@ -286,12 +292,63 @@ def noisy_depth(depth_gt_m: np.ndarray, config: SynthConfig, rng: np.random.Gene
     radius = int(rng.integers(0, 2))
     missing = cv2.dilate(missing.astype(np.uint8), np.ones((2 * radius + 1, 2 * radius + 1), np.uint8)) > 0
     missing |= _dropout_blobs(z.shape, int(rng.integers(0, config.dropout_blobs + 1)), rng)
+    if config.depth_sensor == "kinect":
+        missing |= projector_shadow(z, intrinsics.fx, config.projector_baseline_m)
+    elif config.depth_sensor == "realsense":
+        missing |= hard_surfaces(z, rgb, intrinsics, missing, config.dropout_share, rng)
     noisy[missing] = np.nan
     noisy = noisy.astype(np.float32)
     stored = noisy.astype(np.float64)  # compared as sileane.encode_depth compares it
     with np.errstate(invalid="ignore"):
         noisy[~((stored >= config.clip_m[0]) & (stored <= config.clip_m[1]))] = np.nan
     return noisy
+
+
+def projector_shadow(depth_m: np.ndarray, fx_px: float, baseline_m: float) -> np.ndarray:
+    """(H, W) bool: the pixels a structured-light projector `baseline_m` to the camera's right
+    (along image x) does not light, so that a Kinect-like sensor has no depth there: a surface
+    point whose projector ray passes a nearer point. A pixel (u, z) lies at `u - fx b / z` in
+    the projector's image; it is shadowed when a pixel to its right lies further left there.
+    The band beside a step from z_far to z_near is `fx b (1/z_near - 1/z_far)` pixels wide, on
+    the far surface. Pixels without depth (NaN) neither cast nor take a shadow."""
+    known = np.isfinite(depth_m)
+    columns = np.arange(depth_m.shape[1], dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        projected = np.where(known, columns - fx_px * baseline_m / depth_m, np.inf)
+    nearest_right = np.full_like(projected, np.inf)
+    nearest_right[:, :-1] = np.minimum.accumulate(projected[:, :0:-1], axis=1)[:, ::-1]
+    return known & (projected > nearest_right)
+
+
+def hard_surfaces(
+    depth_m: np.ndarray,
+    rgb: np.ndarray,
+    intrinsics: Intrinsics,
+    missing: np.ndarray,
+    share: float,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """(H, W) bool: the pixels an active stereo sensor (RealSense-like) loses beyond `missing`,
+    so that `share` of the image lacks depth in all (none when `missing` already holds that
+    many): those of highest difficulty, the sum of darkness (1 - luminance), shine (luminance
+    above 0.85 of full scale, scaled to [0, 1]), obliqueness (2 (1 - cos) of the angle between
+    the surface normal, from the ideal depth's gradient, and the optical axis) and a smooth
+    random field (standard deviation 0.5, 16-pixel cells) that makes the losses patchy."""
+    h, w = depth_m.shape
+    needed = int(round(share * h * w)) - int(missing.sum())
+    field = cv2.resize(rng.standard_normal((-(-h // 16), -(-w // 16))), (w, h), interpolation=cv2.INTER_CUBIC)
+    if needed <= 0:
+        return np.zeros((h, w), dtype=bool)
+    luminance = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float64) / 255.0
+    z = np.where(np.isfinite(depth_m), depth_m, np.nanmax(depth_m) if np.isfinite(depth_m).any() else 1.0)
+    dz_dv, dz_du = np.gradient(z)
+    slope_x, slope_y = dz_du * intrinsics.fx / z, dz_dv * intrinsics.fy / z  # metres of depth per metre across
+    cosine = 1.0 / np.sqrt(1.0 + slope_x**2 + slope_y**2)
+    difficulty = (1.0 - luminance) + np.clip((luminance - 0.85) / 0.15, 0.0, 1.0) + 2.0 * (1.0 - cosine) + 0.5 * field
+    difficulty[missing] = -np.inf
+    lost = np.zeros(h * w, dtype=bool)
+    lost[np.argpartition(-difficulty.ravel(), needed - 1)[:needed]] = True
+    return lost.reshape(h, w) & ~missing
 
 
 def _depth_edges(depth_m: np.ndarray, jump_m: float) -> np.ndarray:
@@ -342,7 +399,7 @@ def build_bin(client: int, config: SynthConfig, rng: np.random.Generator, brick_
     """Table, bin floor plate and four walls (static). The bin's hue keeps away from the bricks' hue."""
     ix, iy = (s / 2 for s in config.bin_inner_size_m)
     h, t = config.bin_wall_height_m, WALL_THICKNESS_M
-    bin_hue = brick_hue + rng.uniform(0.2, 0.8)
+    bin_hue = brick_hue + rng.uniform(*config.bin_hue_offset)
     wall_rgb = _random_rgb(rng, bin_hue, (0.15, 0.6), (0.35, 0.8))
     floor_rgb = np.clip(wall_rgb * rng.uniform(0.8, 1.0), 0, 1)
     table_rgb = _random_rgb(rng, rng.uniform(), (0.0, 0.2), (0.2, 0.6))
@@ -504,16 +561,17 @@ def _render(client: int, camera: SileaneCamera, intrinsics: Intrinsics, lighting
     )
 
 
-def _random_lighting(rng: np.random.Generator) -> dict:
-    """getCameraImage lighting keywords: direction from the upper hemisphere, tint, coefficients."""
+def _random_lighting(rng: np.random.Generator, scale: float) -> dict:
+    """getCameraImage lighting keywords: direction from the upper hemisphere, tint, coefficients
+    (the ambient and diffuse ones times `scale`, the brightness)."""
     azimuth, elevation = rng.uniform(0, 2 * np.pi), rng.uniform(np.radians(40), np.radians(85))
     direction = [np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)]
     return {
         "lightDirection": direction,
         "lightColor": rng.uniform(0.85, 1.0, 3).tolist(),
         "lightDistance": LIGHT_DISTANCE_M,
-        "lightAmbientCoeff": float(rng.uniform(0.35, 0.6)),
-        "lightDiffuseCoeff": float(rng.uniform(0.35, 0.65)),
+        "lightAmbientCoeff": float(rng.uniform(0.35, 0.6)) * scale,
+        "lightDiffuseCoeff": float(rng.uniform(0.35, 0.65)) * scale,
         "lightSpecularCoeff": float(rng.uniform(0.0, 0.15)),
     }
 
@@ -638,7 +696,7 @@ def build_scene(config: SynthConfig, index: int, silhouettes: _SilhouetteRendere
         client,
         silhouettes,
         {body: segmentation_id for segmentation_id, body in enumerate(bodies, start=1)},
-        _random_lighting(rng),
+        _random_lighting(rng, config.light_scale),
         rng,
         owns,
     )
@@ -659,7 +717,7 @@ def render_scene(live: LiveScene, noise: np.random.Generator) -> tuple[SileaneSc
         objects.append(GroundTruthObject(segmentation_id, pose, min(1.0, float(visible.sum()) / full[-1].pixel_count)))
     rgb_noise = noise.normal(0.0, RGB_NOISE_SIGMA, render.rgb.shape)
     rgb = np.clip(render.rgb + rgb_noise, 0, 255).astype(np.uint8)
-    depth = noisy_depth(render.depth_m, live.config, noise)
+    depth = noisy_depth(render.depth_m, render.rgb, camera.intrinsics, live.config, noise)
     return SileaneScene(live.name, rgb, depth, render.depth_m, segmentation, objects), full
 
 

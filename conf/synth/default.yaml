@@ -22,3 +22,9 @@ noise_sigma_m: 0.0005            # depth noise sigma = noise_sigma_m + noise_sig
 noise_sigma_quadratic_per_m: 0.001
 edge_jump_m: 0.01                # depth steps above this lose depth (edge dropout)
 dropout_blobs: 6                 # at most this many random depth holes per scene
+depth_sensor: gaussian           # gaussian (the above), kinect (+ the projector's shadow band beside each depth
+                                 # step), realsense (+ dropout on dark, shiny and oblique surfaces)
+projector_baseline_m: 0.075      # kinect: camera-to-projector baseline along image x
+dropout_share: 0.5               # realsense: share of the image's pixels without depth
+bin_hue_offset: [0.2, 0.8]       # the bin's hue: the bricks' plus a value drawn in this range, turns
+light_scale: 1.0                 # the light's ambient and diffuse coefficients, as drawn, times this

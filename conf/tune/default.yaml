@@ -20,3 +20,4 @@ max_weight:
   sam_stability: 10.0
   occlusion: 20.0
   separation: 20.0
+  metric_area: 20.0

@@ -8,3 +8,4 @@ sam_iou: 1
 sam_stability: 1
 occlusion: 0  # beyond the thesis (binpick/scoring/surroundings.py): not in the thesis's configurations
 separation: 0
+metric_area: 0

@@ -11,3 +11,4 @@ sam_iou: 0.5
 sam_stability: 0.5
 occlusion: 2
 separation: 2
+metric_area: 0

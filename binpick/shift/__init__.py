@@ -1,0 +1,1 @@
+"""The cell-shift benchmark (binpick/shift/cells.py)."""

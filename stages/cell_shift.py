@@ -1,0 +1,62 @@
+"""Stage `cell_shift`: every weight configuration, and the tune stage's weights, in bin-picking
+cells the weights were never tuned for (binpick/shift/cells.py, conf/cell_shift/default.yaml).
+
+    python stages/cell_shift.py
+
+Writes one row per setting, configuration and frame (the best mask's IoU, F1 and pickable
+against the rendered ground truth, its physics trial's outcome) to
+`results/cell_shift/<backend>/frames.csv` and the means per setting and configuration to
+`results/cell_shift/metrics/<backend>.json`. The tuned weights (`tuned`, tuned on the default
+data's frames, the home setting's generator) are reported beside the configurations, never
+tuned on a setting. A frame's analysis and a chosen mask's trial come from the store of
+results computed once (binpick/core/memo.py) when an earlier run computed them.
+"""
+
+import dataclasses
+import json
+import logging
+
+import yaml
+
+from binpick.core.compose import run_stage
+from binpick.core.config import Config, WeightsConfig
+from binpick.core.memo import Memo
+from binpick.core.paths import TUNED, cell_shift_paths, tune_paths
+from binpick.picking.picker import Picker
+from binpick.scoring.scorer import weight_vector
+from binpick.shift.cells import cell_shift_results
+
+logger = logging.getLogger(__name__)
+MEANS = ("best_iou", "best_f1", "best_pickable", "success")
+
+
+def main(config: Config) -> None:
+    first = next(iter(config.configurations))
+    picker = Picker(dataclasses.replace(config, weights=config.configurations[first]), first)
+    weights = {name: weight_vector(w) for name, w in config.configurations.items()}
+    tuned = yaml.safe_load(tune_paths(config.dataset.name, config.proposals.backend)["weights"].read_text())
+    if isinstance(tuned, dict):  # else the tune stage wrote why it did not tune
+        weights[TUNED] = weight_vector(WeightsConfig(**tuned))
+    memo = Memo()
+    frames = cell_shift_results(config.synth, config.cell_shift, picker, weights, config.trial, memo)
+    frames_csv, metrics_json = cell_shift_paths(config.proposals.backend)
+    for path in (frames_csv, metrics_json):
+        path.parent.mkdir(parents=True, exist_ok=True)
+    frames.to_csv(frames_csv, index=False)
+    means = frames.groupby(["setting", "configuration"], sort=False)[list(MEANS)].mean()
+    summary: dict[str, dict] = {}
+    for (setting, configuration), row in means.iterrows():
+        summary.setdefault(setting, {})[configuration] = {m: None if row[m] != row[m] else float(row[m]) for m in MEANS}
+    metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
+    logger.info(
+        "%d settings x %d configurations x %d scenes (%s) -> %s",
+        len(config.cell_shift.settings),
+        len(weights),
+        config.cell_shift.scenes,
+        memo.summary(),
+        frames_csv,
+    )
+
+
+if __name__ == "__main__":
+    run_stage(main, __file__)
