@@ -28,12 +28,12 @@ from tqdm import tqdm
 from binpick.core.code import code_sha256
 from binpick.core.config import CellShiftConfig, PickConfig, SynthConfig, TrialConfig
 from binpick.core.frame import Frame
-from binpick.core.memo import Memo
+from binpick.core.memo import Memo, key_sha256
 from binpick.picking.picker import FrameAnalysis, Picker
 from binpick.picking.pose import PickPose, pick_pose
 from binpick.proposals.quality import MIN_VISIBLE_FRACTION, best_proposal_per_instance
 from binpick.proposals.records import decode_mask
-from binpick.scoring.scorer import candidates, per_frame_table
+from binpick.scoring.scorer import best_rows, candidates, pickable
 from binpick.synth.generator import build_scene, render_scene, scene_frame
 from binpick.trial import NO_POSE
 from binpick.trial.evaluation import trial_settings, world_pick
@@ -120,10 +120,11 @@ def shifted_frame(
     state = {"synth": synth, "scene": index, "code": code, **picker.analysis_identity()}
     analysis, proposal_best_iou = memo.get("shift_analysis", state, analyse)
     settings = {"pick": {k: v for k, v in asdict(pick).items() if k != "top_k"}, "trial": trial_settings(trial)}
+    frame_key = key_sha256({**state, **settings})  # hashed once for the frame's chosen masks
 
     def chosen(mask_id: int) -> str:
         compute = functools.partial(_chosen_pick, frame_and_scene, analysis, pick, trial, mask_id)
-        return memo.get("shift_pick", {**state, **settings, "mask_id": mask_id}, compute)
+        return memo.get("shift_pick", {"frame": frame_key, "mask_id": mask_id}, compute)
 
     return ShiftedFrame(analysis, proposal_best_iou, chosen)
 
@@ -135,33 +136,42 @@ def setting_results(
     weights: Mapping[str, np.ndarray],
 ) -> pd.DataFrame:
     """Rows (FRAME_COLUMNS) of one setting: per configuration of `weights` (name -> (W,) weight
-    vector) and frame, the best mask's metrics and its trial's outcome (`success` 1.0 when it
-    lifted its own object, else 0.0; NaN in a frame without candidates)."""
+    vector) and frame, the best mask's metrics (as the score stage's per-frame table has them)
+    and its trial's outcome (`success` 1.0 when it lifted its own object, else 0.0; NaN in a
+    frame without candidates). Every configuration is ranked in one pass (`best_rows`)."""
     table = pd.concat([f.analysis.features for f in frames], ignore_index=True)
     entries = [f.analysis.frame_entry for f in frames]
     cands = candidates(table, entries, picker.config.filter, picker.config.area)
+    best = best_rows(cands, np.array(list(weights.values())).reshape(len(weights), -1))  # (F', K)
+    position = {int(frame): j for j, frame in enumerate(cands.candidate_frames)}
+    counts = np.bincount(cands.frame_index, minlength=len(frames))
     rows = []
-    for configuration, vector in weights.items():
-        chosen = per_frame_table(cands, vector)
-        for frame, entry, (_, row) in zip(frames, entries, chosen.iterrows()):
-            outcome = None if pd.isna(row["best_mask_id"]) else frame.chosen_pick(int(row["best_mask_id"]))
-            rows.append(
-                {
-                    "setting": name,
-                    "configuration": configuration,
-                    "frame_id": entry["frame_id"],
-                    "proposals": entry["proposals"],
-                    "proposal_best_iou": frame.proposal_best_iou,
-                    "candidates": row["candidates"],
-                    "best_mask_id": row["best_mask_id"],
-                    "best_iou": row["best_iou"],
-                    "best_f1": row["best_f1"],
-                    "best_pickable": row["best_pickable"],
+    for k, configuration in enumerate(weights):
+        free = pickable(cands, best[:, k])
+        for i, (frame, entry) in enumerate(zip(frames, entries)):
+            row = {
+                "setting": name,
+                "configuration": configuration,
+                "frame_id": entry["frame_id"],
+                "proposals": entry["proposals"],
+                "proposal_best_iou": frame.proposal_best_iou,
+                "candidates": int(counts[i]),
+            }
+            j = position.get(i)
+            if j is not None:
+                chosen = int(best[j, k])
+                evaluated = bool(cands.evaluated[j])
+                outcome = frame.chosen_pick(int(cands.mask_id[chosen]))
+                row |= {
+                    "best_mask_id": int(cands.mask_id[chosen]),
+                    "best_iou": cands.metrics["iou"][chosen] if evaluated else np.nan,
+                    "best_f1": cands.metrics["f1"][chosen] if evaluated else np.nan,
+                    "best_pickable": free[j],
                     "trial_outcome": outcome,
-                    "success": np.nan if outcome is None else float(outcome == "success"),
+                    "success": float(outcome == "success"),
                 }
-            )
-    return pd.DataFrame(rows, columns=FRAME_COLUMNS)
+            rows.append(row)
+    return pd.DataFrame(rows, columns=FRAME_COLUMNS).astype({"best_mask_id": "Int64"})
 
 
 def cell_shift_results(
