@@ -81,10 +81,11 @@ def hydra_app() -> None:
     DVC stage does not pay for it)."""
     import hydra
     from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
 
     @hydra.main(version_base="1.3", config_path="../conf", config_name="score")
     def main(cfg: DictConfig) -> None:
-        with bad_input_in_one_line("score"):
+        with bad_input_in_one_line("score", keep_going=HydraConfig.get().mode == RunMode.MULTIRUN):
             config = to_config(cfg)
             if config.weights is None:
                 raise ConfigValueError("weights: none selected: give weights=<name> (conf/weights/)")

@@ -435,3 +435,12 @@ def test_unknown_frame_and_missing_mesh_are_dataset_errors(split: Path) -> None:
     dataset = BopDataset(split)
     assert_error(BOP_SPLIT, "no frame 'brick_0_000' in the dataset", lambda: dataset.load("brick_0_000"))
     assert_error("models/obj_000002.ply", "cannot be read", lambda: dataset.mesh(2))
+
+
+def test_an_object_without_a_model_is_refused_not_given_another_objects_mesh(split: Path) -> None:
+    first_gt("scene_gt.json", lambda e: e.update(obj_id=2))(split / "000001")
+    dataset = open_dataset(composed("dataset=bop", f"dataset.root={split}").dataset)
+    object_poses, mesh = ground_truth_geometry(dataset)
+    assert mesh is not None
+    with pytest.raises(DatasetError, match=r"names obj_id \[2\] without a model here \(only obj_000001.ply\)"):
+        object_poses(dataset.frame_ids[0])

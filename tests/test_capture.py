@@ -354,8 +354,33 @@ def test_without_a_distortion_the_images_are_taken_as_they_are(tmp_path: Path) -
             "distortion model 'kannala_brandt4' with coefficients",
         ),
         ({"model": "none", "coeffs": [0.1, 0, 0, 0, 0]}, "distortion model 'none' with coefficients not all 0"),
+        (
+            {"model": "brown_conrady", "coeffs": [1e6, 0, 0, 0, 0]},
+            "of the image sees beyond the sensor (a lens: at most",
+        ),
+        (
+            {"model": "brown_conrady", "coeffs": [1e308, 1e308, 0, 0, 0]},
+            "of the image sees beyond the sensor (a lens: at most 25%)",
+        ),
+        (
+            {"model": "rational_polynomial", "coeffs": [0, 0, 0, 0, 0, 0, 0, -1e30]},
+            "the image sees 0% of the sensor's extent (a lens: at least 50%)",
+        ),
     ],
-    ids=["short", "rational_short", "no_model", "string", "nan", "not_a_list", "model_number", "unsupported", "none"],
+    ids=[
+        "short",
+        "rational_short",
+        "no_model",
+        "string",
+        "nan",
+        "not_a_list",
+        "model_number",
+        "unsupported",
+        "none",
+        "k1_1e6",
+        "k1_k2_1e308",
+        "k6_minus_1e30",
+    ],
 )
 def test_bad_distortion_is_a_dataset_error_naming_intrinsics_json(
     tiny_capture: Path, change: dict, problem: str

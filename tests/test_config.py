@@ -25,6 +25,7 @@ from binpick.core.compose import (
 from binpick.core.config import DATASET_FORMATS, PROPOSAL_SCHEMAS, ConfigValueError, DatasetConfig
 from binpick.data.datasets import open_dataset
 from binpick.data.sileane import SileaneDataset
+from binpick.scoring.scorer import WEIGHT_NAMES
 from tests.conftest import PROJECT, THESIS_CONFIGURATIONS, composed
 
 CONF = PROJECT / "conf"
@@ -241,3 +242,32 @@ def test_spread_frame_ids_includes_first_and_last() -> None:
     ids = [f"f{i}" for i in range(30)]
     assert spread_frame_ids(ids, 4) == ["f0", "f10", "f19", "f29"]
     assert spread_frame_ids(ids[:2], 6) == ["f0", "f1"] and spread_frame_ids([], 3) == []
+
+
+def test_every_weight_zero_is_refused_naming_why() -> None:
+    zero = [f"configurations.final.{name}=0" for name in WEIGHT_NAMES]
+    with pytest.raises(ConfigValueError, match="every weight is 0: every mask would score 0"):
+        composed(*zero)
+    assert composed(*zero[1:]).configurations["final"].depth == 30  # one weight left: a ranking
+
+
+def test_a_name_too_long_for_a_file_name_is_refused_before_any_file_is_written() -> None:
+    with pytest.raises(ConfigValueError, match="config value dataset.name: a name of 300 characters is too long"):
+        composed("dataset.name=" + "a" * 300)
+    assert composed("dataset.name=" + "a" * 100).dataset.name == "a" * 100
+
+
+def test_a_file_the_system_will_not_write_ends_a_stage_in_one_line_naming_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    from binpick.core.compose import bad_input_in_one_line
+    from binpick.core.files import write_atomically
+
+    (tmp_path / "cache").write_text("a file where the cache folder should be")
+    with pytest.raises(SystemExit) as exit_info, bad_input_in_one_line("masks"):
+        write_atomically(tmp_path / "cache" / "frame.json", b"{}")
+    assert exit_info.value.code == 1
+    err = capsys.readouterr().err  # the system's words: "File exists" (mkdir of the file's folder)
+    assert err.startswith(f"masks: error: {tmp_path / 'cache'}: ") and err.count("\n") == 1
+    with pytest.raises(ValueError), bad_input_in_one_line("masks"):  # a bug keeps its traceback
+        raise ValueError("a bug")

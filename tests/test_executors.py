@@ -323,6 +323,14 @@ def test_a_sam_backend_or_ray_without_its_extra_says_what_to_install(monkeypatch
     assert isinstance(make_executor(composed("executor=processes").executor, composed().proposals), ProcessExecutor)
 
 
+def test_a_ray_client_address_without_rays_client_says_what_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("ray")
+    monkeypatch.setitem(sys.modules, "grpc", None)  # Ray installed without its client, as binpick[ray] installs it
+    config = composed("executor=ray", "executor.address=ray://head:10001").executor
+    with pytest.raises(ConfigValueError, match=r"executor.address: ray://head:10001 connects through Ray's client"):
+        make_executor(config, composed().proposals)
+
+
 @pytest.mark.stage
 def test_the_masks_stage_without_the_sam_extra_ends_in_one_line(tiny_sileane: Path, tmp_path: Path) -> None:
     (tmp_path / "sitecustomize.py").write_text("import sys\nsys.modules['segment_anything'] = None\n")

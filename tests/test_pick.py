@@ -312,3 +312,52 @@ def test_pose_errors_against_a_posed_box_and_its_instance() -> None:
         "median_surface_distance_mm": None,
         "median_normal_error_deg": None,
     }
+
+
+def test_the_command_refuses_an_output_that_would_overwrite_an_input_or_the_other_output(tmp_path: Path) -> None:
+    """Each refusal comes before any work (a usage error): nothing the command reads is lost."""
+    from binpick.picking.cli import output_problem, parser
+
+    for name in ("c.png", "d.png", "i.json"):
+        (tmp_path / name).write_bytes(b"kept")
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "link.png").symlink_to(tmp_path / "c.png")
+    loose = ["--color", f"{tmp_path}/c.png", "--depth", f"{tmp_path}/d.png", "--intrinsics", f"{tmp_path}/i.json"]
+    cases = {
+        ("--out", f"{tmp_path}/c.png"): "is an input of the command",
+        ("--overlay", f"{tmp_path}/d.png"): "is an input of the command",
+        ("--overlay", f"{tmp_path}/link.png"): "is an input of the command",  # the colour image under another name
+        ("--out", f"{tmp_path}/p.png", "--overlay", f"{tmp_path}/p.png"): "name one file",
+        ("--out", f"{tmp_path}/folder"): "not a regular file",
+        ("--out", "/dev/full"): "not a regular file",
+        ("--overlay", f"{tmp_path}/pick.jpg"): "name it .png",
+    }
+    for extra, message in cases.items():
+        problem = output_problem(parser().parse_args([*loose, *extra]))
+        assert problem is not None and message in problem, (extra, problem)
+    inside = parser().parse_args(["--dataset", str(tmp_path), "--frame", "x", "--out", f"{tmp_path}/sub/pick.json"])
+    assert "lies in the --dataset folder" in output_problem(inside)
+    fine = parser().parse_args([*loose, "--out", f"{tmp_path}/pick.json", "--overlay", f"{tmp_path}/pick.png"])
+    assert output_problem(fine) is None
+    assert all((tmp_path / name).read_bytes() == b"kept" for name in ("c.png", "d.png", "i.json"))
+
+
+@pytest.mark.stage
+def test_the_command_refuses_before_work_and_says_in_one_line_what_it_could_not_write(
+    synthetic_frame: Frame, tmp_path: Path
+) -> None:
+    cv2.imwrite(str(tmp_path / "c.png"), cv2.cvtColor(synthetic_frame.rgb, cv2.COLOR_RGB2BGR))
+    cv2.imwrite(str(tmp_path / "d.png"), np.nan_to_num(synthetic_frame.depth_m * 1000).round().astype(np.uint16))
+    k = synthetic_frame.intrinsics
+    intrinsics = {"width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy}
+    (tmp_path / "i.json").write_text(json.dumps({**intrinsics, "depth_scale": 0.001}))
+    colour = (tmp_path / "c.png").read_bytes()
+    loose = ("--color", "c.png", "--depth", "d.png", "--intrinsics", "i.json", "--top-k", "1")
+    refused = pick_command(*loose, "--out", "c.png", cwd=tmp_path)
+    assert refused.returncode == 2 and "is an input of the command" in refused.stderr
+    assert (tmp_path / "c.png").read_bytes() == colour
+    failed = pick_command(*loose, "--overlay", "o.png", "--out", "c.png/pick.json", cwd=tmp_path)  # c.png: no folder
+    assert failed.returncode == 2 and failed.stderr.strip().count("\n") == 0, failed.stderr
+    assert "pick: error: c.png/pick.json: cannot be written" in failed.stderr
+    assert cv2.imread(str(tmp_path / "o.png")).shape == (480, 640, 3)  # the overlay, written first, is whole
+    assert (tmp_path / "c.png").read_bytes() == colour and not list(tmp_path.glob(".*tmp-*"))

@@ -4,6 +4,7 @@ the proposal-quality table, and the masks and proposal_quality stages on any dat
 import hashlib
 import json
 import os
+import re
 import subprocess
 import sys
 from dataclasses import asdict, replace
@@ -474,3 +475,24 @@ def test_a_mask_decoded_in_a_window_is_the_decoded_mask_cut_to_it() -> None:
         window = decode_window(rle, rows, columns)
         assert window.dtype == np.uint8 and window.flags.c_contiguous
         np.testing.assert_array_equal(window, mask_utils.decode(rle)[rows, columns], err_msg=f"case {case}")
+
+
+@pytest.mark.parametrize(
+    ("points", "problem"),
+    [
+        ([[float("nan"), 2.0]], "point_coords lie outside the 7x6 frame or are not finite"),
+        ([[8.5, 2.0]], "point_coords lie outside the 7x6 frame"),
+        ([[-1.0, 2.0]], "point_coords lie outside the 7x6 frame"),
+        ([[1.0]], "point_coords is not a list of [x, y] numbers"),
+        ("1, 2", "point_coords is not a list of [x, y] numbers"),
+        ([["1", 2]], "point_coords is not a list of [x, y] numbers"),
+    ],
+)
+def test_a_record_whose_points_are_not_in_its_frame_is_refused(points: object, problem: str) -> None:
+    mask = np.zeros((6, 7), dtype=bool)
+    mask[1:3, 2:5] = True
+    record = make_record(mask, 0.5, 0.25, [[1, 2]], [0, 0, 7, 6], "geometric")
+    validate_record(record, (6, 7))
+    validate_record({**record, "point_coords": []}, (6, 7))  # a mask without a seed point
+    with pytest.raises(ValueError, match=re.escape(problem)):
+        validate_record({**record, "point_coords": points}, (6, 7))

@@ -62,6 +62,16 @@ def test_sweep_writes_each_combination_to_its_own_folder(workdir) -> None:
     assert len({m["best"]["f1"] for m in metrics}) > 1
 
 
+def test_a_bad_job_of_a_sweep_is_reported_the_others_run_and_the_sweep_fails(workdir) -> None:
+    """As Hydra runs any sweep whose job fails: every job runs, the status is non-zero."""
+    work, data = workdir
+    result = stage("score", "-m", *data, "weights=final", "weights.border=-1,8", "hydra.sweep.dir=bad", cwd=work)
+    assert result.returncode == 1
+    assert "score: error: config value weights.border: must be finite and >= 0, got -1" in result.stderr
+    ran = [p.parent.name for p in (work / "bad").glob("*/metrics.json")]
+    assert len(ran) == 1 and ran[0].startswith("1_") and "weights.border=8" in ran[0]  # the job after the bad one
+
+
 def test_inline_weight_override_is_used(workdir) -> None:
     work, data = workdir
     for border in (8, 10):

@@ -238,6 +238,10 @@ def deny_reading(monkeypatch: pytest.MonkeyPatch, denied: Path) -> None:
         ("clip_start", "-0.1", "clip_start must be a finite number >= 0, got -0.1"),
         ("clip_start", "nan", "clip_start must be a finite number >= 0, got nan"),
         ("clip_start", "-inf", "clip_start must be a finite number >= 0, got -inf"),
+        ("rotation", "0\t0\t0\t0", "'rotation' is not a unit quaternion (w, x, y, z): its norm is 0"),
+        ("rotation", "1\t0\t0\t0.1", "'rotation' is not a unit quaternion (w, x, y, z): its norm is 1.00499"),
+        ("rotation", "nan\t0\t0\t0", "'rotation' has a value that is not a finite number"),
+        ("location", "nan\t0\t1", "'location' has a value that is not a finite number"),
     ],
 )
 def test_camera_params_value_out_of_range(tiny_sileane: Path, key: str, value: str, problem: str) -> None:
@@ -378,3 +382,25 @@ def test_png_that_cannot_be_read(tiny_sileane: Path, monkeypatch: pytest.MonkeyP
     monkeypatch.setattr(np, "fromfile", fromfile_unless_denied)
     with pytest.raises(DatasetError, match=r"brick_0_000.PNG: cannot be read \(Permission denied\)"):
         SileaneDataset(tiny_sileane).load("brick_0_000")
+
+
+def test_two_files_of_one_image_whose_names_differ_in_case_are_refused(tiny_sileane: Path) -> None:
+    rgb = tiny_sileane / "rgb" / "brick_0_000.PNG"
+    write_png(tiny_sileane / "rgb" / "brick_0_000.png", np.zeros((TINY_H, TINY_W, 3), np.uint8))
+    assert rgb.is_file()  # the file system keeps both
+    assert_error(
+        "rgb/brick_0_000", "two files for one image of 'brick_0_000', keep one", lambda: load_all(tiny_sileane)
+    )
+
+
+def test_a_png_above_the_pixel_limit_is_refused_from_its_header_without_decoding(tmp_path: Path) -> None:
+    from binpick.data.checks import MAX_FRAME_PIXELS
+    from binpick.data.images import read_png
+
+    path = tmp_path / "huge.png"
+    write_png(path, np.zeros((1, 1), np.uint8))
+    data = bytearray(path.read_bytes())
+    data[16:24] = (20000).to_bytes(4, "big") * 2  # the header says 20000x20000, the data holds one pixel
+    path.write_bytes(bytes(data))
+    assert 20000 * 20000 > MAX_FRAME_PIXELS
+    assert_error("huge.png", "20000x20000 pixels (400.0 megapixels) is above the limit", lambda: read_png(path))

@@ -96,15 +96,28 @@ def configure_logging() -> None:
 
 
 @contextmanager
-def bad_input_in_one_line(program: str) -> Iterator[None]:
+def bad_input_in_one_line(program: str, keep_going: bool = False) -> Iterator[None]:
     """Bad input (a DatasetError, whose message names the file, or a ConfigValueError, which names
     the key) ends the program with that one line on stderr, "PROGRAM: error: ...", and exit
-    status 2, not a traceback; any other error is a bug and keeps its traceback."""
+    status 2, not a traceback. A file the system would not let it read or write (an OSError
+    naming the file: a full disk, a read-only folder, a name too long) ends it in one line too,
+    "PROGRAM: error: FILE: PROBLEM", with exit status 1 (the input was not wrong); any other
+    error is a bug and keeps its traceback. With `keep_going` (a job of a Hydra sweep) bad
+    input prints its line and is raised again, so that the sweep's launcher records the job
+    as failed and runs the others, and Hydra ends the sweep with the first failure and exit
+    status 1, as for any failed job."""
     try:
         yield
     except (DatasetError, ConfigValueError) as error:
         print(f"{program}: error: {error}", file=sys.stderr)
+        if keep_going:
+            raise
         raise SystemExit(2) from None
+    except OSError as error:
+        if error.filename is None or error.strerror is None:
+            raise
+        print(f"{program}: error: {error.filename}: {error.strerror}", file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 def run_stage(main: Callable[[Config], None], script: str) -> None:

@@ -36,11 +36,19 @@ def require(ok: bool, key: str, problem: str) -> None:
         raise ConfigValueError(f"config value {key}: {problem}")
 
 
+MAX_NAME_LENGTH = 100  # characters of a safe name: it names folders and files (most file systems allow 255 bytes)
+
+
 def require_safe_name(value: str, key: str) -> None:
     require(
         bool(SAFE_NAME.fullmatch(value)) and ".." not in value,
         key,
         f"{value!r} is not a safe name (letters, digits, '_', '-', '.'; it names output folders)",
+    )
+    require(
+        len(value) <= MAX_NAME_LENGTH,
+        key,
+        f"a name of {len(value)} characters is too long (at most {MAX_NAME_LENGTH}: it names output folders and files)",
     )
 
 
@@ -395,6 +403,11 @@ class WeightsConfig:
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
             require(math.isfinite(value) and value >= 0, f"weights.{name}", f"must be finite and >= 0, got {value}")
+        require(
+            any(value > 0 for value in vars(self).values()),
+            "weights",
+            "every weight is 0: every mask would score 0 and the choice would be a tie-break",
+        )
 
 
 @dataclass

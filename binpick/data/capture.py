@@ -54,6 +54,8 @@ EXTRINSICS_FILE = "extrinsics.json"
 EXTRINSICS_KEY = "camera_to_world"
 ROTATION_TOLERANCE = 1e-6  # largest |R^T R - I| entry of an extrinsics rotation
 NO_DISTORTION = "none"
+MAX_UNSEEN_SHARE = 0.25  # require_lens_like: the largest share of the undistorted image that may see beyond the sensor
+MIN_SENSOR_SPAN = 0.5  # require_lens_like: the least share of the sensor's width and height the undistorted image sees
 DISTORTION_COEFFICIENTS = {  # distortion model -> its coefficients in `coeffs`, OpenCV's names and order
     "brown_conrady": ("k1", "k2", "p1", "p2", "k3"),  # librealsense's name
     "plumb_bob": ("k1", "k2", "p1", "p2", "k3"),  # ROS's name of the same model
@@ -122,7 +124,36 @@ def read_intrinsics_json(path: Path) -> CaptureIntrinsics:
         raise DatasetError(path, f"value(s) of {', '.join(bad)} are not numbers")
     intrinsics = checked_intrinsics(path, data, PINHOLE_KEYS)
     depth_scale_m = require_positive(path, "depth_scale", data["depth_scale"])
-    return CaptureIntrinsics(intrinsics, depth_scale_m, *read_distortion(path, data))
+    capture = CaptureIntrinsics(intrinsics, depth_scale_m, *read_distortion(path, data))
+    if capture.distorted:
+        require_lens_like(path, capture)
+    return capture
+
+
+def require_lens_like(path: Path, capture: CaptureIntrinsics) -> None:
+    """DatasetError naming the file unless undistorting with `capture`'s coefficients looks like
+    undoing a lens: at most MAX_UNSEEN_SHARE of the pinhole image sees beyond the sensor, and
+    what it sees spans at least MIN_SENSOR_SPAN of the sensor's width and of its height
+    (coefficients that fold the image, send it off the sensor or shrink it to a point fail)."""
+    map_x, map_y = undistortion_maps(capture)
+    k = capture.intrinsics
+    with np.errstate(invalid="ignore"):
+        inside = (map_x >= 0) & (map_x <= k.width - 1) & (map_y >= 0) & (map_y <= k.height - 1)
+    unseen = 1.0 - float(inside.mean())
+    coeffs = ", ".join(f"{c:g}" for c in capture.distortion_coeffs)
+    if unseen > MAX_UNSEEN_SHARE:
+        raise DatasetError(
+            path,
+            f"coeffs [{coeffs}]: undistorted with them, {unseen:.0%} of the image sees beyond the sensor "
+            f"(a lens: at most {MAX_UNSEEN_SHARE:.0%}); check the coefficients and their order",
+        )
+    span = min(np.ptp(map_x[inside]) / (k.width - 1), np.ptp(map_y[inside]) / (k.height - 1))
+    if span < MIN_SENSOR_SPAN:
+        raise DatasetError(
+            path,
+            f"coeffs [{coeffs}]: undistorted with them, the image sees {span:.0%} of the sensor's extent "
+            f"(a lens: at least {MIN_SENSOR_SPAN:.0%}); check the coefficients and their order",
+        )
 
 
 def write_intrinsics_json(path: Path, capture: CaptureIntrinsics) -> None:

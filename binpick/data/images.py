@@ -2,14 +2,17 @@
 checks that name the file on failure."""
 
 import itertools
+import struct
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from binpick.core.errors import DatasetError
+from binpick.data.checks import MAX_FRAME_PIXELS
 
 PNG_SUFFIX = ".png"
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"  # the first 8 bytes of every PNG; its IHDR width and height follow at 16-24
 PNG_SUFFIX_CASES = tuple("." + "".join(letters) for letters in itertools.product(*zip("PNG", "png")))  # .PNG ... .png
 
 
@@ -27,6 +30,14 @@ def read_png(path: Path, expected_dtype: type | tuple[type, ...] | None = None) 
         data = np.fromfile(path, dtype=np.uint8)
     except OSError as exc:
         raise DatasetError(path, f"cannot be read ({exc.strerror or type(exc).__name__})") from None
+    if data[:8].tobytes() == PNG_SIGNATURE and data.size >= 24:  # the header's size, before decoding it all
+        width, height = struct.unpack(">II", data[16:24].tobytes())
+        if width * height > MAX_FRAME_PIXELS:
+            raise DatasetError(
+                path,
+                f"{width}x{height} pixels ({width * height / 1e6:.1f} megapixels) is above the limit of "
+                f"{MAX_FRAME_PIXELS / 1e6:.1f} megapixels (MAX_FRAME_PIXELS in binpick/data/checks.py): not decoded",
+            )
     image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
     if image is None:
         kind = path.suffix.lstrip(".").upper() or "PNG"
@@ -71,11 +82,17 @@ def write_png(path: Path, image: np.ndarray) -> None:
 
 def find_by_stem(folder: Path, stem: str, suffixes: tuple[str, ...] = PNG_SUFFIX_CASES) -> Path | None:
     """The file `folder/STEM.png` with any case of the extension (or with the first of
-    `suffixes` that exists), or None.
+    `suffixes` that exists), or None. Two different files of the stem whose suffixes differ
+    only in case (`X.png` and `X.PNG`, which a case-sensitive file system keeps apart) are
+    refused (DatasetError naming both): which one is the frame cannot be told.
 
     The stem is taken literally: `[`, `*` or `?` in it are characters, not a pattern.
     """
-    return next((path for path in (folder / (stem + suffix) for suffix in suffixes) if path.is_file()), None)
+    found = [path for path in (folder / (stem + suffix) for suffix in suffixes) if path.is_file()]
+    for other in found[1:]:
+        if other.suffix.lower() == found[0].suffix.lower() and not other.samefile(found[0]):
+            raise DatasetError(other, f"{found[0].name} is here too: two files for one image of '{stem}', keep one")
+    return found[0] if found else None
 
 
 def png_stems(folder: Path) -> list[str]:

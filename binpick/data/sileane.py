@@ -37,6 +37,7 @@ MESH_FILE = "mesh.ply"  # the mesh of the folder's one object type (object frame
 CAMERA_INTRINSICS_KEYS = ("width", "height", "fu", "fv", "cu", "cv")  # in the order of checked_intrinsics
 CAMERA_KEYS = (*CAMERA_INTRINSICS_KEYS, "clip_start", "clip_end", "location", "rotation")
 CAMERA_KEY_LENGTHS = {"location": 3, "rotation": 4}
+QUATERNION_TOLERANCE = 1e-4  # largest | |q| - 1 | of camera_params.txt's rotation (files print 9-10 digits)
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,8 @@ def read_camera_params(path: Path) -> SileaneCamera:
     Raises DatasetError naming the file (and the key) when it cannot be read, a key is
     missing, given twice or has the wrong number of values, or a value is out of range:
     width/height positive integers (pixels, at most MAX_FRAME_PIXELS in all), fu/fv finite
-    and > 0, cu/cv finite, 0 <= clip_start < clip_end finite (metres).
+    and > 0, cu/cv finite, 0 <= clip_start < clip_end finite (metres), location finite, rotation
+    a unit quaternion (w, x, y, z) within QUATERNION_TOLERANCE.
     """
     path = Path(path)
     values: dict[str, list[float]] = {}
@@ -94,6 +96,16 @@ def read_camera_params(path: Path) -> SileaneCamera:
     clip_end = require_finite(path, "clip_end", v["clip_end"])
     if clip_end <= clip_start:
         raise DatasetError(path, f"clip_end ({clip_end}) must exceed clip_start ({clip_start})")
+    for key in ("location", "rotation"):
+        if not np.isfinite(v[key]).all():
+            raise DatasetError(path, f"'{key}' has a value that is not a finite number: {v[key]}")
+    norm = float(np.linalg.norm(v["rotation"]))
+    if abs(norm - 1.0) > QUATERNION_TOLERANCE:
+        raise DatasetError(
+            path,
+            f"'rotation' is not a unit quaternion (w, x, y, z): its norm is {norm:.6g} "
+            f"(tolerance {QUATERNION_TOLERANCE:g})",
+        )
     return SileaneCamera(intrinsics, clip_start, clip_end, np.array(v["location"]), np.array(v["rotation"]))
 
 

@@ -11,10 +11,18 @@ or capture folder (its format detected). The JSON (`binpick.picking.answer`) goe
 `--out`, else to stdout. Bad input ends with one line naming the file and the problem (exit
 status 2), a wrong combination of arguments with argparse's usage error (exit status 2 too);
 "nothing to pick" is an answer (exit status 0, `status` says so).
+
+Nothing the command reads is overwritten: an output path that is one of its input files (or
+lies in `--dataset`'s folder), the other output, a folder or another non-regular file (a
+device), or an overlay not named `.png`, is refused before any work, as a usage error. Each
+output is written atomically (`binpick.core.files.write_atomically`: a half-written file never
+appears under its name); an output that cannot be written ends with one line naming it (exit
+status 2).
 """
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -22,6 +30,7 @@ import cv2
 
 from binpick.core.compose import bad_input_in_one_line
 from binpick.core.errors import DatasetError
+from binpick.core.files import write_atomically
 from binpick.core.frame import Frame
 from binpick.data.capture import read_capture_frame
 from binpick.data.datasets import open_dataset_folder
@@ -60,6 +69,44 @@ def input_problem(args: argparse.Namespace) -> str | None:
     return None
 
 
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether two paths name one file (the same path once resolved, or one file under two names)."""
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return a.samefile(b)
+    except OSError:  # either does not exist: two different names
+        return False
+
+
+def output_problem(args: argparse.Namespace) -> str | None:
+    """What is wrong with the output paths (module docstring), or None."""
+    inputs = [p for p in (args.color, args.depth, args.intrinsics, args.extrinsics) if p is not None]
+    outputs = {flag: p for flag, p in (("--out", args.out), ("--overlay", args.overlay)) if p is not None}
+    for flag, path in outputs.items():
+        taken = next((i for i in inputs if _same_file(path, i)), None)
+        if taken is not None:
+            return f"{flag} {path} is an input of the command ({taken}): it would be overwritten"
+        if args.dataset is not None and args.dataset.resolve() in path.resolve().parents:
+            return f"{flag} {path} lies in the --dataset folder {args.dataset}: give a path outside it"
+        if path.exists() and not path.is_file():
+            return f"{flag} {path} exists and is not a regular file (a folder or a device)"
+    if len(outputs) == 2 and _same_file(args.out, args.overlay):
+        return f"--out and --overlay name one file ({args.out}): give two"
+    if args.overlay is not None and args.overlay.suffix.lower() != ".png":
+        return f"--overlay {args.overlay}: the overlay is a PNG, name it .png"
+    return None
+
+
+def write_output(path: Path, data: bytes) -> None:
+    """`data` written atomically to `path`; a failure ends the command with one line naming it."""
+    try:
+        write_atomically(path, data)
+    except OSError as error:
+        print(f"pick: error: {path}: cannot be written ({error.strerror or error})", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
 def load_frame(args: argparse.Namespace) -> Frame:
     """The frame the arguments name (`input_problem` is None for them)."""
     if args.dataset is not None:
@@ -77,7 +124,7 @@ def load_frame(args: argparse.Namespace) -> Frame:
 def main(argv: list[str]) -> int:
     command = parser()
     args = command.parse_args(argv)
-    problem = input_problem(args)
+    problem = input_problem(args) or output_problem(args)
     if problem is not None:
         command.error(problem)  # argparse's usage error: the usage line, the problem, exit status 2
     with bad_input_in_one_line("pick"):
@@ -89,12 +136,12 @@ def main(argv: list[str]) -> int:
     result = answer_json(answer)
     result["timings_s"] = {"load": loaded, **answer.timings_s, "total": loaded + sum(answer.timings_s.values())}
     text = json.dumps(result, indent=1)
+    if args.overlay is not None:  # first: the JSON, the answer a cell waits for, is written last
+        encoded, png = cv2.imencode(".png", cv2.cvtColor(overlay_image(frame, answer), cv2.COLOR_RGB2BGR))
+        assert encoded, "OpenCV could not encode the overlay as PNG"
+        write_output(args.overlay, png.tobytes())
     if args.out is None:
         print(text)
     else:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
-    if args.overlay is not None:
-        args.overlay.parent.mkdir(parents=True, exist_ok=True)
-        cv2.imwrite(str(args.overlay), cv2.cvtColor(overlay_image(frame, answer), cv2.COLOR_RGB2BGR))
+        write_output(args.out, (text + "\n").encode())
     return 0

@@ -22,6 +22,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from binpick.core.config import PickConfig
+from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame
 from binpick.data.bop import BopDataset
 from binpick.data.capture import CaptureDataset
@@ -164,16 +165,20 @@ def ground_truth_geometry(
         models = sorted(dataset.models.glob("obj_*.ply"))
         if len(models) != 1:
             return (lambda frame_id: {}), None
-        return (
-            (
-                lambda frame_id: {
-                    o.instance_id: o.object_to_world
-                    for o in dataset.ground_truth(frame_id)
-                    if o.object_to_world is not None
-                }
-            ),
-            dataset.mesh(int(models[0].stem.split("_")[1])),
-        )
+        obj_id = int(models[0].stem.split("_")[1])
+
+        def poses(frame_id: str) -> dict[int, Pose]:
+            objects = dataset.ground_truth(frame_id)
+            other = sorted({o.obj_id for o in objects} - {obj_id})
+            if other:
+                raise DatasetError(
+                    dataset.models,
+                    f"frame {frame_id}: its ground truth names obj_id {other} without a model here "
+                    f"(only {models[0].name}): the pick and trial stages need each object's mesh",
+                )
+            return {o.instance_id: o.object_to_world for o in objects if o.object_to_world is not None}
+
+        return poses, dataset.mesh(obj_id)
     if not isinstance(dataset, SileaneDataset):
         return (lambda frame_id: {}), None
     mesh_path = dataset.root / MESH_FILE

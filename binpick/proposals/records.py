@@ -115,5 +115,14 @@ def validate_record(record: dict, image_size: tuple[int, int]) -> None:
             raise ValueError(f"{key} is not a finite number: {record[key]!r}")
     if len(record["bbox"]) != 4 or len(record["crop_box"]) != 4:
         raise ValueError("bbox and crop_box must be [x, y, w, h]")
+    points = record["point_coords"]
+    if not isinstance(points, list) or not all(
+        isinstance(p, list) and len(p) == 2 and all(isinstance(v, (int, float)) for v in p) for p in points
+    ):
+        raise ValueError(f"point_coords is not a list of [x, y] numbers: {points!r}")
+    h, w = image_size
+    xy = np.array(points, dtype=np.float64).reshape(-1, 2)
+    if not (np.isfinite(xy).all() and (xy >= 0).all() and (xy[:, 0] <= w).all() and (xy[:, 1] <= h).all()):
+        raise ValueError(f"point_coords lie outside the {w}x{h} frame or are not finite: {record['point_coords']!r}")
     if int(record["area"]) != int(mask_utils.area(segmentation)):
         raise ValueError(f"area {record['area']} does not match the mask's {int(mask_utils.area(segmentation))} pixels")

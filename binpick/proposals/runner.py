@@ -101,6 +101,15 @@ def make_executor(config: ExecutorConfig, proposals: ProposalsConfig) -> FrameEx
     if isinstance(config, ProcessesExecutorConfig):
         return ProcessExecutor(config.workers or available_cores(), make_proposer)
     require_extra("ray", "ray", "executor.kind=ray")
+    if (config.address or "").startswith("ray://"):
+        try:
+            importlib.import_module("grpc")  # what Ray's client connects through
+        except ImportError:
+            raise ConfigValueError(
+                f"config value executor.address: {config.address} connects through Ray's client, not installed "
+                f"here (binpick[ray] installs Ray without it): pip install 'ray[client]', or run the stage on a "
+                f"node of the cluster with executor.address=auto"
+            ) from None
     return RayExecutor(config, make_proposer, model_actors=not isinstance(proposals, GeometricConfig))
 
 

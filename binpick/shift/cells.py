@@ -97,7 +97,8 @@ def shifted_frame(
     synth: SynthConfig, index: int, picker: Picker, pick: PickConfig, trial: TrialConfig, memo: Memo, code: str
 ) -> ShiftedFrame:
     """Scene `index` of the setting `synth`: rendered only when the store lacks its analysis or
-    the trial of a chosen mask (module docstring)."""
+    the trial of a chosen mask (module docstring); its proposals are kept apart from the
+    analysis, which depends on the pre-filter too."""
 
     @functools.cache
     def frame_and_scene() -> tuple[Frame, TrialScene]:
@@ -110,9 +111,10 @@ def shifted_frame(
         finally:
             live.close()
 
-    def analyse() -> tuple[FrameAnalysis, float]:
+    def analyse() -> tuple[FrameAnalysis, float]:  # the proposals apart: another pre-filter shares them
         frame = frame_and_scene()[0]
-        analysis = picker.analyse(frame)
+        proposals = {"synth": synth, "scene": index, "code": code, **picker.proposer_identity()}
+        analysis = picker.analyse(frame, memo.get("shift_proposals", proposals, lambda: picker.propose(frame)))
         best = best_proposal_per_instance(analysis.records, frame.instances or (), frame.ground_truth_defined)
         ious = [b.iou for b in best if b.visible_fraction is not None and b.visible_fraction >= MIN_VISIBLE_FRACTION]
         return analysis, float(np.mean(ious)) if ious else float("nan")

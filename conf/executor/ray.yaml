@@ -5,7 +5,8 @@
 # Not a tracked param: it changes no result (conf/executor/serial.yaml says why). README,
 # "Executors", has a worked example for a cluster with GPUs.
 kind: ray
-address: null  # cluster to join ("auto": the one `ray start` began on this machine; "ray://head:10001"); null = start a local one
+address: null  # cluster to join ("auto": the one `ray start` began on this machine; "ray://head:10001" needs
+               # `pip install 'ray[client]'`, which binpick[ray] does not install); null = start a local one
 num_cpus: null  # CPUs of the local cluster; null = all cores (ignored when `address` is set)
 max_retries: 3  # resubmissions of a frame whose worker process or node was lost; then that frame fails
 gpus_per_actor: 1  # SAM backends: GPUs each model actor holds (1 = one actor per GPU); 0 = actors on CPUs
