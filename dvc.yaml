@@ -226,8 +226,6 @@ stages:
     params:
       - synth
       - proposals
-      - filter
-      - area
       - pick
       - trial
       - cell_shift

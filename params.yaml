@@ -188,6 +188,11 @@ episodes:
   scenes: 5
   attempts_per_object: 2.0
 cell_shift:
+  filter:
+    predicted_iou_above: 0.8
+    stability_score_above: 0.9
+  area:
+    mode: range
   seed: 1
   scenes: 8
   settings:

@@ -8,7 +8,9 @@ against the rendered ground truth, its physics trial's outcome) to
 `results/cell_shift/<backend>/frames.csv` and the means per setting and configuration to
 `results/cell_shift/metrics/<backend>.json`. The tuned weights (`tuned`, tuned on the default
 data's frames, the home setting's generator) are reported beside the configurations, never
-tuned on a setting. A frame's analysis and a chosen mask's trial come from the store of
+tuned on a setting. The candidates pass the benchmark's own pre-filter and area mode
+(`cell_shift.filter`, `cell_shift.area`: the thesis's), not the pipeline's, so that a sweep of
+those leaves it as it is. A frame's analysis and a chosen mask's trial come from the store of
 results computed once (binpick/core/memo.py) when an earlier run computed them.
 """
 
@@ -32,7 +34,9 @@ MEANS = ("best_iou", "best_f1", "best_pickable", "success")
 
 def main(config: Config) -> None:
     first = next(iter(config.configurations))
-    picker = Picker(dataclasses.replace(config, weights=config.configurations[first]), first)
+    shift = config.cell_shift  # its own pre-filter and area mode (conf/cell_shift/default.yaml)
+    analysed = dataclasses.replace(config, weights=config.configurations[first], filter=shift.filter, area=shift.area)
+    picker = Picker(analysed, first)
     weights = {name: weight_vector(w) for name, w in config.configurations.items()}
     tuned = yaml.safe_load(tune_paths(config.dataset.name, config.proposals.backend)["weights"].read_text())
     if isinstance(tuned, dict):  # else the tune stage wrote why it did not tune

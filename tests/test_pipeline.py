@@ -349,6 +349,8 @@ def test_a_weight_edit_reruns_the_score_stage_and_the_report_and_changes_only_it
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
         results = pipeline_copy / "results" / "synthetic_bricks" / "geometric"
         changed = {p.relative_to(pipeline_copy / "results") for p, data in keep.items() if p.read_bytes() != data}
+        shift = {p for p in changed if p.parts[0] == "cell_shift"}  # its rows of every configuration, depth_var's new
+        changed -= shift
         assert changed and all("depth_var" in p.parts or p.stem == "depth_var" for p in changed), changed
         changed = {p.relative_to(results.relative_to(pipeline_copy / "results")) for p in changed}
         # the pick and trial stages rerun only when the chosen masks (and so the poses) changed
@@ -360,7 +362,7 @@ def test_a_weight_edit_reruns_the_score_stage_and_the_report_and_changes_only_it
             )
             if output in changed
         }
-        assert ran_stages(repro.stdout) == {"config", "score", "report"} | downstream
+        assert ran_stages(repro.stdout) == {"config", "score", "report"} | SHIFT | downstream
     assert stale(pipeline_copy) == set()
 
 
@@ -417,11 +419,11 @@ def test_a_checkpoint_is_a_tracked_dependency_that_reaches_the_stages_that_propo
 
 def test_an_experiment_runs_as_a_dvc_experiment_shown_with_its_metrics(pipeline_copy: Path) -> None:
     """A point of a sweep: depth_var's area weight (a configuration no episode or unfiltered run
-    reads) by `dvc exp run --temp -S`: it reruns the score stage and the report, and the pick and
+    reads) by `dvc exp run --temp -S`: it reruns the score stage, the cell shift and the report, and the pick and
     trial stages when the chosen masks changed, and shows in `dvc exp show` and `dvc metrics diff`."""
     result = dvc("exp", "run", "--temp", "-n", "area-5", "-S", "configurations.depth_var.area=5", cwd=pipeline_copy)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    assert ran_stages(result.stdout) - {"pick", "trial"} == {"score", "report"}
+    assert ran_stages(result.stdout) - {"pick", "trial"} == {"score", "report"} | SHIFT
     shown = dvc("exp", "show", "--json", cwd=pipeline_copy)
     assert shown.returncode == 0, shown.stderr
     experiments = {e["name"]: e for row in json.loads(shown.stdout) for e in row.get("experiments") or []}
@@ -446,7 +448,8 @@ def test_a_prefilter_edit_reruns_the_filtered_score_stages_and_the_report_only(p
     with rerun(pipeline_copy, relative, text.replace("stability_score_above: 0.9", "stability_score_above: 0.8")):
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
-        assert ran_stages(repro.stdout) - {"pick", "trial"} == {"config", "score", "report"} | ALL_EPISODES | TUNE
+        expected = {"config", "score", "report"} | ALL_EPISODES | TUNE | SHIFT  # cell_shift.filter is this file too
+        assert ran_stages(repro.stdout) - {"pick", "trial"} == expected
         changed = {name for name, data in before.items() if (reports / name).read_bytes() != data}
         assert "table5.csv" in changed and "table3.csv" not in changed
         assert "stability_score > 0.8" in (reports / "table5.md").read_text()

@@ -528,6 +528,8 @@ class CellShiftConfig:
     seed: int = MISSING  # the generator seed of every setting's scenes; not the default data's (synth.seed)
     scenes: int = MISSING  # scenes 0 .. scenes - 1 of every setting, >= 1
     settings: dict[str, dict[str, Any]] = MISSING  # name -> the generator values it changes (SynthConfig fields)
+    filter: FilterConfig = MISSING  # its pre-filter, not the pipeline's (conf/cell_shift/default.yaml says why)
+    area: AreaConfig = MISSING  # its area mode, likewise
 
     def __post_init__(self) -> None:
         require(self.scenes >= 1, "cell_shift.scenes", f"must be >= 1, got {self.scenes}")

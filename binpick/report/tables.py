@@ -791,7 +791,8 @@ def cell_shift_section(out: Path, scenes: int, shown: tuple[str, ...], confidenc
         "(a Kinect-like projector shadow; RealSense-like dropout on dark, shiny and oblique surfaces, 30-70 % of "
         "the pixels). Mean F1, pickable rate and physics pick success of the best mask with "
         f"{percent_text(confidence)} bootstrap intervals over the frames, for "
-        f"{', '.join(f'`{s}`' for s in shown)}; `tuned` is tuned on the "
+        f"{', '.join(f'`{s}`' for s in shown)}, with the benchmark's own pre-filter and area mode (the thesis's, "
+        "`cell_shift.filter` and `cell_shift.area`, whatever the pipeline's); `tuned` is tuned on the "
         "default data only (the home setting's generator), never on a setting. Every configuration: "
         "`tables/cell_shift.csv`.",
         "",

@@ -2,6 +2,14 @@
 # the generator (conf/synth/default.yaml) with some of its values changed, one factor at a time
 # or a few together. Every setting draws scenes 0 .. scenes - 1 with this seed, never the
 # default data's (synth.seed: 0), so no weight was tuned on its frames.
+# The benchmark's pre-filter and area mode are its own, the thesis's (the same files as the
+# pipeline's `filter` and `area` groups): a sweep of the pipeline's `filter` or `area` leaves it
+# as it is; an edit of conf/filter/sam_confidence.yaml or conf/area/range.yaml reaches both.
+defaults:
+  - /filter@filter: sam_confidence
+  - /area@area: range
+  - _self_
+
 seed: 1
 scenes: 8
 settings:
