@@ -196,15 +196,15 @@ def draw_figures(
     t11: pd.DataFrame,
     present: dict[str, ConfigurationResult],
     poses: dict[str, pd.DataFrame | None],
-    cell_shift: pd.DataFrame,
+    cell_shift: pd.DataFrame | None,
 ) -> pd.DataFrame:
-    """The six figures; returns the border-distance summary."""
+    """The six figures (the cell shift's when its rows are there); returns the border-distance summary."""
     dataset_cfg, report, backend = config.dataset, config.report, config.proposals.backend
     memo, code = Memo(), code_sha256(FIGURES_CODE)
     write_figure(memo, code, figures / "metrics.png", 110, metrics_figure, t11, CONFIDENCE)
-    write_figure(
-        memo, code, figures / "cell_shift.png", 110, cell_shift_figure, cell_shift, CELL_SHIFT_SHOWN, CONFIDENCE
-    )
+    if cell_shift is not None:
+        shift = (cell_shift, CELL_SHIFT_SHOWN, CONFIDENCE)
+        write_figure(memo, code, figures / "cell_shift.png", 110, cell_shift_figure, *shift)
     distances = {
         name: r.per_frame["best_edge_dist_px"].dropna().to_numpy()
         if "best_edge_dist_px" in r.per_frame
@@ -277,9 +277,14 @@ def write_tuning_clearing_and_comparison(config: Config, out: Path, results: dic
     (out / "thesis_comparison.md").write_text(comparison.to_markdown(index=False, floatfmt=".3f") + "\n")
 
 
-def write_cell_shift(config: Config, out: Path) -> pd.DataFrame:
-    """The cell-shift table (every configuration, CSV; CELL_SHIFT_SHOWN on the page), returned."""
-    frames = pd.read_csv(cell_shift_paths(config.proposals.backend)[0], dtype={"frame_id": str})
+def write_cell_shift(config: Config, out: Path) -> pd.DataFrame | None:
+    """The cell-shift table (every configuration, CSV; CELL_SHIFT_SHOWN on the page), returned;
+    None when the cell_shift stage's rows are missing (the page says so)."""
+    path = cell_shift_paths(config.proposals.backend)[0]
+    if not path.is_file():
+        logger.warning("%s is missing: the report's cell-shift section says so (run the cell_shift stage)", path)
+        return None
+    frames = pd.read_csv(path, dtype={"frame_id": str})
     table = cell_shift_table(frames, config.report.bootstrap_resamples, config.report.seed)
     write_both(
         table,
@@ -368,7 +373,7 @@ def main(config: Config) -> None:
     )
     if folds is not None:
         sections += tuning_section(out, config.tune.baseline, folds)
-    sections += cell_shift_section(out, config.cell_shift.scenes, CELL_SHIFT_SHOWN, CONFIDENCE)
+    sections += cell_shift_section(out, config.cell_shift.scenes, CELL_SHIFT_SHOWN, CONFIDENCE, cell_shift is None)
     page = report_page(
         dataset_cfg.name,
         backend,

@@ -114,7 +114,12 @@ def test_a_code_identity_is_the_import_closure_and_holds_what_the_script_loads()
         loaded = imported_modules(script)
         assert loaded - {m for m in loaded if m.endswith("__init__.py")} <= set(identity["modules"]), script
     simulating = {s for s in scripts if "binpick/synth/generator.py" in module_closure(s)}
-    assert simulating == {"stages/synth.py", "stages/trial.py", "stages/episodes.py"}  # pybullet
+    assert simulating == {
+        "stages/synth.py",
+        "stages/trial.py",
+        "stages/episodes.py",
+        "stages/cell_shift.py",
+    }  # pybullet
     assert not any("hardware" in m for s in scripts for m in module_closure(s))  # the capture program
 
 

@@ -234,7 +234,13 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
     assert result.returncode == 0, result.stderr[-2000:]
     page = (tmp_path / "reports" / "synthetic_bricks" / "README.md").read_text()
     out = tmp_path / "reports" / "synthetic_bricks" / "tables"
-    unscored = ["depth_var_area", "depth_var_area_shape", "depth_var_area_shape_border", "final_occlusion_separation"]
+    unscored = [
+        "depth_var_area",
+        "depth_var_area_shape",
+        "depth_var_area_shape_border",
+        "final_occlusion_separation",
+        "final_metric_area",
+    ]
     assert f"**Missing results** for configuration(s) {', '.join(f'`{m}`' for m in unscored)}" in page
     for figure in ("metrics.png", "overlays.png", "ranked_candidates.png", "border_distance.png"):
         assert f"](figures/{figure})" in page and (out.parent / "figures" / figure).stat().st_size > 10_000
@@ -245,12 +251,13 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
         "depth_var",
         *unscored[:3],
         "final",
-        unscored[3],
+        *unscored[3:],
         "tuned",
         "topmost mask",
         oracle,
     ]
-    assert table["missing"].tolist() == [False, False, True, True, True, False, True, False, False, True]
+    assert table["missing"].tolist() == [False, False, True, True, True, False, True, True, False, False, True]
+    assert "**Missing**: the `cell_shift` stage's rows" in page  # no cell_shift stage ran either
     tuning = pd.read_csv(out / "tuning.csv").set_index("configuration")  # 2 folds: each frame chosen by the other's
     assert tuning.loc["final", "f1_diff"] == 0 and tuning.loc["tuned", ["f1", "f1_diff"]].notna().all()
     assert tuning.loc[unscored, "missing"].all() and "## Beyond the thesis" in page

@@ -780,10 +780,14 @@ def cell_shift_display(table: pd.DataFrame, shown: tuple[str, ...]) -> pd.DataFr
     return pd.DataFrame(out)
 
 
-def cell_shift_section(out: Path, scenes: int, shown: tuple[str, ...], confidence: float) -> list[str]:
-    """The page's section on the cell-shift benchmark (`tables/cell_shift.md`, `figures/cell_shift.png`)."""
+def cell_shift_section(out: Path, scenes: int, shown: tuple[str, ...], confidence: float, missing: bool) -> list[str]:
+    """The page's section on the cell-shift benchmark (`tables/cell_shift.md`, `figures/cell_shift.png`);
+    with `missing` (the cell_shift stage's rows are not there) it says so."""
+    title = "## Cell shift: the pick in cells it was never tuned for"
+    if missing:
+        return [title, "", "**Missing**: the `cell_shift` stage's rows; run it (`dvc repro cell_shift`).", ""]
     return [
-        "## Cell shift: the pick in cells it was never tuned for",
+        title,
         "",
         f"The generator with one factor changed at a time, or a few together, {scenes} scenes per setting drawn "
         "with the benchmark's own seed (conf/cell_shift/default.yaml; binpick/shift/cells.py): camera height, "
