@@ -402,7 +402,7 @@ def test_a_checkpoint_is_a_tracked_dependency_that_reaches_the_stages_that_propo
     checkpoint = pipeline_copy / "models" / "sam_vit_b_01ec64.pth"
     checkpoint.write_bytes(b"not a checkpoint")
     try:
-        assert stale(pipeline_copy) == {"masks"} | ALL_EPISODES  # the episodes propose live
+        assert stale(pipeline_copy) == {"masks"} | ALL_EPISODES | SHIFT  # the episodes and the cell shift propose live
         result = dvc(
             "exp",
             "run",
