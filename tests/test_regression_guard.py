@@ -60,7 +60,8 @@ def test_a_planted_regression_fails_naming_the_metric(pipeline_copy: Path) -> No
             repro = dvc("repro", cwd=pipeline_copy)
             assert repro.returncode == 0, repro.stderr[-3000:]
             # area 0 changes the chosen masks of final: the pick stage reruns, the trial when the poses change
-            assert ran_stages(repro.stdout) - {"trial"} == {"config", "score", "pick", "episodes@final", "report"}
+            expected = {"config", "score", "pick", "episodes@final", "cell_shift", "report"}
+            assert ran_stages(repro.stdout) - {"trial"} == expected
             result = check(pipeline_copy)
             assert result.returncode == 1
             assert "final/best.f1:" in result.stderr and "worse than the baseline" in result.stderr
