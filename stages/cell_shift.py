@@ -18,6 +18,7 @@ import dataclasses
 import json
 import logging
 
+import pandas as pd
 import yaml
 
 from binpick.core.compose import run_stage
@@ -50,7 +51,7 @@ def main(config: Config) -> None:
     means = frames.groupby(["setting", "configuration"], sort=False)[list(MEANS)].mean()
     summary: dict[str, dict] = {}
     for (setting, configuration), row in means.iterrows():
-        summary.setdefault(setting, {})[configuration] = {m: None if row[m] != row[m] else float(row[m]) for m in MEANS}
+        summary.setdefault(setting, {})[configuration] = {m: None if pd.isna(row[m]) else float(row[m]) for m in MEANS}
     metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
     logger.info(
         "%d settings x %d configurations x %d scenes (%s) -> %s",
