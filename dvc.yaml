@@ -37,9 +37,11 @@ stages:
       - dataset
       - preview
     outs:
-      - reports/${dataset.name}/dataset_preview.png
+      - reports/${dataset.name}/dataset_preview.png:
+          cache: false
     metrics:
-      - reports/${dataset.name}/dataset_summary.json
+      - reports/${dataset.name}/dataset_summary.json:
+          cache: false
 
   masks:
     # persist: the per-frame cache survives reruns; frames whose content and proposer
@@ -66,9 +68,11 @@ stages:
       - dataset
       - proposals
     outs:
-      - reports/${dataset.name}/proposal_quality_${proposals.backend}_instances.csv
+      - reports/${dataset.name}/proposal_quality_${proposals.backend}_instances.csv:
+          cache: false
     metrics:
-      - reports/${dataset.name}/proposal_quality_${proposals.backend}.json
+      - reports/${dataset.name}/proposal_quality_${proposals.backend}.json:
+          cache: false
 
   features:
     cmd: stages/py stages/features.py
@@ -167,7 +171,8 @@ stages:
       - trial
     outs:
       - results/${dataset.name}/${proposals.backend}/trial
-      - reports/${dataset.name}/trial_lifts
+      - reports/${dataset.name}/trial_lifts:
+          cache: false
     metrics:
       - results/${dataset.name}/${proposals.backend}/metrics/trial
 
@@ -257,12 +262,18 @@ stages:
       - episodes
       - tune.baseline
       - cell_shift.scenes
+    # Everything under reports/ is `cache: false`: git holds it, so the report, its tables and
+    # figures read on a fresh clone and in a repository browser before anything runs.
     outs:
-      - reports/${dataset.name}/tables
-      - reports/${dataset.name}/figures
-      - reports/${dataset.name}/README.md
+      - reports/${dataset.name}/tables:
+          cache: false
+      - reports/${dataset.name}/figures:
+          cache: false
+      - reports/${dataset.name}/README.md:
+          cache: false
     metrics:
-      - reports/${dataset.name}/report_summary.json
+      - reports/${dataset.name}/report_summary.json:
+          cache: false
 
 plots:
   - reports/${dataset.name}/tables/table11.csv:
