@@ -12,7 +12,7 @@ defaults:
   - executor: serial  # where the masks stage proposes (serial, processes, ray); changes no result, tracked by no stage
   - filter: sam_confidence
   - area: range
-  # The weight configurations the pipeline scores (one score stage each), in table order.
+  # The weight configurations the pipeline scores (the score stage scores them all), in table order.
   - weights@configurations.depth_only: depth_only
   - weights@configurations.depth_var: depth_var
   - weights@configurations.depth_var_area: depth_var_area
@@ -30,7 +30,7 @@ defaults:
   - _self_
 
 # Configurations scored a second time without the pre-filter, every proposal a candidate
-# (thesis Tables 3 and 5; one score_without_prefilter stage each).
+# (thesis Tables 3 and 5; by the same score stage).
 without_prefilter: [final]
 
 preview:

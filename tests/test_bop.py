@@ -6,6 +6,7 @@ once per format with the same seed for the module; the tests that break files ed
 """
 
 import dataclasses
+import gzip
 import json
 import shutil
 from collections.abc import Callable
@@ -272,6 +273,27 @@ def first_gt(name: str, change: Callable[[dict], object]) -> Callable[[Path], No
     return lambda folder: edit_json(folder / name, lambda d: change(d["0"][1]))
 
 
+def gzipped(name: str, keep_plain: bool = False, data: bytes | None = None) -> Callable[[Path], None]:
+    """Write the scene file `name` as `name.gz` (its bytes gzip-compressed, or `data` as they are)."""
+
+    def edit(folder: Path) -> None:
+        plain = folder / name
+        (folder / f"{name}.gz").write_bytes(gzip.compress(plain.read_bytes()) if data is None else data)
+        if not keep_plain:
+            plain.unlink()
+
+    return edit
+
+
+def fisheye_cam_model(entry: dict, keep_cam_k: bool) -> None:
+    """BOP24's camera model of a fisheye stream (HOT3D's Aria cameras), instead of or beside cam_K."""
+    k = entry["cam_K"] if keep_cam_k else entry.pop("cam_K")
+    entry["cam_model"] = {
+        "projection_model_type": "CameraModelType.FISHEYE624",
+        "projection_params": [k[0], k[2], k[5]],
+    }
+
+
 def shrink(path: str) -> Callable[[Path], None]:
     """Cut the last row off an image of the scene."""
     return lambda folder: cv2.imwrite(str(folder / path), cv2.imread(str(folder / path), cv2.IMREAD_UNCHANGED)[:-1])
@@ -314,8 +336,40 @@ BROKEN = {  # what is done to scene 000001: (edit, path part, problem part)
     "depth_scale_zero": (
         first_camera(lambda e: e.update(depth_scale=0)),
         "scene_camera.json",
-        "image 0: depth_scale must be a finite number > 0",
+        "image 0: depth_scale must be a depth unit from 0.001 to 10 mm, got 0",
     ),
+    # values accepted before, which made every depth or pixel ray after them wrong
+    "depth_scale_huge": (
+        first_camera(lambda e: e.update(depth_scale=1e30)),
+        "scene_camera.json",
+        "image 0: depth_scale must be a depth unit from 0.001 to 10 mm, got 1e+30",
+    ),
+    "fx_huge": (
+        first_camera(lambda e: e["cam_K"].__setitem__(0, 1e308)),
+        "rgb/000000.png",
+        "cam_K[0] (fx) = 1e+308 px gives a field of view of",
+    ),
+    "principal_point_outside": (
+        first_camera(lambda e: e["cam_K"].__setitem__(2, -5000.0)),
+        "rgb/000000.png",
+        "cam_K[2] (cx) = -5000 px: the principal point lies outside the image (0 to 160 px)",
+    ),
+    "cam_model_fisheye": (
+        first_camera(lambda e: fisheye_cam_model(e, keep_cam_k=False)),
+        "scene_camera.json",
+        "image 0: the camera is a cam_model of projection 'CameraModelType.FISHEYE624', not a pinhole camera",
+    ),
+    "cam_model_fisheye_beside_cam_k": (  # cam_K would be read as if the images were pinhole ones
+        first_camera(lambda e: fisheye_cam_model(e, keep_cam_k=True)),
+        "scene_camera.json",
+        "not a pinhole camera",
+    ),
+    "scene_gt_json_and_gz": (
+        gzipped("scene_gt.json", keep_plain=True),
+        "scene_gt.json",
+        "both scene_gt.json and scene_gt.json.gz are present (they may differ): remove one",
+    ),
+    "scene_gt_gz_corrupt": (gzipped("scene_gt.json", data=b"not gzip"), "scene_gt.json.gz", "not a readable gzip file"),
     "rotation_without_translation": (
         first_camera(lambda e: e.pop("cam_t_w2c")),
         "scene_camera.json",
@@ -435,6 +489,26 @@ def test_unknown_frame_and_missing_mesh_are_dataset_errors(split: Path) -> None:
     dataset = BopDataset(split)
     assert_error(BOP_SPLIT, "no frame 'brick_0_000' in the dataset", lambda: dataset.load("brick_0_000"))
     assert_error("models/obj_000002.ply", "cannot be read", lambda: dataset.mesh(2))
+
+
+def test_gzip_compressed_scene_files_read_as_the_plain_ones(split: Path, tmp_path: Path) -> None:
+    """scene_camera.json.gz, scene_gt.json.gz and scene_gt_info.json.gz (the ground truth was
+    silently absent with the last two, and the split unreadable with the first)."""
+    plain = BopDataset(split)
+    packed_split = tmp_path / "packed" / BOP_SPLIT
+    shutil.copytree(split.parent, packed_split.parent)
+    for name in ("scene_camera.json", "scene_gt.json", "scene_gt_info.json"):
+        gzipped(name)(packed_split / SCENE)
+    assert open_dataset_folder(packed_split).frame_ids == plain.frame_ids
+    packed = BopDataset(packed_split)
+    for frame_id in plain.frame_ids:
+        a, b = plain.load(frame_id), packed.load(frame_id)
+        assert a.intrinsics == b.intrinsics and np.array_equal(a.camera_to_world, b.camera_to_world)
+        assert [i.visible_fraction for i in a.instances] == [i.visible_fraction for i in b.instances]
+        assert len(b.instances) > 0
+        assert [(o.obj_id, o.object_to_camera.matrix.tolist()) for o in plain.ground_truth(frame_id)] == [
+            (o.obj_id, o.object_to_camera.matrix.tolist()) for o in packed.ground_truth(frame_id)
+        ]
 
 
 def test_an_object_without_a_model_is_refused_not_given_another_objects_mesh(split: Path) -> None:

@@ -10,7 +10,13 @@ import pytest
 
 from binpick.core.errors import DatasetError
 from binpick.core.frame import Intrinsics
-from binpick.data.capture import CaptureDataset, CaptureIntrinsics, write_intrinsics_json
+from binpick.data.capture import (
+    CaptureDataset,
+    CaptureIntrinsics,
+    extrinsics_beside,
+    read_capture_frame,
+    write_intrinsics_json,
+)
 from binpick.data.images import read_png, write_png
 from binpick.hardware.realsense import main as realsense_main
 from tests.conftest import PROJECT, TINY_H, TINY_W
@@ -60,6 +66,20 @@ def test_color_is_converted_from_bgr(tiny_capture: Path) -> None:
     assert (frame.rgb[..., 0] == 200).all() and (frame.rgb[..., 2] == 0).all()
 
 
+def test_16_bit_color_is_scaled_to_8_bits(tiny_capture: Path) -> None:
+    """A 16-bit colour capture (refused before) reads as its 8-bit image: value / 257, rounded."""
+    rgb16 = np.full((TINY_H, TINY_W, 3), 100 * 257, np.uint16)
+    rgb16[..., 0] = 200 * 257  # red: the channel order is kept
+    rgb16[0, 0, 1] += 128  # 128 / 257 < 0.5: still 100
+    rgb16[0, 1, 1] += 129  # 101
+    rgb16[0, 2, 1] = 65535  # 255
+    write_png(tiny_capture / "color" / "frame_0001.png", rgb16)
+    assert read_png(tiny_capture / "color" / "frame_0001.png").dtype == np.uint16
+    rgb = CaptureDataset(tiny_capture).load("frame_0001").rgb
+    assert rgb.dtype == np.uint8 and (rgb[..., 0] == 200).all() and (rgb[..., 2] == 100).all()
+    assert rgb[0, :3, 1].tolist() == [100, 101, 255] and (rgb[1:, :, 1] == 100).all()
+
+
 def test_missing_depth(tiny_capture: Path) -> None:
     (tiny_capture / "depth" / "frame_0001.png").unlink()
     assert_error("depth/frame_0001.png", "no depth image", lambda: list(CaptureDataset(tiny_capture)))
@@ -95,7 +115,7 @@ def test_corrupt_png(tiny_capture: Path) -> None:
         ),
         (
             {"width": 32, "height": 24, "fx": 40, "fy": 40, "cx": 15.5, "cy": 11.5, "depth_scale": 0},
-            "depth_scale must be a finite number > 0, got 0",
+            "depth_scale must be a depth unit from 1e-06 to 0.01 m, got 0",
         ),
         ([1, 2], "expected a JSON object"),
     ],
@@ -120,9 +140,16 @@ GOOD_INTRINSICS = {"width": 32, "height": 24, "fx": 40.0, "fy": 40.0, "cx": 15.5
         ("width", 0, "width must be a positive integer, got 0"),
         ("width", 32.5, "width must be a positive integer, got 32.5"),
         ("height", -24, "height must be a positive integer, got -24"),
-        ("depth_scale", float("nan"), "depth_scale must be a finite number > 0, got nan"),
-        ("depth_scale", float("inf"), "depth_scale must be a finite number > 0, got inf"),
-        ("depth_scale", -0.001, "depth_scale must be a finite number > 0, got -0.001"),
+        ("depth_scale", float("nan"), "depth_scale must be a depth unit from 1e-06 to 0.01 m, got nan"),
+        ("depth_scale", float("inf"), "depth_scale must be a depth unit from 1e-06 to 0.01 m, got inf"),
+        ("depth_scale", -0.001, "depth_scale must be a depth unit from 1e-06 to 0.01 m, got -0.001"),
+        # accepted before, and every depth after them wrong
+        ("depth_scale", 1e-30, "depth_scale must be a depth unit from 1e-06 to 0.01 m, got 1e-30"),
+        ("depth_scale", 1.0, "depth_scale must be a depth unit from 1e-06 to 0.01 m, got 1.0"),  # metres per code
+        ("fx", 1e308, "fx = 1e+308 px gives a field of view of"),
+        ("fy", 0.5, "fy = 0.5 px gives a field of view of 175 degrees over 24 px"),
+        ("cx", -5000.0, "cx = -5000 px: the principal point lies outside the image (0 to 32 px)"),
+        ("cy", 24.5, "cy = 24.5 px: the principal point lies outside the image (0 to 24 px)"),
     ],
 )
 def test_intrinsics_value_out_of_range(tiny_capture: Path, key: str, value: float, problem: str) -> None:
@@ -186,6 +213,18 @@ def test_extrinsics_json_is_every_frames_camera_to_world(tiny_capture: Path) -> 
         assert frame.camera_to_world.dtype == np.float64
         np.testing.assert_array_equal(frame.camera_to_world, GOOD_EXTRINSICS)
         assert not frame.camera_to_world.flags.writeable  # one array, shared by the frames
+
+
+def test_loose_files_take_the_extrinsics_beside_their_intrinsics_as_the_folder_does(tiny_capture: Path) -> None:
+    (tiny_capture / "extrinsics.json").write_text(json.dumps({"camera_to_world": GOOD_EXTRINSICS}))
+    folder = CaptureDataset(tiny_capture).load("frame_0000")
+    beside = extrinsics_beside(tiny_capture / "intrinsics.json")
+    assert beside == tiny_capture / "extrinsics.json"
+    files = [tiny_capture / "color" / "frame_0000.png", tiny_capture / "depth" / "frame_0000.png"]
+    loose = read_capture_frame(*files, tiny_capture / "intrinsics.json", beside)
+    np.testing.assert_array_equal(loose.camera_to_world, folder.camera_to_world)
+    (tiny_capture / "extrinsics.json").unlink()
+    assert extrinsics_beside(tiny_capture / "intrinsics.json") is None
 
 
 def with_entry(rows: list[list[float]], row: int, column: int, value: object) -> list[list[object]]:

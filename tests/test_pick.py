@@ -1,6 +1,7 @@
 """The pick pose on hand-built depth maps, the single-frame pick, its JSON and the command."""
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -239,6 +240,35 @@ def test_the_command_writes_the_json_and_the_overlay_from_loose_files(synthetic_
     assert answer["status"] == "pick" and len(answer["picks"]) == 2 and answer["picks"][0]["pose"]["world"] is None
     assert set(answer["timings_s"]) == {"load", "proposals", "features", "score", "pose", "total"}
     assert cv2.imread(str(tmp_path / "pick.png")).shape == (480, 640, 3)
+
+
+@pytest.mark.stage
+def test_loose_files_take_the_extrinsics_json_beside_the_intrinsics(synthetic_frame: Frame, tmp_path: Path) -> None:
+    """As a capture folder does: the answer was in the camera frame only (world null), while
+    `--dataset` on the same folder answered in the world frame."""
+    cv2.imwrite(str(tmp_path / "c.png"), cv2.cvtColor(synthetic_frame.rgb, cv2.COLOR_RGB2BGR))
+    cv2.imwrite(str(tmp_path / "d.png"), np.nan_to_num(synthetic_frame.depth_m * 1000).round().astype(np.uint16))
+    k = synthetic_frame.intrinsics
+    (tmp_path / "intrinsics.json").write_text(
+        json.dumps(
+            {"width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "depth_scale": 0.001}
+        )
+    )
+    (tmp_path / "extrinsics.json").write_text(json.dumps({"camera_to_world": synthetic_frame.camera_to_world.tolist()}))
+    loose = ("--color", "c.png", "--depth", "d.png", "--intrinsics", "intrinsics.json", "--top-k", "1")
+    result = pick_command(*loose, "--out", "pick.json", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stderr.strip() == "pick: the camera pose is extrinsics.json (beside --intrinsics)"
+    world = json.loads((tmp_path / "pick.json").read_text())["picks"][0]["pose"]["world"]
+    (tmp_path / "color").mkdir()
+    (tmp_path / "depth").mkdir()
+    shutil.copy(tmp_path / "c.png", tmp_path / "color" / "c.png")
+    shutil.copy(tmp_path / "d.png", tmp_path / "depth" / "c.png")
+    folder = pick_command("--dataset", ".", "--frame", "c", "--top-k", "1", cwd=tmp_path)
+    assert folder.returncode == 0, folder.stderr[-2000:]
+    assert world is not None and world == json.loads(folder.stdout)["picks"][0]["pose"]["world"]
+    refused = pick_command(*loose, "--out", "extrinsics.json", cwd=tmp_path)  # an input now: never overwritten
+    assert refused.returncode == 2 and "is an input of the command" in refused.stderr
 
 
 @pytest.mark.stage

@@ -270,6 +270,8 @@ def test_frame_above_the_pixel_limit_is_refused_at_opening(tiny_sileane: Path) -
 def test_full_hd_frame_is_within_the_pixel_limit(tiny_sileane: Path) -> None:
     with_camera_value(tiny_sileane, "width", "1920")
     with_camera_value(tiny_sileane, "height", "1080")
+    for key, value in (("fu", "1400"), ("fv", "1400"), ("cu", "959.5"), ("cv", "539.5")):  # a full-HD camera's
+        with_camera_value(tiny_sileane, key, value)
     intrinsics = SileaneDataset(tiny_sileane).camera.intrinsics
     assert (intrinsics.width, intrinsics.height) == (1920, 1080)
 

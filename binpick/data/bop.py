@@ -10,6 +10,8 @@ Layout of a BOP dataset (`dataset=bop dataset.root=<dataset>/<split>`, e.g. `icb
   - `scene_gt_info.json` (optional: visible fractions unknown without it): `{"<im_id>":
     [{"visib_fract", "px_count_all", "px_count_visib", "px_count_valid", "bbox_obj",
     "bbox_visib"}, ...]}`, one entry per entry of scene_gt.json (only `visib_fract` is read);
+  - each of the three may be gzip-compressed instead (`scene_camera.json.gz`, ...; `scene_file`),
+    never both;
   - `rgb/<im_id:06d>.png` (or .jpg, .tif) or `gray/...`: 8-bit colour or intensity;
   - `depth/<im_id:06d>.png` (or .tif): uint16, value * depth_scale = millimetres, 0 = no depth;
   - `mask/<im_id:06d>_<gt index:06d>.png`: each object's full silhouette (not read);
@@ -45,6 +47,7 @@ from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame, Instance, Intrinsics
 from binpick.data.checks import (
     checked_intrinsics,
+    require_depth_unit,
     require_finite,
     require_folder,
     require_fraction,
@@ -61,9 +64,13 @@ from binpick.data.images import (
     write_png,
 )
 from binpick.data.mesh import Pose, TriangleMesh, read_ply, write_ply
-from binpick.data.textfiles import read_json
+from binpick.data.textfiles import GZIP_SUFFIX, read_json
 
 SCENE_CAMERA_FILE = "scene_camera.json"
+CAM_MODEL_KEY, PROJECTION_KEY = (
+    "cam_model",
+    "projection_model_type",
+)  # BOP24's camera model (HOT3D), beside or for cam_K
 SCENE_GT_FILE = "scene_gt.json"
 SCENE_GT_INFO_FILE = "scene_gt_info.json"
 CAMERA_FILE = "camera.json"  # beside the splits
@@ -173,6 +180,17 @@ def _entry_lists(path: Path, keys: tuple[str, ...]) -> dict[int, list[tuple[str,
 def _camera_entry(path: Path, im_id: int, entry: object) -> BopCamera:
     """One image's entry of scene_camera.json (module docstring), checked."""
     where = f"image {im_id}"
+    if isinstance(entry, dict) and CAM_MODEL_KEY in entry:
+        model = entry[CAM_MODEL_KEY]
+        projection = model.get(PROJECTION_KEY) if isinstance(model, dict) else None
+        if "pinhole" not in str(projection).lower():
+            raise DatasetError(
+                path,
+                f"{where}: the camera is a {CAM_MODEL_KEY} of projection {projection!r}, not a pinhole camera: "
+                "the loader reads pinhole cameras (cam_K); undistort the images to one first",
+            )
+        if "cam_K" not in entry:
+            raise DatasetError(path, f"{where}: a pinhole {CAM_MODEL_KEY} without cam_K: give its matrix as cam_K")
     entry = _object_with_keys(path, where, entry, ("cam_K", "depth_scale"))
     k = _numbers(path, f"{where}: cam_K", entry["cam_K"], 9)
     if k[1] != 0 or k[3] != 0 or k[6] != 0 or k[7] != 0 or k[8] != 1:
@@ -190,7 +208,7 @@ def _camera_entry(path: Path, im_id: int, entry: object) -> BopCamera:
         require_positive(path, f"{where}: {CAM_K_KEYS[3]}", k[4]),
         float(k[2]),
         float(k[5]),
-        require_positive(path, f"{where}: depth_scale", entry["depth_scale"]),
+        require_depth_unit(path, f"{where}: depth_scale", entry["depth_scale"], "mm"),
         None if pose is None else pose.inverse(),
     )
 
@@ -225,6 +243,15 @@ def read_scene_gt_info(path: Path) -> dict[int, list[float]]:
 # ---------------------------------------------------------------- the dataset
 
 
+def scene_file(folder: Path, name: str) -> Path | None:
+    """The scene file `name` of a scene folder: `folder/name` or its gzip-compressed
+    `folder/name.gz`, whichever exists; None when neither does; DatasetError when both do."""
+    plain, packed = folder / name, folder / (name + GZIP_SUFFIX)
+    if plain.is_file() and packed.is_file():
+        raise DatasetError(plain, f"both {name} and {packed.name} are present (they may differ): remove one")
+    return next((path for path in (plain, packed) if path.is_file()), None)
+
+
 def frame_name(scene_id: int, im_id: int) -> str:
     """The frame id of image `im_id` of scene `scene_id`: `<scene:06d>_<im_id:06d>`."""
     return f"{scene_id:06d}_{im_id:06d}"
@@ -237,7 +264,7 @@ class BopDataset:
     def __init__(self, root: str | Path, scenes: Sequence[int] = (), models: str | Path | None = None) -> None:
         self.root = Path(root)
         require_folder(self.root)
-        if (self.root / SCENE_CAMERA_FILE).is_file():
+        if scene_file(self.root, SCENE_CAMERA_FILE) is not None:
             raise DatasetError(
                 self.root,
                 f"is a BOP scene folder (it holds {SCENE_CAMERA_FILE}): give the split "
@@ -260,7 +287,9 @@ class BopDataset:
                     f"scene {scene} of dataset.scenes is not in the split (its scenes: {available})",
                 )
         self.cameras = {
-            scene: read_scene_camera(self.scene_folder(scene) / SCENE_CAMERA_FILE)
+            scene: read_scene_camera(
+                scene_file(self.scene_folder(scene), SCENE_CAMERA_FILE) or self.scene_folder(scene) / SCENE_CAMERA_FILE
+            )
             for scene in (sorted(scenes) or available)
         }
         self._images = {
@@ -355,11 +384,11 @@ class BopDataset:
     def _scene_ground_truth(self, scene: int) -> _SceneGroundTruth | None:
         """(scene_gt.json, scene_gt_info.json or None) of a scene as read, once; None without scene_gt.json."""
         if scene not in self._ground_truth:
-            gt_path, info_path = self.scene_folder(scene) / SCENE_GT_FILE, self.scene_folder(scene) / SCENE_GT_INFO_FILE
+            gt_path, info_path = (scene_file(self.scene_folder(scene), n) for n in (SCENE_GT_FILE, SCENE_GT_INFO_FILE))
             self._ground_truth[scene] = (
                 None
-                if not gt_path.exists()
-                else (read_scene_gt(gt_path), read_scene_gt_info(info_path) if info_path.exists() else None)
+                if gt_path is None
+                else (read_scene_gt(gt_path), None if info_path is None else read_scene_gt_info(info_path))
             )
         return self._ground_truth[scene]
 
@@ -371,10 +400,12 @@ class BopDataset:
         gt, info = ground_truth
         folder = self.scene_folder(scene)
         if im_id not in gt:
-            raise DatasetError(folder / SCENE_GT_FILE, f"no entry for image {im_id} ({SCENE_CAMERA_FILE} lists it)")
+            raise DatasetError(
+                scene_file(folder, SCENE_GT_FILE), f"no entry for image {im_id} ({SCENE_CAMERA_FILE} lists it)"
+            )
         if info is not None and len(info.get(im_id, [])) != len(gt[im_id]):
             raise DatasetError(
-                folder / SCENE_GT_INFO_FILE,
+                scene_file(folder, SCENE_GT_INFO_FILE),
                 f"image {im_id} has {len(info.get(im_id, []))} entries, {SCENE_GT_FILE} has {len(gt[im_id])}",
             )
         camera_to_world = self.cameras[scene][im_id].camera_to_world

@@ -5,7 +5,7 @@ Layout of a capture folder:
   and depth_scale in metres per depth unit (0.001 for millimetres), and optionally the lens
   distortion of the colour image (and of the depth aligned to it): `"model"` and `"coeffs"`
   (see "Lens distortion");
-- `color/NAME.png`: 8-bit colour (BGR as written by OpenCV) or single-channel image;
+- `color/NAME.png`: 8- or 16-bit colour (BGR as written by OpenCV) or single-channel image;
 - `depth/NAME.png`: uint16 depth in units of depth_scale, 0 = no depth;
 - `masks/NAME.png` (optional): uint8 or uint16 instance ids, 0 = background; masks made on
   point clouds (such as the OSD captures') label only the pixels with measured depth, and
@@ -14,7 +14,8 @@ Layout of a capture folder:
 - `extrinsics.json` (optional): `{"camera_to_world": [[r11, r12, r13, tx], [r21, r22, r23, ty],
   [r31, r32, r33, tz], [0, 0, 0, 1]]}`, the camera pose as a 4x4 homogeneous rigid transform
   (rows, t in metres) mapping camera-frame points (x right, y down, z forward) to the world
-  frame, `p_world = R p_cam + t`; the frames' `camera_to_world` (None without the file).
+  frame, `p_world = R p_cam + t`; the frames' `camera_to_world` (None without the file). The
+  file beside `intrinsics.json` is the folder's (`extrinsics_beside`), for loose files too.
 
 Lens distortion: `model` names the distortion model of the coefficients `coeffs`, OpenCV's
 model in OpenCV's order (`DISTORTION_COEFFICIENTS`): `brown_conrady` (librealsense's name)
@@ -43,7 +44,7 @@ import numpy as np
 
 from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame, Instance, Intrinsics
-from binpick.data.checks import checked_intrinsics, require_finite, require_folder, require_positive, require_rotation
+from binpick.data.checks import checked_intrinsics, require_depth_unit, require_finite, require_folder, require_rotation
 from binpick.data.images import depth_from_units, find_by_stem, png_stems, read_depth_png, read_rgb, read_single_channel
 from binpick.data.textfiles import read_json
 
@@ -109,7 +110,7 @@ def read_intrinsics_json(path: Path) -> CaptureIntrinsics:
     Raises DatasetError naming the file (and the key) when it cannot be read, is not a JSON
     object with each key once, or a value is out of range: width/height positive integers
     (pixels, at most MAX_FRAME_PIXELS in all), fx/fy finite and > 0, cx/cy finite,
-    depth_scale finite and > 0 (metres per unit), and the optional `model` and `coeffs` as
+    depth_scale a depth unit (metres per unit) in DEPTH_UNIT_M, and the optional `model` and `coeffs` as
     `read_distortion` checks them.
     """
     path = Path(path)
@@ -123,7 +124,7 @@ def read_intrinsics_json(path: Path) -> CaptureIntrinsics:
     if bad:
         raise DatasetError(path, f"value(s) of {', '.join(bad)} are not numbers")
     intrinsics = checked_intrinsics(path, data, PINHOLE_KEYS)
-    depth_scale_m = require_positive(path, "depth_scale", data["depth_scale"])
+    depth_scale_m = require_depth_unit(path, "depth_scale", data["depth_scale"], "m")
     capture = CaptureIntrinsics(intrinsics, depth_scale_m, *read_distortion(path, data))
     if capture.distorted:
         require_lens_like(path, capture)
@@ -230,6 +231,13 @@ def read_extrinsics_json(path: Path) -> np.ndarray:
     return matrix
 
 
+def extrinsics_beside(intrinsics_path: Path) -> Path | None:
+    """The `extrinsics.json` in the folder of an `intrinsics.json`, None when there is none: the
+    camera pose of the frames that intrinsics.json describes."""
+    path = Path(intrinsics_path).parent / EXTRINSICS_FILE
+    return path if path.exists() else None
+
+
 class CaptureDataset:
     """Frames of a capture folder, loaded lazily; frame ids are the stems of `color/` and `depth/`.
 
@@ -243,8 +251,8 @@ class CaptureDataset:
         self.masks_on_depth_only = masks_on_depth_only
         require_folder(self.root)
         self.capture = read_intrinsics_json(self.root / INTRINSICS_FILE)
-        extrinsics = self.root / EXTRINSICS_FILE
-        self.camera_to_world = read_extrinsics_json(extrinsics) if extrinsics.exists() else None
+        extrinsics = extrinsics_beside(self.root / INTRINSICS_FILE)
+        self.camera_to_world = None if extrinsics is None else read_extrinsics_json(extrinsics)
         color = self.root / "color"
         if not color.is_dir():
             raise DatasetError(color, "empty dataset: no color/ folder")
@@ -321,7 +329,8 @@ def read_capture_frame(
     color_path: Path, depth_path: Path, intrinsics_path: Path, extrinsics_path: Path | None = None
 ) -> Frame:
     """A single frame given as loose files of the capture format (the frame id is the colour
-    file's stem): `intrinsics.json`, optionally `extrinsics.json`."""
+    file's stem): `intrinsics.json`, optionally `extrinsics.json` (`extrinsics_beside` gives
+    the one a capture folder would use)."""
     camera_to_world = None if extrinsics_path is None else read_extrinsics_json(extrinsics_path)
     return capture_frame(
         Path(color_path).stem,

@@ -15,6 +15,15 @@ from binpick.core.frame import Intrinsics
 # while the real frames (at most 1296x1024 = 1.3 MP, about 1.8 GB) and full HD
 # (1920x1080 = 2.1 MP, about 2.8 GB) pass with a margin.
 MAX_FRAME_PIXELS = 4_000_000
+# A pinhole camera's field of view on each axis (degrees, 2 atan(size / 2 f)): a focal length that
+# gives less than 1 degree (fx above 36,000 px for 640 px) or more than 170 degrees (a pinhole
+# cannot reach 180) is a wrong number or unit, not a lens.
+FIELD_OF_VIEW_DEG = (1.0, 170.0)
+# A depth image's unit (metres per depth code): from 1 micrometre (16-bit codes then reach 6.5 cm)
+# to 1 cm (codes of 1 cm cannot tell a part from the one under it); RealSense's 1 mm and 0.1 mm,
+# Kinect's 1 mm and BOP's 0.1-1 mm lie well inside.
+DEPTH_UNIT_M = (1e-6, 1e-2)
+METRES_PER = {"m": 1.0, "mm": 1e-3}  # the units the files give depth units in
 
 
 def require_folder(root: Path) -> None:
@@ -56,6 +65,19 @@ def require_positive_integer(path: Path, key: str, value: object) -> int:
     return int(require_number(path, key, value, "a positive integer", lambda v: v.is_integer() and v >= 1))
 
 
+def require_depth_unit(path: Path, key: str, value: object, unit: str) -> float:
+    """`value`, a depth unit (the length of one depth code) given in `unit` ("m" or "mm"), as a
+    float when it is a number whose metres lie in DEPTH_UNIT_M; else DatasetError."""
+    low, high = (m / METRES_PER[unit] for m in DEPTH_UNIT_M)
+    return require_number(
+        path,
+        key,
+        value,
+        f"a depth unit from {low:g} to {high:g} {unit}",
+        lambda v: math.isfinite(v) and low <= v <= high,
+    )
+
+
 def require_rotation(path: Path, what: str, rotation: np.ndarray, tolerance: float) -> None:
     """DatasetError naming `what` unless `rotation` (3, 3) is a rotation: orthonormal within
     `tolerance` (largest |R^T R - I| entry) and of determinant +1 (not a reflection)."""
@@ -73,7 +95,8 @@ def checked_intrinsics(
 ) -> Intrinsics:
     """Intrinsics from the file's values of `keys`, named as in the file, in the order
     (width, height, fx, fy, cx, cy): sizes positive integers (pixels) of at most
-    MAX_FRAME_PIXELS in all, focal lengths finite and > 0, principal point finite (pixels).
+    MAX_FRAME_PIXELS in all, focal lengths finite and > 0 with a field of view in
+    FIELD_OF_VIEW_DEG on each axis, principal point inside the image (pixels).
     """
     width_key, height_key, fx_key, fy_key, cx_key, cy_key = keys
     width = require_positive_integer(path, width_key, values[width_key])
@@ -85,11 +108,20 @@ def checked_intrinsics(
             f"{MAX_FRAME_PIXELS / 1e6:.1f} megapixels (MAX_FRAME_PIXELS in binpick/data/checks.py, "
             "set by the memory the masks stage needs per pixel)",
         )
-    return Intrinsics(
-        width,
-        height,
-        require_positive(path, fx_key, values[fx_key]),
-        require_positive(path, fy_key, values[fy_key]),
-        require_finite(path, cx_key, values[cx_key]),
-        require_finite(path, cy_key, values[cy_key]),
-    )
+    low, high = FIELD_OF_VIEW_DEG
+    focal = {}
+    for key, size in ((fx_key, width), (fy_key, height)):
+        f = focal[key] = require_positive(path, key, values[key])
+        field_of_view = math.degrees(2 * math.atan(size / 2 / f))
+        if not low <= field_of_view <= high:
+            raise DatasetError(
+                path,
+                f"{key} = {f:g} px gives a field of view of {field_of_view:.3g} degrees over {size} px "
+                f"(a pinhole lens: {low:g} to {high:g}): check the value and its unit (pixels)",
+            )
+    centre = {}
+    for key, size in ((cx_key, width), (cy_key, height)):
+        c = centre[key] = require_finite(path, key, values[key])
+        if not 0 <= c <= size:
+            raise DatasetError(path, f"{key} = {c:g} px: the principal point lies outside the image (0 to {size} px)")
+    return Intrinsics(width, height, focal[fx_key], focal[fy_key], centre[cx_key], centre[cy_key])

@@ -6,7 +6,7 @@ import numpy as np
 
 from binpick.core.config import DatasetConfig
 from binpick.core.errors import DatasetError
-from binpick.data.bop import SCENE_CAMERA_FILE, SCENE_FOLDER, BopDataset
+from binpick.data.bop import SCENE_CAMERA_FILE, SCENE_FOLDER, BopDataset, scene_file
 from binpick.data.capture import INTRINSICS_FILE, CaptureDataset
 from binpick.data.checks import require_folder
 from binpick.data.sileane import CAMERA_PARAMS_FILE, SileaneDataset
@@ -34,9 +34,10 @@ def open_dataset(cfg: DatasetConfig) -> Dataset:
 
 
 def is_bop_split(root: Path) -> bool:
-    """Whether `root` holds a BOP scene folder (a 6-digit name with a scene_camera.json)."""
+    """Whether `root` holds a BOP scene folder (a 6-digit name with a scene_camera.json, or .json.gz)."""
     return any(
-        p.is_dir() and SCENE_FOLDER.fullmatch(p.name) and (p / SCENE_CAMERA_FILE).is_file() for p in root.iterdir()
+        p.is_dir() and SCENE_FOLDER.fullmatch(p.name) and scene_file(p, SCENE_CAMERA_FILE) is not None
+        for p in root.iterdir()
     )
 
 

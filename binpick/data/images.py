@@ -51,8 +51,11 @@ def read_png(path: Path, expected_dtype: type | tuple[type, ...] | None = None) 
 
 
 def read_rgb(path: Path) -> np.ndarray:
-    """An 8-bit colour or single-channel intensity image (PNG, JPEG, TIFF) as (H, W, 3) uint8 RGB."""
-    image = read_png(path, np.uint8)
+    """An 8- or 16-bit colour or single-channel intensity image (PNG, JPEG, TIFF) as (H, W, 3)
+    uint8 RGB; 16-bit values are scaled to 8 bits (value / 257, rounded: 65535 -> 255)."""
+    image = read_png(path, (np.uint8, np.uint16))
+    if image.dtype == np.uint16:
+        image = np.round(image / 257).astype(np.uint8)
     if image.ndim == 2:
         return np.repeat(image[:, :, None], 3, axis=2)
     if image.shape[2] == 4:

@@ -64,9 +64,9 @@ def read_camera_params(path: Path) -> SileaneCamera:
 
     Raises DatasetError naming the file (and the key) when it cannot be read, a key is
     missing, given twice or has the wrong number of values, or a value is out of range:
-    width/height positive integers (pixels, at most MAX_FRAME_PIXELS in all), fu/fv finite
-    and > 0, cu/cv finite, 0 <= clip_start < clip_end finite (metres), location finite, rotation
-    a unit quaternion (w, x, y, z) within QUATERNION_TOLERANCE.
+    width/height positive integers (pixels, at most MAX_FRAME_PIXELS in all), fu/fv > 0 with a
+    field of view in FIELD_OF_VIEW_DEG, cu/cv inside the image, 0 <= clip_start < clip_end finite
+    (metres), location finite, rotation a unit quaternion (w, x, y, z) within QUATERNION_TOLERANCE.
     """
     path = Path(path)
     values: dict[str, list[float]] = {}

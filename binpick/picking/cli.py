@@ -6,9 +6,11 @@
         [Hydra overrides, e.g. pick.disc_radius_mm=8 filter=none]
 
 Loose files are read as one frame of a capture folder (`binpick.data.capture`: colour PNG,
-uint16 depth PNG in units of the intrinsics' `depth_scale`); `--dataset` opens a Siléane
-or capture folder (its format detected). The JSON (`binpick.picking.answer`) goes to
-`--out`, else to stdout. Bad input ends with one line naming the file and the problem (exit
+uint16 depth PNG in units of the intrinsics' `depth_scale`), with the `extrinsics.json`
+beside `--intrinsics` as the camera pose when `--extrinsics` is not given (a capture
+folder's rule; stderr says it was read); `--dataset` opens a Siléane or capture folder or a
+BOP split (its format detected). The JSON (`binpick.picking.answer`) goes to `--out`, else
+to stdout. Bad input ends with one line naming the file and the problem (exit
 status 2), a wrong combination of arguments with argparse's usage error (exit status 2 too);
 "nothing to pick" is an answer (exit status 0, `status` says so).
 
@@ -32,7 +34,7 @@ from binpick.core.compose import bad_input_in_one_line
 from binpick.core.errors import DatasetError
 from binpick.core.files import write_atomically
 from binpick.core.frame import Frame
-from binpick.data.capture import read_capture_frame
+from binpick.data.capture import extrinsics_beside, read_capture_frame
 from binpick.data.datasets import open_dataset_folder
 from binpick.picking.answer import answer_json, overlay_image
 from binpick.picking.picker import Picker, pick_config
@@ -48,7 +50,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--depth", type=Path, help="uint16 depth PNG in units of the intrinsics' depth_scale")
     p.add_argument("--intrinsics", type=Path, help="intrinsics.json of the capture format")
     p.add_argument("--extrinsics", type=Path, help="optional extrinsics.json: the camera-to-world pose")
-    p.add_argument("--dataset", type=Path, help="a Siléane or capture folder (with --frame)")
+    p.add_argument("--dataset", type=Path, help="a Siléane or capture folder or a BOP split (with --frame)")
     p.add_argument("--frame", help="frame id in --dataset")
     p.add_argument("--weights", default="final", help="weight configuration (conf/weights/), default final")
     p.add_argument("--proposals", default="geometric", help="proposer (conf/proposals/), default geometric")
@@ -124,7 +126,12 @@ def load_frame(args: argparse.Namespace) -> Frame:
 def main(argv: list[str]) -> int:
     command = parser()
     args = command.parse_args(argv)
-    problem = input_problem(args) or output_problem(args)
+    problem = input_problem(args)
+    if problem is None and args.intrinsics is not None and args.extrinsics is None:
+        args.extrinsics = extrinsics_beside(args.intrinsics)
+        if args.extrinsics is not None:
+            print(f"pick: the camera pose is {args.extrinsics} (beside --intrinsics)", file=sys.stderr)
+    problem = problem or output_problem(args)
     if problem is not None:
         command.error(problem)  # argparse's usage error: the usage line, the problem, exit status 2
     with bad_input_in_one_line("pick"):

@@ -594,7 +594,7 @@ def thesis_sections(
         f"ViT-B on the synthetic Siléane bricks, 30 frames (Table 1 on the first 10); this run used "
         f"{proposer_text(proposals)} on this dataset, {n_frames} frames (Table 1 on all of them). The thesis's "
         f"weights of its Table 3 attempt are not restated, so its row is compared with {unfiltered} without the "
-        "pre-filter. Table 5's numbers are not restated in the project's source for the thesis (METHOD.md), so it "
+        "pre-filter. Table 5's numbers are not restated in the project's source for the thesis, so it "
         "has no row here.",
         "",
         (out / TABLES / "thesis_comparison.md").read_text(),

@@ -2,8 +2,8 @@
 # each), the SAM backends on actors that each load the model once and take frames (one per
 # GPU by default). Frames travel to the workers through Ray's object store and the records
 # back, so workers need no shared filesystem; the stage's process writes every cache file.
-# Not a tracked param: it changes no result (conf/executor/serial.yaml says why). README,
-# "Executors", has a worked example for a cluster with GPUs.
+# Not a tracked param: it changes no result (conf/executor/serial.yaml says why).
+# docs/executors.md has a worked example for a cluster with GPUs.
 kind: ray
 address: null  # cluster to join ("auto": the one `ray start` began on this machine; "ray://head:10001" needs
                # `pip install 'ray[client]'`, which binpick[ray] does not install); null = start a local one
