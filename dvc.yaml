@@ -1,12 +1,15 @@
 # The pipeline. Every stage reads its configuration from params.yaml (the composition of
-# conf/config.yaml: DVC's Hydra integration writes it on `dvc exp run`, the `config` stage
-# on `dvc repro` after an edit of conf/) and tracks the keys it reads as params. A stage's
-# code dependency is `data/code/<script>.json`, the modules its script imports with their
-# hashes, which the `config` stage writes (a test keeps them equal to the import closure),
-# so every stage comes after `config` in the DAG. The stages of a step (score, pick, trial)
-# serve every weight configuration in one process, one folder per configuration; physics is
-# computed once (binpick/core/memo.py). Every command runs through stages/py, the project's
-# interpreter.
+# conf/config.yaml: DVC's Hydra integration writes it on `dvc exp run`, the `config` stage on
+# `dvc repro` after an edit of conf/) and tracks the keys it reads as params, or the earlier
+# stage's output that records them: the proposer settings through the proposal cache and the
+# features table (each records the proposer and its hash), the `synth` settings through the
+# dataset's generator.json, the weight configurations through the score stage's
+# configurations.json. A stage's code dependency is `data/code/<script>.json`, the modules its
+# script imports with their hashes, which the `config` stage writes (a test keeps them equal to
+# the import closure), so every stage comes after `config` in the DAG. The stages of a step
+# (score, pick, trial) serve every weight configuration in one process, one folder per
+# configuration; physics is computed once (binpick/core/memo.py). Every command runs through
+# stages/py, the project's interpreter.
 stages:
   config:
     cmd: stages/py stages/config.py
@@ -66,7 +69,6 @@ stages:
       - ${dataset.root}
     params:
       - dataset
-      - proposals
     outs:
       - reports/${dataset.name}/proposal_quality_${proposals.backend}_instances.csv:
           cache: false
@@ -95,7 +97,6 @@ stages:
       - data/features/${dataset.name}/${proposals.backend}.parquet
     params:
       - dataset
-      - proposals
       - filter
       - area
       - output
@@ -116,7 +117,6 @@ stages:
       - data/features/${dataset.name}/${proposals.backend}.parquet
     params:
       - dataset
-      - proposals
       - filter
       - area
       - tune.folds
@@ -147,7 +147,6 @@ stages:
       - ${dataset.models}  # the object mesh: BOP keeps it beside the split
     params:
       - dataset
-      - proposals
       - pick.surface_tolerance_mm
       - pick.disc_radius_mm
       - pick.min_plane_points
@@ -165,9 +164,9 @@ stages:
       - results/${dataset.name}/${proposals.backend}/pick
       - ${dataset.root}
       - ${dataset.models}
+      - ${synth.out_dir}/generator.json  # the generator's bin: the `synth` settings it wrote the scenes with
     params:
       - dataset
-      - synth
       - trial
     outs:
       - results/${dataset.name}/${proposals.backend}/trial
@@ -183,9 +182,9 @@ stages:
       - data/code/trial.json
       - ${dataset.root}
       - ${dataset.models}
+      - ${synth.out_dir}/generator.json
     params:
       - dataset
-      - synth
       - trial
       - pick.surface_tolerance_mm
       - pick.disc_radius_mm
@@ -204,8 +203,8 @@ stages:
       deps:
         - data/code/episodes.json
         - models  # a SAM backend's checkpoint: the episodes propose live
+        - ${synth.out_dir}/generator.json  # the generator's settings, as the synth stage wrote them
       params:
-        - synth
         - proposals
         - filter
         - area
@@ -226,15 +225,15 @@ stages:
     cmd: stages/py stages/cell_shift.py
     deps:
       - data/code/cell_shift.json
+      - results/${dataset.name}/${proposals.backend}/score/configurations.json  # the configurations, as scored
       - results/${dataset.name}/${proposals.backend}/tuned/weights.yaml
+      - ${synth.out_dir}/generator.json  # the home setting: the generator's settings
       - models  # a SAM backend's checkpoint: the benchmark proposes live
     params:
-      - synth
       - proposals
       - pick
       - trial
       - cell_shift
-      - configurations
     outs:
       - results/cell_shift/${proposals.backend}/frames.csv
     metrics:
@@ -253,11 +252,9 @@ stages:
       - ${dataset.root}
     params:
       - dataset
-      - proposals
       - filter  # Table 5 and the report's text name the pre-filter
       - report
       - output
-      - configurations
       - without_prefilter
       - episodes
       - tune.baseline

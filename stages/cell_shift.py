@@ -6,7 +6,8 @@ cells the weights were never tuned for (binpick/shift/cells.py, conf/cell_shift/
 Writes one row per setting, configuration and frame (the best mask's IoU, F1 and pickable
 against the rendered ground truth, its physics trial's outcome) to
 `results/cell_shift/<backend>/frames.csv` and the means per setting and configuration to
-`results/cell_shift/metrics/<backend>.json`. The tuned weights (`tuned`, tuned on the default
+`results/cell_shift/metrics/<backend>.json`. The configurations and their weights are the
+score stage's (`configurations.json`, as it scored them). The tuned weights (`tuned`, tuned on the default
 data's frames, the home setting's generator) are reported beside the configurations, never
 tuned on a setting. The candidates pass the benchmark's own pre-filter and area mode
 (`cell_shift.filter`, `cell_shift.area`: the thesis's), not the pipeline's, so that a sweep of
@@ -18,27 +19,28 @@ import dataclasses
 import json
 import logging
 
-import pandas as pd
 import yaml
 
 from binpick.core.compose import run_stage
 from binpick.core.config import Config, WeightsConfig
 from binpick.core.memo import Memo
-from binpick.core.paths import TUNED, cell_shift_paths, tune_paths
+from binpick.core.paths import TUNED, cell_shift_paths, configurations_path, tune_paths
 from binpick.picking.picker import Picker
-from binpick.scoring.scorer import weight_vector
-from binpick.shift.cells import cell_shift_results
+from binpick.scoring.scorer import read_configurations, weight_vector
+from binpick.shift.cells import cell_shift_results, cell_shift_summary
+from binpick.synth.generator import require_generated_with
 
 logger = logging.getLogger(__name__)
-MEANS = ("best_iou", "best_f1", "best_pickable", "success")
 
 
 def main(config: Config) -> None:
-    first = next(iter(config.configurations))
+    require_generated_with(config.synth)
+    configurations = read_configurations(configurations_path(config.dataset.name, config.proposals.backend))
+    first = next(iter(configurations))
     shift = config.cell_shift  # its own pre-filter and area mode (conf/cell_shift/default.yaml)
-    analysed = dataclasses.replace(config, weights=config.configurations[first], filter=shift.filter, area=shift.area)
+    analysed = dataclasses.replace(config, weights=configurations[first], filter=shift.filter, area=shift.area)
     picker = Picker(analysed, first)
-    weights = {name: weight_vector(w) for name, w in config.configurations.items()}
+    weights = {name: weight_vector(w) for name, w in configurations.items()}
     tuned = yaml.safe_load(tune_paths(config.dataset.name, config.proposals.backend)["weights"].read_text())
     if isinstance(tuned, dict):  # else the tune stage wrote why it did not tune
         weights[TUNED] = weight_vector(WeightsConfig(**tuned))
@@ -48,11 +50,7 @@ def main(config: Config) -> None:
     for path in (frames_csv, metrics_json):
         path.parent.mkdir(parents=True, exist_ok=True)
     frames.to_csv(frames_csv, index=False)
-    means = frames.groupby(["setting", "configuration"], sort=False)[list(MEANS)].mean()
-    summary: dict[str, dict] = {}
-    for (setting, configuration), row in means.iterrows():
-        summary.setdefault(setting, {})[configuration] = {m: None if pd.isna(row[m]) else float(row[m]) for m in MEANS}
-    metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
+    metrics_json.write_text(json.dumps(cell_shift_summary(frames), indent=1) + "\n")
     logger.info(
         "%d settings x %d configurations x %d scenes (%s) -> %s",
         len(config.cell_shift.settings),

@@ -20,12 +20,14 @@ from binpick.core.config import Config
 from binpick.core.memo import Memo
 from binpick.core.paths import episode_paths
 from binpick.picking.picker import Picker
+from binpick.synth.generator import require_generated_with
 from binpick.trial.episodes import episode_summary, run_episodes
 
 logger = logging.getLogger(__name__)
 
 
 def main(config: Config, configuration: str) -> None:
+    require_generated_with(config.synth)
     picker = Picker(dataclasses.replace(config, weights=config.configurations[configuration]), configuration)
     memo = Memo()
     attempts, episodes = run_episodes(config.synth, picker, config.episodes, config.trial, memo)

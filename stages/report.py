@@ -305,16 +305,16 @@ def write_per_frame(out: Path, present: dict) -> None:
     per_frame.to_csv(out / "per_frame.csv", index=False)
 
 
-def read_score_results(config: Config) -> tuple[dict, dict, dict | None, list[str]]:
-    """The score stages' results per configuration (with `tuned`'s unless the tune stage could
-    not tune), those without the pre-filter, the tune stage's folds (None when absent), and the
-    names of the configurations whose results are missing."""
+def read_score_results(config: Config, names: list[str]) -> tuple[dict, dict, dict | None, list[str]]:
+    """The score stage's results of the configurations `names` (with `tuned`'s unless the tune
+    stage could not tune), those without the pre-filter, the tune stage's folds (None when
+    absent), and the names of the configurations whose results are missing."""
     dataset, backend = config.dataset.name, config.proposals.backend
     results = {
         name: read_configuration(
             results_dir(dataset, backend, name) / "per_frame.csv", score_metrics_path(dataset, backend, name), name
         )
-        for name in config.configurations
+        for name in names
     }
     folds = read_json(tune_paths(dataset, backend)["folds"])
     if folds is None or "skipped" not in folds:  # a tune stage that could not tune says why in the tuning section
@@ -337,7 +337,7 @@ def read_score_results(config: Config) -> tuple[dict, dict, dict | None, list[st
 
 def main(config: Config) -> None:
     dataset_cfg, report, backend = config.dataset, config.report, config.proposals.backend
-    names = list(config.configurations)
+    names = list(config.configurations)  # in DVC, tracked through the score stage's configurations.json
     out = reports_dir(dataset_cfg.name)
     tables = out / TABLES
     for folder in (tables, out / "figures"):
@@ -345,7 +345,7 @@ def main(config: Config) -> None:
     dataset = open_dataset(dataset_cfg)
     frame_ids = dataset.frame_ids
 
-    results, unfiltered, folds, missing = read_score_results(config)
+    results, unfiltered, folds, missing = read_score_results(config, names)
     picks = PickResults(
         {name: read_pick_poses(pick_paths(dataset_cfg.name, backend, name)[0]) for name in names},
         {name: read_trials(trial_paths(dataset_cfg.name, backend, name)[0]) for name in names},

@@ -6,7 +6,9 @@ params.yaml), each written to `results/<dataset>/<backend>/score/<name>/` with i
 `results/<dataset>/<backend>/metrics/score/<name>.json`; and the configurations of
 `without_prefilter` again with every proposal a candidate (thesis Tables 3 and 5), in the
 `without_prefilter/` folders of both; the chosen masks of each configuration, what the pick
-stage reads, in `results/<dataset>/<backend>/chosen/<name>.csv`:
+stage reads, in `results/<dataset>/<backend>/chosen/<name>.csv`; and the configurations with
+their weights, what the report and the cell-shift stage read, in
+`results/<dataset>/<backend>/score/configurations.json`:
 
     python stages/score.py --pipeline
 
@@ -32,7 +34,7 @@ from omegaconf import DictConfig
 
 from binpick.core.compose import bad_input_in_one_line, run_stage, to_config
 from binpick.core.config import Config, ConfigValueError, FilterConfig, WeightsConfig
-from binpick.core.paths import chosen_masks_path, results_dir, score_metrics_path
+from binpick.core.paths import chosen_masks_path, configurations_path, results_dir, score_metrics_path
 from binpick.scoring.features import read_proposer_features
 from binpick.scoring.scorer import (
     CHOSEN_MASK_COLUMNS,
@@ -43,6 +45,7 @@ from binpick.scoring.scorer import (
     ranked_frame_id,
     score_summary,
     weight_vector,
+    write_configurations,
 )
 
 logger = logging.getLogger(__name__)
@@ -103,6 +106,7 @@ def pipeline(config: Config) -> None:
     per pre-filter setting."""
     table, metadata = read_proposer_features(config)
     dataset, backend = config.dataset.name, config.proposals.backend
+    write_configurations(configurations_path(dataset, backend), config.configurations)
     for without_prefilter, names in ((False, list(config.configurations)), (True, config.without_prefilter)):
         cands = candidates(table, metadata["frames"], NO_PREFILTER if without_prefilter else config.filter, config.area)
         for name in names:

@@ -34,6 +34,7 @@ from binpick.core.memo import Memo
 from binpick.core.paths import pick_paths, step_dir, trial_figures_dir, trial_paths
 from binpick.data.datasets import open_dataset, spread_frame_ids
 from binpick.picking.evaluation import ground_truth_geometry, read_pick_poses
+from binpick.synth.generator import require_generated_with
 from binpick.trial.evaluation import (
     TRIAL_COLUMNS,
     chosen_mask_trials,
@@ -61,6 +62,7 @@ def draw_lift_figure(panels: list, name: str) -> bytes:
 
 
 def main(config: Config, oracle: bool) -> None:
+    require_generated_with(config.synth)
     dataset_name, backend = config.dataset.name, config.proposals.backend
     dataset = open_dataset(config.dataset)
     object_poses, mesh = ground_truth_geometry(dataset)

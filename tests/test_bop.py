@@ -159,7 +159,12 @@ def test_the_generator_replaces_a_dataset_of_the_other_format(tmp_path: Path) ->
     config = dataclasses.replace(CONFIG, n_scenes=1)
     generate_dataset(config, tmp_path / "out")
     generate_dataset(dataclasses.replace(config, format="bop"), tmp_path / "out")
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["camera.json", "models", BOP_SPLIT]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [
+        "camera.json",
+        "generator.json",
+        "models",
+        BOP_SPLIT,
+    ]
     generate_dataset(config, tmp_path / "out")
     assert (tmp_path / "out" / MESH_FILE).is_file() and not (tmp_path / "out" / BOP_SPLIT).exists()
 

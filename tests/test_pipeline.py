@@ -243,18 +243,24 @@ TRIALS = {"trial", "trial_oracle"}
 TUNE = {"tune"}  # reads the features and the candidates' settings, not the weight configurations
 SHIFT = {"cell_shift"}  # renders, proposes, scores and tries on the generator's shifted settings
 FRAME_READERS = {"preview", "masks", "proposal_quality", "features", "score", "pick", "report"} | TRIALS | TUNE
-CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the changed value)
+# conf file -> (text replaced, replacement, stages that track the changed value). A stage that reads
+# a value through an earlier stage's output tracks that output instead, and goes stale once that
+# stage has run (dvc.yaml's header): the synth settings through the dataset folder's
+# generator.json (trials, episodes, the cell shift), the weight configurations through the score
+# stage's configurations.json (the report, the cell shift), the proposer settings through the
+# proposal cache and the features table.
+CONF_EDITS = {
     "conf/config.yaml": ("n_frames: 4", "n_frames: 3", {"preview"}),
     "conf/score.yaml": ("outputs/score", "outputs/scores", set()),  # manual score runs only
     "conf/dataset/synthetic_bricks.yaml": ("format: sileane", "format: capture", FRAME_READERS),
     "conf/dataset/sileane.yaml": ("format: sileane", "format: capture", set()),
     "conf/dataset/capture.yaml": ("format: capture", "format: sileane", set()),
     "conf/dataset/bop.yaml": ("format: bop", "format: sileane", set()),
-    "conf/synth/default.yaml": ("seed: 0", "seed: 1", {"synth"} | TRIALS | ALL_EPISODES | SHIFT),  # their bin
+    "conf/synth/default.yaml": ("seed: 0", "seed: 1", {"synth"}),
     "conf/proposals/geometric.yaml": (
         "nms_iou: 0.9",
         "nms_iou: 0.8",
-        {"masks", "proposal_quality", "features", "score", "pick", "report"} | ALL_EPISODES | TUNE | SHIFT,
+        {"masks", "features"} | ALL_EPISODES | SHIFT,  # the others read it through the cache and features
     ),
     "conf/proposals/sam.yaml": ("points_per_side: 32", "points_per_side: 16", set()),
     "conf/proposals/sam_prompted.yaml": ("max_prompts: 256", "max_prompts: 128", set()),
@@ -285,7 +291,7 @@ CONF_EDITS = {  # conf file -> (text replaced, replacement, stages that read the
         f"conf/weights/{c}.yaml": (
             "depth: 30",
             "depth: 31",
-            {"score", "report"} | SHIFT | ({f"episodes@{c}"} & ALL_EPISODES),
+            {"score"} | ({f"episodes@{c}"} & ALL_EPISODES),
         )
         for c in CONFIGURATIONS
     },

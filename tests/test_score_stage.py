@@ -132,6 +132,8 @@ def test_the_dvc_stage_scores_every_configuration_of_params_yaml(workdir) -> Non
     depth_only = pd.read_csv(results / "score/depth_only/per_frame.csv")
     assert (depth_only["best_border_weighted"] == 0).all()
     assert sorted(p.stem for p in (results / "chosen").glob("*.csv")) == sorted(params.configurations)
+    written = json.loads((results / "score/configurations.json").read_text())  # what the report and cell shift read
+    assert list(written) == list(params.configurations) and written["final"]["border"] == 4
     chosen = pd.read_csv(results / "chosen/final.csv")
     assert chosen["best_mask_id"].tolist() == frames["best_mask_id"].tolist()
     unfiltered = json.loads((results / "metrics/score/without_prefilter/final.json").read_text())

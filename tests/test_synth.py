@@ -6,6 +6,7 @@ read back through `SileaneDataset`, so every check goes through the files as wri
 
 import dataclasses
 import hashlib
+import json
 from collections import Counter
 from pathlib import Path
 
@@ -13,10 +14,17 @@ import cv2
 import numpy as np
 import pytest
 
+from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame
 from binpick.data.mesh import TriangleMesh
 from binpick.data.sileane import GroundTruthObject, SileaneDataset
-from binpick.synth.generator import WALL_THICKNESS_M, brick_mesh, generate_dataset
+from binpick.synth.generator import (
+    GENERATOR_SETTINGS_FILE,
+    WALL_THICKNESS_M,
+    brick_mesh,
+    generate_dataset,
+    require_generated_with,
+)
 from tests.conftest import composed
 
 CONFIG = composed("synth.n_scenes=3").synth  # conf/synth/default.yaml with 3 scenes
@@ -223,6 +231,22 @@ def test_same_seed_gives_identical_files_and_another_seed_differs(tmp_path: Path
     assert digest(first) == digest(second)
     changed = {k for k, h in digest(other).items() if digest(first)[k] != h}
     assert changed == set(digest(first)) - {"mesh.ply", "camera_params.txt"}
+
+
+def test_the_folder_records_the_settings_it_was_generated_with(tmp_path: Path) -> None:
+    """What the stages that rebuild its scenes depend on (dvc.yaml) and check their `synth` against."""
+    config = dataclasses.replace(CONFIG, n_scenes=1, out_dir=str(tmp_path / "bricks"))
+    generate_dataset(config, tmp_path / "bricks")
+    settings = tmp_path / "bricks" / GENERATOR_SETTINGS_FILE
+    assert json.loads(settings.read_text()) == json.loads(json.dumps(dataclasses.asdict(config)))
+    require_generated_with(config)
+    with pytest.raises(DatasetError, match=r"generated with other synth settings \(light_scale, seed\): run the synth"):
+        require_generated_with(dataclasses.replace(config, seed=5, light_scale=0.5))
+    generate_dataset(dataclasses.replace(config, seed=5), tmp_path / "bricks")  # the file is the dataset's own
+    require_generated_with(dataclasses.replace(config, seed=5))
+    settings.unlink()
+    with pytest.raises(DatasetError, match="file not found"):
+        require_generated_with(config)
 
 
 def test_a_folder_with_other_content_is_not_deleted(tmp_path: Path) -> None:

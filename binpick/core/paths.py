@@ -43,6 +43,12 @@ def results_dir(dataset: str, backend: str, configuration: str, without_prefilte
     return (folder / WITHOUT_PREFILTER if without_prefilter else folder) / configuration
 
 
+def configurations_path(dataset: str, backend: str) -> Path:
+    """The score stage's list of the weight configurations it scored, in table order, each with
+    its weights (JSON): what the stages after it (the report, the cell shift) read them from."""
+    return step_dir(dataset, backend, "score") / "configurations.json"
+
+
 def chosen_masks_path(dataset: str, backend: str, configuration: str) -> Path:
     """The score stage's chosen masks of one configuration (frame ids, best and topmost mask ids):
     what the pick stage reads, in a folder of their own, so that a weight edit that keeps the

@@ -37,7 +37,7 @@ A mask with fewer than `min_plane_points` valid-depth pixels (in its surface par
 disc, or plane inliers) gets no pose, with the reason (`NoPose`).
 """
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import cv2
 import numpy as np
@@ -78,6 +78,12 @@ class NoPose:
     """Why a mask has no pick pose."""
 
     reason: str
+
+
+def pose_settings(cfg: PickConfig) -> dict:
+    """The pick settings that decide a pose (a memo key's part): every one but `top_k`, which
+    only says how many ranked candidates a single-frame pick returns."""
+    return {k: v for k, v in asdict(cfg).items() if k != "top_k"}
 
 
 def mask_window(mask: np.ndarray) -> tuple[int, int, int, int]:

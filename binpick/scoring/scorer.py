@@ -20,7 +20,9 @@ capture's masks say nothing about occlusion): such frames are counted
 (`frames_pickability_unknown`) and left out of the rate, never counted as not pickable.
 """
 
-from dataclasses import dataclass
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -66,6 +68,17 @@ CHOSEN_MASK_COLUMNS = tuple(f"{choice}_mask_id" for choice in CHOICES)  # of per
 def weight_vector(weights: WeightsConfig) -> np.ndarray:
     """(10,) weights in WEIGHT_NAMES order (the schema has checked them: finite, >= 0)."""
     return np.array([float(getattr(weights, name)) for name in WEIGHT_NAMES])
+
+
+def write_configurations(path: Path, configurations: dict[str, WeightsConfig]) -> None:
+    """The weight configurations, in their order, as JSON `{name: {weight: value}}`."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({name: asdict(w) for name, w in configurations.items()}, indent=1) + "\n")
+
+
+def read_configurations(path: Path) -> dict[str, WeightsConfig]:
+    """The weight configurations `write_configurations` wrote, in their order."""
+    return {name: WeightsConfig(**weights) for name, weights in json.loads(path.read_text()).items()}
 
 
 @dataclass(frozen=True)

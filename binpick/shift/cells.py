@@ -30,7 +30,7 @@ from binpick.core.config import CellShiftConfig, PickConfig, SynthConfig, TrialC
 from binpick.core.frame import Frame
 from binpick.core.memo import Memo, key_sha256
 from binpick.picking.picker import FrameAnalysis, Picker
-from binpick.picking.pose import PickPose, pick_pose
+from binpick.picking.pose import PickPose, pick_pose, pose_settings
 from binpick.proposals.quality import MIN_VISIBLE_FRACTION, best_proposal_per_instance
 from binpick.proposals.records import decode_mask
 from binpick.scoring.scorer import best_rows, candidates, pickable
@@ -54,6 +54,7 @@ FRAME_COLUMNS = [  # of `setting_results`, one row per setting, configuration an
     "trial_outcome",
     "success",
 ]
+SUMMARY_MEANS = ("best_iou", "best_f1", "best_pickable", "success")  # the metrics file's means per setting
 
 
 @dataclass(frozen=True)
@@ -121,7 +122,7 @@ def shifted_frame(
 
     state = {"synth": synth, "scene": index, "code": code, **picker.analysis_identity()}
     analysis, proposal_best_iou = memo.get("shift_analysis", state, analyse)
-    settings = {"pick": {k: v for k, v in asdict(pick).items() if k != "top_k"}, "trial": trial_settings(trial)}
+    settings = {"pick": pose_settings(pick), "trial": trial_settings(trial)}
     frame_key = key_sha256({**state, **settings})  # hashed once for the frame's chosen masks
 
     def chosen(mask_id: int) -> str:
@@ -195,3 +196,16 @@ def cell_shift_results(
         ]
         tables.append(setting_results(name, frames, picker, weights))
     return pd.concat(tables, ignore_index=True)
+
+
+def cell_shift_summary(frames: pd.DataFrame) -> dict[str, dict[str, dict[str, float | None]]]:
+    """Per setting and configuration the mean of each of SUMMARY_MEANS over the frames of
+    `cell_shift_results` (None where no frame defines it), settings and configurations in
+    their order there."""
+    means = frames.groupby(["setting", "configuration"], sort=False)[list(SUMMARY_MEANS)].mean()
+    summary: dict[str, dict] = {}
+    for (setting, configuration), row in means.iterrows():
+        summary.setdefault(setting, {})[configuration] = {
+            m: None if pd.isna(row[m]) else float(row[m]) for m in SUMMARY_MEANS
+        }
+    return summary

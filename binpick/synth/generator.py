@@ -18,7 +18,10 @@ Output (`synth.format`): `sileane` writes the Siléane object folder that
 scene, every image another arrangement of objects), every pile is an image of that one
 scene (frame ids `000001_000000`, ...). Its `mask/` holds each brick's full silhouette,
 its depth is at 0.1 mm per unit (`bop.DEPTH_SCALE_MM`); it has no ideal depth (BOP has
-none). Read it with `dataset=bop dataset.root=<out_dir>/test`.
+none). Read it with `dataset=bop dataset.root=<out_dir>/test`. In either format the folder also
+holds `generator.json`, the settings it was generated with (`synth`, GENERATOR_SETTINGS_FILE):
+the stages that rebuild its scenes (trials, episodes, the cell shift) depend on that file and
+check it against their own `synth` (`require_generated_with`).
 
 Camera conventions (the Siléane format): the camera frame is x right, y down,
 z forward; `p_world = R_cam p_cam + location`. pybullet's OpenGL camera looks along -z
@@ -26,10 +29,11 @@ with y up: it is our camera frame turned half a turn about x. Pixel (u, v) is sa
 its integer coordinates (`Intrinsics.project` of a point gives its exact position).
 """
 
+import json
 import logging
 import shutil
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import cv2
@@ -38,6 +42,7 @@ import pybullet as p
 from tqdm import tqdm
 
 from binpick.core.config import SynthConfig
+from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame, Instance, Intrinsics
 from binpick.data.bop import (
     CAMERA_FILE,
@@ -60,6 +65,7 @@ from binpick.data.sileane import (
     write_camera_params,
     write_scene,
 )
+from binpick.data.textfiles import read_json
 
 logger = logging.getLogger(__name__)
 
@@ -67,7 +73,9 @@ OBJECT_NAME = "brick"
 BOP_SPLIT = "test"  # the split folder synth.format=bop writes
 BOP_SCENE_ID = 1  # its one scene (module docstring)
 BRICK_OBJ_ID = 1  # the brick's BOP object id: models/obj_000001.ply
+GENERATOR_SETTINGS_FILE = "generator.json"
 DATASET_ENTRIES = {
+    GENERATOR_SETTINGS_FILE,
     "rgb",
     "depth",
     "depth_gt",
@@ -768,6 +776,27 @@ def _bop_image(scene: SileaneScene, silhouettes: list[_Silhouette], camera: Sile
     return BopImage(scene.rgb, scene.depth_m, camera.intrinsics, camera.camera_to_world, objects)
 
 
+def generator_settings_json(config: SynthConfig) -> str:
+    """The text of GENERATOR_SETTINGS_FILE for `config`: every setting, in the schema's order."""
+    return json.dumps(asdict(config), indent=1) + "\n"
+
+
+def require_generated_with(config: SynthConfig) -> None:
+    """DatasetError unless `config.out_dir` holds the dataset `config` generates (its
+    GENERATOR_SETTINGS_FILE says so): a stage that rebuilds the generator's scenes from
+    `config` then rebuilds the scenes of that folder."""
+    path = Path(config.out_dir) / GENERATOR_SETTINGS_FILE
+    on_file, settings = read_json(path), json.loads(generator_settings_json(config))
+    if on_file != settings:
+        keys = settings.keys() | (on_file.keys() if isinstance(on_file, dict) else set())
+        differ = sorted(k for k in keys if not isinstance(on_file, dict) or on_file.get(k) != settings.get(k))
+        raise DatasetError(
+            path,
+            f"the folder was generated with other synth settings ({', '.join(differ)}): "
+            "run the synth stage first (dvc repro synth)",
+        )
+
+
 def _clear_dataset_folder(out_dir: Path) -> None:
     """Create `out_dir` empty; delete a previous dataset there, refuse to delete anything else."""
     if out_dir.exists():
@@ -812,5 +841,6 @@ def generate_dataset(config: SynthConfig, out_dir: Path) -> dict[str, int]:
         silhouettes.close()
     if bop is not None:
         bop.finish()
+    (out_dir / GENERATOR_SETTINGS_FILE).write_text(generator_settings_json(config))
     logger.info("wrote %d scenes with %d bricks in all to %s", len(counts), sum(counts.values()), out_dir)
     return counts

@@ -36,7 +36,7 @@ frame shows.
 
 import functools
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -49,7 +49,7 @@ from binpick.core.config import EpisodesConfig, SynthConfig, TrialConfig
 from binpick.core.frame import Frame
 from binpick.core.memo import Memo, key_sha256
 from binpick.picking.picker import FrameAnalysis, Pick, PickAnswer, Picker
-from binpick.picking.pose import NoPose, PickPose, pick_pose
+from binpick.picking.pose import NoPose, PickPose, pick_pose, pose_settings
 from binpick.proposals.records import decode_mask
 from binpick.scoring.features import match_ground_truth
 from binpick.synth.generator import LiveScene, build_scene, render_scene, scene_frame, settle
@@ -164,7 +164,7 @@ def answer_frame(
         return picker.analyse(frame(), memo.get("episode_proposals", proposals, lambda: picker.propose(frame())))
 
     analysis = memo.get("episode_analysis", state, analyse)
-    pick_settings = {k: v for k, v in asdict(picker.config.pick).items() if k != "top_k"}
+    pick_settings = pose_settings(picker.config.pick)
     matched: dict[int, int] = {}
 
     def pose_of(mask_id: int) -> PickPose | NoPose:
