@@ -9,7 +9,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 UNIT := not stage and not pipeline and not nightly
 PIP_COMPILE := $(BIN)/pip-compile --quiet --allow-unsafe --strip-extras --no-emit-index-url --no-emit-find-links --upgrade
-ALL_EXTRAS := --extra sam --extra ray --extra test --extra lock
+ALL_EXTRAS := --extra sam --extra ray --extra test --extra lock --extra serve
 
 .PHONY: repro check test nightly lock bench
 

@@ -1,8 +1,9 @@
-"""`python -m binpick <command>`; the one command is `pick` (binpick/picking/cli.py)."""
+"""`python -m binpick <command>`: `pick` (binpick/picking/cli.py), the pick of one frame, and
+`serve` (binpick/service/cli.py), the pick service over HTTP."""
 
 import sys
 
-COMMANDS = ("pick",)
+COMMANDS = ("pick", "serve")
 
 USAGE = f"usage: python -m binpick {{{','.join(COMMANDS)}}} ... (python -m binpick pick --help)"
 
@@ -10,9 +11,15 @@ if __name__ == "__main__":
     if sys.argv[1:2] in (["-h"], ["--help"]):
         print(USAGE)
         sys.exit(0)
-    if sys.argv[1:2] != ["pick"]:
+    if sys.argv[1:2] == ["pick"]:
+        from binpick.picking.cli import main
+    elif sys.argv[1:2] == ["serve"]:
+        try:
+            from binpick.service.cli import main
+        except ModuleNotFoundError as error:
+            print(f"serve: error: {error.name} is not installed: pip install -e '.[serve]'", file=sys.stderr)
+            sys.exit(2)
+    else:
         print(USAGE, file=sys.stderr)
         sys.exit(2)
-    from binpick.picking.cli import main
-
     sys.exit(main(sys.argv[2:]))

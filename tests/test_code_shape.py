@@ -92,7 +92,7 @@ def test_the_code_passes_ruff(command: list[str]) -> None:
 
 
 # The library's packages in the order its imports run: a package imports only those before it.
-LAYERS = ("core", "data", "hardware", "synth", "proposals", "scoring", "picking", "trial", "shift", "report")
+LAYERS = ("core", "data", "hardware", "synth", "proposals", "scoring", "picking", "trial", "shift", "report", "service")
 
 
 def test_imports_run_one_way() -> None:

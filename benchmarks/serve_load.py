@@ -1,0 +1,153 @@
+"""The pick service under load, on loopback: 1, 2 and 4 concurrent clients, each sending the
+default data's frames in turn, for 60 s per level.
+
+    python benchmarks/serve_load.py [root]       # after `make repro` (and the serve extra)
+
+Starts `python -m binpick serve` (geometric proposer, `final`) on a free loopback port and
+sends one warm-up request; then, per level, every client sends frame after frame (the
+frames of the dataset folder as the pick command's loose files: colour PNG, millimetre depth
+PNG, intrinsics.json) until SECONDS_PER_LEVEL have passed, and at most MAX_REQUESTS_PER_LEVEL
+in all. Prints per level the requests, throughput (answers per second), p50 and p99 latency
+(seconds from sending a request to its answer) and errors (must be 0); then the service's
+resident memory (VmRSS) after the warm-up, after the levels, and once MEMORY_REQUESTS
+requests in all have been answered (one client tops them up, within MEMORY_SECONDS). Goals:
+one client p50 <= 0.8 s and p99 <= 1.2 s; 4 clients no error and a throughput at least one
+client's; memory growth <= 50 MB over 1,000 requests.
+"""
+
+import json
+import socket
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+from pathlib import Path
+
+import cv2
+import numpy as np
+from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
+
+from binpick.data.datasets import open_dataset_folder
+from binpick.service.client import PickServiceError, request_pick
+
+LEVELS = (1, 2, 4)
+SECONDS_PER_LEVEL = 60.0
+MAX_REQUESTS_PER_LEVEL = 1000
+MEMORY_REQUESTS = 1000  # the memory goal's span
+MEMORY_SECONDS = 900.0  # the top-up's bound
+
+
+def loose_files(frame) -> dict[str, bytes]:
+    k = frame.intrinsics
+    intrinsics = {"width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy}
+    return {
+        "color_png": cv2.imencode(".png", cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR))[1].tobytes(),
+        "depth_png": cv2.imencode(".png", np.nan_to_num(frame.depth_m * 1000).round().astype(np.uint16))[1].tobytes(),
+        "intrinsics_json": json.dumps(intrinsics | {"depth_scale": 0.001}).encode(),
+    }
+
+
+def resident_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError(f"no VmRSS for process {pid}")
+
+
+def start_service(port: int) -> subprocess.Popen:
+    command = [sys.executable, "-m", "binpick", "serve", "--port", str(port)]
+    process = subprocess.Popen(command, cwd=PROJECT, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while True:
+        if process.poll() is not None:
+            sys.exit(f"the service did not start: {process.stderr.read()}")
+        try:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=2):
+                return process
+        except OSError:
+            if time.monotonic() > deadline:
+                sys.exit("the service did not answer /health in 120 s")
+            time.sleep(0.3)
+
+
+def level(url: str, clients: int, frames: list[dict[str, bytes]], seconds: float, max_requests: int) -> dict:
+    """Every client sending frames in turn until `seconds` or `max_requests` are spent."""
+    latencies: list[float] = []
+    errors: list[str] = []
+    lock = threading.Lock()
+    end = time.monotonic() + seconds
+
+    def client(index: int) -> None:
+        sent = index
+        while time.monotonic() < end:
+            with lock:
+                if len(latencies) + len(errors) >= max_requests:
+                    return
+            start = time.perf_counter()
+            try:
+                request_pick(url, **frames[sent % len(frames)], frame_id=f"c{index}-{sent}")
+                with lock:
+                    latencies.append(time.perf_counter() - start)
+            except (PickServiceError, OSError) as error:
+                with lock:
+                    errors.append(str(error))
+            sent += clients
+
+    start = time.perf_counter()
+    threads = [threading.Thread(target=client, args=(i,)) for i in range(clients)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    wall = time.perf_counter() - start
+    return {
+        "clients": clients,
+        "requests": len(latencies) + len(errors),
+        "throughput_per_s": len(latencies) / wall,
+        "p50_s": float(np.percentile(latencies, 50)) if latencies else float("nan"),
+        "p99_s": float(np.percentile(latencies, 99)) if latencies else float("nan"),
+        "errors": len(errors),
+        "first_error": errors[0] if errors else None,
+    }
+
+
+def main() -> None:
+    args = benchmark_arguments(__doc__, dataset_root=True)
+    dataset = open_dataset_folder(args.root)
+    frames = [loose_files(dataset.load(frame_id)) for frame_id in dataset.frame_ids]
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    process = start_service(port)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        request_pick(url, **frames[0])  # warm-up: the first answer builds what the picker caches
+        memory_start, total = resident_mb(process.pid), 0
+        print(f"{len(frames)} frames of {args.root}; service pid {process.pid}, {memory_start:.1f} MB after warm-up")
+        print("| clients | requests | answers/s | p50 s | p99 s | errors |")
+        print("|---|---|---|---|---|---|")
+        for clients in LEVELS:
+            r = level(url, clients, frames, SECONDS_PER_LEVEL, MAX_REQUESTS_PER_LEVEL)
+            total += r["requests"]
+            print(
+                f"| {clients} | {r['requests']} | {r['throughput_per_s']:.2f} | {r['p50_s']:.3f} | {r['p99_s']:.3f} "
+                f"| {r['errors']} |" + (f" first: {r['first_error']}" if r["errors"] else ""),
+                flush=True,
+            )
+        memory_levels = resident_mb(process.pid)
+        top_up = level(url, 1, frames, MEMORY_SECONDS, max(0, MEMORY_REQUESTS - total))
+        total += top_up["requests"]
+        memory_end = resident_mb(process.pid)
+        print(
+            f"service memory: {memory_start:.1f} MB after warm-up, {memory_levels:.1f} MB after the levels, "
+            f"{memory_end:.1f} MB after {total} requests ({memory_end - memory_start:+.1f} MB; goal <= +50 MB), "
+            f"{top_up['errors']} errors in the top-up"
+        )
+    finally:
+        process.terminate()
+        process.wait(timeout=30)
+
+
+if __name__ == "__main__":
+    main()
