@@ -361,7 +361,9 @@ def test_a_weight_edit_reruns_the_score_stage_and_the_report_and_changes_only_it
         results = pipeline_copy / "results" / "synthetic_bricks" / "geometric"
         changed = {p.relative_to(pipeline_copy / "results") for p, data in keep.items() if p.read_bytes() != data}
         shift = {p for p in changed if p.parts[0] == "cell_shift"}  # its rows of every configuration, depth_var's new
-        changed -= shift
+        listing = results / "score" / "configurations.json"  # every configuration's weights: depth_var's new
+        assert json.loads(listing.read_text())["depth_var"]["border"] == 3
+        changed -= shift | {listing.relative_to(pipeline_copy / "results")}
         assert changed and all("depth_var" in p.parts or p.stem == "depth_var" for p in changed), changed
         changed = {p.relative_to(results.relative_to(pipeline_copy / "results")) for p in changed}
         # the pick and trial stages rerun only when the chosen masks (and so the poses) changed
