@@ -338,14 +338,18 @@ def test_editing_the_config_files_no_stage_reads_makes_nothing_stale(pipeline_co
 @contextmanager
 def rerun(copy: Path, relative: str, text: str) -> Iterator[Path]:
     """`edited`, for a test that reruns the pipeline with the edit: after the block, even when an
-    assertion in it failed, the committed outputs come back from DVC's cache (`dvc checkout`,
-    not a recomputation), so that the copy is as `dvc repro` left it for the tests after it."""
+    assertion in it failed, the committed outputs come back, from DVC's cache (`dvc checkout`,
+    not a recomputation) and, for those git holds (`reports/`, `cache: false`), from the copy's
+    git, so that the copy is as `dvc repro` left it for the tests after it."""
     try:
         with edited(copy, relative, text) as path:
             yield path
     finally:
         checkout = dvc("checkout", "--force", cwd=copy)
         assert checkout.returncode == 0, checkout.stdout[-2000:] + checkout.stderr[-2000:]
+        for command in (["git", "checkout", "--", "reports"], ["git", "clean", "-fdq", "reports"]):
+            restored = subprocess.run(command, cwd=copy, capture_output=True, text=True)
+            assert restored.returncode == 0, restored.stderr
 
 
 def test_a_weight_edit_reruns_the_score_stage_and_the_report_and_changes_only_its_results(
