@@ -67,3 +67,4 @@ bench: $(VENV)/.installed-all
 	$(BIN)/python benchmarks/pick_latency.py
 	$(BIN)/python benchmarks/trial_speed.py
 	$(BIN)/python benchmarks/pick_heldout.py
+	$(BIN)/python benchmarks/serve_load.py
