@@ -210,6 +210,9 @@ def test_every_bad_request_gets_a_4xx_json_error_and_the_service_keeps_answering
         with pytest.raises(PickServiceError) as error:
             attempt(url)
         assert (error.value.status, message in error.value.message) == (status, True), (case, error.value)
+    for address, status in (("/answers/x/overlay.png", 400), ("/answers/99999/overlay.png", 404)):
+        answered, body = get(url + address)
+        assert answered == status and "error" in json.loads(body), address
     assert process.poll() is None
     assert picks_of(send(url, frames["b"], {"frame_id": "after-the-bad-ones"})) == expected_picks(frames["b"], tmp_path)
 

@@ -14,9 +14,9 @@
 Bad requests answer 4xx with `{"error": "<part>: <problem>"}`: a body over `max_upload_bytes`
 413 (refused from its Content-Length or while it arrives, before anything is decoded); a form
 that misses a part, gives an unknown one or a text field for a file 400; a file the loaders
-refuse 400 with the loader's one-line problem (binpick/data/); any other failure 500. The uploads are written, under
-fixed names, into a temporary folder of the request's own and read from there, so nothing a
-request sends names a file on the server. With a `token`, every request needs
+refuse 400 with the loader's one-line problem (binpick/data/); any other failure 500. The
+uploads are written, under fixed names, into a temporary folder of the request's own and
+read from there, so nothing a request sends names a file on the server. With a `token`, every request needs
 `Authorization: Bearer <token>` (the web view: `?token=<token>` in its address) or gets 401.
 Frames are picked one at a time (the picker holds one proposer); uploads arrive concurrently,
 so a slow client delays no one's pick.
@@ -39,6 +39,7 @@ from pathlib import Path
 
 import cv2
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse, Response
 from starlette.datastructures import UploadFile
 from starlette.exceptions import HTTPException as StarletteHTTPException
@@ -59,7 +60,7 @@ FRAME_ID_FIELD = "frame_id"
 FRAME_ID = re.compile(r"[A-Za-z0-9._-]{1,100}")  # an answer's frame id: a name, never a path
 DEFAULT_FRAME_ID = "frame"
 VIEW = Path(__file__).with_name("view.html")
-LIBC = ctypes.CDLL(ctypes.util.find_library("c")) if ctypes.util.find_library("c") else None  # glibc: malloc_trim
+MALLOC_TRIM = getattr(ctypes.CDLL(ctypes.util.find_library("c") or None), "malloc_trim", None)  # glibc's only
 SERVICE_LIBRARIES = ("fastapi", "starlette", "uvicorn")  # besides those an answer names (answer.LIBRARIES)
 
 
@@ -157,10 +158,10 @@ async def form_parts(request: Request, max_bytes: int) -> tuple[dict[str, bytes]
 
 def release_freed_memory() -> None:
     """Give the heap's freed pages back to the system (glibc's `malloc_trim`; nothing elsewhere):
-    a pick allocates and frees many large arrays, whose pages glibc otherwise keeps (the service
-    grew by 61 MB over its first 272 requests without it, 13.5 MB with it)."""
-    if LIBC is not None:
-        LIBC.malloc_trim(0)
+    a pick allocates and frees many large arrays, whose pages glibc otherwise keeps (over 1,000
+    requests of benchmarks/serve_load.py the service grew by 67.0 MB without it, 28.7 MB with it)."""
+    if MALLOC_TRIM is not None:
+        MALLOC_TRIM(0)
 
 
 class PickService:
@@ -225,6 +226,11 @@ def create_app(
     @app.exception_handler(StarletteHTTPException)
     async def http_error(request: Request, error: StarletteHTTPException) -> JSONResponse:
         return error_response(error.status_code, f"request: {error.detail}")  # e.g. a malformed multipart body
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid_request(request: Request, error: RequestValidationError) -> JSONResponse:
+        where = ", ".join(".".join(map(str, e["loc"])) + f": {e['msg']}" for e in error.errors())
+        return error_response(400, f"request: {where}")  # e.g. /answers/x/overlay.png
 
     @app.exception_handler(Exception)
     async def internal_error(request: Request, error: Exception) -> JSONResponse:
