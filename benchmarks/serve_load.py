@@ -15,7 +15,6 @@ one client p50 <= 0.8 s and p99 <= 1.2 s; 4 clients no error and a throughput at
 client's; memory growth <= 50 MB over 1,000 requests.
 """
 
-import json
 import socket
 import subprocess
 import sys
@@ -24,28 +23,18 @@ import time
 import urllib.request
 from pathlib import Path
 
-import cv2
 import numpy as np
 from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 from binpick.data.datasets import open_dataset_folder
 from binpick.service.client import PickServiceError, request_pick
+from binpick.service.files import frame_files
 
 LEVELS = (1, 2, 4)
 SECONDS_PER_LEVEL = 60.0
 MAX_REQUESTS_PER_LEVEL = 1000
 MEMORY_REQUESTS = 1000  # the memory goal's span
 MEMORY_SECONDS = 900.0  # the top-up's bound
-
-
-def loose_files(frame) -> dict[str, bytes]:
-    k = frame.intrinsics
-    intrinsics = {"width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy}
-    return {
-        "color_png": cv2.imencode(".png", cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR))[1].tobytes(),
-        "depth_png": cv2.imencode(".png", np.nan_to_num(frame.depth_m * 1000).round().astype(np.uint16))[1].tobytes(),
-        "intrinsics_json": json.dumps(intrinsics | {"depth_scale": 0.001}).encode(),
-    }
 
 
 def resident_mb(pid: int) -> float:
@@ -86,7 +75,8 @@ def level(url: str, clients: int, frames: list[dict[str, bytes]], seconds: float
                     return
             start = time.perf_counter()
             try:
-                request_pick(url, **frames[sent % len(frames)], frame_id=f"c{index}-{sent}")
+                files = frames[sent % len(frames)]
+                request_pick(url, files["color"], files["depth"], files["intrinsics"], frame_id=f"c{index}-{sent}")
                 with lock:
                     latencies.append(time.perf_counter() - start)
             except (PickServiceError, OSError) as error:
@@ -115,14 +105,16 @@ def level(url: str, clients: int, frames: list[dict[str, bytes]], seconds: float
 def main() -> None:
     args = benchmark_arguments(__doc__, dataset_root=True)
     dataset = open_dataset_folder(args.root)
-    frames = [loose_files(dataset.load(frame_id)) for frame_id in dataset.frame_ids]
+    frames = [frame_files(dataset.load(frame_id)) for frame_id in dataset.frame_ids]
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     process = start_service(port)
     url = f"http://127.0.0.1:{port}"
     try:
-        request_pick(url, **frames[0])  # warm-up: the first answer builds what the picker caches
+        request_pick(
+            url, frames[0]["color"], frames[0]["depth"], frames[0]["intrinsics"]
+        )  # warm-up: the first answer builds what the picker caches
         memory_start, total = resident_mb(process.pid), 0
         print(f"{len(frames)} frames of {args.root}; service pid {process.pid}, {memory_start:.1f} MB after warm-up")
         print("| clients | requests | answers/s | p50 s | p99 s | errors |")

@@ -14,8 +14,11 @@ from tests.conftest import PROJECT
 
 MODULES = sorted([*(PROJECT / "binpick").glob("*/[!_]*.py"), *(PROJECT / "stages").glob("*.py")])
 MAX_FUNCTION_LINES = 60
-# Used only by a benchmark, which is the documented way to measure it (README, "Performance").
-BENCHMARK_ONLY = {"many_weights_f1": "benchmarks/scorer_speed.py"}
+# Used only by a benchmark, which is the documented way to measure it (docs/benchmarks.md).
+BENCHMARK_ONLY = {
+    "many_weights_f1": "benchmarks/scorer_speed.py",
+    "frame_files": "benchmarks/serve_load.py",  # the default data's frames as pick requests
+}
 
 
 def functions(path: Path) -> list[ast.FunctionDef]:

@@ -20,6 +20,7 @@ from binpick.picking.answer import SCHEMA, answer_json, overlay_image
 from binpick.picking.evaluation import POSE_COLUMNS, pick_summary, pose_errors, pose_row
 from binpick.picking.picker import Picker, pick_config
 from binpick.picking.pose import NoPose, PickPose, pick_pose
+from binpick.service.files import frame_files
 from binpick.synth.generator import build_scene, render_scene, scene_frame
 from tests.conftest import PROJECT, composed
 from tests.test_mesh import unit_cube
@@ -138,16 +139,28 @@ def test_the_world_frame_uses_the_camera_pose() -> None:
     )
 
 
-@pytest.fixture(scope="module")
-def synthetic_frame() -> Frame:
-    """Frame brick_0_008 of the default data, generated here as the synth stage generates it and
-    as its loader reads it once written (so the tests run on a clone where `make repro` has not run)."""
-    live = build_scene(composed().synth, 8)
+def synthetic_scene_frame(index: int) -> Frame:
+    """Frame `index` of the default data, generated here as the synth stage generates it and as
+    its loader reads it once written (so the tests run on a clone where `make repro` has not run)."""
+    live = build_scene(composed().synth, index)
     try:
         scene, _ = render_scene(live, live.rng)
         return scene_frame(live, scene, scene.name)
     finally:
         live.close()
+
+
+@pytest.fixture(scope="module")
+def synthetic_frame() -> Frame:
+    """Frame brick_0_008 of the default data."""
+    return synthetic_scene_frame(8)
+
+
+def write_loose_files(frame: Frame, folder: Path, intrinsics_name: str) -> None:
+    """`frame_files` written as `c.png`, `d.png` and `intrinsics_name` in `folder`."""
+    files = frame_files(frame)
+    for name, data in (("c.png", files["color"]), ("d.png", files["depth"]), (intrinsics_name, files["intrinsics"])):
+        (folder / name).write_bytes(data)
 
 
 def test_the_pick_measures_only_masks_through_the_pre_filter_and_ranks_as_the_score_stage(
@@ -212,14 +225,7 @@ def pick_command(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 @pytest.mark.stage
 def test_the_command_writes_the_json_and_the_overlay_from_loose_files(synthetic_frame: Frame, tmp_path: Path) -> None:
-    cv2.imwrite(str(tmp_path / "c.png"), cv2.cvtColor(synthetic_frame.rgb, cv2.COLOR_RGB2BGR))
-    cv2.imwrite(str(tmp_path / "d.png"), np.nan_to_num(synthetic_frame.depth_m * 1000).round().astype(np.uint16))
-    k = synthetic_frame.intrinsics
-    (tmp_path / "i.json").write_text(
-        json.dumps(
-            {"width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "depth_scale": 0.001}
-        )
-    )
+    write_loose_files(synthetic_frame, tmp_path, "i.json")
     result = pick_command(
         "--color",
         "c.png",
@@ -246,14 +252,7 @@ def test_the_command_writes_the_json_and_the_overlay_from_loose_files(synthetic_
 def test_loose_files_take_the_extrinsics_json_beside_the_intrinsics(synthetic_frame: Frame, tmp_path: Path) -> None:
     """As a capture folder does: the answer was in the camera frame only (world null), while
     `--dataset` on the same folder answered in the world frame."""
-    cv2.imwrite(str(tmp_path / "c.png"), cv2.cvtColor(synthetic_frame.rgb, cv2.COLOR_RGB2BGR))
-    cv2.imwrite(str(tmp_path / "d.png"), np.nan_to_num(synthetic_frame.depth_m * 1000).round().astype(np.uint16))
-    k = synthetic_frame.intrinsics
-    (tmp_path / "intrinsics.json").write_text(
-        json.dumps(
-            {"width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "depth_scale": 0.001}
-        )
-    )
+    write_loose_files(synthetic_frame, tmp_path, "intrinsics.json")
     (tmp_path / "extrinsics.json").write_text(json.dumps({"camera_to_world": synthetic_frame.camera_to_world.tolist()}))
     loose = ("--color", "c.png", "--depth", "d.png", "--intrinsics", "intrinsics.json", "--top-k", "1")
     result = pick_command(*loose, "--out", "pick.json", cwd=tmp_path)

@@ -20,13 +20,13 @@ import cv2
 import numpy as np
 import pytest
 
-from binpick.core.frame import Frame
 from binpick.data.capture import read_capture_frame
 from binpick.picking.answer import answer_json
 from binpick.picking.picker import Picker, pick_config
 from binpick.service.client import PickServiceError, multipart_body, post, request_pick
-from binpick.synth.generator import build_scene, render_scene, scene_frame
-from tests.conftest import PROJECT, composed
+from binpick.service.files import frame_files
+from tests.conftest import PROJECT
+from tests.test_pick import synthetic_scene_frame
 
 pytest.importorskip("fastapi", reason="the pick service needs the serve extra (pip install -e '.[serve]')")
 pytestmark = pytest.mark.stage  # every test starts the service as a process
@@ -34,30 +34,9 @@ TOKEN = "0123456789abcdef0123"
 UPLOAD_LIMIT_MB = 4
 
 
-def synthetic_frame(scene: int) -> Frame:
-    live = build_scene(composed().synth, scene)
-    try:
-        rendered, _ = render_scene(live, live.rng)
-        return scene_frame(live, rendered, rendered.name)
-    finally:
-        live.close()
-
-
-def frame_files(frame: Frame) -> dict[str, bytes]:
-    """The pick command's loose files of a frame: colour PNG, millimetre depth PNG, intrinsics.json."""
-    k = frame.intrinsics
-    intrinsics = {"width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy}
-    depth_mm = np.nan_to_num(frame.depth_m * 1000).round().astype(np.uint16)
-    return {
-        "color": cv2.imencode(".png", cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR))[1].tobytes(),
-        "depth": cv2.imencode(".png", depth_mm)[1].tobytes(),
-        "intrinsics": json.dumps(intrinsics | {"depth_scale": 0.001}).encode(),
-    }
-
-
 @pytest.fixture(scope="module")
 def frames() -> dict[str, dict[str, bytes]]:
-    return {name: frame_files(synthetic_frame(scene)) for name, scene in (("a", 8), ("b", 3))}
+    return {name: frame_files(synthetic_scene_frame(scene)) for name, scene in (("a", 8), ("b", 3))}
 
 
 def expected_picks(files: dict[str, bytes], tmp_path: Path) -> list[tuple]:
@@ -124,7 +103,8 @@ def get(url: str, token: str | None = None) -> tuple[int, bytes]:
 
 def test_a_pick_over_http_is_the_pick_commands_answer(service, frames, tmp_path: Path) -> None:
     url, _ = service
-    answer = request_pick(url, **{f"{k}_{'png' if k != 'intrinsics' else 'json'}": v for k, v in frames["a"].items()})
+    files = frames["a"]
+    answer = request_pick(url, files["color"], files["depth"], files["intrinsics"])
     assert answer["schema"] == "binpick.pick/1" and answer["status"] == "pick" and answer["frame"]["id"] == "frame"
     assert picks_of(answer) == expected_picks(frames["a"], tmp_path)
     assert set(answer["timings_s"]) == {"load", "proposals", "features", "score", "pose", "total"}
