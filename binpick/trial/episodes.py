@@ -29,9 +29,11 @@ matched object of a mask) is kept in the store of
 results computed once (`binpick.core.memo`) under that state (`state_key`), so that another
 configuration, or this one after a weight edit, takes the frames it shares with an earlier
 run from the store up to its first pick that differs, and renders and proposes only the
-frames after it. The tries themselves are simulated live all along, the store's frames
-included: they are a small part of the cost, and keep the live scene in the state its next
-frame shows.
+frames after it. The tries of a frame are kept under its state and the picks tried
+(`episode_tries`): an episode that the store holds up to a state is replayed without
+simulating anything, and the scene is built in the simulation only at the first frame or try
+the store lacks, where the tries so far are simulated again in their order (`EpisodeBin`:
+pybullet is deterministic, so the bin is then in the state its next frame shows).
 """
 
 import functools
@@ -52,7 +54,7 @@ from binpick.picking.picker import FrameAnalysis, Pick, PickAnswer, Picker
 from binpick.picking.pose import NoPose, PickPose, pick_pose, pose_settings
 from binpick.proposals.records import decode_mask
 from binpick.scoring.features import match_ground_truth
-from binpick.synth.generator import LiveScene, build_scene, render_scene, scene_frame, settle
+from binpick.synth.generator import LiveScene, build_scene, dataset_camera, render_scene, scene_frame, settle
 from binpick.trial import ATTACHED, OUTCOMES
 from binpick.trial.evaluation import trial_settings, world_pick
 from binpick.trial.suction import SuctionPick, body_positions, release, try_pick
@@ -113,50 +115,100 @@ def frame_noise(live: LiveScene, held: list[SuctionPick]) -> np.random.Generator
     return np.random.default_rng([live.config.seed, live.index, *words])
 
 
-def try_frame(
-    live: LiveScene, camera_to_world: np.ndarray, picks: list[tuple[Pick, int]], attempts_left: int, cfg: TrialConfig
-) -> tuple[list[dict], SuctionPick | None]:
-    """Try the picks (each with the ground-truth instance its mask matched) with a pose in rank
-    order (module docstring, step 2): rows `rank`, `outcome`, `attached_id`, `matched_id`,
-    `objects_left` (after the try), one per attempt, at most `attempts_left`; and the pick
-    that held a body (None: none did)."""
+def frame_tries(
+    camera_to_world: np.ndarray, picks: list[tuple[Pick, int]], attempts_left: int
+) -> list[tuple[int, SuctionPick]]:
+    """The picks (each with the ground-truth instance its mask matched) with a pose, in rank
+    order, at most `attempts_left`: (rank, pick in the world frame) each, what a frame tries."""
+    posed = [(pick, matched) for pick, matched in picks if pick.pose is not None][:attempts_left]
+    return [
+        (pick.rank, world_pick(camera_to_world, pick.pose.point_m, pick.pose.normal, pick.pose.flatness_mm, matched))
+        for pick, matched in posed
+    ]
+
+
+def try_frame(live: LiveScene, tries: list[tuple[int, SuctionPick]], cfg: TrialConfig) -> tuple[list[dict], int]:
+    """Try `tries` (`frame_tries`) in order in the live scene (module docstring, step 2): rows
+    `rank`, `outcome`, `attached_id`, `matched_id`, `objects_left` (after the try), one per
+    attempt; and the index in `tries` of the one that held a body (-1: none did)."""
     bodies = live.segmentation_ids
     rested = body_positions(live.client, bodies)
     rows = []
-    for pick, matched in [(pick, matched) for pick, matched in picks if pick.pose is not None][:attempts_left]:
-        suction = world_pick(camera_to_world, pick.pose.point_m, pick.pose.normal, pick.pose.flatness_mm, matched)
+    for index, (rank, suction) in enumerate(tries):
         outcome, attached, *_ = try_pick(live.client, bodies, rested, suction, cfg)
         release(live.client)
         if outcome in LIFTED:
             body = next(b for b, segmentation_id in bodies.items() if segmentation_id == attached)
             p.removeBody(body, physicsClientId=live.client)
             del bodies[body]
-        rows.append(
-            {
-                "rank": pick.rank,
-                "outcome": outcome,
-                "attached_id": attached,
-                "matched_id": matched,
-                "objects_left": len(bodies),
-            }
-        )
+        row = {"rank": rank, "outcome": outcome, "attached_id": attached, "matched_id": suction.matched_id}
+        rows.append({**row, "objects_left": len(bodies)})
         if outcome in ATTACHED:
             settle(live.client, list(bodies))
-            return rows, suction
-    return rows, None
+            return rows, index
+    return rows, -1
+
+
+class EpisodeBin:
+    """An episode's bin, built in the simulation only when the store lacks something of it
+    (module docstring): until then the tries the store answered are recorded, and `live()`
+    builds the scene and simulates them again in their order."""
+
+    def __init__(self, synth: SynthConfig, scene: int, trial: TrialConfig, memo: Memo) -> None:
+        self.synth, self.scene, self.trial, self.memo = synth, scene, trial, memo
+        self.camera_to_world = dataset_camera(synth).camera_to_world.matrix
+        self._live: LiveScene | None = None
+        self._replay: list[list[tuple[int, SuctionPick]]] = []  # the tries answered from the store, in order
+
+    def live(self) -> LiveScene:
+        """The scene in the simulation, in the state after every try so far."""
+        if self._live is None:
+            self._live = build_scene(self.synth, self.scene)
+            for tries in self._replay:
+                try_frame(self._live, tries, self.trial)
+            self._replay.clear()
+        return self._live
+
+    def objects(self, code: str) -> int:
+        """The objects the scene starts with."""
+        key = {"synth": self.synth, "scene": self.scene, "code": code}
+        return self.memo.get("episode_objects", key, lambda: len(self.live().segmentation_ids))
+
+    def tries(self, state: dict, tries: list[tuple[int, SuctionPick]]) -> tuple[list[dict], int]:
+        """`try_frame` of `tries` in the bin's state `state` (`state_key`), from the store when it has them."""
+        simulated = False
+
+        def simulate() -> tuple[list[dict], int]:
+            nonlocal simulated
+            simulated = True
+            return try_frame(self.live(), tries, self.trial)
+
+        result = self.memo.get("episode_tries", {"state": state, "tries": tries}, simulate)
+        if not simulated:
+            if self._live is None:
+                self._replay.append(tries)
+            else:
+                try_frame(self._live, tries, self.trial)  # keep the live scene in the state its next frame shows
+        return result
+
+    def close(self) -> None:
+        if self._live is not None:
+            self._live.close()
 
 
 def answer_frame(
-    live: LiveScene, held: list[SuctionPick], picker: Picker, trial: TrialConfig, memo: Memo, code: str
+    episode_bin: EpisodeBin, held: list[SuctionPick], picker: Picker, memo: Memo, code: str
 ) -> tuple[PickAnswer, dict[int, int]]:
     """The pick's answer to the bin's frame after the picks `held`, and the ground-truth instance
     matched by the mask of each pick of it; the frame is rendered only when the store lacks
     its analysis or a pose (module docstring)."""
-    bin_state = state_key(live.config, live.index, trial, held, code)
+    synth, trial = episode_bin.synth, episode_bin.trial
+    bin_state = state_key(synth, episode_bin.scene, trial, held, code)
     state = {"state": bin_state, **picker.analysis_identity()}
 
     @functools.cache
     def frame() -> Frame:
+        live = episode_bin.live()
         return scene_frame(live, render_scene(live, frame_noise(live, held))[0], f"{live.name}_{len(held):03d}")
 
     def analyse() -> FrameAnalysis:  # the proposals apart: another pre-filter shares them
@@ -175,43 +227,45 @@ def answer_frame(
         pose, matched[mask_id] = memo.get("episode_pose", {**state, "mask_id": mask_id, "pick": pick_settings}, compute)
         return pose
 
-    return picker.rank(analysis, (live.config.height, live.config.width), pose_of), matched
+    return picker.rank(analysis, (synth.height, synth.width), pose_of), matched
 
 
 def run_episode(
     synth: SynthConfig, scene: int, picker: Picker, cfg: EpisodesConfig, trial: TrialConfig, memo: Memo
 ) -> EpisodeResult:
     """Clear the generator's scene `scene` with `picker`'s configuration (module docstring)."""
-    live, code = build_scene(synth, scene), code_sha256(EPISODE_CODE)
-    camera_to_world = live.silhouettes.camera.camera_to_world.matrix
+    episode_bin, code = EpisodeBin(synth, scene, trial, memo), code_sha256(EPISODE_CODE)
     try:
-        objects = len(live.segmentation_ids)
+        objects = left = episode_bin.objects(code)
         limit = math.ceil(cfg.attempts_per_object * objects)
         attempts, end, held = [], "cleared", []
-        while live.segmentation_ids:
+        while left:
             if len(attempts) >= limit:
                 end = "attempt_limit"
                 break
-            answer, matched = answer_frame(live, held, picker, trial, memo, code)
+            answer, matched = answer_frame(episode_bin, held, picker, memo, code)
             if answer.chosen is None:
                 end = "nothing_to_pick"
                 break
             picks = [(pick, matched[pick.mask_id]) for pick in answer.picks]
-            rows, holding = try_frame(live, camera_to_world, picks, limit - len(attempts), trial)
+            tries = frame_tries(episode_bin.camera_to_world, picks, limit - len(attempts))
+            state = state_key(synth, scene, trial, held, code)
+            rows, holding = episode_bin.tries(state, tries)
             for row in rows:
                 attempts.append({"scene": scene, "attempt": len(attempts) + 1, "frame": len(held), **row})
-            if holding is None:
+            left = rows[-1]["objects_left"] if rows else left
+            if holding < 0:
                 if len(attempts) < limit:
                     end = "no_candidate_held"
                     break
             else:
-                held.append(holding)
-        cleared = objects - len(live.segmentation_ids)
+                held.append(tries[holding][1])
         return EpisodeResult(
-            attempts, {"scene": scene, "objects": objects, "cleared": cleared, "attempts": len(attempts), "end": end}
+            attempts,
+            {"scene": scene, "objects": objects, "cleared": objects - left, "attempts": len(attempts), "end": end},
         )
     finally:
-        live.close()
+        episode_bin.close()
 
 
 def run_episodes(
