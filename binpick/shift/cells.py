@@ -32,7 +32,7 @@ from binpick.core.memo import Memo, key_sha256
 from binpick.picking.picker import FrameAnalysis, Picker
 from binpick.picking.pose import PickPose, pick_pose, pose_settings
 from binpick.proposals.quality import MIN_VISIBLE_FRACTION, best_proposal_per_instance
-from binpick.proposals.records import decode_mask
+from binpick.proposals.records import MaskRecord, decode_mask
 from binpick.scoring.scorer import best_rows, candidates, pickable
 from binpick.synth.generator import build_scene, render_scene, scene_frame
 from binpick.trial import NO_POSE
@@ -59,7 +59,8 @@ SUMMARY_MEANS = ("best_iou", "best_f1", "best_pickable", "success")  # the metri
 
 @dataclass(frozen=True)
 class ShiftedFrame:
-    """One frame of a setting: its weight-free analysis, the proposals' mean best IoU over the
+    """One frame of a setting: its weight-free analysis (without its records: they are the
+    proposals, stored once apart), the proposals' mean best IoU over the
     objects at least MIN_VISIBLE_FRACTION visible (NaN without one: thesis Table 1's headline
     figure), and the stored pose and trial of each chosen mask (`chosen_pick`)."""
 
@@ -79,6 +80,7 @@ def setting_synth(home: SynthConfig, overrides: Mapping[str, object], cfg: CellS
 
 def _chosen_pick(
     frame_and_scene: Callable[[], tuple[Frame, TrialScene]],
+    proposals: Callable[[], list[MaskRecord]],
     analysis: FrameAnalysis,
     pick: PickConfig,
     trial: TrialConfig,
@@ -86,7 +88,7 @@ def _chosen_pick(
 ) -> str:
     """The trial outcome of the mask `mask_id`'s pick pose, or NO_POSE."""
     frame, scene = frame_and_scene()
-    pose = pick_pose(frame, decode_mask(analysis.records[mask_id]), pick)
+    pose = pick_pose(frame, decode_mask(proposals()[mask_id]), pick)
     if not isinstance(pose, PickPose):
         return NO_POSE
     matched = analysis.features.loc[analysis.features["mask_id"] == mask_id, "gt_instance_id"]
@@ -112,13 +114,16 @@ def shifted_frame(
         finally:
             live.close()
 
-    def analyse() -> tuple[FrameAnalysis, float]:  # the proposals apart: another pre-filter shares them
+    def proposals() -> list[MaskRecord]:  # apart from the analysis: another pre-filter shares them
+        key = {"synth": synth, "scene": index, "code": code, **picker.proposer_identity()}
+        return memo.get("shift_proposals", key, lambda: picker.propose(frame_and_scene()[0]))
+
+    def analyse() -> tuple[FrameAnalysis, float]:
         frame = frame_and_scene()[0]
-        proposals = {"synth": synth, "scene": index, "code": code, **picker.proposer_identity()}
-        analysis = picker.analyse(frame, memo.get("shift_proposals", proposals, lambda: picker.propose(frame)))
+        analysis = picker.analyse(frame, proposals())
         best = best_proposal_per_instance(analysis.records, frame.instances or (), frame.ground_truth_defined)
         ious = [b.iou for b in best if b.visible_fraction is not None and b.visible_fraction >= MIN_VISIBLE_FRACTION]
-        return analysis, float(np.mean(ious)) if ious else float("nan")
+        return replace(analysis, records=[]), float(np.mean(ious)) if ious else float("nan")
 
     state = {"synth": synth, "scene": index, "code": code, **picker.analysis_identity()}
     analysis, proposal_best_iou = memo.get("shift_analysis", state, analyse)
@@ -126,7 +131,7 @@ def shifted_frame(
     frame_key = key_sha256({**state, **settings})  # hashed once for the frame's chosen masks
 
     def chosen(mask_id: int) -> str:
-        compute = functools.partial(_chosen_pick, frame_and_scene, analysis, pick, trial, mask_id)
+        compute = functools.partial(_chosen_pick, frame_and_scene, proposals, analysis, pick, trial, mask_id)
         return memo.get("shift_pick", {"frame": frame_key, "mask_id": mask_id}, compute)
 
     return ShiftedFrame(analysis, proposal_best_iou, chosen)
