@@ -19,7 +19,8 @@ uploads are written, under fixed names, into a temporary folder of the request's
 read from there, so nothing a request sends names a file on the server. With a `token`, every request needs
 `Authorization: Bearer <token>` (the web view: `?token=<token>` in its address) or gets 401.
 Frames are picked one at a time (the picker holds one proposer); uploads arrive concurrently,
-so a slow client delays no one's pick.
+so a slow client delays no one's pick, and frames are read and overlays drawn beside the
+picks (`PickService`).
 """
 
 import asyncio
@@ -45,9 +46,10 @@ from starlette.datastructures import UploadFile
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from binpick.core.errors import DatasetError
+from binpick.core.frame import Frame
 from binpick.data.capture import read_capture_frame
 from binpick.picking.answer import LIBRARIES, answer_json, overlay_image
-from binpick.picking.picker import Picker
+from binpick.picking.picker import PickAnswer, Picker
 
 PART_FILES = {
     "color": "color.png",
@@ -165,18 +167,25 @@ def release_freed_memory() -> None:
 
 
 class PickService:
-    """The state behind the application: the picker, its worker thread, the last answers."""
+    """The state behind the application: the picker, its two threads, the last answers.
+
+    A request's frame is read from its uploads on the `frames` thread, picked on the `worker`
+    thread, and its overlay for the web view drawn on the `frames` thread after the answer is
+    sent: with several clients, one frame is read and another's overlay drawn while the picker
+    works, and the picker waits for neither."""
 
     def __init__(self, picker: Picker, kept_answers: int) -> None:
         self.picker = picker
         # One thread picks, frame after frame: the picker holds one proposer, and one thread keeps
         # one malloc arena (a pool of threads grew the service by 130 MB over 280 requests).
         self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="picker")
+        self.frames = ThreadPoolExecutor(max_workers=1, thread_name_prefix="frames")
         self.answers: collections.deque = collections.deque(maxlen=kept_answers)
         self.ids = itertools.count(1)
 
-    def answer(self, parts: dict[str, bytes], frame_id: str) -> dict:
-        """The pick JSON of the uploaded files (DatasetError naming the part on bad input)."""
+    def load(self, parts: dict[str, bytes], frame_id: str) -> tuple[Frame, float]:
+        """The frame of the uploaded files (DatasetError naming the part on bad input), and the
+        seconds reading it took."""
         start = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="binpick-serve-") as folder:
             paths = {name: Path(folder) / PART_FILES[name] for name in parts}
@@ -187,17 +196,24 @@ class PickService:
             except DatasetError as error:
                 part = next((n for n, p in paths.items() if p == error.path), "request")
                 raise DatasetError(part, error.problem) from None
-        frame = dataclasses.replace(frame, frame_id=frame_id)
-        loaded = time.perf_counter() - start
+        return dataclasses.replace(frame, frame_id=frame_id), time.perf_counter() - start
+
+    def answer(self, frame: Frame, loaded_s: float) -> dict:
+        """The pick JSON of `frame`, kept for the web view with its overlay to come (`draw`)."""
         answer = self.picker(frame)
         result = answer_json(answer)
-        result["timings_s"] = {"load": loaded, **answer.timings_s, "total": loaded + sum(answer.timings_s.values())}
-        answer_id = next(self.ids)
-        result["answer_id"] = answer_id
-        overlay = cv2.imencode(".png", cv2.cvtColor(overlay_image(frame, answer), cv2.COLOR_RGB2BGR))[1].tobytes()
+        result["timings_s"] = {"load": loaded_s, **answer.timings_s, "total": loaded_s + sum(answer.timings_s.values())}
+        result["answer_id"] = next(self.ids)
+        overlay = self.frames.submit(self.draw, frame, answer)
         self.answers.appendleft({"answer": result, "received": time.time(), "overlay": overlay})
         release_freed_memory()
         return result
+
+    def draw(self, frame: Frame, answer: PickAnswer) -> bytes:
+        """The PNG of an answer's overlay (binpick/picking/answer.py)."""
+        png = cv2.imencode(".png", cv2.cvtColor(overlay_image(frame, answer), cv2.COLOR_RGB2BGR))[1].tobytes()
+        release_freed_memory()
+        return png
 
 
 def answer_summary(kept: dict) -> dict:
@@ -219,7 +235,8 @@ def create_app(
         try:
             parts, frame_id = await form_parts(request, max_upload_bytes)
             loop = asyncio.get_running_loop()
-            return JSONResponse(await loop.run_in_executor(service.worker, service.answer, parts, frame_id))
+            frame, loaded_s = await loop.run_in_executor(service.frames, service.load, parts, frame_id)
+            return JSONResponse(await loop.run_in_executor(service.worker, service.answer, frame, loaded_s))
         except (DatasetError, BadRequest) as error:
             return error_response(400, str(error))
 
@@ -255,7 +272,7 @@ def create_app(
         kept = next((k for k in list(service.answers) if k["answer"]["answer_id"] == answer_id), None)
         if kept is None:
             return error_response(404, f"answer {answer_id}: not among the last {kept_answers} answers")
-        return Response(kept["overlay"], media_type="image/png")
+        return Response(await asyncio.wrap_future(kept["overlay"]), media_type="image/png")
 
     @app.get("/")
     async def view() -> HTMLResponse:
