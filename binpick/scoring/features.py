@@ -74,6 +74,9 @@ DEPTH_STD_NORMALISER_M = 0.02  # var_score: "standard deviation normalised by 2 
 IDEAL_AREA_RANGE = (0.02, 0.05)  # area_score_range: the ideal area, 2 %-5 % of the image (thesis code)
 METRIC_AREA_BAND = (0.5, 1.5)  # metric_area_score: no penalty from half to 1.5 times the frame's typical object area
 TYPICAL_AREA_KERNEL = math.log(1.3)  # typical_object_area_m2: the width of its kernel in log area
+# typical_object_area_m2: a candidate's weight is (1 - separation_score) to this power, chosen on a
+# development split of the cell shift (seed 2, not the reported seed: docs/lab-notes/2026-12-21-*.md)
+TYPICAL_AREA_SEPARATION_POWER = 3
 AREA_UPPER_LIMIT = 0.15  # area_score_upper_limit: penalise only above a limit "around 15 %"
 COMPACTNESS_EPSILON = 1e-6  # Polsby-Popper: C = 4*pi*|M| / (P^2 + 1e-6)
 
@@ -152,14 +155,16 @@ def typical_object_area_m2(area_m2: np.ndarray, separation: np.ndarray) -> float
     """The area, square metres, of a frame's typical object, from its candidate masks alone (no
     ground truth, no model): a bin holds many parts of one kind, and a mask that stands out from
     its surroundings in depth (low `separation_score`) is more often a whole part than a face
-    of one or a merge. The mode of the candidates' log area, each weighted by 1 - separation,
-    under a Gaussian kernel of width TYPICAL_AREA_KERNEL; NaN without a candidate of area."""
+    of one or a merge. The mode of the candidates' log area, each weighted by (1 - separation)
+    to the power TYPICAL_AREA_SEPARATION_POWER (the masks that stand out most decide it), under
+    a Gaussian kernel of width TYPICAL_AREA_KERNEL; NaN without a candidate of area."""
     keep = np.isfinite(area_m2) & (area_m2 > 0) & np.isfinite(separation)
     if not keep.any():
         return math.nan
     log_area = np.log(area_m2[keep])
     grid = np.linspace(log_area.min(), log_area.max(), 200)
-    density = np.exp(-0.5 * ((grid[:, None] - log_area[None, :]) / TYPICAL_AREA_KERNEL) ** 2) @ (1 - separation[keep])
+    weight = (1 - separation[keep]) ** TYPICAL_AREA_SEPARATION_POWER
+    density = np.exp(-0.5 * ((grid[:, None] - log_area[None, :]) / TYPICAL_AREA_KERNEL) ** 2) @ weight
     return float(np.exp(grid[np.argmax(density)]))
 
 
