@@ -14,12 +14,16 @@ ALL_EXTRAS := --extra sam --extra ray --extra test --extra lock --extra serve
 .PHONY: repro check test nightly lock bench
 
 # $(1): the lock file to install. pip and setuptools first, at all.txt's pins (the venv brings
-# its own; pip-tools, in all.txt, needs them); what no lock pins (left by an older lock) uninstalled; the project without dependencies (the lock holds them all); then
+# its own; pip-tools, in all.txt, needs them); the lock but sam2; sam2 (all.txt only) after it:
+# a source archive whose build imports torch, so it is built against the torch just installed
+# (build isolation would download torch a second time) and without its optional CUDA extension
+# (SAM2_BUILD_CUDA=0); what no lock pins (left by an older lock) uninstalled; the project without dependencies (the lock holds them all); then
 # `pip check` proves the lock complete.
 define install
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet $$(grep -E '^(pip|setuptools)==' requirements/all.txt)
-	$(BIN)/pip install --quiet -r $(1)
+	grep -v '^sam2==' $(1) | $(BIN)/pip install --quiet -r /dev/stdin
+	! grep -q '^sam2==' $(1) || SAM2_BUILD_CUDA=0 $(BIN)/pip install --quiet --no-build-isolation --no-deps $$(grep '^sam2==' $(1))
 	unlisted=$$($(BIN)/python requirements/unlisted.py); test -z "$$unlisted" || $(BIN)/pip uninstall --quiet -y $$unlisted
 	$(BIN)/pip install --quiet --no-deps -e .
 	$(BIN)/pip check || { echo "the lock misses what pyproject.toml asks for: run make lock" >&2; exit 1; }
@@ -53,7 +57,7 @@ nightly: $(VENV)/.installed-all
 	$(BIN)/python -m pytest -x -m "nightly"
 
 lock: $(VENV)/.installed-all
-	$(PIP_COMPILE) $(ALL_EXTRAS) -o requirements/all.txt pyproject.toml
+	SAM2_BUILD_CUDA=0 $(PIP_COMPILE) --no-build-isolation $(ALL_EXTRAS) -o requirements/all.txt pyproject.toml
 	$(PIP_COMPILE) --constraint requirements/all.txt -o requirements/default.txt pyproject.toml
 
 # The README's benchmark figures (after `make repro`, which writes the data they read).
