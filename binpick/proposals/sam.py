@@ -12,10 +12,9 @@ downloaded: `load_sam` reads the file named by `proposals.checkpoint` and fails 
 """
 
 import logging
-import pickle
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from pathlib import Path
+from functools import partial
 
 import cv2
 import numpy as np
@@ -36,6 +35,7 @@ from binpick.core.config import DepthPromptConfig, MaskFilterConfig, SamConfig, 
 from binpick.core.depth import inpaint_missing_depth
 from binpick.core.frame import Frame
 from binpick.proposals.records import MaskRecord, make_record
+from binpick.proposals.sam_shared import brief, configured_path, generator_records, read_checkpoint, resolve_device
 
 logger = logging.getLogger(__name__)
 
@@ -60,26 +60,12 @@ class SamCheckpointError(RuntimeError):
 def _checkpoint_error(problem: str, checkpoint: str | None, model_type: str) -> SamCheckpointError:
     example = OFFICIAL_CHECKPOINTS.get(model_type, OFFICIAL_CHECKPOINTS["vit_b"])
     example_type = model_type if model_type in OFFICIAL_CHECKPOINTS else "vit_b"
-    where = "unset" if checkpoint in (None, "") else repr(str(Path(checkpoint).expanduser().absolute()))
     return SamCheckpointError(
-        f"SAM checkpoint problem: {problem} (config key proposals.checkpoint = {where}, "
+        f"SAM checkpoint problem: {problem} (config key proposals.checkpoint = {configured_path(checkpoint)}, "
         f"proposals.model_type = {model_type!r}). SAM's official checkpoints are published at "
         f"{SAM_CHECKPOINT_URL} (e.g. {example} for {example_type}); download the one for your "
         f"model_type and set proposals.checkpoint to its path: nothing is downloaded at run time."
     )
-
-
-def resolve_device(device: str) -> str:
-    """`device`, with "auto" meaning "cuda" when torch sees a GPU, else "cpu"."""
-    if device == "auto":
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    return device
-
-
-def _brief(error: BaseException, limit: int = 300) -> str:
-    """The error's message on one line, cut to `limit` characters."""
-    text = " ".join(str(error).split()) or type(error).__name__
-    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def _canonical_model_type(model_type: str) -> str:
@@ -92,7 +78,7 @@ def _mismatch_problem(state: Mapping, model_type: str, error: RuntimeError) -> s
     if not isinstance(weight, torch.Tensor):
         return (
             f"the file does not match model_type {model_type!r}: it has no {ENCODER_DIM_KEY}, "
-            f"so it does not look like a SAM checkpoint ({_brief(error)})"
+            f"so it does not look like a SAM checkpoint ({brief(error)})"
         )
     dim = int(weight.shape[0])
     guess = ENCODER_DIM_MODEL_TYPES.get(dim)
@@ -107,7 +93,7 @@ def _mismatch_problem(state: Mapping, model_type: str, error: RuntimeError) -> s
             f"the file does not match model_type {model_type!r}: it seems to be a {guess!r} checkpoint "
             f"(image encoder embedding dim {dim}); set proposals.model_type={guess}"
         )
-    return f"the file does not match model_type {model_type!r} ({_brief(error)})"
+    return f"the file does not match model_type {model_type!r} ({brief(error)})"
 
 
 def load_sam(model_type: str, checkpoint: str | None, device: str = "auto") -> Sam:
@@ -118,36 +104,19 @@ def load_sam(model_type: str, checkpoint: str | None, device: str = "auto") -> S
     model_type, no checkpoint set, no such file, unreadable/corrupt file, or a file of
     another model.
     """
+    fail = partial(_checkpoint_error, checkpoint=checkpoint, model_type=model_type)
     if model_type not in sam_model_registry:
-        raise _checkpoint_error(
+        raise fail(
             f"unknown model_type {model_type!r} (config key proposals.model_type); "
-            f"valid ones are {sorted(sam_model_registry)}",
-            checkpoint,
-            model_type,
+            f"valid ones are {sorted(sam_model_registry)}"
         )
-    if checkpoint in (None, ""):
-        raise _checkpoint_error("no checkpoint is set", checkpoint, model_type)
-    path = Path(checkpoint).expanduser()
-    if not path.is_file():
-        raise _checkpoint_error(
-            "the file does not exist" if not path.exists() else "the path is not a file", checkpoint, model_type
-        )
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, OSError, ValueError) as error:
-        raise _checkpoint_error(
-            f"the file cannot be read as a PyTorch state dict, it is corrupt or not a checkpoint ({_brief(error)})",
-            checkpoint,
-            model_type,
-        ) from error
-    if not isinstance(state, Mapping):
-        raise _checkpoint_error(f"the file holds a {type(state).__name__}, not a state dict", checkpoint, model_type)
+    state = read_checkpoint(checkpoint, fail)
     sam = sam_model_registry[model_type](checkpoint=None)
     try:
         sam.load_state_dict(state)
     except RuntimeError as error:
-        raise _checkpoint_error(_mismatch_problem(state, model_type, error), checkpoint, model_type) from error
-    logger.info("loaded SAM %s from %s", model_type, path)
+        raise fail(_mismatch_problem(state, model_type, error)) from error
+    logger.info("loaded SAM %s from %s", model_type, checkpoint)
     return sam.to(resolve_device(device)).eval()
 
 
@@ -155,12 +124,8 @@ def load_sam(model_type: str, checkpoint: str | None, device: str = "auto") -> S
 
 
 class SamAutomaticProposer:
-    """Masks of `SamAutomaticMaskGenerator` over the whole RGB image (the thesis's proposals).
-
-    `predicted_iou` and `stability_score` are SAM's own. Masks with no pixel are dropped:
-    the generator keeps them when stability_score_thresh is 0 (their stability is then 0,
-    or NaN when even the low cutoff leaves no pixel: 0/0).
-    """
+    """Masks of `SamAutomaticMaskGenerator` over the whole RGB image (the thesis's proposals),
+    as `generator_records` (empty masks dropped)."""
 
     backend = "sam"
 
@@ -173,20 +138,7 @@ class SamAutomaticProposer:
 
     def propose(self, frame: Frame) -> list[MaskRecord]:
         """Records of the frame's RGB image (H, W, 3) uint8; masks of size (H, W)."""
-        records = [
-            MaskRecord(
-                segmentation=ann["segmentation"],
-                area=int(ann["area"]),
-                bbox=[float(v) for v in ann["bbox"]],
-                predicted_iou=float(ann["predicted_iou"]),
-                stability_score=float(ann["stability_score"]),
-                point_coords=[[float(x), float(y)] for x, y in ann["point_coords"]],
-                crop_box=[float(v) for v in ann["crop_box"]],
-                backend=self.backend,
-            )
-            for ann in self.generator.generate(frame.rgb)
-            if ann["area"] > 0
-        ]
+        records = generator_records(self.generator.generate(frame.rgb), self.backend)
         logger.debug("frame %s: %d SAM masks", frame.frame_id, len(records))
         return records
 
