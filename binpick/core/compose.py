@@ -30,11 +30,28 @@ CONF_DIR = Path("conf")
 PARAMS_FILE = Path("params.yaml")
 
 
+@contextmanager
+def hydra_set_aside() -> Iterator[None]:
+    """Hydra's global state uninitialised inside the block and as it was after: Hydra's
+    `initialize_*` refuse an initialised one, and a library may hold it (importing `sam2`
+    initialises it with the sam2 package's model configs)."""
+    from hydra.core.global_hydra import GlobalHydra
+
+    held = GlobalHydra.instance().hydra
+    GlobalHydra.instance().clear()
+    try:
+        yield
+    finally:
+        GlobalHydra.instance().clear()
+        if held is not None:
+            GlobalHydra.instance().initialize(held)
+
+
 def compose_conf(overrides: Sequence[str] = (), config_name: str = "config", conf_dir: Path = CONF_DIR) -> DictConfig:
     """`conf_dir/<config_name>.yaml` composed with Hydra `overrides` and resolved, as DVC composes it."""
     from hydra import compose, initialize_config_dir  # only stages that compose pay for importing Hydra
 
-    with initialize_config_dir(str(Path(conf_dir).resolve()), version_base=None):
+    with hydra_set_aside(), initialize_config_dir(str(Path(conf_dir).resolve()), version_base=None):
         cfg = compose(config_name=config_name, overrides=list(overrides))
     OmegaConf.resolve(cfg)
     return cfg
