@@ -16,7 +16,13 @@ import numpy as np
 import pytest
 from omegaconf.errors import ConfigKeyError
 
-from binpick.core.config import EXECUTOR_SCHEMAS, ConfigValueError, RayExecutorConfig, SamGeneratorConfig
+from binpick.core.config import (
+    EXECUTOR_SCHEMAS,
+    ConfigValueError,
+    RayExecutorConfig,
+    Sam2GeneratorConfig,
+    SamGeneratorConfig,
+)
 from binpick.core.files import TEMPORARY_MARK
 from binpick.core.frame import Frame, Intrinsics
 from binpick.core.paths import proposals_dir
@@ -113,6 +119,14 @@ def tiny_sam_proposer(generator: SamGeneratorConfig) -> Propose:
     return SamAutomaticProposer(build_tiny_sam(seed=0), generator).propose
 
 
+def tiny_sam2_proposer(generator: Sam2GeneratorConfig) -> Propose:
+    """SAM 2's automatic mask generator on the tiny random-weight SAM 2 of tests/tiny_sam2.py."""
+    from binpick.proposals.sam2 import Sam2AutomaticProposer
+    from tests.tiny_sam2 import build_tiny_sam2
+
+    return Sam2AutomaticProposer(build_tiny_sam2(seed=0), generator).propose
+
+
 def executor(
     kind: str, make_proposer: MakeProposer, max_retries: int = 3, model_actors: bool = False, actors: int | None = None
 ) -> FrameExecutor:
@@ -168,6 +182,21 @@ def test_sam_on_ray_model_actors_writes_the_same_bytes_as_serial(tmp_path: Path,
     actors = run(executor("ray", make_proposer, model_actors=True, actors=1), tmp_path / "ray", ids=IDS[:2])
     assert serial.computed == actors.computed == IDS[:2]
     assert files(tmp_path / "ray") == files(tmp_path / "serial")
+    assert all(json.loads(data)["records"] for data in files(tmp_path / "serial").values())
+
+
+def test_sam2_on_worker_processes_and_ray_model_actors_writes_the_same_bytes_as_serial(
+    tmp_path: Path, ray_cluster
+) -> None:
+    pytest.importorskip("sam2")  # the sam extra
+    generator = composed("proposals=sam2").proposals.generator
+    generator.points_per_side, generator.pred_iou_thresh, generator.stability_score_thresh = 2, 0.0, 0.0
+    make_proposer = partial(tiny_sam2_proposer, generator)
+    serial = run(executor("serial", make_proposer), tmp_path / "serial", ids=IDS[:2])
+    processes = run(executor("processes", make_proposer), tmp_path / "processes", ids=IDS[:2])
+    actors = run(executor("ray", make_proposer, model_actors=True, actors=1), tmp_path / "ray", ids=IDS[:2])
+    assert serial.computed == processes.computed == actors.computed == IDS[:2]
+    assert files(tmp_path / "processes") == files(tmp_path / "serial") == files(tmp_path / "ray")
     assert all(json.loads(data)["records"] for data in files(tmp_path / "serial").values())
 
 

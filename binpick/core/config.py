@@ -324,10 +324,37 @@ class SamPromptedConfig:
         require_positive({"prompts_per_batch": self.prompts_per_batch}, "proposals")
 
 
+@dataclass
+class Sam2GeneratorConfig(SamGeneratorConfig):
+    """Every `SAM2AutomaticMaskGenerator` parameter but model/point_grids/output_mode (conf/proposals/sam2.yaml):
+    SAM's, and three of its own."""
+
+    mask_threshold: float = MISSING  # mask logits above this are the mask
+    use_m2m: bool = MISSING  # refine each mask once more, prompted with its own low-resolution logits
+    multimask_output: bool = MISSING  # three masks per point prompt (false: one)
+
+
+@dataclass
+class Sam2Config:
+    """The `sam2` backend (conf/proposals/sam2.yaml)."""
+
+    backend: str = MISSING  # "sam2"
+    model_cfg: str = MISSING  # a model config the sam2 package ships, e.g. configs/sam2.1/sam2.1_hiera_t.yaml
+    checkpoint: str | None = MISSING  # path of the official .pt for model_cfg; under models/ in the pipeline
+    device: str = MISSING  # "auto" = cuda when available, else cpu; or any torch device
+    hydra_overrides_extra: list[str] = MISSING  # build_sam2's: Hydra overrides of model_cfg, [] for Meta's files
+    generator: Sam2GeneratorConfig = MISSING
+
+
 # The proposal backends by name (`proposals.backend`, a record's `backend`); the name picks the schema.
-PROPOSAL_SCHEMAS: dict[str, type] = {"geometric": GeometricConfig, "sam": SamConfig, "sam_prompted": SamPromptedConfig}
+PROPOSAL_SCHEMAS: dict[str, type] = {
+    "geometric": GeometricConfig,
+    "sam": SamConfig,
+    "sam_prompted": SamPromptedConfig,
+    "sam2": Sam2Config,
+}
 PROPOSAL_BACKENDS = tuple(PROPOSAL_SCHEMAS)
-ProposalsConfig = GeometricConfig | SamConfig | SamPromptedConfig
+ProposalsConfig = GeometricConfig | SamConfig | SamPromptedConfig | Sam2Config
 
 
 @dataclass

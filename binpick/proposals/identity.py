@@ -16,6 +16,7 @@ BACKEND_MODULES = {  # the module of each backend
     "geometric": "binpick/proposals/geometric.py",
     "sam": "binpick/proposals/sam.py",
     "sam_prompted": "binpick/proposals/sam.py",
+    "sam2": "binpick/proposals/sam2.py",
 }
 VALUE_ONLY_SOURCES = frozenset({"binpick/core/config.py"})  # the schema: the configuration's values are hashed instead
 
@@ -33,7 +34,7 @@ def proposer_identity(config: ProposalsConfig) -> dict:
 
     The checked configuration, the SHA-256 of the backend's import closure
     (`binpick.core.code.module_closure`, less the schema `VALUE_ONLY_SOURCES`), so that a code
-    change invalidates the cache as a configuration change does, and for SAM the SHA-256 of the
+    change invalidates the cache as a configuration change does, and for SAM and SAM 2 the SHA-256 of the
     checkpoint file when it exists (a new model at the same path is a new proposer).
     """
     identity = {

@@ -8,7 +8,7 @@ name of the backend that made it:
 - `predicted_iou`, `stability_score`: confidence in [0, 1] (meaning per backend, see its docs);
 - `point_coords`: `[[x, y], ...]` pixels, the prompt(s) or seed point(s) of the mask;
 - `crop_box`: `[x, y, w, h]` pixels of the image crop the mask was found in;
-- `backend`: "geometric", "sam" or "sam_prompted".
+- `backend`: "geometric", "sam", "sam_prompted" or "sam2".
 """
 
 from typing import TypedDict

@@ -16,6 +16,7 @@ from binpick.core.config import (
     GeometricConfig,
     ProcessesExecutorConfig,
     ProposalsConfig,
+    Sam2Config,
     SamConfig,
     SerialExecutorConfig,
 )
@@ -48,30 +49,51 @@ from binpick.proposals.executors import (
 logger = logging.getLogger(__name__)
 
 
-def require_extra(module: str, extra: str, choice: str) -> None:
-    """Raise a ConfigValueError naming `choice` and the pip extra to install when `module`, which
-    only an optional dependency set (pyproject.toml's `extra`) installs, cannot be imported."""
+# sam2 is a source archive whose build imports torch: built against the torch installed, without its
+# optional CUDA extension, as the Makefile installs it.
+SAM2_INSTALL = "SAM2_BUILD_CUDA=0 pip install --no-build-isolation sam2==1.1.0, the extra's torch installed first"
+BACKEND_PACKAGES = {  # backend -> (module, pip extra, how to install it when not the extra alone)
+    "sam": ("segment_anything", "sam", None),
+    "sam_prompted": ("segment_anything", "sam", None),
+    "sam2": ("sam2", "sam", SAM2_INSTALL),
+}
+
+
+def require_extra(module: str, extra: str, choice: str, install: str | None = None) -> None:
+    """Raise a ConfigValueError naming `choice` and what to install (`install`, by default the pip
+    extra) when `module`, which only an optional dependency set (pyproject.toml's `extra`)
+    installs, cannot be imported."""
     try:
         importlib.import_module(module)
     except ImportError as error:
+        install = install or f"pip install -e '.[{extra}]'"
         raise ConfigValueError(
             f"config value {choice}: needs the optional dependencies of binpick[{extra}], "
-            f"not installed here ({error}): pip install -e '.[{extra}]' "
-            f"(make test installs every extra)"
+            f"not installed here ({error}): {install} (make test installs every extra)"
         ) from None
+
+
+def require_backend_package(config: ProposalsConfig) -> None:
+    """`require_extra` of a SAM backend's package (`BACKEND_PACKAGES`)."""
+    module, extra, install = BACKEND_PACKAGES[config.backend]
+    require_extra(module, extra, f"proposals.backend={config.backend}", install)
 
 
 def build_proposer(config: ProposalsConfig) -> Propose:
     """The `propose` function of the configured backend.
 
-    The SAM backends import torch and load the checkpoint only when chosen; without the `sam`
-    extra installed they raise a ConfigValueError that says what to install.
+    The SAM backends import torch and load the checkpoint only when chosen; without their
+    package installed they raise a ConfigValueError that says what to install.
     """
     if isinstance(config, GeometricConfig):
         from binpick.proposals.geometric import GeometricProposer
 
         return GeometricProposer(config).propose
-    require_extra("segment_anything", "sam", f"proposals.backend={config.backend}")
+    require_backend_package(config)
+    if isinstance(config, Sam2Config):
+        from binpick.proposals.sam2 import Sam2AutomaticProposer
+
+        return Sam2AutomaticProposer.from_config(config).propose
     from binpick.proposals.sam import SamAutomaticProposer, SamPromptedProposer
 
     proposer = SamAutomaticProposer if isinstance(config, SamConfig) else SamPromptedProposer
@@ -96,7 +118,7 @@ def make_executor(config: ExecutorConfig, proposals: ProposalsConfig) -> FrameEx
     if isinstance(config, SerialExecutorConfig):
         return SerialExecutor(build_proposer(proposals))
     if not isinstance(proposals, GeometricConfig):  # the workers build the proposer: say it here, once
-        require_extra("segment_anything", "sam", f"proposals.backend={proposals.backend}")
+        require_backend_package(proposals)
     make_proposer = partial(build_proposer, for_workers(proposals))
     if isinstance(config, ProcessesExecutorConfig):
         return ProcessExecutor(config.workers or available_cores(), make_proposer)

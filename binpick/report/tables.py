@@ -543,6 +543,8 @@ def proposer_text(proposals: ProposalsConfig) -> str:
     """The proposer in words, for the comparison with the thesis (which ran SAM ViT-B)."""
     if proposals.backend == "geometric":
         return "the project's weight-free geometric RGB-D proposer (`geometric`, not SAM)"
+    if proposals.backend == "sam2":
+        return f"SAM 2 {Path(proposals.model_cfg).stem} (`sam2`)"
     return f"SAM {proposals.model_type} (`{proposals.backend}`)"
 
 
