@@ -264,6 +264,7 @@ CONF_EDITS = {
     ),
     "conf/proposals/sam.yaml": ("points_per_side: 32", "points_per_side: 16", set()),
     "conf/proposals/sam_prompted.yaml": ("max_prompts: 256", "max_prompts: 128", set()),
+    "conf/proposals/sam2.yaml": ("points_per_side: 32", "points_per_side: 16", set()),
     "conf/filter/sam_confidence.yaml": (
         "predicted_iou_above: 0.8",
         "predicted_iou_above: 0.7",
@@ -336,20 +337,27 @@ def test_editing_the_config_files_no_stage_reads_makes_nothing_stale(pipeline_co
 
 
 @contextmanager
-def rerun(copy: Path, relative: str, text: str) -> Iterator[Path]:
-    """`edited`, for a test that reruns the pipeline with the edit: after the block, even when an
+def committed_outputs_after(copy: Path) -> Iterator[None]:
+    """For a test that runs the pipeline in the copy's workspace: after the block, even when an
     assertion in it failed, the committed outputs come back, from DVC's cache (`dvc checkout`,
-    not a recomputation) and, for those git holds (`reports/`, `cache: false`), from the copy's
-    git, so that the copy is as `dvc repro` left it for the tests after it."""
+    not a recomputation) and, for those git holds (`reports/`, `cache: false`, and the
+    .gitignore files DVC extends for a new output), from the copy's git, and new outputs (of
+    another backend) go, so that the copy is as `dvc repro` left it for the tests after it."""
     try:
-        with edited(copy, relative, text) as path:
-            yield path
+        yield
     finally:
         checkout = dvc("checkout", "--force", cwd=copy)
         assert checkout.returncode == 0, checkout.stdout[-2000:] + checkout.stderr[-2000:]
-        for command in (["git", "checkout", "--", "reports"], ["git", "clean", "-fdq", "reports"]):
+        for command in (["git", "checkout", "--", "."], ["git", "clean", "-fdq", "reports", "results", "data"]):
             restored = subprocess.run(command, cwd=copy, capture_output=True, text=True)
             assert restored.returncode == 0, restored.stderr
+
+
+@contextmanager
+def rerun(copy: Path, relative: str, text: str) -> Iterator[Path]:
+    """`edited`, for a test that reruns the pipeline with the edit (`committed_outputs_after`)."""
+    with committed_outputs_after(copy), edited(copy, relative, text) as path:
+        yield path
 
 
 def test_a_weight_edit_reruns_the_score_stage_and_the_report_and_changes_only_its_results(
@@ -429,6 +437,36 @@ def test_a_checkpoint_is_a_tracked_dependency_that_reaches_the_stages_that_propo
         assert "Running stage 'masks'" in result.stdout
         assert "sam_vit_b_01ec64.pth" in result.stdout + result.stderr
         assert "https://github.com/facebookresearch/segment-anything#model-checkpoints" in result.stdout + result.stderr
+    finally:
+        checkpoint.unlink()
+    assert stale(pipeline_copy) == set()
+
+
+def test_the_whole_pipeline_runs_on_a_sam2_checkpoint_of_the_official_format(pipeline_copy: Path) -> None:
+    """`dvc exp run -S proposals=sam2 -S proposals.checkpoint=...` in the workspace (a temporary
+    one would lack the git-ignored checkpoint) on the tiny random SAM 2's weights, written as
+    Meta's files hold them: every stage that reads proposals runs on them."""
+    pytest.importorskip("sam2")
+    from tests.tiny_sam2 import TINY_SAM2_OVERRIDES, build_tiny_sam2, write_official_checkpoint
+
+    checkpoint = write_official_checkpoint(build_tiny_sam2(seed=0), pipeline_copy / "models" / "tiny_sam2.pt")
+    tiny = "[" + ",".join(f"'{override}'" for override in TINY_SAM2_OVERRIDES) + "]"
+    settings = [
+        "proposals=sam2",
+        "proposals.checkpoint=models/tiny_sam2.pt",
+        f"proposals.hydra_overrides_extra={tiny}",
+        "proposals.generator.points_per_side=2",
+        "proposals.generator.pred_iou_thresh=0",
+        "proposals.generator.stability_score_thresh=0",
+    ]
+    params = (pipeline_copy / "params.yaml").read_text()
+    try:
+        with committed_outputs_after(pipeline_copy), edited(pipeline_copy, "params.yaml", params):
+            result = dvc("exp", "run", *(a for s in settings for a in ("-S", s)), cwd=pipeline_copy)
+            assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+            ran = ran_stages(result.stdout)
+            assert {"masks", "proposal_quality", "features", "pick", "trial", "report"} | ALL_EPISODES | SHIFT <= ran
+            assert "SAM 2 sam2.1_hiera_t (`sam2`)" in (pipeline_copy / "reports/synthetic_bricks/README.md").read_text()
     finally:
         checkpoint.unlink()
     assert stale(pipeline_copy) == set()
