@@ -9,10 +9,13 @@ PROJECT = Path(__file__).resolve().parents[1]  # the project root, which the ben
 DEFAULT_ROOT = PROJECT / "data" / "synthetic_bricks"  # the embedded default
 
 
-def benchmark_arguments(doc: str, dataset_root: bool = False, overrides: bool = False) -> argparse.Namespace:
+def benchmark_arguments(
+    doc: str, dataset_root: bool = False, overrides: bool = False, repeats: bool = False
+) -> argparse.Namespace:
     """Parse the command line of the script documented by `doc` (its module docstring): no
     arguments, or an optional dataset folder (`root`, default the embedded synthetic bricks),
-    or Hydra overrides of conf/config.yaml (`overrides`, a list)."""
+    or Hydra overrides of conf/config.yaml (`overrides`, a list); with `repeats`, `--repeats N`
+    (timed runs, default 1)."""
     parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     if dataset_root:
         parser.add_argument(
@@ -24,4 +27,6 @@ def benchmark_arguments(doc: str, dataset_root: bool = False, overrides: bool = 
         )
     if overrides:
         parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/config.yaml")
+    if repeats:
+        parser.add_argument("--repeats", type=int, default=1, help="timed runs of each measurement (default 1)")
     return parser.parse_args()
