@@ -348,7 +348,10 @@ def committed_outputs_after(copy: Path) -> Iterator[None]:
     finally:
         checkout = dvc("checkout", "--force", cwd=copy)
         assert checkout.returncode == 0, checkout.stdout[-2000:] + checkout.stderr[-2000:]
-        for command in (["git", "checkout", "--", "."], ["git", "clean", "-fdq", "reports", "results", "data"]):
+        for command in (
+            ["git", "checkout", "--", "reports", ":(glob)**/.gitignore"],
+            ["git", "clean", "-fdq", "reports", "results", "data"],
+        ):
             restored = subprocess.run(command, cwd=copy, capture_output=True, text=True)
             assert restored.returncode == 0, restored.stderr
 
