@@ -197,13 +197,12 @@ class EpisodeBin:
 
 
 def answer_frame(
-    episode_bin: EpisodeBin, held: list[SuctionPick], picker: Picker, memo: Memo, code: str
+    episode_bin: EpisodeBin, held: list[SuctionPick], bin_state: dict, picker: Picker
 ) -> tuple[PickAnswer, dict[int, int]]:
-    """The pick's answer to the bin's frame after the picks `held`, and the ground-truth instance
-    matched by the mask of each pick of it; the frame is rendered only when the store lacks
-    its analysis or a pose (module docstring)."""
-    synth, trial = episode_bin.synth, episode_bin.trial
-    bin_state = state_key(synth, episode_bin.scene, trial, held, code)
+    """The pick's answer to the bin's frame after the picks `held` (its state `bin_state`,
+    `state_key`), and the ground-truth instance matched by the mask of each pick of it; the frame
+    is rendered only when the store lacks its analysis or a pose (module docstring)."""
+    synth, memo = episode_bin.synth, episode_bin.memo
     state = {"state": bin_state, **picker.analysis_identity()}
 
     @functools.cache
@@ -243,13 +242,13 @@ def run_episode(
             if len(attempts) >= limit:
                 end = "attempt_limit"
                 break
-            answer, matched = answer_frame(episode_bin, held, picker, memo, code)
+            state = state_key(synth, scene, trial, held, code)
+            answer, matched = answer_frame(episode_bin, held, state, picker)
             if answer.chosen is None:
                 end = "nothing_to_pick"
                 break
             picks = [(pick, matched[pick.mask_id]) for pick in answer.picks]
             tries = frame_tries(episode_bin.camera_to_world, picks, limit - len(attempts))
-            state = state_key(synth, scene, trial, held, code)
             rows, holding = episode_bin.tries(state, tries)
             for row in rows:
                 attempts.append({"scene": scene, "attempt": len(attempts) + 1, "frame": len(held), **row})
