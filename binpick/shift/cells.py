@@ -114,6 +114,7 @@ def shifted_frame(
         finally:
             live.close()
 
+    @functools.cache
     def proposals() -> list[MaskRecord]:  # apart from the analysis: another pre-filter shares them
         key = {"synth": synth, "scene": index, "code": code, **picker.proposer_identity()}
         return memo.get("shift_proposals", key, lambda: picker.propose(frame_and_scene()[0]))
