@@ -85,17 +85,18 @@ def test_a_link_a_fresh_clone_cannot_follow_is_caught() -> None:
     assert broken == ["gone.md (not in git)", "data.md#nowhere (no heading #nowhere)"]
 
 
-def readme_results() -> pd.DataFrame:
-    """The README's results table: configuration (its first `name`), and each column as shown."""
-    lines = (PROJECT / "README.md").read_text().split("## Results on the default data", 1)[1].splitlines()
-    rows = [line for line in lines if line.startswith("| ")]
+def readme_table(section: str) -> pd.DataFrame:
+    """The table of the README's section `section` (its heading): the first column (its first
+    `name`, if quoted) as the index, each column as shown."""
+    text = (PROJECT / "README.md").read_text().split(f"## {section}\n", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in text.splitlines() if line.startswith("| ")]
     header = [cell.strip() for cell in rows[0].strip("|").split("|")]
     table = []
     for row in rows[1:]:
         cells = [cell.strip() for cell in row.strip("|").split("|")]
         name = re.match(r"`([^`]+)`", cells[0])
         table.append([name.group(1) if name else cells[0], *cells[1:]])
-    return pd.DataFrame(table, columns=header).set_index("configuration")
+    return pd.DataFrame(table, columns=header).set_index(header[0])
 
 
 def shown(value: float) -> str:
@@ -104,7 +105,7 @@ def shown(value: float) -> str:
 
 def test_the_readme_results_are_the_committed_reports() -> None:
     """Each number of the README's results table and bin-clearing sentence, to its three decimals."""
-    readme = readme_results()
+    readme = readme_table("Results on the default data")
     t11 = pd.read_csv(REPORT_TABLES / "table11.csv").set_index("configuration")
     thesis = pd.read_csv(PROJECT / "binpick" / "report" / "thesis_numbers.csv", comment="#")
     thesis_f1 = thesis[thesis["table"] == 11].set_index("project_row")["f1"]
@@ -122,3 +123,18 @@ def test_the_readme_results_are_the_committed_reports() -> None:
         c = clearing.loc[name]
         share, attempts = f"{c['cleared_share']:.3f}", f"{c['attempts_per_object']:.3f}".rstrip("0").rstrip(".")
         assert f"{c['cleared']} ({share}) at {attempts}" in text, name
+
+
+def test_the_readme_cell_shift_table_is_the_committed_report() -> None:
+    """Every setting of the committed cell-shift table, and each of its cells ('mean [low, high]'
+    to two decimals of the configuration and metric its column names)."""
+    readme = readme_table("Results in other cells")
+    table = pd.read_csv(REPORT_TABLES / "cell_shift.csv").set_index(["setting", "configuration"])
+    assert list(readme.index) == list(table.index.get_level_values("setting").unique())
+    metrics = {"F1": "best_f1", "pickable": "best_pickable", "pick success": "success"}
+    for column in readme.columns:
+        configuration, label = re.fullmatch(r"`([^`]+)` (.+)", column).groups()
+        m = metrics[label]
+        for setting, shown_cell in readme[column].items():
+            r = table.loc[(setting, configuration)]
+            assert shown_cell == f"{r[m]:.2f} [{r[f'{m}_low']:.2f}, {r[f'{m}_high']:.2f}]", (setting, column)
