@@ -289,6 +289,41 @@ def test_a_fragment_at_an_object_outline_belongs_to_it_but_a_hole_onto_a_farther
     assert (area[n:] == 0).all() and area[3] == area[4] == 0 and area[2] == np.isin(labels, [2, 3, 4]).sum()
 
 
+def test_a_level_at_the_depth_noise_floor_is_left_out_and_every_object_keeps_its_proposal(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Depth noise of 3 mm on 5 mm pixels breaks the floor and the blocks below the lowest threshold
+    into noise pieces, many times the next level's components: that level is left out, and each
+    block is still found whole. Without the noise every level stays; with the rule switched off,
+    the noise level's pieces add proposals and no better mask."""
+    from binpick.core.depth import inpaint_missing_depth
+    from binpick.proposals import geometric as g
+
+    propose, config = geometric()
+    clean = bricks_frame()
+    noise = np.random.default_rng(0).normal(0.0, 0.003, (H, W))
+    noisy = replace(clean, depth_m=(clean.depth_m + noise).astype(np.float32))
+    levels = sorted(config.thresholds)
+
+    def edges_and_seeds(frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+        edges = g.edge_map(frame, inpaint_missing_depth(frame.depth_m), config)
+        return edges, g.seed_pixels(frame.depth_m, np.isfinite(frame.depth_m), config.depth_jump_m)
+
+    edges, seeds = edges_and_seeds(noisy)
+    counts = [int((~g.interior_components(edges, t, config.min_region_px, seeds)[1]).sum()) for t in levels[:2]]
+    assert counts[0] > g.NOISE_LEVEL_SPLIT * counts[1]
+    assert g.levels_above_noise(edges, config.thresholds, config.min_region_px, seeds) == levels[1:]
+    clean_edges, clean_seeds = edges_and_seeds(clean)
+    assert g.levels_above_noise(clean_edges, config.thresholds, config.min_region_px, clean_seeds) == levels
+    records = propose(noisy)
+    best = [b.iou for b in best_proposal_per_instance(records, noisy.instances, None)]
+    assert min(best) > 0.99
+    monkeypatch.setattr(g, "NOISE_LEVEL_SPLIT", np.inf)
+    every_level = propose(noisy)
+    assert len(every_level) > len(records)
+    assert [b.iou for b in best_proposal_per_instance(every_level, noisy.instances, None)] == best
+
+
 def test_an_object_with_a_piece_its_edges_cut_off_is_one_proposal() -> None:
     """A block (0.96 m) on a floor (1.0 m) with a knob on its outline 2 cm nearer (0.94 m): depth
     steps cut the knob off at every threshold, a region too small to be a candidate; the block's

@@ -29,7 +29,11 @@ Per frame:
    region's interior there, joins that region (the colour watershed puts a silhouette 2-3 px
    inside the band beside a step on dark or low-contrast objects). Low
    thresholds give object parts (faces, the floor seen through a hole), high ones whole
-   objects and merges of touching objects, walls and floor.
+   objects and merges of touching objects, walls and floor. A threshold near the edge map's
+   noise floor (depth noise on flat faces, large against the normals' few pixels with a
+   farther camera or a longer lens) splits the surfaces into hundreds of noise-sized pieces:
+   from the lowest threshold up, a level whose components outnumber the next level's more
+   than `NOISE_LEVEL_SPLIT` times is left out (`levels_above_noise`).
 3. Fragments: a region smaller than the smallest candidate (`min_area_fraction` of the image)
    is no proposal of its own, but on real depth and colour strong edges cut such pieces out of
    an object's outline (the tip of a pot's handle, the strip where a tin lying on its side
@@ -161,6 +165,13 @@ _BAND_RINGS = [
 # at 0.7 m is f b (1/z1 - 1/z2) = 525 px x 7.5 cm x 0.43 / m = 17 px wide.
 SHADOW_RADIUS_PX = 12
 _SHADOW_DISC = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * SHADOW_RADIUS_PX + 1, 2 * SHADOW_RADIUS_PX + 1))
+# Noise levels (`levels_above_noise`): where the sensor's noise on flat faces reaches a threshold, the
+# pixels below it break into noise-sized pieces, and the level's components outnumber the next level's
+# many times over. On the cell-shift development split (generator seed 2, 4 scenes per setting), such
+# levels (camera at 1.3-1.5 m, a 1400 px lens, 1280x960) had 8.0-29 times the next level's components,
+# every other level at most 6.1; the default data at most 4.7, the OSD frames 3.6
+# (docs/lab-notes/2026-12-21-proposer-fragmentation.md). Between the two.
+NOISE_LEVEL_SPLIT = 7.0
 # A region is enclosed by others (a fragment by its region, `fragment_hosts`; a cavity by nearer ones,
 # `cavity_groups`) when they hold more than this share of its outline, a majority; the image border
 # counts against it (what lies beyond is unseen).
@@ -409,6 +420,33 @@ def seed_pixels(depth_m: np.ndarray, measured: np.ndarray, depth_jump_m: float) 
     return measured | ~(farthest - nearest > depth_jump_m)
 
 
+def interior_components(
+    edges: np.ndarray, threshold: float, min_area_px: float, seeds: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The 4-connected components of `edges < threshold` among the `seeds` (H, W) bool: their
+    labels (H, W) int32 (0: the other pixels) and, per label, whether it is smaller than
+    `min_area_px` (label 0 counts as small)."""
+    interior = ((edges < threshold) & seeds).astype(np.uint8)
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(interior, connectivity=4)
+    small = stats[:, cv2.CC_STAT_AREA] < min_area_px
+    small[0] = True  # label 0: the pixels at or above the threshold
+    return labels, small
+
+
+def levels_above_noise(
+    edges: np.ndarray, thresholds: Sequence[float], min_area_px: float, seeds: np.ndarray
+) -> list[float]:
+    """The ascending `thresholds` less those at the edge map's noise floor (module docstring,
+    step 2): from the lowest up, while a level's `interior_components` of at least `min_area_px`
+    outnumber the next level's more than `NOISE_LEVEL_SPLIT` times, it is left out."""
+    levels = sorted(thresholds)
+    counts = [int((~interior_components(edges, t, min_area_px, seeds)[1]).sum()) for t in levels]
+    first = 0
+    while first + 1 < len(levels) and counts[first] > NOISE_LEVEL_SPLIT * counts[first + 1]:
+        first += 1
+    return levels[first:]
+
+
 def regions_below(
     edges: np.ndarray,
     threshold: float,
@@ -430,10 +468,7 @@ def regions_below(
     Last, edge-band pixels with measured depth (`measured` (H, W) bool; `depth_m` (H, W) the
     inpainted depth, metres) move to the region at their depth (`depth_band_relabel`).
     """
-    interior = ((edges < threshold) & seeds).astype(np.uint8)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(interior, connectivity=4)
-    small = stats[:, cv2.CC_STAT_AREA] < min_area_px
-    small[0] = True  # label 0: the pixels at or above the threshold
+    labels, small = interior_components(edges, threshold, min_area_px, seeds)
     if small.all():  # no region large enough: the whole image is one region
         return np.ones(edges.shape, dtype=np.int32)
     compact = np.cumsum(~small).astype(np.int32)
@@ -1130,7 +1165,8 @@ class GeometricProposer:
             lookup = fragment_hosts(graph, min_area, measured_depth, cfg.depth_jump_m)
             return graph, lookup, lookup[graph.labels], joined_boxes(graph, lookup)
 
-        cut, hosts, levels, regions = map(list, zip(*on_threads(level, sorted(cfg.thresholds))))
+        thresholds = levels_above_noise(edges, cfg.thresholds, cfg.min_region_px, seeds)
+        cut, hosts, levels, regions = map(list, zip(*on_threads(level, thresholds)))
         overlaps = level_overlaps(levels)
         stabilities = stability_scores(overlaps, len(levels))
         candidates = []
