@@ -172,6 +172,7 @@ trial:
   settle_tolerance_mm: 3.0
   approach_distance_mm: 50.0
   seal_angle_deg: 25.0
+  cup_radius_mm: 10.0
   seal_flatness_mm: 2.0
   holding_force_weights: 3.0
   lift_height_mm: 100.0

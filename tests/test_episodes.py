@@ -124,7 +124,7 @@ def test_the_first_frame_is_the_datasets_and_a_later_one_has_noise_of_its_state(
     from binpick.trial.episodes import frame_noise
     from binpick.trial.suction import SuctionPick
 
-    held = [SuctionPick(np.array([0.0, 0.0, 0.1]), np.array([0.0, 0.0, -1.0]), 0.0, 1)]
+    held = [SuctionPick(np.array([0.0, 0.0, 0.1]), np.array([0.0, 0.0, -1.0]), 1)]
     live = build_scene(CONFIG.synth, 0)
     try:
         assert frame_noise(live, []) is live.rng

@@ -95,7 +95,7 @@ def test_a_stored_trial_is_the_trial_simulated_again_and_its_key_is_what_decides
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     scene = TrialScene(BRICK, {1: on_floor(), 2: on_floor(x=0.15)}, FLOOR)
-    pick = SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 1)
+    pick = SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 1)
     code = code_sha256(TRIAL_CODE)
     memo = Memo(tmp_path)
     stored = memo.get("trial", trial_key(scene, pick, CFG, code), lambda: run_trial(scene, pick, CFG))

@@ -40,7 +40,7 @@ def on_floor(x: float = 0.0, y: float = 0.0, z: float = SIZE[2] / 2, yaw_deg: fl
 
 def test_a_free_brick_on_the_floor_is_picked_and_lifted() -> None:
     scene = TrialScene(BRICK, {1: on_floor()}, FLOOR)
-    result = run_trial(scene, SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 1), CFG)
+    result = run_trial(scene, SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 1), CFG)
     assert result.outcome == "success" and result.attached_id == 1
     assert result.lift_mm == pytest.approx(CFG.lift_height_mm, abs=CFG.lifted_tolerance_mm)
     assert result.seal_angle_deg < 3 and result.settle_moved == () and result.disturbance_mm == 0.0
@@ -50,40 +50,40 @@ def test_a_brick_under_another_fails_by_force_or_drag() -> None:
     top = on_floor(z=SIZE[2] * 1.5, yaw_deg=90)  # across the middle of the lower brick
     scene = TrialScene(BRICK, {1: on_floor(), 2: top}, FLOOR)
     end = np.array([0.04, 0.0, SIZE[2]])  # the lower brick's exposed end
-    result = run_trial(scene, SuctionPick(end, DOWN, 0.2, 1), CFG)
+    result = run_trial(scene, SuctionPick(end, DOWN, 1), CFG)
     assert result.attached_id == 1 and result.outcome in ("force_exceeded", "dragged_others")
     assert (
         result.disturbance_mm > CFG.max_disturbance_mm or result.lift_mm < CFG.lift_height_mm - CFG.lifted_tolerance_mm
     )
 
 
-def test_a_pick_on_the_floor_attaches_nothing_and_a_tilted_surface_does_not_seal() -> None:
+def test_a_pick_on_the_floor_attaches_nothing_and_neither_a_tilted_surface_nor_a_cup_over_an_edge_seals() -> None:
     scene = TrialScene(BRICK, {1: on_floor()}, FLOOR)
     tilted = np.array([np.sin(np.radians(40)), 0.0, -np.cos(np.radians(40))])
-    floor, tilt, rough, matched_elsewhere = (
+    floor, tilt, over_edge, matched_elsewhere = (
         run_trial(scene, pick, CFG)
         for pick in (
-            SuctionPick(np.array([0.2, 0.2, 0.0]), DOWN, 0.2, 1),
-            SuctionPick(np.array([0.0, 0.0, SIZE[2]]), tilted, 0.2, 1),
-            SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, CFG.seal_flatness_mm + 0.5, 1),
-            SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 7),
+            SuctionPick(np.array([0.2, 0.2, 0.0]), DOWN, 1),
+            SuctionPick(np.array([0.0, 0.0, SIZE[2]]), tilted, 1),
+            SuctionPick(np.array([SIZE[0] / 2 - 0.002, 0.0, SIZE[2]]), DOWN, 1),  # the cup over the end's edge
+            SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 7),
         )
     )
     assert floor.outcome == "no_contact" and floor.attached_id is None and np.isnan(floor.lift_mm)
     assert tilt.outcome == "no_seal" and tilt.seal_angle_deg == pytest.approx(40, abs=1)
-    assert rough.outcome == "no_seal" and rough.seal_angle_deg < 3
+    assert over_edge.outcome == "no_seal" and over_edge.seal_angle_deg < 3
     assert matched_elsewhere.outcome == "wrong_object"
 
 
 def test_the_trial_is_deterministic() -> None:
     scene = TrialScene(BRICK, {1: on_floor(), 2: on_floor(z=SIZE[2] * 1.5, yaw_deg=90)}, FLOOR)
-    pick = SuctionPick(np.array([0.04, 0.0, SIZE[2]]), DOWN, 0.2, 1)
+    pick = SuctionPick(np.array([0.04, 0.0, SIZE[2]]), DOWN, 1)
     assert run_trial(scene, pick, CFG) == run_trial(scene, pick, CFG)
 
 
 def test_the_lift_snapshots_show_the_matched_brick_risen_and_the_figure_draws_them() -> None:
     scene = TrialScene(BRICK, {1: on_floor(), 2: on_floor(x=0.15)}, FLOOR)
-    shots = lift_snapshots(scene, SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 0.2, 1), CFG)
+    shots = lift_snapshots(scene, SuctionPick(np.array([0.0, 0.0, SIZE[2]]), DOWN, 1), CFG)
     assert shots.outcome == "success" and shots.before.shape == shots.after.shape == (240, 320, 3)
 
     def green_rows(image: np.ndarray) -> np.ndarray:

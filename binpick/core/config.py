@@ -509,7 +509,8 @@ class TrialConfig:
     settle_tolerance_mm: float = MISSING  # an object moving more while settling is reported, > 0
     approach_distance_mm: float = MISSING  # the cup's ray starts this far before the contact point, > 0
     seal_angle_deg: float = MISSING  # largest angle between the surface normal and the approach for a seal
-    seal_flatness_mm: float = MISSING  # largest pose flatness (plane-fit RMS) for a seal, > 0
+    cup_radius_mm: float = MISSING  # the suction cup's radius: the surface under it must be flat to seal, > 0
+    seal_flatness_mm: float = MISSING  # largest plane-fit RMS of the surface under the cup for a seal, > 0
     holding_force_weights: float = MISSING  # the cup's holding force, in weights of the held object, > 0
     lift_height_mm: float = MISSING  # how far the cup rises, > 0
     lift_steps: int = MISSING  # steps the rise takes, >= 1
@@ -526,6 +527,7 @@ class TrialConfig:
                 for k in (
                     "settle_tolerance_mm",
                     "approach_distance_mm",
+                    "cup_radius_mm",
                     "seal_flatness_mm",
                     "holding_force_weights",
                     "lift_height_mm",

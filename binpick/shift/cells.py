@@ -92,7 +92,7 @@ def _chosen_pick(
     if not isinstance(pose, PickPose):
         return NO_POSE
     matched = analysis.features.loc[analysis.features["mask_id"] == mask_id, "gt_instance_id"]
-    suction = world_pick(frame.camera_to_world, pose.point_m, pose.normal, pose.flatness_mm, int(matched.iloc[0]))
+    suction = world_pick(frame.camera_to_world, pose.point_m, pose.normal, int(matched.iloc[0]))
     return run_trial(scene, suction, trial).outcome
 
 

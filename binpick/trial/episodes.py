@@ -122,7 +122,7 @@ def frame_tries(
     order, at most `attempts_left`: (rank, pick in the world frame) each, what a frame tries."""
     posed = [(pick, matched) for pick, matched in picks if pick.pose is not None][:attempts_left]
     return [
-        (pick.rank, world_pick(camera_to_world, pick.pose.point_m, pick.pose.normal, pick.pose.flatness_mm, matched))
+        (pick.rank, world_pick(camera_to_world, pick.pose.point_m, pick.pose.normal, matched))
         for pick, matched in posed
     ]
 

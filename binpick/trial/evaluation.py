@@ -57,13 +57,11 @@ def generator_scenes(dataset: DatasetConfig, synth: SynthConfig) -> SynthConfig 
     return synth if dataset.format == synth.format and Path(dataset.root) == written else None
 
 
-def world_pick(
-    camera_to_world: np.ndarray, point_m: np.ndarray, normal: np.ndarray, flatness_mm: float, matched_id: int
-) -> SuctionPick:
+def world_pick(camera_to_world: np.ndarray, point_m: np.ndarray, normal: np.ndarray, matched_id: int) -> SuctionPick:
     """A camera-frame pick pose (point, normal towards the camera) as a world-frame SuctionPick
     (`camera_to_world` (4, 4): the frame's camera pose)."""
     point_world, approach_world = to_world(camera_to_world, point_m, [-normal])
-    return SuctionPick(point_world, approach_world, flatness_mm, matched_id)
+    return SuctionPick(point_world, approach_world, matched_id)
 
 
 def trial_settings(cfg: TrialConfig) -> dict:
@@ -127,7 +125,6 @@ def pose_picks(frame: Frame, rows: pd.DataFrame) -> list[tuple[str, int, Suction
                 frame.camera_to_world,
                 r[["point_x_m", "point_y_m", "point_z_m"]].to_numpy(np.float64),
                 r[["normal_x", "normal_y", "normal_z"]].to_numpy(np.float64),
-                float(r["flatness_mm"]),
                 int(r["gt_instance_id"]),
             )
         )
@@ -222,9 +219,7 @@ def oracle_trials(
         mask = next(i.mask for i in frame.instances if i.instance_id == chosen)
         pose = pick_pose(frame, mask, pick_cfg)
         pick = (
-            world_pick(frame.camera_to_world, pose.point_m, pose.normal, pose.flatness_mm, chosen)
-            if isinstance(pose, PickPose)
-            else None
+            world_pick(frame.camera_to_world, pose.point_m, pose.normal, chosen) if isinstance(pose, PickPose) else None
         )
         scene = trial_scene(frame, object_poses(frame_id), mesh, generator)
         rows += frame_trials(frame, [(ORACLE, chosen, pick)], scene, cfg, memo, code)

@@ -16,7 +16,11 @@ The scene settles for `trial.settle_steps`; objects that move more than
 approach vector, from `trial.approach_distance_mm` before the contact point to as far past
 it, finds the body the cup touches. No object there: `no_contact`. The seal holds where
 the surface normal at the hit is within `trial.seal_angle_deg` of the approach (opposite
-to it) and the pose's flatness is at most `trial.seal_flatness_mm`: else `no_seal`. The
+to it) and the surface under the cup is flat: rays along the approach through the cup's disc
+(`trial.cup_radius_mm`; `SEAL_RAYS`) all meet the scene, and their hits lie within
+`trial.seal_flatness_mm` (RMS) of the plane fitted to them (`surface_flatness_mm`); else
+`no_seal`. The surface is the simulated one, not the frame's depth, so the sensor's noise
+does not decide the seal. The
 cup then holds the body at the hit point with a finite force, `trial.holding_force_weights`
 times the body's weight, and rises `trial.lift_height_mm` over `trial.lift_steps`, then
 holds `trial.hold_steps`. The body is lifted when it rose at least the lift height less
@@ -40,6 +44,7 @@ from binpick.core.frame import Frame
 from binpick.data.mesh import Pose, TriangleMesh, matrix_to_quaternion_xyzw
 from binpick.synth.generator import FRICTION, GRAVITY_M_S2, TIME_STEP_S, brick_collision_shape, build_bin
 
+SEAL_RAYS = 8  # rays on each of the cup disc's two rings (`surface_flatness_mm`), besides the centre's
 HEIGHTFIELD_CELL_M = 0.004  # cell size of the static surroundings' height field, metres
 RING_PX = 5  # width of the ring around a hole whose farthest surface fills it, pixels
 FLOOR_BAND_M = 0.01  # ... the ring's pixels within this of its farthest value are that surface
@@ -219,13 +224,36 @@ def _lift(client: int, body: int, hit_m: np.ndarray, cfg: TrialConfig) -> float:
 
 @dataclass(frozen=True)
 class SuctionPick:
-    """A pick to try: the contact point (3,) and unit approach (3,) in the world frame, the
-    pose's flatness, and the segmentation id of the object its mask matched (-1: none)."""
+    """A pick to try: the contact point (3,) and unit approach (3,) in the world frame, and the
+    segmentation id of the object its mask matched (-1: none)."""
 
     point_m: np.ndarray
     approach: np.ndarray
-    flatness_mm: float
     matched_id: int
+
+
+def surface_flatness_mm(client: int, pick: SuctionPick, cfg: TrialConfig) -> float:
+    """The RMS distance, millimetres, of the scene's surface under the cup from its plane: the hits
+    of rays along the approach through the centre and SEAL_RAYS points on each of two rings of
+    the cup's disc (half and the whole `cfg.cup_radius_mm`), from `cfg.approach_distance_mm`
+    before the disc to as far past it, with the plane fitted to them; infinite when a ray meets
+    nothing (the cup hangs over an edge into the void)."""
+    reach = cfg.approach_distance_mm / 1000.0
+    across = np.cross(pick.approach, [1.0, 0.0, 0.0] if abs(pick.approach[0]) < 0.9 else [0.0, 1.0, 0.0])
+    across /= np.linalg.norm(across)
+    angles = np.linspace(0.0, 2 * np.pi, SEAL_RAYS, endpoint=False)
+    ring = np.outer(np.cos(angles), across) + np.outer(np.sin(angles), np.cross(pick.approach, across))
+    radius = cfg.cup_radius_mm / 1000.0
+    disc = pick.point_m + np.vstack([np.zeros(3), ring * radius / 2, ring * radius])
+    hits = p.rayTestBatch(
+        (disc - reach * pick.approach).tolist(), (disc + reach * pick.approach).tolist(), physicsClientId=client
+    )
+    if any(hit[0] < 0 for hit in hits):
+        return float("inf")
+    points = np.array([hit[3] for hit in hits])
+    centred = points - points.mean(axis=0)
+    normal = np.linalg.svd(centred)[2][-1]
+    return float(np.sqrt(np.mean((centred @ normal) ** 2)) * 1000.0)
 
 
 def try_pick(
@@ -244,7 +272,7 @@ def try_pick(
     if body not in bodies:
         return "no_contact", None, float("nan"), float("nan"), 0.0
     angle = float(np.degrees(np.arccos(np.clip(-normal @ pick.approach, -1.0, 1.0))))
-    if angle > cfg.seal_angle_deg or pick.flatness_mm > cfg.seal_flatness_mm:
+    if angle > cfg.seal_angle_deg or surface_flatness_mm(client, pick, cfg) > cfg.seal_flatness_mm:
         return "no_seal", None, angle, float("nan"), 0.0
     lift = _lift(client, body, np.array(hit[3]), cfg)
     after = _moved_mm(settled, body_positions(client, bodies))

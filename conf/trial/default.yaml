@@ -3,7 +3,8 @@ settle_steps: 240  # the rebuilt scene settles for 1 s (1/240 s steps)
 settle_tolerance_mm: 3.0  # objects moving more while settling are reported
 approach_distance_mm: 50.0  # the cup comes in along the approach vector from 5 cm out
 seal_angle_deg: 25.0  # the surface may tilt this far from the approach and still seal
-seal_flatness_mm: 2.0  # largest plane-fit RMS of the pick pose that seals
+cup_radius_mm: 10.0  # the suction cup: the surface under its disc must be flat to seal
+seal_flatness_mm: 2.0  # largest plane-fit RMS of the surface under the cup that seals
 holding_force_weights: 3.0  # the cup holds three times the object's weight
 lift_height_mm: 100.0
 lift_steps: 240  # the 10 cm rise takes 1 s
