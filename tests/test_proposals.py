@@ -309,12 +309,15 @@ def test_a_level_at_the_depth_noise_floor_is_left_out_and_every_object_keeps_its
         edges = g.edge_map(frame, inpaint_missing_depth(frame.depth_m), config)
         return edges, g.seed_pixels(frame.depth_m, np.isfinite(frame.depth_m), config.depth_jump_m)
 
-    edges, seeds = edges_and_seeds(noisy)
-    counts = [int((~g.interior_components(edges, t, config.min_region_px, seeds)[1]).sum()) for t in levels[:2]]
+    def level_components(frame: Frame) -> list[tuple[np.ndarray, np.ndarray]]:
+        edges, seeds = edges_and_seeds(frame)
+        return [g.interior_components(edges, t, config.min_region_px, seeds) for t in levels]
+
+    noisy_components = level_components(noisy)
+    counts = [int((~small).sum()) for _, small in noisy_components[:2]]
     assert counts[0] > g.NOISE_LEVEL_SPLIT * counts[1]
-    assert g.levels_above_noise(edges, config.thresholds, config.min_region_px, seeds) == levels[1:]
-    clean_edges, clean_seeds = edges_and_seeds(clean)
-    assert g.levels_above_noise(clean_edges, config.thresholds, config.min_region_px, clean_seeds) == levels
+    assert g.levels_above_noise(noisy_components) == 1  # the lowest level left out, the others kept
+    assert g.levels_above_noise(level_components(clean)) == 0  # every level kept
     records = propose(noisy)
     best = [b.iou for b in best_proposal_per_instance(records, noisy.instances, None)]
     assert min(best) > 0.99
@@ -351,7 +354,7 @@ def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -
     import cv2
 
     from binpick.core.depth import inpaint_missing_depth
-    from binpick.proposals.geometric import COLOR_BLUR_PX, edge_map, regions_below, seed_pixels
+    from binpick.proposals.geometric import COLOR_BLUR_PX, edge_map, interior_components, regions_below, seed_pixels
 
     config = composed().proposals
     rgb = np.full((60, 64, 3), 120, np.uint8)
@@ -369,18 +372,19 @@ def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -
     joined_as_seeds = []
     for threshold in config.thresholds:
         labels = regions_below(
-            edges, threshold, config.min_region_px, smooth, depth_m, measured, seeds, config.depth_jump_m
+            interior_components(edges, threshold, config.min_region_px, seeds),
+            smooth,
+            depth_m,
+            measured,
+            config.depth_jump_m,
         )
         assert labels[20, 30] != labels[20, 5]
         assert (labels[10:50, 18:24] == labels[20, 5]).all(), threshold
         as_seeds = regions_below(
-            edges,
-            threshold,
-            config.min_region_px,
+            interior_components(edges, threshold, config.min_region_px, np.ones_like(measured)),
             smooth,
             depth_m,
             measured,
-            np.ones_like(measured),
             config.depth_jump_m,
         )
         joined_as_seeds.append(bool((as_seeds[10:50, 18:24] == as_seeds[20, 30]).any()))

@@ -433,32 +433,27 @@ def interior_components(
     return labels, small
 
 
-def levels_above_noise(
-    edges: np.ndarray, thresholds: Sequence[float], min_area_px: float, seeds: np.ndarray
-) -> list[float]:
-    """The ascending `thresholds` less those at the edge map's noise floor (module docstring,
-    step 2): from the lowest up, while a level's `interior_components` of at least `min_area_px`
-    outnumber the next level's more than `NOISE_LEVEL_SPLIT` times, it is left out."""
-    levels = sorted(thresholds)
-    counts = [int((~interior_components(edges, t, min_area_px, seeds)[1]).sum()) for t in levels]
+def levels_above_noise(components: Sequence[tuple[np.ndarray, np.ndarray]]) -> int:
+    """How many of the levels, given by their `interior_components` in ascending order of
+    threshold, lie at the edge map's noise floor (module docstring, step 2): from the lowest up,
+    while a level's components of at least the minimum area outnumber the next level's more than
+    `NOISE_LEVEL_SPLIT` times, it is left out. The index of the first level kept."""
+    counts = [int((~small).sum()) for _, small in components]
     first = 0
-    while first + 1 < len(levels) and counts[first] > NOISE_LEVEL_SPLIT * counts[first + 1]:
+    while first + 1 < len(counts) and counts[first] > NOISE_LEVEL_SPLIT * counts[first + 1]:
         first += 1
-    return levels[first:]
+    return first
 
 
 def regions_below(
-    edges: np.ndarray,
-    threshold: float,
-    min_area_px: float,
+    components: tuple[np.ndarray, np.ndarray],
     rgb: np.ndarray,
     depth_m: np.ndarray,
     measured: np.ndarray,
-    seeds: np.ndarray,
     depth_jump_m: float,
 ) -> np.ndarray:
-    """Labels (H, W) int32 1..n: components of `edges < threshold` of at least `min_area_px`
-    among the `seeds` (H, W) bool (`seed_pixels`).
+    """Labels (H, W) int32 1..n: the level's `interior_components` of `edges < threshold` among
+    the seed pixels (`seed_pixels`), those of at least the minimum area.
 
     Every other pixel (edge pixels, pixels that may not seed, smaller components) joins a
     region by OpenCV's marker watershed on the colour image (`rgb` (H, W, 3) uint8): flooding from the
@@ -468,9 +463,9 @@ def regions_below(
     Last, edge-band pixels with measured depth (`measured` (H, W) bool; `depth_m` (H, W) the
     inpainted depth, metres) move to the region at their depth (`depth_band_relabel`).
     """
-    labels, small = interior_components(edges, threshold, min_area_px, seeds)
+    labels, small = components
     if small.all():  # no region large enough: the whole image is one region
-        return np.ones(edges.shape, dtype=np.int32)
+        return np.ones(labels.shape, dtype=np.int32)
     compact = np.cumsum(~small).astype(np.int32)
     compact[small] = 0
     markers = compact[labels]
@@ -1153,20 +1148,22 @@ class GeometricProposer:
         measured_depth = np.where(measured, frame.depth_m, np.nan)
         min_area, max_area = cfg.min_area_fraction * h * w, cfg.max_area_fraction * h * w
 
-        def level(threshold: float) -> tuple[RegionGraph, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
-            """The level's regions as the threshold cuts them, their `fragment_hosts`, and the level's
-            labels with the fragments joined and their `region_boxes`."""
+        def level(
+            components: tuple[np.ndarray, np.ndarray],
+        ) -> tuple[RegionGraph, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+            """The level's regions as its threshold cuts them (`components`, its `interior_components`),
+            their `fragment_hosts`, and the level's labels with the fragments joined and their `region_boxes`."""
             graph = region_graph(
-                regions_below(
-                    edges, threshold, cfg.min_region_px, smooth_rgb, depth, measured, seeds, cfg.depth_jump_m
-                ),
-                measured_depth,
+                regions_below(components, smooth_rgb, depth, measured, cfg.depth_jump_m), measured_depth
             )
             lookup = fragment_hosts(graph, min_area, measured_depth, cfg.depth_jump_m)
             return graph, lookup, lookup[graph.labels], joined_boxes(graph, lookup)
 
-        thresholds = levels_above_noise(edges, cfg.thresholds, cfg.min_region_px, seeds)
-        cut, hosts, levels, regions = map(list, zip(*on_threads(level, thresholds)))
+        components = on_threads(
+            lambda threshold: interior_components(edges, threshold, cfg.min_region_px, seeds), sorted(cfg.thresholds)
+        )
+        kept = components[levels_above_noise(components) :]
+        cut, hosts, levels, regions = map(list, zip(*on_threads(level, kept)))
         overlaps = level_overlaps(levels)
         stabilities = stability_scores(overlaps, len(levels))
         candidates = []
