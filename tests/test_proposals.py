@@ -327,6 +327,60 @@ def test_a_level_at_the_depth_noise_floor_is_left_out_and_every_object_keeps_its
     assert [b.iou for b in best_proposal_per_instance(every_level, noisy.instances, None)] == best
 
 
+def lost_face_frame() -> tuple[Frame, np.ndarray, np.ndarray]:
+    """`bricks_frame` as a RealSense-like sensor sees dark faces: each block (dark, 0.96 m) has lost
+    its depth but for a 10 x 10 px measured patch at its centre, and so has a 16 px ring of the floor
+    (1.0 m) around it. The frame, the lost pixels and the blocks' pixels."""
+    frame = bricks_frame()
+    depth_m, rgb = frame.depth_m.copy(), frame.rgb.copy()
+    lost, blocks = np.zeros((H, W), bool), np.zeros((H, W), bool)
+    for y0, x0 in ((20, 20), (60, 90)):
+        blocks[y0 : y0 + 30, x0 : x0 + 50] = True
+        lost[y0 - 16 : y0 + 46, x0 - 16 : x0 + 66] = True
+        lost[y0 + 10 : y0 + 20, x0 + 20 : x0 + 30] = False
+    rgb[blocks] = 40
+    depth_m[lost] = np.nan
+    return replace(frame, rgb=rgb, depth_m=depth_m), lost, blocks
+
+
+def test_a_face_whose_depth_is_lost_keeps_its_own_depth_up_to_its_colour_edge() -> None:
+    """Deep inside a hole the colour-guided fill continues the surface of the hole's colour: the
+    blocks' lost pixels take the blocks' depth and the floor's the floor's, where Navier-Stokes
+    inpainting runs a ramp across both; near measured pixels it is the Navier-Stokes fill, and
+    measured pixels keep their depth."""
+    import cv2
+
+    from binpick.core.depth import COLOUR_FILL_FROM_PX, COLOUR_FILL_FULL_PX, colour_guided_depth, inpaint_missing_depth
+
+    frame, lost, blocks = lost_face_frame()
+    smooth_rgb = cv2.GaussianBlur(frame.rgb, (0, 0), 1.5)
+    guided = colour_guided_depth(frame.depth_m, smooth_rgb, 0.008)
+    inpainted = inpaint_missing_depth(frame.depth_m)
+    distance = cv2.distanceTransform(lost.astype(np.uint8), cv2.DIST_L2, 3)
+    deep = lost & (distance >= COLOUR_FILL_FULL_PX)
+    # Clear of the colour edge's blurred pixels, which go to either side.
+    inside = deep & cv2.erode(blocks.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    outside = deep & ~cv2.dilate(blocks.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    assert inside.sum() > 100 and outside.sum() > 100
+    assert np.abs(guided[inside] - 0.96).max() < 0.002
+    assert np.abs(guided[outside] - 1.0).max() < 0.002
+    assert np.abs(inpainted[inside] - 0.96).max() > 0.01  # the ramp: the step lands elsewhere
+    near = lost & (distance <= COLOUR_FILL_FROM_PX)
+    assert np.array_equal(guided[near], inpainted[near])
+    assert np.array_equal(guided[~lost], frame.depth_m[~lost])
+    assert np.array_equal(colour_guided_depth(bricks_frame().depth_m, smooth_rgb, 0.008), bricks_frame().depth_m)
+    assert np.isnan(colour_guided_depth(np.full((H, W), np.nan, np.float32), smooth_rgb, 0.008)).all()
+
+
+def test_blocks_whose_faces_lost_their_depth_are_found_whole() -> None:
+    """On `lost_face_frame` the proposer finds each block to within its outline's pixels (IoU > 0.98):
+    the colour-guided fill puts the blocks' depth step at their outline (with the Navier-Stokes fill
+    the step lies off it, and the best masks reach 0.94-0.96)."""
+    propose, _ = geometric()
+    frame, _, _ = lost_face_frame()
+    assert min(b.iou for b in best_proposal_per_instance(propose(frame), frame.instances, None)) > 0.98
+
+
 def test_an_object_with_a_piece_its_edges_cut_off_is_one_proposal() -> None:
     """A block (0.96 m) on a floor (1.0 m) with a knob on its outline 2 cm nearer (0.94 m): depth
     steps cut the knob off at every threshold, a region too small to be a candidate; the block's

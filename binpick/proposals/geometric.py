@@ -14,8 +14,10 @@ Per frame:
      where a brick meets the floor or another brick), since objects are convex;
    - colour edges: the Sobel gradient of the blurred image divided by `color_contrast`,
      times `color_edge_weight`.
-   Missing depth is filled by Navier-Stokes inpainting first (`binpick.core.depth`), then
-   smoothed by a bilateral filter (steps above `depth_jump_m` stay sharp).
+   Missing depth is filled first (`binpick.core.depth.colour_guided_depth`): near measured
+   pixels by Navier-Stokes inpainting, deep inside wide holes (a face a RealSense-like sensor
+   lost whole) from the measured surface whose colour floods it; then the map is smoothed by
+   a bilateral filter (steps above `depth_jump_m` stay sharp).
 2. A hierarchy: for each threshold `t` in `thresholds`, the regions are the 4-connected
    components of `E < t` of at least `min_region_px` among the seed pixels: those with
    measured depth, and those whose missing depth lies inside one surface (`seed_pixels`: an
@@ -128,7 +130,7 @@ import cv2
 import numpy as np
 
 from binpick.core.config import GeometricConfig
-from binpick.core.depth import inpaint_missing_depth
+from binpick.core.depth import colour_guided_depth, nearest_label
 from binpick.core.frame import Frame, Intrinsics
 from binpick.proposals.records import MaskRecord, make_boxed_record
 
@@ -291,7 +293,7 @@ def color_edges(rgb: np.ndarray, contrast: float) -> np.ndarray:
 
 def edge_map(frame: Frame, depth: np.ndarray, cfg: GeometricConfig) -> np.ndarray:
     """The combined edge strength (H, W) float32 in [0, 1] of a frame and its inpainted depth
-    (H, W) metres (`inpaint_missing_depth`); all-missing depth leaves colour edges only."""
+    (H, W) metres (`colour_guided_depth`); all-missing depth leaves colour edges only."""
     cues = [lambda: cfg.color_edge_weight * color_edges(frame.rgb, cfg.color_contrast)]
     if np.isfinite(depth).all():
         # Edge-preserving smoothing: sensor noise is averaged out within a surface, steps
@@ -471,14 +473,7 @@ def regions_below(
     markers = compact[labels]
     cv2.watershed(np.ascontiguousarray(rgb[:, :, ::-1]), markers)
     markers = join_most_similar_neighbour(markers, rgb)
-    lines = markers <= 0  # lines with no labelled 4-neighbour: nearest region
-    if lines.any():
-        _, nearest = cv2.distanceTransformWithLabels(
-            lines.astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL
-        )
-        lut = np.zeros(nearest.max() + 1, dtype=np.int32)
-        lut[nearest[~lines]] = markers[~lines]
-        markers = lut[nearest]
+    markers = nearest_label(markers)  # lines with no labelled 4-neighbour: nearest region
     return depth_band_relabel(markers, compact[labels] > 0, depth_m, measured, depth_jump_m)
 
 
@@ -1139,10 +1134,10 @@ class GeometricProposer:
     def propose(self, frame: Frame) -> list[MaskRecord]:
         cfg = self.cfg
         h, w = frame.shape
-        depth = inpaint_missing_depth(frame.depth_m)
+        smooth_rgb = cv2.GaussianBlur(frame.rgb, (0, 0), COLOR_BLUR_PX)
+        depth = colour_guided_depth(frame.depth_m, smooth_rgb, cfg.depth_jump_m)
         edges = edge_map(frame, depth, cfg)
         strength = outline_strength(edges)
-        smooth_rgb = cv2.GaussianBlur(frame.rgb, (0, 0), COLOR_BLUR_PX)
         measured = np.isfinite(frame.depth_m) & (frame.depth_m > 0)  # the sensor's own depth, not inpainted
         seeds = seed_pixels(frame.depth_m, measured, cfg.depth_jump_m)
         measured_depth = np.where(measured, frame.depth_m, np.nan)
