@@ -174,6 +174,12 @@ def fit_plane(points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return centroid, vt[-1]
 
 
+def plane_rms_mm(points_m: np.ndarray, centroid: np.ndarray, normal: np.ndarray) -> float:
+    """The RMS distance, millimetres, of points (N, 3) metres from the plane through `centroid` (3,)
+    with unit `normal` (3,): how flat a surface is under a suction cup."""
+    return float(np.sqrt(np.mean(((points_m - centroid) @ normal) ** 2)) * 1000.0)
+
+
 def within_robust_band(values_m: np.ndarray) -> np.ndarray:
     """(N,) bool: values within max(OUTLIER_MADS * 1.4826 * MAD, MIN_OUTLIER_TOLERANCE_M) of their median."""
     deviation = np.abs(values_m - np.median(values_m))
@@ -245,7 +251,7 @@ def pick_pose(frame: Frame, mask: np.ndarray, cfg: PickConfig) -> PickPose | NoP
     if abs(normal @ ray) < 1e-9:
         return NoPose("the surface is seen edge-on: the contact pixel's ray runs along the fitted plane")
     point = ray * (normal @ centroid) / (normal @ ray)
-    flatness_mm = float(np.sqrt(np.mean(((points[inliers] - centroid) @ normal) ** 2)) * 1000.0)
+    flatness_mm = plane_rms_mm(points[inliers], centroid, normal)
     world = to_world(frame.camera_to_world, point, [normal, -normal]) if frame.camera_to_world is not None else None
     return PickPose(
         (u, v),

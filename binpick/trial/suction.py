@@ -42,7 +42,7 @@ from binpick.core.config import SynthConfig, TrialConfig
 from binpick.core.depth import inpaint_missing_depth
 from binpick.core.frame import Frame
 from binpick.data.mesh import Pose, TriangleMesh, matrix_to_quaternion_xyzw
-from binpick.picking.pose import fit_plane
+from binpick.picking.pose import fit_plane, plane_rms_mm
 from binpick.synth.generator import FRICTION, GRAVITY_M_S2, TIME_STEP_S, brick_collision_shape, build_bin
 
 SEAL_RAYS = 8  # rays on each of the cup disc's two rings (`surface_flatness_mm`), besides the centre's
@@ -252,8 +252,7 @@ def surface_flatness_mm(client: int, pick: SuctionPick, cfg: TrialConfig) -> flo
     if any(hit[0] < 0 for hit in hits):
         return float("inf")
     points = np.array([hit[3] for hit in hits])
-    centroid, normal = fit_plane(points)
-    return float(np.sqrt(np.mean(((points - centroid) @ normal) ** 2)) * 1000.0)
+    return plane_rms_mm(points, *fit_plane(points))
 
 
 def try_pick(
