@@ -21,6 +21,7 @@ from arguments import benchmark_arguments  # benchmarks/arguments.py, beside thi
 
 from binpick.core.compose import compose_conf, to_config
 from binpick.picking.picker import Picker, pick_config
+from binpick.report.tables import HOME_SETTING
 from binpick.shift.cells import setting_synth
 from binpick.synth.generator import build_scene, render_scene, scene_frame
 
@@ -60,7 +61,7 @@ def main() -> None:
                 if k == 0:
                     proposals.append(answer.proposals)
         rows[name] = (float(np.median(proposals)), float(np.median(np.median(seconds, axis=0))), frames[0].shape)
-    home_proposals, home_s, _ = rows["home"]
+    home_proposals, home_s, _ = rows[HOME_SETTING]
     print(f"{os.cpu_count()} CPUs; median over {SCENES} scenes of each frame's median over {PASSES} passes")
     print(f"{'setting':24s} {'pixels':>9s} {'proposals':>9s} {'x home':>6s} {'pick s':>7s} {'x home':>6s}")
     for name, (count, seconds, (h, w)) in rows.items():

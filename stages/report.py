@@ -70,6 +70,8 @@ from binpick.report.tables import (
     bin_clearing_table,
     cell_shift_display,
     cell_shift_section,
+    cell_shift_summary,
+    cell_shift_summary_display,
     cell_shift_table,
     display_table,
     overlay_panels,
@@ -285,12 +287,20 @@ def write_cell_shift(config: Config, out: Path) -> pd.DataFrame | None:
         logger.warning("%s is missing: the report's cell-shift section says so (run the cell_shift stage)", path)
         return None
     frames = pd.read_csv(path, dtype={"frame_id": str})
-    table = cell_shift_table(frames, config.report.bootstrap_resamples, config.report.seed)
+    resamples, seed, baseline = config.report.bootstrap_resamples, config.report.seed, config.tune.baseline
+    table = cell_shift_table(frames, resamples, seed)
     write_both(
         table,
         cell_shift_display(table, CELL_SHIFT_SHOWN),
         out / "cell_shift",
         f"The cell-shift benchmark: {', '.join(CELL_SHIFT_METRICS)} of the best mask per setting",
+    )
+    summary = cell_shift_summary(frames, table, baseline, resamples, seed)
+    write_both(
+        summary,
+        cell_shift_summary_display(summary, baseline),
+        out / "cell_shift_summary",
+        f"The cell-shift benchmark over every shifted setting together, and the difference to {baseline}",
     )
     return table
 
@@ -335,6 +345,26 @@ def read_score_results(config: Config, names: list[str]) -> tuple[dict, dict, di
     return results, unfiltered, folds, missing
 
 
+def report_sections(
+    config: Config, out: Path, frame_ids: list[str], folds: dict | None, cell_shift_missing: bool
+) -> list[str]:
+    """The page's sections after its head: the thesis's tables, the tuning (when the tune stage
+    wrote folds) and the cell shift."""
+    sections = thesis_sections(
+        out,
+        table2_frame_id(frame_ids, config.report.table2_frame),
+        list(config.without_prefilter),
+        prefilter_label(config.filter),
+        config.proposals,
+        len(frame_ids),
+    )
+    if folds is not None:
+        sections += tuning_section(out, config.tune.baseline, folds)
+    return sections + cell_shift_section(
+        out, config.cell_shift.scenes, CELL_SHIFT_SHOWN, CONFIDENCE, config.tune.baseline, cell_shift_missing
+    )
+
+
 def main(config: Config) -> None:
     dataset_cfg, report, backend = config.dataset, config.report, config.proposals.backend
     names = list(config.configurations)  # in DVC, tracked through the score stage's configurations.json
@@ -363,17 +393,7 @@ def main(config: Config) -> None:
     border = draw_figures(config, dataset, out / "figures", project_tables[11], present, picks.poses, cell_shift)
     border.to_csv(tables / "border_distance.csv", index=False)
 
-    sections = thesis_sections(
-        out,
-        table2_frame_id(frame_ids, report.table2_frame),
-        list(config.without_prefilter),
-        prefilter_label(config.filter),
-        config.proposals,
-        len(frame_ids),
-    )
-    if folds is not None:
-        sections += tuning_section(out, config.tune.baseline, folds)
-    sections += cell_shift_section(out, config.cell_shift.scenes, CELL_SHIFT_SHOWN, CONFIDENCE, cell_shift is None)
+    sections = report_sections(config, out, frame_ids, folds, cell_shift is None)
     page = report_page(
         dataset_cfg.name,
         backend,

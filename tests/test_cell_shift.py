@@ -12,7 +12,7 @@ from binpick.core.config import ConfigValueError
 from binpick.core.frame import Intrinsics
 from binpick.core.memo import Memo
 from binpick.picking.picker import Picker
-from binpick.report.tables import cell_shift_display, cell_shift_table
+from binpick.report.tables import cell_shift_display, cell_shift_summary, cell_shift_summary_display, cell_shift_table
 from binpick.scoring.features import METRIC_AREA_BAND, metric_area_m2, metric_area_score, typical_object_area_m2
 from binpick.scoring.scorer import weight_vector
 from binpick.shift.cells import FRAME_COLUMNS, cell_shift_results, setting_synth
@@ -174,3 +174,56 @@ def test_the_cell_shift_table_has_an_interval_per_setting_and_configuration() ->
         "final pickable",
         "final success",
     ]
+
+
+def summary_frames(f1: dict[tuple[str, str], list[float]], pickable: float = 1.0) -> pd.DataFrame:
+    """Cell-shift frames of the given best-mask F1 per (setting, configuration), frame after frame."""
+    return pd.DataFrame(
+        [
+            {
+                "setting": s,
+                "configuration": c,
+                "frame_id": f"f{i}",
+                "proposals": 100,
+                "proposal_best_iou": 0.9,
+                "best_f1": v,
+                "best_pickable": pickable,
+                "success": 1.0,
+            }
+            for (s, c), values in f1.items()
+            for i, v in enumerate(values)
+        ]
+    )
+
+
+def test_the_cell_shift_summary_pairs_frames_and_counts_the_settings_that_keep_the_goals() -> None:
+    f1 = {
+        ("home", "final"): [0.9, 0.9, 0.9],
+        ("home", "new"): [0.9, 0.9, 0.9],
+        ("kinect", "final"): [0.9, 0.5, 0.7],  # mean 0.7
+        ("kinect", "new"): [0.95, 0.55, 0.8],  # mean 0.767; 0.05, 0.05, 0.1 over final, frame by frame
+        ("realsense_50", "final"): [0.88, 0.89, 0.87],  # within 0.03 of home
+        ("realsense_50", "new"): [0.93, 0.94, 0.92],
+    }
+    frames = summary_frames(f1)
+    shuffled = frames.sample(frac=1.0, random_state=0)  # the pairing is by setting and frame, not by row
+    summary = cell_shift_summary(shuffled, cell_shift_table(frames, 200, 0), "final", 500, 0).set_index("configuration")
+    assert summary.loc["new", "frames"] == 6 and summary.loc["final", "frames"] == 6  # home left out
+    assert summary.loc["new", "best_f1_diff"] == pytest.approx(np.mean([0.05, 0.05, 0.1, 0.05, 0.05, 0.05]))
+    assert summary.loc["new", "best_f1_diff_low"] >= 0.05 - 1e-9 and summary.loc["new", "best_f1_diff_high"] <= 0.1
+    assert summary.loc["final", "best_f1_diff"] == 0 and summary.loc["final", "best_f1_diff_high"] == 0
+    assert summary.loc["new", "best_f1"] == pytest.approx(np.mean(f1[("kinect", "new")] + f1[("realsense_50", "new")]))
+    assert summary.loc["final", "f1_within_margin"] == 1 and summary.loc["new", "f1_within_margin"] == 1
+    assert (summary["settings"] == 2).all() and (summary["pickable_at_goal"] == 2).all()
+    display = cell_shift_summary_display(summary.reset_index(), "final").set_index("configuration")
+    assert display.loc["new", "settings with F1 within 0.03 of home"] == "1 of 2"
+    assert display.loc["new", "F1 - final, paired"].startswith("0.058 [")
+
+
+def test_the_cell_shift_summary_without_a_home_setting_counts_no_settings_against_it() -> None:
+    frames = summary_frames({("kinect", "final"): [0.9, 0.8], ("kinect", "new"): [0.7, 0.8]}, pickable=0.5)
+    summary = cell_shift_summary(frames, cell_shift_table(frames, 200, 0), "final", 200, 0).set_index("configuration")
+    assert np.isnan(summary.loc["new", "f1_within_margin"]) and summary.loc["new", "pickable_at_goal"] == 0
+    assert summary.loc["new", "best_f1_diff"] == pytest.approx(-0.1)
+    display = cell_shift_summary_display(summary.reset_index(), "final").set_index("configuration")
+    assert display.loc["new", "settings with F1 within 0.03 of home"] == "-"

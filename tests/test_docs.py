@@ -138,3 +138,19 @@ def test_the_readme_cell_shift_table_is_the_committed_report() -> None:
         for setting, shown_cell in readme[column].items():
             r = table.loc[(setting, configuration)]
             assert shown_cell == f"{r[m]:.2f} [{r[f'{m}_low']:.2f}, {r[f'{m}_high']:.2f}]", (setting, column)
+
+
+def test_the_readme_pooled_cell_shift_figures_are_the_committed_report() -> None:
+    """The README's differences to `final` over every shifted setting, and its counts of settings
+    that keep the goals, are those of the committed `cell_shift_summary.csv`."""
+    summary = pd.read_csv(REPORT_TABLES / "cell_shift_summary.csv").set_index("configuration")
+    text = " ".join((PROJECT / "README.md").read_text().split())
+    for name in ("tuned", "final_metric_area"):
+        r = summary.loc[name]
+        shown = f"`{name}` {r['best_f1_diff']:+.3f} [{r['best_f1_diff_low']:.3f}, {r['best_f1_diff_high']:.3f}]"
+        assert shown in text, shown
+    tuned, metric = summary.loc["tuned"], summary.loc["final_metric_area"]
+    settings = int(tuned["settings"])
+    within = int(tuned["f1_within_margin"]), int(metric["f1_within_margin"])
+    assert f"(`tuned` {within[0]} of {settings}, `final_metric_area` {within[1]})" in text
+    assert f"({int(tuned['pickable_at_goal'])} and {int(metric['pickable_at_goal'])} of {settings})" in text

@@ -21,6 +21,7 @@ Table 1's metrics are `METRICS`.
 """
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -743,6 +744,9 @@ def report_page(
 
 CELL_SHIFT_METRICS = ("best_f1", "best_pickable", "success")  # of the cell-shift table, with intervals
 CELL_SHIFT_SHOWN = ("final", "final_metric_area", "tuned")  # the page's columns (the CSV holds every configuration)
+HOME_SETTING = "home"  # the cell-shift setting that changes nothing (conf/cell_shift/default.yaml): the reference
+SHIFT_F1_MARGIN = 0.03  # the benchmark's goal: on every shifted setting F1 within this of the configuration's home F1
+SHIFT_PICKABLE_GOAL = 0.95  # ... and a pickable rate of at least this
 
 
 def cell_shift_table(frames: pd.DataFrame, n_resamples: int, seed: int) -> pd.DataFrame:
@@ -765,6 +769,64 @@ def cell_shift_table(frames: pd.DataFrame, n_resamples: int, seed: int) -> pd.Da
     return pd.DataFrame(rows)
 
 
+def cell_shift_summary(
+    frames: pd.DataFrame, table: pd.DataFrame, baseline: str, n_resamples: int, seed: int
+) -> pd.DataFrame:
+    """One row per configuration of the cell-shift benchmark's frames (binpick/shift/cells.py
+    FRAME_COLUMNS) over every shifted setting together (all but HOME_SETTING): `frames`, the
+    means of CELL_SHIFT_METRICS with bootstrap intervals over those frames, the mean per-frame
+    difference of `best_f1` to configuration `baseline` on the same frames (`best_f1_diff`, a
+    paired bootstrap interval: the frames are resampled together), and of `settings` shifted
+    ones how many keep the benchmark's goals in `table` (`cell_shift_table`'s rows):
+    `f1_within_margin` (mean F1 at least the configuration's home F1 less SHIFT_F1_MARGIN; NaN
+    without a home setting) and `pickable_at_goal` (mean pickable rate at least SHIFT_PICKABLE_GOAL)."""
+    shifted = frames[frames["setting"] != HOME_SETTING]
+    reference = shifted[shifted["configuration"] == baseline][["setting", "frame_id", "best_f1"]]
+    per_setting = table.set_index(["setting", "configuration"])
+    rows = []
+    for configuration, group in shifted.groupby("configuration", sort=False):
+        row: dict = {"configuration": configuration, "frames": len(group)}
+        for m in CELL_SHIFT_METRICS:
+            row[m], row[f"{m}_low"], row[f"{m}_high"] = bootstrap_mean(group[m].to_numpy(), n_resamples, seed)
+        paired = group.merge(reference, on=["setting", "frame_id"], suffixes=("", "_base"), validate="one_to_one")
+        difference = (paired["best_f1"] - paired["best_f1_base"]).to_numpy(np.float64)
+        row["best_f1_diff"], row["best_f1_diff_low"], row["best_f1_diff_high"] = bootstrap_mean(
+            difference, n_resamples, seed
+        )
+        settings = per_setting.xs(configuration, level="configuration").drop(index=HOME_SETTING, errors="ignore")
+        home = per_setting["best_f1"].get((HOME_SETTING, configuration), math.nan)
+        row["settings"] = len(settings)
+        row["f1_within_margin"] = (
+            int((settings["best_f1"] >= home - SHIFT_F1_MARGIN).sum()) if math.isfinite(home) else math.nan
+        )
+        row["pickable_at_goal"] = int((settings["best_pickable"] >= SHIFT_PICKABLE_GOAL).sum())
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def cell_shift_summary_display(summary: pd.DataFrame, baseline: str) -> pd.DataFrame:
+    """The page's form of `cell_shift_summary`: 'mean [low, high]' per metric and the counts of
+    shifted settings that keep each goal, as 'k of n'."""
+    out = []
+    for _, r in summary.iterrows():
+        within = "-" if pd.isna(r["f1_within_margin"]) else f"{int(r['f1_within_margin'])} of {r['settings']}"
+        out.append(
+            {
+                "configuration": r["configuration"],
+                "frames": r["frames"],
+                "F1": format_interval(r["best_f1"], r["best_f1_low"], r["best_f1_high"]),
+                f"F1 - {baseline}, paired": format_interval(
+                    r["best_f1_diff"], r["best_f1_diff_low"], r["best_f1_diff_high"]
+                ),
+                "pickable": format_interval(r["best_pickable"], r["best_pickable_low"], r["best_pickable_high"]),
+                "success": format_interval(r["success"], r["success_low"], r["success_high"]),
+                f"settings with F1 within {SHIFT_F1_MARGIN:g} of home": within,
+                f"settings with pickable >= {SHIFT_PICKABLE_GOAL:g}": f"{r['pickable_at_goal']} of {r['settings']}",
+            }
+        )
+    return pd.DataFrame(out)
+
+
 def cell_shift_display(table: pd.DataFrame, shown: tuple[str, ...]) -> pd.DataFrame:
     """The page's form of `cell_shift_table`: one row per setting, 'mean [low, high]' of F1 and
     pick success for each configuration of `shown` present, and the proposals per frame."""
@@ -782,9 +844,12 @@ def cell_shift_display(table: pd.DataFrame, shown: tuple[str, ...]) -> pd.DataFr
     return pd.DataFrame(out)
 
 
-def cell_shift_section(out: Path, scenes: int, shown: tuple[str, ...], confidence: float, missing: bool) -> list[str]:
-    """The page's section on the cell-shift benchmark (`tables/cell_shift.md`, `figures/cell_shift.png`);
-    with `missing` (the cell_shift stage's rows are not there) it says so."""
+def cell_shift_section(
+    out: Path, scenes: int, shown: tuple[str, ...], confidence: float, baseline: str, missing: bool
+) -> list[str]:
+    """The page's section on the cell-shift benchmark (`tables/cell_shift.md`, `figures/cell_shift.png`,
+    `tables/cell_shift_summary.md`, its F1 differences to configuration `baseline`); with
+    `missing` (the cell_shift stage's rows are not there) it says so."""
     title = "## Cell shift: the pick in cells it was never tuned for"
     if missing:
         return [title, "", "**Missing**: the `cell_shift` stage's rows; run it (`dvc repro cell_shift`).", ""]
@@ -806,4 +871,10 @@ def cell_shift_section(out: Path, scenes: int, shown: tuple[str, ...], confidenc
         "",
         "![figures/cell_shift.png](figures/cell_shift.png)",
         "",
+        "Over every shifted setting together (home left out), each configuration's means with intervals over the "
+        f"frames, its F1's difference to `{baseline}` on the same frames (a paired interval), and how many "
+        f"shifted settings keep the benchmark's goals: a mean F1 within {SHIFT_F1_MARGIN:g} of the "
+        f"configuration's own home F1, and a pickable rate of at least {SHIFT_PICKABLE_GOAL:g}.",
+        "",
+        (out / TABLES / "cell_shift_summary.md").read_text(),  # ends in a newline: the blank line after it
     ]
