@@ -142,7 +142,7 @@ def main() -> None:
             first = f" first: {r['first_error']}" if r["errors"] else ""
             print(f"| {r['clients']} | {r['requests']} | {figures} |{first}")
         rounds = [
-            len(many["latencies"]) / many["wall_s"] / (len(one["latencies"]) / one["wall_s"])
+            summary(LEVELS[-1], [many])["throughput_per_s"] / summary(LEVELS[0], [one])["throughput_per_s"]
             for one, many in zip(slices[LEVELS[0]], slices[LEVELS[-1]])
         ]
         ratio = levels[LEVELS[-1]]["throughput_per_s"] / levels[LEVELS[0]]["throughput_per_s"]
