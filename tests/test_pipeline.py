@@ -12,6 +12,7 @@
 """
 
 import json
+import platform
 import re
 import subprocess
 import sys
@@ -419,6 +420,37 @@ def test_dvc_commands_run_without_an_activated_environment(tmp_path: Path) -> No
     (tmp_path / ".venv").symlink_to(Path(sys.executable).parents[1])
     result = run([str(launcher), "-c", "import binpick, hydra; print('ok')"], tmp_path, venv_on_path=False)
     assert result.returncode == 0 and result.stdout == "ok\n"
+
+
+OPENBLAS_CORE_NAME = """
+import ctypes, json, os
+from pathlib import Path
+import numpy
+from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+openblas = ctypes.CDLL(str(next(Path(numpy.__file__).parent.with_name("numpy.libs").glob("libscipy_openblas*"))))
+openblas.scipy_openblas_get_corename64_.restype = ctypes.c_char_p
+print(json.dumps({"dispatch": __cpu_dispatch__, "on": [f for f in __cpu_dispatch__ if __cpu_features__[f]],
+                  "off": os.environ["NPY_DISABLE_CPU_FEATURES"].split(),
+                  "openblas": openblas.scipy_openblas_get_corename64_().decode()}))
+"""
+
+
+@pytest.mark.stage
+def test_the_pipeline_runs_the_same_floating_point_kernels_on_every_x86_cpu() -> None:
+    """stages/py turns off every NumPy loop above AVX2 and runs OpenBLAS's Haswell kernels where
+    the CPU has AVX2 and FMA: an AVX-512 CPU otherwise writes other synthetic scenes (OpenBLAS)
+    and other proposals (NumPy) than the committed dvc.lock's. A NumPy that renames its
+    dispatch levels fails here, by name."""
+    if platform.machine() != "x86_64":
+        pytest.skip("the kernels are pinned on x86-64 only")
+    result = run([str(PROJECT / "stages" / "py"), "-c", OPENBLAS_CORE_NAME], PROJECT)
+    assert result.returncode == 0, result.stderr[-2000:]
+    kernels = json.loads(result.stdout)
+    assert kernels["off"] == [f for f in kernels["dispatch"] if f == "X86_V4" or f.startswith("AVX512")]
+    assert set(kernels["on"]) <= {"X86_V3"}
+    flags = set(Path("/proc/cpuinfo").read_text().split())
+    if {"avx2", "fma"} <= flags:
+        assert kernels["openblas"] == "Haswell"
 
 
 def test_a_checkpoint_is_a_tracked_dependency_that_reaches_the_stages_that_propose(pipeline_copy: Path) -> None:
