@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from binpick.core.code import code_sha256
+from binpick.core.code import code_and_libraries_sha256
 from binpick.core.compose import run_stage
 from binpick.core.config import Config
 from binpick.core.evaluation import METRICS
@@ -202,7 +202,7 @@ def draw_figures(
 ) -> pd.DataFrame:
     """The six figures (the cell shift's when its rows are there); returns the border-distance summary."""
     dataset_cfg, report, backend = config.dataset, config.report, config.proposals.backend
-    memo, code = Memo(), code_sha256(FIGURES_CODE)
+    memo, code = Memo(), code_and_libraries_sha256(FIGURES_CODE)
     write_figure(memo, code, figures / "metrics.png", 110, metrics_figure, t11, CONFIDENCE)
     if cell_shift is not None:
         shift = (cell_shift, CELL_SHIFT_SHOWN, CONFIDENCE)

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from binpick.core.code import code_sha256
+from binpick.core.code import code_and_libraries_sha256
 from binpick.core.compose import run_stage
 from binpick.core.config import Config
 from binpick.core.figures import figure_png, save_figure
@@ -95,7 +95,7 @@ def main(config: Config, oracle: bool) -> None:
     else:
         poses = {name: read_pick_poses(pick_paths(dataset_name, backend, name)[0]) for name in names}
         trials = chosen_mask_trials(poses, dataset.load, object_poses, mesh, generator, config.trial, memo)
-        figure_code = code_sha256(LIFT_FIGURE_CODE)
+        figure_code = code_and_libraries_sha256(LIFT_FIGURE_CODE)
         for name, configuration_poses in poses.items():
             frame_ids = spread_frame_ids(
                 list(dict.fromkeys(configuration_poses["frame_id"])), config.trial.figure_frames

@@ -3,14 +3,18 @@ store that cannot be read or written costs only the computation."""
 
 import dataclasses
 import logging
+from importlib import metadata
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from binpick.core.code import code_sha256
+from binpick.core.code import code_and_libraries_sha256, code_sha256, library_versions
 from binpick.core.memo import Memo, key_sha256, memo_dir
+from binpick.shift.cells import SHIFT_CODE
+from binpick.trial.episodes import EPISODE_CODE
 from binpick.trial.evaluation import TRIAL_CODE, trial_key
 from binpick.trial.suction import SuctionPick, TrialScene, run_trial
 from tests.test_trial import BRICK, CFG, DOWN, FLOOR, SIZE, on_floor
@@ -124,10 +128,28 @@ def test_a_stored_trial_is_the_trial_simulated_again_and_its_key_is_what_decides
         assert (code_sha256(TRIAL_CODE) != code) == changes, edited
 
 
-def test_an_upgraded_library_is_a_new_key(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import binpick.core.memo as memo_module
+def test_a_library_the_code_loads_is_in_the_key_and_one_it_never_loads_is_not(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A pybullet upgrade is a new key for a trial, an episode and a cell-shift frame; torch,
+    SAM and Ray (loaded on demand by the SAM backends and the Ray executor, which the proposer's
+    identity covers) are in no key, so installing the test extras keeps the store."""
+    modules = (TRIAL_CODE, EPISODE_CODE, SHIFT_CODE)
+    for module in modules:
+        assert {"numpy", "pybullet", "opencv-python-headless"} <= set(library_versions(module)), module
+        assert {"torch", "torchvision", "segment-anything", "sam2", "ray"}.isdisjoint(library_versions(module)), module
+    before = {m: code_and_libraries_sha256(m) for m in modules}
+    real = metadata.distribution
 
-    Memo(tmp_path).get("kind", "key", lambda: "before")
-    versions = {**memo_module.library_versions(), "pybullet": "0.0.1"}
-    monkeypatch.setattr(memo_module, "library_versions", lambda: versions)
-    assert Memo(tmp_path).get("kind", "key", lambda: "after the upgrade") == "after the upgrade"
+    def upgraded(name: str) -> object:
+        found = real(name)
+        return SimpleNamespace(version="0.0.1", requires=found.requires) if name == "pybullet" else found
+
+    monkeypatch.setattr(metadata, "distribution", upgraded)
+    for cached in (library_versions, code_and_libraries_sha256):
+        cached.cache_clear()
+    try:
+        assert all(code_and_libraries_sha256(m) != before[m] for m in modules)
+    finally:
+        monkeypatch.undo()
+        for cached in (library_versions, code_and_libraries_sha256):
+            cached.cache_clear()
+    assert {m: code_and_libraries_sha256(m) for m in modules} == before

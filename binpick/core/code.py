@@ -3,35 +3,44 @@
 A stage's code dependencies (dvc.yaml, through the `config` stage's code identity files),
 a proposer's identity (`binpick.proposals.identity`) and the keys of computed-once results
 (`binpick.core.memo`) all hash the same thing: a module and every `binpick` module it imports,
-directly or through another (imports inside functions included). Paths are relative to the
-project root (`PROJECT`), e.g. `binpick/trial/suction.py` or `stages/trial.py`.
+directly or through another (imports inside functions included); the keys also name the
+libraries outside the project that those modules import (`closure_libraries`). Paths are
+relative to the project root (`PROJECT`), e.g. `binpick/trial/suction.py` or `stages/trial.py`.
 """
 
 import ast
 import functools
 import hashlib
+import json
 from collections.abc import Iterable, Iterator
+from importlib import metadata
 from pathlib import Path
+
+from packaging.requirements import Requirement
+from packaging.utils import canonicalize_name
 
 PROJECT = Path(__file__).resolve().parents[2]  # the project root: binpick/ and stages/ lie in it
 
 
-def _statements(node: ast.AST) -> Iterator[ast.stmt]:
-    """Every statement under `node`, at any depth (in function bodies, branches, handlers and
-    cases too), without visiting the expressions, where no import can stand."""
+def _statements(node: ast.AST, in_functions: bool = True) -> Iterator[ast.stmt]:
+    """Every statement under `node`, at any depth (in branches, handlers and cases too, and in
+    function bodies unless `in_functions` is False), without visiting the expressions, where no
+    import can stand."""
     for field in ("body", "orelse", "finalbody", "handlers", "cases"):
         for child in getattr(node, field, ()):
             if isinstance(child, ast.stmt):
                 yield child
-            yield from _statements(child)
+            if in_functions or not isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef):
+                yield from _statements(child, in_functions)
 
 
-def imported_modules(source: str, path: str) -> list[str]:
+def imported_modules(source: str, path: str, in_functions: bool = True) -> list[str]:
     """The `binpick` modules (paths relative to the project root) that the Python `source` of
-    the file `path` imports; a name imported from a package that is not a module file of it
-    (`from binpick.trial import ATTACHED`) is the package's `__init__.py`."""
+    the file `path` imports (inside functions too unless `in_functions` is False); a name
+    imported from a package that is not a module file of it (`from binpick.trial import
+    ATTACHED`) is the package's `__init__.py`."""
     imported = []
-    for node in _statements(ast.parse(source, filename=path)):
+    for node in _statements(ast.parse(source, filename=path), in_functions):
         if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "binpick":
             base = node.module.replace(".", "/")
             if (PROJECT / base).is_dir():
@@ -47,9 +56,22 @@ def imported_modules(source: str, path: str) -> list[str]:
 
 
 @functools.cache
-def module_imports(name: str) -> tuple[str, ...]:
+def module_imports(name: str, in_functions: bool = True) -> tuple[str, ...]:
     """`imported_modules` of the module `name` (a path relative to the project root), parsed once."""
-    return tuple(imported_modules((PROJECT / name).read_text(), name))
+    return tuple(imported_modules((PROJECT / name).read_text(), name, in_functions))
+
+
+def imported_libraries(source: str, path: str) -> set[str]:
+    """The top-level names of the modules outside `binpick` that the Python `source` of the file
+    `path` imports when it is imported (`numpy`, `cv2`, `json`; not inside functions); relative
+    imports are left out."""
+    names = set()
+    for node in _statements(ast.parse(source, filename=path), in_functions=False):
+        if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            names.add(node.module.split(".")[0])
+        elif isinstance(node, ast.Import):
+            names |= {alias.name.split(".")[0] for alias in node.names}
+    return names - {"binpick"}
 
 
 @functools.cache
@@ -67,6 +89,22 @@ def module_closure(module: str, value_only: frozenset[str] = frozenset()) -> tup
     return tuple(sorted(found))
 
 
+@functools.cache
+def closure_libraries(module: str) -> tuple[str, ...]:
+    """`imported_libraries` of every binpick module that importing `module` loads (its imports at
+    module level, followed through the modules they load), sorted. A library a function imports
+    on demand, for a backend the configuration chooses (SAM's torch, Ray), is not in it: what
+    decides a proposer's output is its identity's (`binpick.proposals.identity`)."""
+    found, todo, names = set(), [module], set()
+    while todo:
+        name = todo.pop()
+        if name not in found:
+            found.add(name)
+            names |= imported_libraries((PROJECT / name).read_text(), name)
+            todo += module_imports(name, in_functions=False)
+    return tuple(sorted(names))
+
+
 def sources_sha256(modules: Iterable[str]) -> str:
     """SHA-256 of the named files' bytes, in the given order (paths relative to the project root)."""
     digest = hashlib.sha256()
@@ -78,6 +116,36 @@ def sources_sha256(modules: Iterable[str]) -> str:
 def code_sha256(module: str, value_only: frozenset[str] = frozenset()) -> str:
     """SHA-256 of `module`'s import closure (`module_closure`): what changes when any code it runs changes."""
     return sources_sha256(module_closure(module, value_only))
+
+
+@functools.cache
+def library_versions(module: str) -> dict[str, str]:
+    """The installed version of every distribution whose code `module`'s import closure runs: the
+    distributions of `closure_libraries(module)` and, recursively, what they require (extras left
+    out), by canonical name. The standard library and what is not installed are not in it."""
+    providers = metadata.packages_distributions()
+    todo = [d for name in closure_libraries(module) for d in providers.get(name, ())]
+    versions: dict[str, str] = {}
+    while todo:
+        name = canonicalize_name(todo.pop())
+        try:
+            distribution = metadata.distribution(name) if name not in versions else None
+        except metadata.PackageNotFoundError:
+            continue
+        if distribution is not None:
+            versions[name] = distribution.version
+            requirements = (Requirement(line) for line in distribution.requires or ())
+            todo += [r.name for r in requirements if r.marker is None or r.marker.evaluate({"extra": ""})]
+    return dict(sorted(versions.items()))
+
+
+@functools.cache
+def code_and_libraries_sha256(module: str) -> str:
+    """SHA-256 of `module`'s import closure (`code_sha256`) and of `library_versions(module)`:
+    the code of a result computed once (`binpick.core.memo`), which changes when a project file
+    or a library that computes it does, and not when a library it never runs is installed."""
+    libraries = json.dumps(library_versions(module), sort_keys=True)
+    return hashlib.sha256(f"{code_sha256(module)}\n{libraries}".encode()).hexdigest()
 
 
 def code_identity(script: str) -> dict:

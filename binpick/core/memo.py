@@ -3,10 +3,11 @@
 A physics trial, the lift snapshots of a pick and a bin-clearing frame's analysis are pure
 functions of their inputs. A `Memo` keeps each under the SHA-256 of its key: a description
 of everything that decides it (the inputs, the settings, and the SHA-256 of the code that
-computes it, `binpick.core.code.code_sha256`), as nested dicts, lists, numbers, strings,
-NumPy arrays and dataclasses (`key_sha256`), with the versions of the libraries that compute
-it (`library_versions`). A result is computed once per key, whichever
-stage, weight configuration, DVC experiment or clone asks for it.
+computes it with the versions of the libraries that code loads,
+`binpick.core.code.code_and_libraries_sha256`), as nested dicts, lists, numbers, strings,
+NumPy arrays and dataclasses (`key_sha256`). A result is computed once per key, whichever
+stage, weight configuration, DVC experiment or clone asks for it; installing a library the
+code does not load (the test extras' torch and Ray) keeps every key.
 
 A stored result is the result computed afresh (the tests check it byte for byte), so the
 store is neither a DVC input nor an output: emptying it changes how long a run takes,
@@ -18,7 +19,6 @@ is a miss, computed again and rewritten.
 """
 
 import dataclasses
-import functools
 import hashlib
 import json
 import logging
@@ -26,7 +26,6 @@ import os
 import pickle
 from collections import Counter
 from collections.abc import Callable
-from importlib import metadata
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -37,20 +36,6 @@ from binpick.core.files import write_atomically
 
 logger = logging.getLogger(__name__)
 T = TypeVar("T")
-LIBRARIES = ("numpy", "pybullet", "opencv-python-headless", "pycocotools", "pandas", "matplotlib", "scipy", "torch")
-
-
-@functools.cache
-def library_versions() -> dict[str, str | None]:
-    """The installed versions of the libraries whose code computes the stored results (None: not
-    installed): part of every key, so that an upgrade computes them again."""
-    versions = {}
-    for name in LIBRARIES:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = None
-    return versions
 
 
 def memo_dir() -> Path:
@@ -104,8 +89,8 @@ class Memo:
         return self.root / kind / digest[:2] / f"{digest}.pickle"
 
     def get(self, kind: str, key: Any, compute: Callable[[], T]) -> T:
-        """The stored result of `kind` under `key` (and the library versions), or `compute()` stored."""
-        path = self.path(kind, key_sha256({"key": key, "libraries": library_versions()}))
+        """The stored result of `kind` under `key`, or `compute()` stored."""
+        path = self.path(kind, key_sha256(key))
         try:
             value = pickle.loads(path.read_bytes())
         except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError, ValueError):

@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from binpick.core.code import code_sha256
+from binpick.core.code import code_and_libraries_sha256
 from binpick.core.config import CellShiftConfig, PickConfig, SynthConfig, TrialConfig
 from binpick.core.frame import Frame
 from binpick.core.memo import Memo, key_sha256
@@ -192,7 +192,7 @@ def cell_shift_results(
     memo: Memo,
 ) -> pd.DataFrame:
     """FRAME_COLUMNS rows of every setting of `cfg` (in its order), scenes 0 .. cfg.scenes - 1 each."""
-    code = code_sha256(SHIFT_CODE)
+    code = code_and_libraries_sha256(SHIFT_CODE)
     tables = []
     for name, overrides in cfg.settings.items():
         synth = setting_synth(home, overrides, cfg)

@@ -46,7 +46,7 @@ import pybullet as p
 from pycocotools import mask as mask_utils
 from tqdm import tqdm
 
-from binpick.core.code import code_sha256
+from binpick.core.code import code_and_libraries_sha256
 from binpick.core.config import EpisodesConfig, SynthConfig, TrialConfig
 from binpick.core.frame import Frame
 from binpick.core.memo import Memo, key_sha256
@@ -233,7 +233,7 @@ def run_episode(
     synth: SynthConfig, scene: int, picker: Picker, cfg: EpisodesConfig, trial: TrialConfig, memo: Memo
 ) -> EpisodeResult:
     """Clear the generator's scene `scene` with `picker`'s configuration (module docstring)."""
-    episode_bin, code = EpisodeBin(synth, scene, trial, memo), code_sha256(EPISODE_CODE)
+    episode_bin, code = EpisodeBin(synth, scene, trial, memo), code_and_libraries_sha256(EPISODE_CODE)
     try:
         objects = left = episode_bin.objects(code)
         limit = math.ceil(cfg.attempts_per_object * objects)

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from binpick.core.code import code_sha256
+from binpick.core.code import code_and_libraries_sha256
 from binpick.core.config import DatasetConfig, PickConfig, SynthConfig, TrialConfig
 from binpick.core.frame import Frame
 from binpick.core.memo import Memo
@@ -73,7 +73,7 @@ def trial_settings(cfg: TrialConfig) -> dict:
 def trial_key(scene: TrialScene, pick: SuctionPick, cfg: TrialConfig, code: str) -> dict:
     """What decides a trial's result and its lift snapshots (the memo's key, module docstring):
     the scene, the pick, `trial_settings` and `code`, the SHA-256 of the trial's code
-    (`code_sha256(TRIAL_CODE)`)."""
+    (`code_and_libraries_sha256(TRIAL_CODE)`)."""
     return {"scene": scene, "pick": pick, "trial": trial_settings(cfg), "code": code}
 
 
@@ -144,7 +144,7 @@ def chosen_mask_trials(
     """Per weight configuration, the trials of every pose of its `pick_poses.csv`, frames in its
     order (columns TRIAL_COLUMNS); each frame is loaded and its trial scene built once, and a
     pick several configurations chose is tried once (the store)."""
-    code = code_sha256(TRIAL_CODE)
+    code = code_and_libraries_sha256(TRIAL_CODE)
     by_frame = {name: dict(tuple(table.groupby("frame_id", sort=False))) for name, table in poses.items()}
     frame_ids = list(dict.fromkeys(frame_id for frames in by_frame.values() for frame_id in frames))
     rows: dict[str, dict[str, list[dict]]] = {name: {} for name in poses}
@@ -172,7 +172,7 @@ def lift_panels(
 ) -> list[tuple[str, str, LiftSnapshots | None]]:
     """(frame id, choice, snapshots; None: no pose) of each pose of `pick_poses.csv` on `frame_ids`,
     tried again with snapshots before and after the lift (`binpick.trial.suction.lift_snapshots`)."""
-    panels, code = [], code_sha256(TRIAL_CODE)
+    panels, code = [], code_and_libraries_sha256(TRIAL_CODE)
     for frame_id in tqdm(frame_ids, desc="lift snapshots", unit="frame"):
         frame = load_frame(frame_id)
         scene = trial_scene(frame, object_poses(frame_id), mesh, generator)
@@ -210,7 +210,7 @@ def oracle_trials(
     memo: Memo,
 ) -> pd.DataFrame:
     """The oracle's trial per frame with ground truth (columns TRIAL_COLUMNS, choice ORACLE)."""
-    rows, code = [], code_sha256(TRIAL_CODE)
+    rows, code = [], code_and_libraries_sha256(TRIAL_CODE)
     for frame_id in tqdm(frame_ids, desc="oracle trials", unit="frame"):
         frame = load_frame(frame_id)
         chosen = oracle_instance(frame)
