@@ -436,14 +436,20 @@ print(json.dumps({"dispatch": __cpu_dispatch__, "on": [f for f in __cpu_dispatch
 
 
 @pytest.mark.stage
-def test_the_pipeline_runs_the_same_floating_point_kernels_on_every_x86_cpu() -> None:
+def test_the_pipeline_runs_the_same_floating_point_kernels_on_every_x86_cpu(tmp_path: Path) -> None:
     """stages/py turns off every NumPy loop above AVX2 and runs OpenBLAS's Haswell kernels where
     the CPU has AVX2 and FMA: an AVX-512 CPU otherwise writes other synthetic scenes (OpenBLAS)
-    and other proposals (NumPy) than the committed dvc.lock's. A NumPy that renames its
-    dispatch levels fails here, by name."""
+    and other proposals (NumPy) than the committed dvc.lock's. So it does in a DVC experiment's
+    temporary workspace (.dvc/tmp/exps/<name>/), with the project's .venv. A NumPy that renames
+    its dispatch levels fails here, by name."""
     if platform.machine() != "x86_64":
         pytest.skip("the kernels are pinned on x86-64 only")
-    result = run([str(PROJECT / "stages" / "py"), "-c", OPENBLAS_CORE_NAME], PROJECT)
+    (tmp_path / ".venv").symlink_to(Path(sys.executable).parents[1])
+    launcher = tmp_path / ".dvc" / "tmp" / "exps" / "tmp1a2b" / "stages" / "py"
+    launcher.parent.mkdir(parents=True)
+    launcher.write_bytes((PROJECT / "stages" / "py").read_bytes())
+    launcher.chmod(0o755)
+    result = run([str(launcher), "-c", OPENBLAS_CORE_NAME], launcher.parents[1], venv_on_path=False)
     assert result.returncode == 0, result.stderr[-2000:]
     kernels = json.loads(result.stdout)
     assert kernels["off"] == [f for f in kernels["dispatch"] if f == "X86_V4" or f.startswith("AVX512")]
