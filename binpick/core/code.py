@@ -34,13 +34,21 @@ def _statements(node: ast.AST, in_functions: bool = True) -> Iterator[ast.stmt]:
                 yield from _statements(child, in_functions)
 
 
-def imported_modules(source: str, path: str, in_functions: bool = True) -> list[str]:
-    """The `binpick` modules (paths relative to the project root) that the Python `source` of
-    the file `path` imports (inside functions too unless `in_functions` is False); a name
-    imported from a package that is not a module file of it (`from binpick.trial import
-    ATTACHED`) is the package's `__init__.py`."""
+@functools.cache
+def import_statements(name: str, in_functions: bool = True) -> tuple[ast.Import | ast.ImportFrom, ...]:
+    """The import statements of the module `name` (a path relative to the project root), inside
+    functions too unless `in_functions` is False; parsed once."""
+    tree = ast.parse((PROJECT / name).read_text(), filename=name)
+    return tuple(node for node in _statements(tree, in_functions) if isinstance(node, ast.Import | ast.ImportFrom))
+
+
+@functools.cache
+def module_imports(name: str, in_functions: bool = True) -> tuple[str, ...]:
+    """The `binpick` modules (paths relative to the project root) that the module `name` imports
+    (`import_statements`); a name imported from a package that is not a module file of it
+    (`from binpick.trial import ATTACHED`) is the package's `__init__.py`."""
     imported = []
-    for node in _statements(ast.parse(source, filename=path), in_functions):
+    for node in import_statements(name, in_functions):
         if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "binpick":
             base = node.module.replace(".", "/")
             if (PROJECT / base).is_dir():
@@ -52,21 +60,14 @@ def imported_modules(source: str, path: str, in_functions: bool = True) -> list[
                 imported.append(f"{base}.py")
         elif isinstance(node, ast.Import):
             imported += [a.name.replace(".", "/") + ".py" for a in node.names if a.name.split(".")[0] == "binpick"]
-    return [m for m in imported if (PROJECT / m).is_file()]
+    return tuple(m for m in imported if (PROJECT / m).is_file())
 
 
-@functools.cache
-def module_imports(name: str, in_functions: bool = True) -> tuple[str, ...]:
-    """`imported_modules` of the module `name` (a path relative to the project root), parsed once."""
-    return tuple(imported_modules((PROJECT / name).read_text(), name, in_functions))
-
-
-def imported_libraries(source: str, path: str) -> set[str]:
-    """The top-level names of the modules outside `binpick` that the Python `source` of the file
-    `path` imports when it is imported (`numpy`, `cv2`, `json`; not inside functions); relative
-    imports are left out."""
+def imported_libraries(name: str) -> set[str]:
+    """The top-level names of the modules outside `binpick` that the module `name` imports when it
+    is imported (`numpy`, `cv2`, `json`; not inside functions); relative imports are left out."""
     names = set()
-    for node in _statements(ast.parse(source, filename=path), in_functions=False):
+    for node in import_statements(name, in_functions=False):
         if isinstance(node, ast.ImportFrom) and node.module and not node.level:
             names.add(node.module.split(".")[0])
         elif isinstance(node, ast.Import):
@@ -100,7 +101,7 @@ def closure_libraries(module: str) -> tuple[str, ...]:
         name = todo.pop()
         if name not in found:
             found.add(name)
-            names |= imported_libraries((PROJECT / name).read_text(), name)
+            names |= imported_libraries(name)
             todo += module_imports(name, in_functions=False)
     return tuple(sorted(names))
 
@@ -120,7 +121,7 @@ def code_sha256(module: str, value_only: frozenset[str] = frozenset()) -> str:
 
 @functools.cache
 def library_versions(module: str) -> dict[str, str]:
-    """The installed version of every distribution whose code `module`'s import closure runs: the
+    """The installed version of every distribution whose code importing `module` loads: the
     distributions of `closure_libraries(module)` and, recursively, what they require (extras left
     out), by canonical name. The standard library and what is not installed are not in it."""
     providers = metadata.packages_distributions()
@@ -128,14 +129,15 @@ def library_versions(module: str) -> dict[str, str]:
     versions: dict[str, str] = {}
     while todo:
         name = canonicalize_name(todo.pop())
+        if name in versions:
+            continue
         try:
-            distribution = metadata.distribution(name) if name not in versions else None
+            distribution = metadata.distribution(name)
         except metadata.PackageNotFoundError:
             continue
-        if distribution is not None:
-            versions[name] = distribution.version
-            requirements = (Requirement(line) for line in distribution.requires or ())
-            todo += [r.name for r in requirements if r.marker is None or r.marker.evaluate({"extra": ""})]
+        versions[name] = distribution.version
+        requirements = (Requirement(line) for line in distribution.requires or ())
+        todo += [r.name for r in requirements if r.marker is None or r.marker.evaluate({"extra": ""})]
     return dict(sorted(versions.items()))
 
 
