@@ -11,7 +11,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from binpick.core.code import code_and_libraries_sha256, code_sha256, library_versions
+from binpick.core import code
+from binpick.core.code import (
+    code_and_libraries_sha256,
+    code_sha256,
+    distribution_providers,
+    installed_metadata_folders,
+    library_versions,
+)
 from binpick.core.memo import Memo, key_sha256, memo_dir
 from binpick.shift.cells import SHIFT_CODE
 from binpick.trial.episodes import EPISODE_CODE
@@ -153,3 +160,44 @@ def test_a_library_the_code_loads_is_in_the_key_and_one_it_never_loads_is_not(mo
         for cached in (library_versions, code_and_libraries_sha256):
             cached.cache_clear()
     assert {m: code_and_libraries_sha256(m) for m in modules} == before
+
+
+def test_the_store_and_its_keys_are_not_the_code_of_a_result(monkeypatch: pytest.MonkeyPatch) -> None:
+    """An edit of the store or of the key code (binpick/core/memo.py, code.py) keeps every stored
+    episode and cell-shift result; an edit of the code that computes them does not."""
+    modules = (EPISODE_CODE, SHIFT_CODE)
+    before = {m: code_and_libraries_sha256(m) for m in modules}
+    real_read = Path.read_bytes
+    for edited, changes in (
+        ("binpick/core/memo.py", False),
+        ("binpick/core/code.py", False),
+        ("binpick/trial/suction.py", True),  # the physics trial, which both run
+    ):
+        monkeypatch.setattr(
+            Path, "read_bytes", lambda self, e=edited: real_read(self) + (b"#" if self.as_posix().endswith(e) else b"")
+        )
+        code_and_libraries_sha256.cache_clear()
+        assert {m: code_and_libraries_sha256(m) != before[m] for m in modules} == dict.fromkeys(modules, changes)
+    monkeypatch.undo()
+    code_and_libraries_sha256.cache_clear()
+
+
+def test_which_distribution_provides_a_module_is_read_once_per_installed_set(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The name-to-distribution map (every distribution's file list, 0.3-0.5 s) comes from the store
+    while the installed distributions stay, and is read again when one is installed or removed."""
+    monkeypatch.setenv("BINPICK_CACHE_DIR", str(tmp_path))
+    distribution_providers.cache_clear()
+    first = distribution_providers()
+    assert first == metadata.packages_distributions() and "opencv-python-headless" in first["cv2"]
+    monkeypatch.setattr(metadata, "packages_distributions", lambda: pytest.fail("read again"))
+    distribution_providers.cache_clear()
+    assert distribution_providers() == first
+    folders = installed_metadata_folders()
+    monkeypatch.setattr(code, "installed_metadata_folders", lambda: [*folders, "/site-packages/new-1.0.dist-info"])
+    monkeypatch.setattr(metadata, "packages_distributions", lambda: {"new": ["new"]})
+    distribution_providers.cache_clear()
+    assert distribution_providers() == {"new": ["new"]}
+    monkeypatch.undo()
+    distribution_providers.cache_clear()

@@ -3,8 +3,9 @@
 A stage's code dependencies (dvc.yaml, through the `config` stage's code identity files),
 a proposer's identity (`binpick.proposals.identity`) and the keys of computed-once results
 (`binpick.core.memo`) all hash the same thing: a module and every `binpick` module it imports,
-directly or through another (imports inside functions included); the keys also name the
-libraries outside the project that those modules import (`closure_libraries`). Paths are
+directly or through another (imports inside functions included); the keys leave out the store
+and its key code (`STORE_MODULES`) and name the libraries outside the project that those modules
+import (`closure_libraries`). Paths are
 relative to the project root (`PROJECT`), e.g. `binpick/trial/suction.py` or `stages/trial.py`.
 """
 
@@ -12,6 +13,8 @@ import ast
 import functools
 import hashlib
 import json
+import os
+import sys
 from collections.abc import Iterable, Iterator
 from importlib import metadata
 from pathlib import Path
@@ -20,6 +23,8 @@ from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
 PROJECT = Path(__file__).resolve().parents[2]  # the project root: binpick/ and stages/ lie in it
+# The store of results computed once and its keys: they decide where a result is kept, never what it is.
+STORE_MODULES = frozenset({"binpick/core/code.py", "binpick/core/memo.py"})
 
 
 def _statements(node: ast.AST, in_functions: bool = True) -> Iterator[ast.stmt]:
@@ -35,11 +40,17 @@ def _statements(node: ast.AST, in_functions: bool = True) -> Iterator[ast.stmt]:
 
 
 @functools.cache
+def _syntax_tree(name: str) -> ast.Module:
+    """The parsed module `name` (a path relative to the project root), parsed once per process."""
+    return ast.parse((PROJECT / name).read_text(), filename=name)
+
+
+@functools.cache
 def import_statements(name: str, in_functions: bool = True) -> tuple[ast.Import | ast.ImportFrom, ...]:
     """The import statements of the module `name` (a path relative to the project root), inside
-    functions too unless `in_functions` is False; parsed once."""
-    tree = ast.parse((PROJECT / name).read_text(), filename=name)
-    return tuple(node for node in _statements(tree, in_functions) if isinstance(node, ast.Import | ast.ImportFrom))
+    functions too unless `in_functions` is False."""
+    nodes = _statements(_syntax_tree(name), in_functions)
+    return tuple(node for node in nodes if isinstance(node, ast.Import | ast.ImportFrom))
 
 
 @functools.cache
@@ -119,12 +130,30 @@ def code_sha256(module: str, value_only: frozenset[str] = frozenset()) -> str:
     return sources_sha256(module_closure(module, value_only))
 
 
+def installed_metadata_folders() -> list[str]:
+    """The metadata folder of every installed distribution (`<entry of sys.path>/numpy-2.4.6.dist-info`),
+    sorted: what changes when a distribution is installed, upgraded or removed."""
+    entries = (Path(entry) for entry in sys.path if entry and Path(entry).is_dir())
+    folders = (e / name for e in entries for name in os.listdir(e) if name.endswith((".dist-info", ".egg-info")))
+    return sorted(str(folder) for folder in folders)
+
+
+@functools.cache
+def distribution_providers() -> dict[str, list[str]]:
+    """`importlib.metadata.packages_distributions()`, the distributions that provide each top-level
+    module name. It reads every distribution's file list (0.3-0.5 s), so it is kept in the store of
+    results computed once (`binpick.core.memo`) under `installed_metadata_folders()`."""
+    from binpick.core.memo import Memo
+
+    return Memo().get("distribution_providers", installed_metadata_folders(), metadata.packages_distributions)
+
+
 @functools.cache
 def library_versions(module: str) -> dict[str, str]:
     """The installed version of every distribution whose code importing `module` loads: the
     distributions of `closure_libraries(module)` and, recursively, what they require (extras left
     out), by canonical name. The standard library and what is not installed are not in it."""
-    providers = metadata.packages_distributions()
+    providers = distribution_providers()
     todo = [d for name in closure_libraries(module) for d in providers.get(name, ())]
     versions: dict[str, str] = {}
     while todo:
@@ -143,11 +172,12 @@ def library_versions(module: str) -> dict[str, str]:
 
 @functools.cache
 def code_and_libraries_sha256(module: str) -> str:
-    """SHA-256 of `module`'s import closure (`code_sha256`) and of `library_versions(module)`:
-    the code of a result computed once (`binpick.core.memo`), which changes when a project file
-    or a library that computes it does, and not when a library it never runs is installed."""
+    """SHA-256 of `module`'s import closure (`code_sha256`, less `STORE_MODULES`) and of
+    `library_versions(module)`: the code of a result computed once (`binpick.core.memo`), which
+    changes when a project file or a library that computes it does, and not when a library it
+    never runs is installed."""
     libraries = json.dumps(library_versions(module), sort_keys=True)
-    return hashlib.sha256(f"{code_sha256(module)}\n{libraries}".encode()).hexdigest()
+    return hashlib.sha256(f"{code_sha256(module, STORE_MODULES)}\n{libraries}".encode()).hexdigest()
 
 
 def code_identity(script: str) -> dict:

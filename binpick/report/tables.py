@@ -20,6 +20,7 @@ Table 11's columns: `configuration`, per metric of `SUMMARY_METRICS` the mean an
 Table 1's metrics are `METRICS`.
 """
 
+import functools
 import json
 import math
 from dataclasses import dataclass
@@ -67,10 +68,19 @@ def bootstrap_mean(
     values = values[~np.isnan(values)]
     if values.size == 0:
         return float("nan"), float("nan"), float("nan")
-    rng = np.random.default_rng(seed)
-    resampled = reduce(values[rng.integers(0, values.size, (n_resamples, values.size))], axis=1)
+    resampled = reduce(values[resample_indices(values.size, n_resamples, seed)], axis=1)
     alpha = (1 - CONFIDENCE) / 2
-    return float(reduce(values)), float(np.quantile(resampled, alpha)), float(np.quantile(resampled, 1 - alpha))
+    low, high = np.quantile(resampled, [alpha, 1 - alpha])
+    return float(reduce(values)), float(low), float(high)
+
+
+@functools.lru_cache(maxsize=16)
+def resample_indices(size: int, n_resamples: int, seed: int) -> np.ndarray:
+    """The bootstrap's resamples of `size` values, (n_resamples, size) indices drawn with
+    `seed`: every table of the report resamples its frames the same way, drawn once per size."""
+    indices = np.random.default_rng(seed).integers(0, size, (n_resamples, size))
+    indices.flags.writeable = False
+    return indices
 
 
 @dataclass(frozen=True)
