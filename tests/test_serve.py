@@ -15,6 +15,7 @@ import urllib.request
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -110,6 +111,7 @@ def test_a_pick_over_http_is_the_pick_commands_answer(service, frames, tmp_path:
     assert set(answer["timings_s"]) == {"load", "proposals", "features", "score", "pose", "total"}
     status, version = get(url + "/version")
     assert status == 200 and json.loads(version)["configuration"]["weights_name"] == "final"
+    assert json.loads(version)["picks_at_once"] == 2  # the geometric proposer: two frames at once
 
 
 def send(url: str, files: dict[str, bytes], fields: dict[str, str] | None = None) -> dict:
@@ -217,6 +219,15 @@ def test_requests_at_once_get_their_own_answers(service, frames, tmp_path) -> No
     assert sorted(answers) == ["a0", "a2", "b1", "b3"]
     for frame_id, answer in answers.items():
         assert answer["frame"]["id"] == frame_id and picks_of(answer) == expected[frame_id[0]]
+
+
+def test_a_sam_backend_picks_one_frame_at_a_time() -> None:
+    """Its model holds the image it works on: two threads on one would mix their frames up."""
+    from binpick.service.app import PICKS_AT_ONCE, picks_at_once
+
+    for backend in ("sam", "sam_prompted", "sam2"):
+        assert picks_at_once(SimpleNamespace(config=pick_config("final", backend))) == 1, backend
+    assert picks_at_once(SimpleNamespace(config=pick_config("final", "geometric"))) == PICKS_AT_ONCE
 
 
 def raw_request(url: str, head: bytes, body: bytes = b"") -> tuple[int, dict]:

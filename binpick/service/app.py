@@ -7,7 +7,7 @@
   `binpick.pick/1` JSON of `python -m binpick pick` (binpick/picking/answer.py), with
   `timings_s` (`load` included) and the service's `answer_id`.
 - `GET /health`: `{"status": "ok"}`; `GET /version`: the project's and its libraries'
-  versions and the configuration.
+  versions, the configuration and how many frames it picks at once.
 - `GET /`: the web view (view.html); `GET /answers`: the last `kept_answers` answers, newest
   first, without their masks; `GET /answers/{answer_id}/overlay.png`: an answer's overlay.
 
@@ -18,9 +18,9 @@ refuse 400 with the loader's one-line problem (binpick/data/); any other failure
 uploads are written, under fixed names, into a temporary folder of the request's own and
 read from there, so nothing a request sends names a file on the server. With a `token`, every request needs
 `Authorization: Bearer <token>` (the web view: `?token=<token>` in its address) or gets 401.
-Frames are picked one at a time (the picker holds one proposer); uploads arrive concurrently,
-so a slow client delays no one's pick, and frames are read and overlays drawn beside the
-picks (`PickService`).
+Two frames are picked at once when the proposer allows it (`picks_at_once`: the geometric
+proposer), else one at a time; uploads arrive concurrently, so a slow client delays no one's
+pick, and frames are read and overlays drawn beside the picks (`PickService`).
 """
 
 import asyncio
@@ -45,6 +45,7 @@ from fastapi.responses import HTMLResponse, JSONResponse, Response
 from starlette.datastructures import UploadFile
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from binpick.core.config import GeometricConfig
 from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame
 from binpick.data.capture import read_capture_frame
@@ -62,8 +63,20 @@ FRAME_ID_FIELD = "frame_id"
 FRAME_ID = re.compile(r"[A-Za-z0-9._-]{1,100}")  # an answer's frame id: a name, never a path
 DEFAULT_FRAME_ID = "frame"
 VIEW = Path(__file__).with_name("view.html")
-MALLOC_TRIM = getattr(ctypes.CDLL(ctypes.util.find_library("c") or None), "malloc_trim", None)  # glibc's only
+LIBC = ctypes.CDLL(ctypes.util.find_library("c") or None)
+MALLOC_TRIM, MALLOPT = getattr(LIBC, "malloc_trim", None), getattr(LIBC, "mallopt", None)  # glibc's only
+M_ARENA_MAX = -8  # glibc's mallopt parameter: the most heaps (arenas) its threads may use
+MALLOC_ARENAS = 2  # docs/serve.md: glibc's default, 8 per core, kept 40 MB more after two picks at once
 SERVICE_LIBRARIES = ("fastapi", "starlette", "uvicorn")  # besides those an answer names (answer.LIBRARIES)
+# Frames picked at once by a thread-safe picker: one geometric pick keeps about 1.5 of 2 cores
+# busy, and two at once answered 1.12 times as many frames per second (docs/serve.md).
+PICKS_AT_ONCE = 2
+
+
+def picks_at_once(picker: Picker) -> int:
+    """How many frames the service picks at once: PICKS_AT_ONCE with the geometric proposer, which
+    keeps nothing between calls; one with a SAM backend, whose model holds the image it works on."""
+    return PICKS_AT_ONCE if isinstance(picker.config.proposals, GeometricConfig) else 1
 
 
 class TooLarge(Exception):
@@ -158,6 +171,14 @@ async def form_parts(request: Request, max_bytes: int) -> tuple[dict[str, bytes]
     return parts, frame_id
 
 
+def limit_malloc_arenas() -> None:
+    """At most MALLOC_ARENAS heaps for the process's threads (glibc's `mallopt`; nothing elsewhere),
+    set before they start: each picking thread, OpenCV's and NumPy's would otherwise hold a heap
+    of its own, with the freed pages of its largest pick. Called by the command, which owns the process."""
+    if MALLOPT is not None:
+        MALLOPT(M_ARENA_MAX, MALLOC_ARENAS)
+
+
 def release_freed_memory() -> None:
     """Give the heap's freed pages back to the system (glibc's `malloc_trim`; nothing elsewhere):
     a pick allocates and frees many large arrays, whose pages glibc otherwise keeps (over 1,000
@@ -167,18 +188,20 @@ def release_freed_memory() -> None:
 
 
 class PickService:
-    """The state behind the application: the picker, its two threads, the last answers.
+    """The state behind the application: the picker, its threads, the last answers.
 
-    A request's frame is read from its uploads on the `frames` thread, picked on the `worker`
-    thread, and its overlay for the web view drawn on the `frames` thread after the answer is
-    sent: with several clients, one frame is read and another's overlay drawn while the picker
-    works, and the picker waits for neither."""
+    A request's frame is read from its uploads on the `frames` thread, picked on a `worker`
+    thread (`picks_at_once` of them), and its overlay for
+    the web view drawn on the `frames` thread after the answer is sent: with several clients,
+    one frame is read and another's overlay drawn while the picker works, and the picker waits
+    for neither."""
 
     def __init__(self, picker: Picker, kept_answers: int) -> None:
         self.picker = picker
-        # One thread picks, frame after frame: the picker holds one proposer, and one thread keeps
-        # one malloc arena (a pool of threads grew the service by 130 MB over 280 requests).
-        self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="picker")
+        # A fixed set of threads picks: each thread keeps one malloc arena (a pool that grew and
+        # shrank its threads grew the service by 130 MB over 280 requests).
+        self.picks_at_once = picks_at_once(picker)
+        self.worker = ThreadPoolExecutor(max_workers=self.picks_at_once, thread_name_prefix="picker")
         self.frames = ThreadPoolExecutor(max_workers=1, thread_name_prefix="frames")
         self.answers: collections.deque = collections.deque(maxlen=kept_answers)
         self.ids = itertools.count(1)
@@ -261,7 +284,7 @@ def create_app(
     async def versions() -> dict:
         libraries = {name: version(name) for name in (*LIBRARIES, *SERVICE_LIBRARIES)}
         versions = {"binpick": version("binpick"), "python": platform.python_version(), **libraries}
-        return {"versions": versions, "configuration": picker.summary}
+        return {"versions": versions, "configuration": picker.summary, "picks_at_once": service.picks_at_once}
 
     @app.get("/answers")
     async def answers() -> list[dict]:

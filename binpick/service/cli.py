@@ -20,7 +20,7 @@ import uvicorn
 
 from binpick.core.compose import bad_input_in_one_line
 from binpick.picking.picker import Picker, pick_config
-from binpick.service.app import create_app
+from binpick.service.app import create_app, limit_malloc_arenas
 
 TOKEN_VARIABLE = "BINPICK_SERVE_TOKEN"
 MIN_TOKEN_LENGTH = 16
@@ -59,6 +59,7 @@ def main(argv: list[str]) -> int:
         )
     if not 1 <= args.kept_answers <= 1000 or args.max_upload_mb <= 0:
         command.error("--kept-answers must be 1-1000 and --max-upload-mb > 0")
+    limit_malloc_arenas()
     with bad_input_in_one_line("serve"):
         picker = Picker(pick_config(args.weights, args.proposals, args.overrides), args.weights)
     app = create_app(picker, token, int(args.max_upload_mb * 2**20), args.kept_answers)
