@@ -12,8 +12,8 @@
    -S area=range,upper_limit,gt_relative`, then `dvc exp run --run-all --jobs 2`, end to end
    (target <= 90 s, beyond it 60 s). DVC's run cache (`.dvc/cache/runs`) is emptied first, so
    that every stage an experiment changes runs (an earlier sweep would otherwise restore
-   them); the stages each experiment ran are read from its queue log; the experiments are
-   removed.
+   them); the stages each experiment ran are read from its queue log, the experiments that
+   failed from `dvc queue status`; the experiments and their tasks are removed.
 
 Each edit is printed with the seconds of each stage DVC ran (from one "Running stage" line to
 the next) and its ratio to the no-op; the edited file is restored and `dvc repro` brings the
@@ -88,13 +88,15 @@ def sweep(noop: float) -> None:
     dvc("exp", "run", "--queue", "-n", "bench-sweep", *SWEEP)
     dvc("exp", "run", "--run-all", "--jobs", "2")
     seconds = time.perf_counter() - start
+    failed = [line.split()[1] for line in dvc("queue", "status").stdout.splitlines() if line.endswith("Failed")]
     shown = json.loads(dvc("exp", "show", "--json").stdout)
     names = sorted(
         e["name"] for row in shown for e in row.get("experiments") or [] if e["name"].startswith("bench-sweep")
     )
     print(
         f"6-point sweep as DVC experiments (queue + run-all, 2 jobs): {seconds:.1f} s ({seconds / noop:.1f} x the "
-        f"no-op; target <= 90 s, beyond it 60 s); {len(names)} experiments in dvc exp show"
+        f"no-op; target <= 90 s, beyond it 60 s); {len(names)} experiments in dvc exp show, "
+        f"{len(failed)} failed{': ' + ', '.join(failed) if failed else ''}"
     )
     for name in names:
         log = subprocess.run([*DVC, "queue", "logs", name], cwd=PROJECT, env=ENV, capture_output=True, text=True)
@@ -102,6 +104,7 @@ def sweep(noop: float) -> None:
         print(f"  {name}: {', '.join(ran) or '(no queue log)'}")
     if names:
         dvc("exp", "remove", *names)
+    dvc("queue", "remove", "--all")  # the finished and failed tasks
 
 
 def main() -> None:

@@ -9,6 +9,10 @@ the configuration (binpick/trial/episodes.py); writes `attempts.csv` and `episod
 its summary `results/bin_clearing/metrics/<backend>/<name>.json`. The frames that an earlier run
 of any configuration rendered and proposed come from the store of results computed once
 (binpick/core/memo.py).
+
+With `area.mode=gt_relative` (a sweep's point, say) no episode runs: that area term reads the
+dataset's ground truth when it scores, and a cell's frames come without. The summary then holds
+only `{"not_run": <why>}`, the CSVs are not written, and the report's bin-clearing table says so.
 """
 
 import dataclasses
@@ -26,12 +30,24 @@ from binpick.trial.episodes import episode_summary, run_episodes
 logger = logging.getLogger(__name__)
 
 
+NOT_RUN = (
+    "area.mode=gt_relative reads the ground truth when it scores, and a cell's frames come without it "
+    "(the pick command refuses it too)"
+)
+
+
 def main(config: Config, configuration: str) -> None:
+    attempts_csv, episodes_csv, metrics_json = episode_paths(config.proposals.backend, configuration)
+    if config.area.mode == "gt_relative":
+        for path in (attempts_csv, metrics_json):
+            path.parent.mkdir(parents=True, exist_ok=True)
+        metrics_json.write_text(json.dumps({"not_run": NOT_RUN}, indent=1) + "\n")
+        logger.warning("%s: no bin-clearing episodes: %s -> %s", configuration, NOT_RUN, metrics_json)
+        return
     require_generated_with(config.synth)
     picker = Picker(dataclasses.replace(config, weights=config.configurations[configuration]), configuration)
     memo = Memo()
     attempts, episodes = run_episodes(config.synth, picker, config.episodes, config.trial, memo)
-    attempts_csv, episodes_csv, metrics_json = episode_paths(config.proposals.backend, configuration)
     for path in (attempts_csv, metrics_json):
         path.parent.mkdir(parents=True, exist_ok=True)
     attempts.to_csv(attempts_csv, index=False)

@@ -2,6 +2,7 @@
 rendered again, and an episode ends for the reason it reports."""
 
 import dataclasses
+import json
 from collections.abc import Callable
 from pathlib import Path
 
@@ -10,16 +11,19 @@ import pandas as pd
 import pytest
 
 import binpick.trial.episodes
+from binpick.core.compose import compose_conf, params_text
 from binpick.core.frame import Frame
 from binpick.core.memo import Memo
+from binpick.core.paths import episode_paths
 from binpick.picking.picker import FrameAnalysis, Pick, PickAnswer, Picker
 from binpick.picking.pose import NoPose, PickPose
 from binpick.proposals.records import decode_mask, make_record
+from binpick.report.tables import bin_clearing_table
 from binpick.scoring.features import frame_entry
 from binpick.synth.generator import build_scene, render_scene, scene_frame
 from binpick.trial import ATTACHED
 from binpick.trial.episodes import END_REASONS, LIFTED, episode_summary, run_episode
-from tests.conftest import composed
+from tests.conftest import PROJECT, composed, stage
 
 CONFIG = composed("synth.min_bricks=3", "synth.max_bricks=3")
 
@@ -187,3 +191,17 @@ def test_the_summary_counts_objects_attempts_outcomes_and_ends() -> None:
     assert summary["a"]["outcomes"]["success"] == 2 and summary["a"]["outcomes"]["no_seal"] == 1
     assert summary["a"]["ends"] == {"cleared": 1, "attempt_limit": 1, "nothing_to_pick": 0, "no_candidate_held": 0}
     assert summary["b"]["attempts_per_object"] is None and summary["b"]["cleared_share"] == 0.0
+
+
+@pytest.mark.stage
+def test_the_stage_runs_no_episode_with_an_area_term_that_reads_the_ground_truth(tmp_path: Path) -> None:
+    """A sweep's `area=gt_relative` point: the stage says why in the summary the report reads, and
+    the experiment goes on (it used to fail on the features' missing ground-truth area)."""
+    (tmp_path / "params.yaml").write_text(params_text(compose_conf(["area=gt_relative"], conf_dir=PROJECT / "conf")))
+    result = stage("episodes", "--configuration", "final", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    attempts_csv, episodes_csv, metrics_json = episode_paths("geometric", "final")
+    summary = json.loads((tmp_path / metrics_json).read_text())
+    assert list(summary) == ["not_run"] and "gt_relative" in summary["not_run"]
+    assert not (tmp_path / attempts_csv).exists() and not (tmp_path / episodes_csv).exists()
+    assert bin_clearing_table({"final": summary}).loc[0, "main_failure"].startswith("not run: area.mode=gt_relative")

@@ -188,11 +188,12 @@ def test_the_bin_clearing_table_names_the_main_failure_and_marks_what_did_not_ru
         "outcomes": {"success": 25, "no_contact": 16, "dragged_others": 2},
         "ends": {"cleared": 3, "attempt_limit": 2},
     }
-    table = bin_clearing_table({"final": summary, "depth_only": None})
-    assert table["configuration"].tolist() == ["final", "depth_only"]
+    table = bin_clearing_table({"final": summary, "depth_only": None, "tuned": {"not_run": "no ground truth"}})
+    assert table["configuration"].tolist() == ["final", "depth_only", "tuned"]
     assert table.loc[0, "main_failure"] == "no_contact" and table.loc[1, "main_failure"] == "missing"
+    assert table.loc[2, "main_failure"] == "not run: no ground truth"
     assert table.loc[0, "no_contact"] == 16 and table.loc[0, "ended_attempt_limit"] == 2
-    assert np.isnan(table.loc[1, "cleared_share"])
+    assert np.isnan(table.loc[1, "cleared_share"]) and np.isnan(table.loc[2, "cleared_share"])
 
 
 def test_dataset_summary_counts_visible_instances_with_the_pickability_threshold(

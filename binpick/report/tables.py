@@ -515,12 +515,15 @@ BIN_CLEARING_COLUMNS = [
 
 def bin_clearing_table(summaries: dict[str, dict | None]) -> pd.DataFrame:
     """One row per configuration of its bin-clearing episodes (`episode_metrics.json`,
-    binpick/trial/episodes.py; None: not run): BIN_CLEARING_COLUMNS, `main_failure` the most
-    frequent failed outcome, then every outcome's count and every way an episode ended."""
+    binpick/trial/episodes.py; None: missing): BIN_CLEARING_COLUMNS, `main_failure` the most
+    frequent failed outcome, then every outcome's count and every way an episode ended. A summary
+    of episodes the stage did not run (`{"not_run": why}`) gives a row saying why."""
     rows = []
     for name, summary in summaries.items():
-        if summary is None:
-            rows.append({"configuration": name, "main_failure": "missing"})
+        if summary is None or "not_run" in summary:
+            rows.append(
+                {"configuration": name, "main_failure": f"not run: {summary['not_run']}" if summary else "missing"}
+            )
             continue
         failures = {k: n for k, n in summary["outcomes"].items() if k != "success" and n}
         rows.append(
