@@ -38,9 +38,9 @@ NOT_RUN = (
 
 def main(config: Config, configuration: str) -> None:
     attempts_csv, episodes_csv, metrics_json = episode_paths(config.proposals.backend, configuration)
+    for path in (attempts_csv, metrics_json):
+        path.parent.mkdir(parents=True, exist_ok=True)
     if config.area.mode == "gt_relative":
-        for path in (attempts_csv, metrics_json):
-            path.parent.mkdir(parents=True, exist_ok=True)
         metrics_json.write_text(json.dumps({"not_run": NOT_RUN}, indent=1) + "\n")
         logger.warning("%s: no bin-clearing episodes: %s -> %s", configuration, NOT_RUN, metrics_json)
         return
@@ -48,8 +48,6 @@ def main(config: Config, configuration: str) -> None:
     picker = Picker(dataclasses.replace(config, weights=config.configurations[configuration]), configuration)
     memo = Memo()
     attempts, episodes = run_episodes(config.synth, picker, config.episodes, config.trial, memo)
-    for path in (attempts_csv, metrics_json):
-        path.parent.mkdir(parents=True, exist_ok=True)
     attempts.to_csv(attempts_csv, index=False)
     episodes.to_csv(episodes_csv, index=False)
     summary = episode_summary(attempts, episodes)[configuration]

@@ -191,10 +191,9 @@ class PickService:
     """The state behind the application: the picker, its threads, the last answers.
 
     A request's frame is read from its uploads on the `frames` thread, picked on a `worker`
-    thread (`picks_at_once` of them), and its overlay for
-    the web view drawn on the `frames` thread after the answer is sent: with several clients,
-    one frame is read and another's overlay drawn while the picker works, and the picker waits
-    for neither."""
+    thread (`picks_at_once` of them), and its overlay for the web view drawn on the `frames`
+    thread after the answer is sent: with several clients, one frame is read and another's
+    overlay drawn while the picker works, and the picker waits for neither."""
 
     def __init__(self, picker: Picker, kept_answers: int) -> None:
         self.picker = picker
