@@ -66,6 +66,7 @@ proposals:
   min_area_fraction: 0.0005
   max_area_fraction: 0.95
   nms_iou: 0.9
+  max_pixels: 614400
 executor:
   kind: serial
 filter:

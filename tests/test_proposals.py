@@ -15,9 +15,10 @@ import pytest
 
 from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.proposals.geometric import working_frame
 from binpick.proposals.identity import proposer_identity
 from binpick.proposals.quality import best_proposal_per_instance, proposal_quality_tables, summarize
-from binpick.proposals.records import make_boxed_record, make_record, validate_record
+from binpick.proposals.records import decode_mask, make_boxed_record, make_record, upsampled_record, validate_record
 from binpick.proposals.runner import build_proposer, propose_dataset
 from tests.conftest import PROJECT, composed, stage
 
@@ -61,6 +62,84 @@ def test_a_record_made_in_its_box_is_the_record_of_the_whole_mask(box: tuple[int
             mask[top:bottom, left:right], (top, left), (7, 6), 0.5, 0.25, [[1, 2]], [0, 0, 6, 7], "geometric"
         )
         assert boxed == whole and list(boxed) == list(whole)
+
+
+def bilinear(mask: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """The mask (h, w) interpolated bilinearly at the pixel centres of `size` (H, W), in float64."""
+    (h, w), (height, width) = mask.shape, size
+    y = np.clip((np.arange(height) + 0.5) * h / height - 0.5, 0, h - 1)
+    x = np.clip((np.arange(width) + 0.5) * w / width - 0.5, 0, w - 1)
+    y0, x0 = np.minimum(y.astype(int), h - 2), np.minimum(x.astype(int), w - 2)
+    fy, fx = (y - y0)[:, None], (x - x0)[None, :]
+    m = mask.astype(np.float64)
+    top = m[y0][:, x0] * (1 - fx) + m[y0][:, x0 + 1] * fx
+    bottom = m[y0 + 1][:, x0] * (1 - fx) + m[y0 + 1][:, x0 + 1] * fx
+    return top * (1 - fy) + bottom * fy
+
+
+@pytest.mark.parametrize("size", [(40, 60), (53, 71), (20, 30)])
+def test_a_mask_upsampled_in_its_box_is_the_whole_mask_interpolated(size: tuple[int, int]) -> None:
+    """Twice, about 2.6 and once the size: the mask is where the bilinear interpolation of the
+    whole mask is at least one half (a pixel within the interpolation's 1/32 px rounding of one
+    half may go either way), the record's area, box and point follow it."""
+    rng = np.random.default_rng(size[1])
+    for _ in range(20):
+        mask = np.zeros((20, 30), bool)
+        top, left = (int(v) for v in rng.integers(0, 15, 2))
+        mask[top : top + int(rng.integers(2, 8)), left : left + int(rng.integers(2, 14))] = True
+        mask &= rng.random(mask.shape) < 0.8
+        mask[top, left] = True
+        record = make_record(mask, 0.5, 0.25, [[left, top]], [0, 0, 30, 20], "geometric")
+        upsampled = upsampled_record(record, size)
+        validate_record(upsampled, size)
+        big, value = decode_mask(upsampled), bilinear(mask, size)
+        assert not (big != (value >= 0.5))[np.abs(value - 0.5) > 1 / 16].any()
+        assert upsampled["area"] == big.sum() and upsampled == make_record(
+            big, 0.5, 0.25, upsampled["point_coords"], upsampled["crop_box"], "geometric"
+        )
+        sx, sy = size[1] / 30, size[0] / 20
+        assert upsampled["point_coords"] == [[(left + 0.5) * sx - 0.5, (top + 0.5) * sy - 0.5]]
+        assert upsampled["crop_box"] == [0.0, 0.0, float(size[1]), float(size[0])]
+
+
+def test_a_frame_of_more_pixels_than_the_proposer_works_on_is_resampled() -> None:
+    """Colour averaged, depth averaged over the measured pixels of each new pixel (missing where
+    fewer than half are measured), the same ray through every pixel centre; a frame of at most
+    `max_pixels` is the frame itself."""
+    frame = bricks_frame()
+    assert working_frame(frame, H * W) is frame
+    depth = np.repeat(np.repeat(frame.depth_m, 2, axis=0), 2, axis=1)
+    depth[0, 0] = np.nan  # 3 of the 4 pixels measured: their mean
+    depth[0, 1] = 1.3
+    depth[2:4, 2:4] = np.nan
+    depth[2, 2] = 1.0  # 1 of 4: missing
+    big_k = Intrinsics(2 * W, 2 * H, 400.0, 400.0, 2 * W / 2, 2 * H / 2)
+    big = Frame("big", np.repeat(np.repeat(frame.rgb, 2, axis=0), 2, axis=1), depth, big_k, frame.instances)
+    small = working_frame(big, H * W)
+    assert small.shape == (H, W) and small.instances is None
+    np.testing.assert_array_equal(small.rgb, frame.rgb)
+    assert small.depth_m[0, 0] == pytest.approx((1.3 + 1.0 + 1.0) / 3) and np.isnan(small.depth_m[1, 1])
+    assert np.allclose(small.depth_m[2:, 2:], frame.depth_m[2:, 2:])
+    u, v = np.array([0.5, 7.5, 31.0]), np.array([0.5, 3.5, 20.0])  # pixel centres of the big frame, and beyond
+    rays = big_k.backproject(u, v, np.ones(3))
+    np.testing.assert_allclose(small.intrinsics.backproject((u + 0.5) / 2 - 0.5, (v + 0.5) / 2 - 0.5, np.ones(3)), rays)
+
+
+def test_a_frame_twice_the_size_gives_the_frame_s_proposals_upsampled() -> None:
+    """The same view at twice the resolution (each pixel four): the proposer works on the
+    frame's own pixels, and the masks come back at the frame's size."""
+    propose, config = geometric()
+    frame = bricks_frame()
+    k = frame.intrinsics
+    big = Frame(
+        "big",
+        np.repeat(np.repeat(frame.rgb, 2, axis=0), 2, axis=1),
+        np.repeat(np.repeat(frame.depth_m, 2, axis=0), 2, axis=1),
+        Intrinsics(2 * W, 2 * H, 2 * k.fx, 2 * k.fy, (k.cx + 0.5) * 2 - 0.5, (k.cy + 0.5) * 2 - 0.5),
+        None,
+    )
+    proposer = build_proposer(replace(config, max_pixels=H * W))
+    assert proposer(big) == [upsampled_record(r, big.shape) for r in build_proposer(config)(frame)]
 
 
 def test_geometric_recovers_isolated_objects_with_valid_records() -> None:

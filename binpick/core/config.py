@@ -208,10 +208,12 @@ class GeometricConfig:
     min_area_fraction: float = MISSING  # smallest candidate, fraction of the image
     max_area_fraction: float = MISSING  # largest candidate, fraction of the image
     nms_iou: float = MISSING  # mask IoU above which the lower-quality of two candidates is dropped
+    max_pixels: int = MISSING  # a frame of more pixels is proposed resampled to about this many (its cost)
 
     def __post_init__(self) -> None:
         require_positive(
             {
+                "max_pixels": self.max_pixels,
                 "depth_jump_m": self.depth_jump_m,
                 "depth_jump_span_px": self.depth_jump_span_px,
                 "depth_slope_px": self.depth_slope_px,

@@ -1,5 +1,12 @@
 """The weight-free `geometric` proposer: a segmentation hierarchy over RGB-D discontinuities.
 
+Its pixel values (`*_px`, the radii below) were chosen on 640x480 frames, and its cost grows with
+the pixels. A frame of more than `max_pixels` pixels (twice 640x480 in conf/proposals/) is
+proposed resampled to about that many at its aspect ratio (`working_frame`: colour averaged over
+each new pixel's area, depth over its measured pixels), and the masks are resampled back
+(`binpick.proposals.records.upsampled_record`), as SAM proposes at its fixed input size: a
+1280x960 frame, proposed at 905x679, costs about twice a 640x480 one, not four times.
+
 Per frame:
 1. An edge map `E` (H, W) in [0, 1], the largest of three cues:
    - depth discontinuities: the part of the depth step across a pixel that the surface
@@ -121,9 +128,10 @@ The two confidence scores mean what SAM's mean:
   SAM's stability is the IoU of a mask binarised at two offsets of its threshold.
 """
 
+import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TypeVar
 
 import cv2
@@ -132,7 +140,7 @@ import numpy as np
 from binpick.core.config import GeometricConfig
 from binpick.core.depth import colour_guided_depth, nearest_label
 from binpick.core.frame import Frame, Intrinsics
-from binpick.proposals.records import MaskRecord, make_boxed_record
+from binpick.proposals.records import MaskRecord, make_boxed_record, upsampled_record
 
 BACKEND = "geometric"
 COLOR_BLUR_PX = 1.5  # Gaussian sigma before colour gradients, pixels
@@ -1144,6 +1152,33 @@ def region_records(
     return records
 
 
+def working_frame(frame: Frame, max_pixels: int) -> Frame:
+    """The frame the proposer works on (module docstring): `frame` itself when it has at most
+    `max_pixels` pixels, else resampled to about `max_pixels` at its aspect ratio: the colour
+    averaged over each new pixel's area, the depth over the measured pixels in it (missing where
+    fewer than half of them are measured), the intrinsics scaled to match (pixel centres map onto
+    pixel centres), without ground truth."""
+    h, w = frame.shape
+    if h * w <= max_pixels:
+        return frame
+    scale = math.sqrt(max_pixels / (h * w))
+    width, height = max(round(w * scale), 1), max(round(h * scale), 1)
+    sx, sy = width / w, height / h
+    measured = np.isfinite(frame.depth_m) & (frame.depth_m > 0)
+    depth_sum = cv2.resize(
+        np.where(measured, frame.depth_m, 0).astype(np.float32), (width, height), interpolation=cv2.INTER_AREA
+    )
+    share = cv2.resize(measured.astype(np.float32), (width, height), interpolation=cv2.INTER_AREA)
+    depth = np.full(share.shape, np.nan, np.float32)
+    np.divide(depth_sum, share, out=depth, where=share >= 0.5)
+    k = frame.intrinsics
+    intrinsics = Intrinsics(width, height, k.fx * sx, k.fy * sy, (k.cx + 0.5) * sx - 0.5, (k.cy + 0.5) * sy - 0.5)
+    rgb = cv2.resize(frame.rgb, (width, height), interpolation=cv2.INTER_AREA)
+    return replace(
+        frame, rgb=rgb, depth_m=depth, intrinsics=intrinsics, instances=None, depth_gt_m=None, ground_truth_defined=None
+    )
+
+
 class GeometricProposer:
     """Weight-free RGB-D mask proposals with SAM's record schema (see the module docstring)."""
 
@@ -1153,6 +1188,12 @@ class GeometricProposer:
         self.cfg = cfg
 
     def propose(self, frame: Frame) -> list[MaskRecord]:
+        working = working_frame(frame, self.cfg.max_pixels)
+        records = self.propose_at_working_resolution(working)
+        return records if working is frame else [upsampled_record(r, frame.shape) for r in records]
+
+    def propose_at_working_resolution(self, frame: Frame) -> list[MaskRecord]:
+        """The records of a frame of at most about `max_pixels` pixels (module docstring)."""
         cfg = self.cfg
         h, w = frame.shape
         smooth_rgb = cv2.GaussianBlur(frame.rgb, (0, 0), COLOR_BLUR_PX)

@@ -11,6 +11,7 @@ name of the backend that made it:
 - `backend`: "geometric", "sam", "sam_prompted" or "sam2".
 """
 
+import math
 from typing import TypedDict
 
 import cv2
@@ -18,7 +19,7 @@ import numpy as np
 from pycocotools import mask as mask_utils
 
 from binpick.core.config import PROPOSAL_BACKENDS
-from binpick.core.rle import encode_boxed_mask, encode_mask
+from binpick.core.rle import decode_window, encode_boxed_mask, encode_mask
 
 
 class MaskRecord(TypedDict):
@@ -92,6 +93,40 @@ def make_boxed_record(
         point_coords=[[float(x), float(y)] for x, y in point_coords],
         crop_box=[float(v) for v in crop_box],
         backend=backend,
+    )
+
+
+def upsampled_record(record: MaskRecord, image_size: tuple[int, int]) -> MaskRecord:
+    """`record`, of a mask (h, w), for the same view at `image_size` (H, W), each side at least as
+    large: the mask resampled bilinearly (a pixel is in it where the interpolated mask is at least
+    one half, as SAM upsamples its low-resolution masks), in its box widened by a pixel; the
+    point and crop box scaled (pixel centres map onto pixel centres); the scores kept."""
+    (h, w), (height, width) = record["segmentation"]["size"], image_size
+    sx, sy = width / w, height / h
+    x, y, box_w, box_h = (int(v) for v in record["bbox"])
+    left, top, right, bottom = max(x - 1, 0), max(y - 1, 0), min(x + box_w + 2, w), min(y + box_h + 2, h)
+    big_left, big_top = max(math.floor((left + 0.5) * sx - 0.5), 0), max(math.floor((top + 0.5) * sy - 0.5), 0)
+    big_right = min(math.ceil((right - 0.5) * sx - 0.5) + 1, width)
+    big_bottom = min(math.ceil((bottom - 0.5) * sy - 0.5) + 1, height)
+    to_small = np.array(  # a pixel of the big box -> its point in the small box
+        [[1 / sx, 0.0, (big_left + 0.5) / sx - 0.5 - left], [0.0, 1 / sy, (big_top + 0.5) / sy - 0.5 - top]]
+    )
+    crop = decode_window(record["segmentation"], slice(top, bottom), slice(left, right)) * np.uint8(255)
+    size = (big_right - big_left, big_bottom - big_top)
+    big = cv2.warpAffine(
+        crop, to_small, size, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE
+    )
+    big = big >= 128
+    x0, y0, crop_w, crop_h = record["crop_box"]
+    return make_boxed_record(
+        big,
+        (big_top, big_left),
+        image_size,
+        record["predicted_iou"],
+        record["stability_score"],
+        [[(px + 0.5) * sx - 0.5, (py + 0.5) * sy - 0.5] for px, py in record["point_coords"]],
+        [x0 * sx, y0 * sy, crop_w * sx, crop_h * sy],
+        record["backend"],
     )
 
 

@@ -15,3 +15,4 @@ min_region_px: 15
 min_area_fraction: 0.0005
 max_area_fraction: 0.95
 nms_iou: 0.9
+max_pixels: 614400  # twice 640x480 (the _px values above were chosen there): a larger frame is proposed resampled to it
