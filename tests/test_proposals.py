@@ -386,7 +386,7 @@ def test_a_level_at_the_depth_noise_floor_is_left_out_and_every_object_keeps_its
 
     def edges_and_seeds(frame: Frame) -> tuple[np.ndarray, np.ndarray]:
         edges = g.edge_map(frame, inpaint_missing_depth(frame.depth_m), config)
-        return edges, g.seed_pixels(frame.depth_m, np.isfinite(frame.depth_m), config.depth_jump_m)
+        return edges, g.seed_pixels(frame.depth_m, np.isfinite(frame.depth_m), frame.depth_m, config.depth_jump_m)
 
     def level_components(frame: Frame) -> list[tuple[np.ndarray, np.ndarray]]:
         edges, seeds = edges_and_seeds(frame)
@@ -559,12 +559,15 @@ def test_an_object_with_a_piece_its_edges_cut_off_is_one_proposal() -> None:
 def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -> None:
     """A near object (0.5 m, green) on a table (0.6 m, grey) with a table-coloured band of missing
     depth on its left, as a depth sensor's shadow, and a hole inside the object (speckle).
-    Inpainted, the band is a ramp from table to object with no depth edge; as seeds its pixels
-    would join the object at the higher thresholds. Not seeds (measured depths on both of its sides),
-    they all join the table, the region of their colour; the hole inside one surface seeds."""
+    Filled, the band is a ramp from table to object with no depth edge; as seeds its pixels
+    would join the object at the higher thresholds. Not seeds where the ramp lies between the
+    two surfaces (measured depths on both of its sides), they join the table, the region of their
+    colour (but for the pixels beside the band's pixels whose filled depth is the table's or, right
+    beside the object, the object's: these seed, and may take their neighbour to that side); the
+    hole inside one surface seeds."""
     import cv2
 
-    from binpick.core.depth import inpaint_missing_depth
+    from binpick.core.depth import colour_guided_depth
     from binpick.proposals.geometric import COLOR_BLUR_PX, edge_map, interior_components, regions_below, seed_pixels
 
     config = composed().proposals
@@ -574,12 +577,17 @@ def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -
     raw[10:50, 18:24] = np.nan
     raw[28:31, 36:39] = np.nan  # speckle inside the object, farther than SHADOW_RADIUS_PX from the table
     frame = Frame("shadow", rgb, raw, Intrinsics(64, 60, 50.0, 50.0, 32, 30), None)
-    depth_m = inpaint_missing_depth(raw)
-    edges, smooth = edge_map(frame, depth_m, config), cv2.GaussianBlur(rgb, (0, 0), COLOR_BLUR_PX)
+    smooth = cv2.GaussianBlur(rgb, (0, 0), COLOR_BLUR_PX)
+    depth_m = colour_guided_depth(raw, smooth, config.depth_jump_m)
+    edges = edge_map(frame, depth_m, config)
     measured = np.isfinite(raw)
-    seeds = seed_pixels(raw, measured, config.depth_jump_m)
-    assert not seeds[10:50, 18:24].any() and seeds[28:31, 36:39].all() and seeds[measured].all()
-    assert seed_pixels(raw, np.zeros_like(measured), config.depth_jump_m).all()  # no depth at all: every pixel
+    seeds = seed_pixels(raw, measured, depth_m, config.depth_jump_m)
+    band, ramp = seeds[10:50, 18:24], np.abs(depth_m[10:50, 18:24] - 0.55) < 0.05 - config.depth_jump_m
+    assert ramp.any() and not band[ramp].any() and band[:, 0].all()  # the ramp; the column that continues the table
+    middle = ramp & np.roll(ramp, 1, axis=1) & np.roll(ramp, -1, axis=1)  # the ramp but beside its ends
+    assert middle.any()
+    assert seeds[28:31, 36:39].all() and seeds[measured].all()
+    assert seed_pixels(raw, np.zeros_like(measured), depth_m, config.depth_jump_m).all()  # no depth at all
     joined_as_seeds = []
     for threshold in config.thresholds:
         labels = regions_below(
@@ -590,7 +598,7 @@ def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -
             config.depth_jump_m,
         )
         assert labels[20, 30] != labels[20, 5]
-        assert (labels[10:50, 18:24] == labels[20, 5]).all(), threshold
+        assert (labels[10:50, 18:24][middle] == labels[20, 5]).all(), threshold
         as_seeds = regions_below(
             interior_components(edges, threshold, config.min_region_px, np.ones_like(measured)),
             smooth,
@@ -600,6 +608,32 @@ def test_a_shadow_band_without_measured_depth_joins_the_region_of_its_colour() -
         )
         joined_as_seeds.append(bool((as_seeds[10:50, 18:24] == as_seeds[20, 30]).any()))
     assert any(joined_as_seeds)
+
+
+def brick_with_a_hole_and_lost_depth() -> Frame:
+    """A brick's top (0.96 m, bright) on the floor (1.0 m), a hole through it onto the floor, and a
+    2 px band of the top without depth across it beside the hole (a RealSense-like sensor's
+    dropout): the band's pixels see the top and the floor within SHADOW_RADIUS_PX."""
+    rgb = np.full((H, W, 3), 90, np.uint8)
+    depth = np.full((H, W), 1.0, np.float32)
+    top = np.zeros((H, W), bool)
+    top[20:60, 20:110] = True
+    v, u = np.mgrid[0:H, 0:W]
+    hole = (v - 40) ** 2 + (u - 60) ** 2 <= 6**2
+    top &= ~hole
+    rgb[top], depth[top] = 200, 0.96
+    depth[top & (u >= 50) & (u < 52)] = np.nan
+    return Frame("holed", rgb, depth, Intrinsics(W, H, 200.0, 200.0, W / 2, H / 2), (Instance(1, top, 1.0),))
+
+
+def test_a_face_that_lost_its_depth_beside_a_hole_is_found_whole() -> None:
+    """The band's filled depth continues the top beside it (within BESIDE_RADIUS_PX), so its pixels
+    seed and the top is one region; were they no seeds (the floor seen through the hole and the
+    top both within SHADOW_RADIUS_PX), the band would cut the top in two at every level."""
+    propose, _ = geometric()
+    frame = brick_with_a_hole_and_lost_depth()
+    best = best_proposal_per_instance(propose(frame), frame.instances, None)[0]
+    assert best.iou > 0.95
 
 
 def test_an_edge_band_pixel_with_measured_depth_joins_the_region_at_its_depth() -> None:

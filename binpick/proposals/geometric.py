@@ -27,9 +27,10 @@ Per frame:
    a bilateral filter (steps above `depth_jump_m` stay sharp).
 2. A hierarchy: for each threshold `t` in `thresholds`, the regions are the 4-connected
    components of `E < t` of at least `min_region_px` among the seed pixels: those with
-   measured depth, and those whose missing depth lies inside one surface (`seed_pixels`: an
-   inpainted shadow band between an object and the table is a ramp with no depth edge,
-   which would join the two), and every remaining pixel joins one
+   measured depth, and those whose missing depth lies inside one surface, or whose filled depth
+   is the surface behind them or continues the one right beside them (`seed_pixels`: an
+   inpainted shadow band between an object and the table is a ramp with no depth edge, which
+   would join the two), and every remaining pixel joins one
    by a marker watershed on the (lightly blurred) colour image; the watershed's one-pixel
    lines join their most similar-coloured neighbouring region. Last, where colour and
    measured depth disagree, depth decides (`depth_band_relabel`): an edge-band pixel whose
@@ -174,7 +175,13 @@ _BAND_RINGS = [
 # anywhere in a band up to twice as wide sees both sides: a Kinect's shadow beside a 0.3 m step
 # at 0.7 m is f b (1/z1 - 1/z2) = 525 px x 7.5 cm x 0.43 / m = 17 px wide.
 SHADOW_RADIUS_PX = 12
+# Seeds: a pixel without measured depth whose measured neighbours this near (pixels: its 8-neighbours) lie on one
+# surface, and whose filled depth is on it, continues that surface; a pixel of the band of missing depth at an
+# outline sees both sides. On the cell-shift development split a radius of 2 px gained 0.02-0.03 more on heavy
+# dropout but lowered OSD's chosen masks by 0.016 (docs/lab-notes/2026-12-21-dropout-seeds.md).
+BESIDE_RADIUS_PX = 1
 _SHADOW_DISC = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * SHADOW_RADIUS_PX + 1, 2 * SHADOW_RADIUS_PX + 1))
+_BESIDE_DISC = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * BESIDE_RADIUS_PX + 1, 2 * BESIDE_RADIUS_PX + 1))
 # Noise levels (`levels_above_noise`): where the sensor's noise on flat faces reaches a threshold, the
 # pixels below it break into noise-sized pieces, and the level's components outnumber the next level's
 # many times over. On the cell-shift development split (generator seed 2, 4 scenes per setting), such
@@ -413,21 +420,33 @@ def depth_band_relabel(
     return out
 
 
-def seed_pixels(depth_m: np.ndarray, measured: np.ndarray, depth_jump_m: float) -> np.ndarray:
+def seed_pixels(depth_m: np.ndarray, measured: np.ndarray, filled_m: np.ndarray, depth_jump_m: float) -> np.ndarray:
     """(H, W) bool: the pixels that may seed a region (module docstring, step 2).
 
     Those with measured depth (`measured` (H, W) bool; `depth_m` (H, W) metres there), and
-    those without whose inpainted depth can be trusted: the measured depths within
-    SHADOW_RADIUS_PX of them lie within `depth_jump_m` of each other (a hole in one surface,
-    such as the speckle of a dark or shiny face), or none is that near. A hole between two
-    surfaces (a sensor's shadow band beside an object) is not: inpainting fills it with a
-    smooth ramp from the object down to the table, with no depth edge to stop a region, so
-    colour decides its pixels' regions.
+    those without whose filled depth (`filled_m` (H, W) metres, `colour_guided_depth`) can be
+    trusted:
+    - the measured depths within SHADOW_RADIUS_PX of them lie within `depth_jump_m` of each
+      other (a hole in one surface, such as the speckle of a dark or shiny face), or none is
+      that near;
+    - or the filled depth lies within `depth_jump_m` of the farthest of them (the surface
+      behind: a shadow band's table);
+    - or the measured depths within BESIDE_RADIUS_PX lie on one surface and the filled depth
+      on it (a face that lost its depth around a hole onto the floor continues the face beside it).
+    A pixel whose filled depth lies between two surfaces is not: inpainting fills a sensor's
+    shadow band beside an object with a smooth ramp from the object down to the table, with no
+    depth edge to stop a region, so colour decides its pixels' regions; nor is a pixel of the
+    thin band at an outline between two surfaces, which would join them.
     """
     none = 1e6  # metres: stands for "no measured depth" in the minimum and maximum filters
-    nearest = cv2.erode(np.where(measured, depth_m, none).astype(np.float32), _SHADOW_DISC)
-    farthest = cv2.dilate(np.where(measured, depth_m, -none).astype(np.float32), _SHADOW_DISC)
-    return measured | ~(farthest - nearest > depth_jump_m)
+    for_minimum = np.where(measured, depth_m, none).astype(np.float32)
+    for_maximum = np.where(measured, depth_m, -none).astype(np.float32)
+    nearest, farthest = cv2.erode(for_minimum, _SHADOW_DISC), cv2.dilate(for_maximum, _SHADOW_DISC)
+    beside_nearest, beside_farthest = cv2.erode(for_minimum, _BESIDE_DISC), cv2.dilate(for_maximum, _BESIDE_DISC)
+    behind = np.abs(filled_m - farthest) <= depth_jump_m
+    one_beside = (beside_nearest < none) & (beside_farthest - beside_nearest <= depth_jump_m)
+    continues = one_beside & (np.abs(filled_m - beside_nearest) <= depth_jump_m)
+    return measured | ~(farthest - nearest > depth_jump_m) | behind | continues
 
 
 def interior_components(
@@ -1201,7 +1220,7 @@ class GeometricProposer:
         edges = edge_map(frame, depth, cfg)
         strength = outline_strength(edges)
         measured = np.isfinite(frame.depth_m) & (frame.depth_m > 0)  # the sensor's own depth, not inpainted
-        seeds = seed_pixels(frame.depth_m, measured, cfg.depth_jump_m)
+        seeds = seed_pixels(frame.depth_m, measured, depth, cfg.depth_jump_m)
         measured_depth = np.where(measured, frame.depth_m, np.nan)
         min_area, max_area = cfg.min_area_fraction * h * w, cfg.max_area_fraction * h * w
 
