@@ -8,8 +8,10 @@
 # script imports with their hashes, which the `config` stage writes (a test keeps them equal to
 # the import closure), so every stage comes after `config` in the DAG. The stages of a step
 # (score, pick, trial) serve every weight configuration in one process, one folder per
-# configuration; physics is computed once (binpick/core/memo.py). Every command runs through
-# stages/py, the project's interpreter.
+# configuration, and the score stage runs everything that reads the weights (the episodes and
+# the cell shift too), so that a weight edit runs `config`, `score` and `report` (and `pick`
+# and `trial` where the chosen masks changed); physics is computed once (binpick/core/memo.py).
+# Every command runs through stages/py, the project's interpreter.
 stages:
   config:
     cmd: stages/py stages/config.py
@@ -90,11 +92,18 @@ stages:
 
   score:
     # Every weight configuration (`configurations`), and those of `without_prefilter` again with
-    # every proposal a candidate (thesis Tables 3 and 5).
+    # every proposal a candidate (thesis Tables 3 and 5); then everything else that reads the
+    # weights, in the same process: the bin-clearing episodes of `episodes.configurations` on the
+    # generator's scenes (binpick/trial/episodes.py: propose, score, pick, lift, let the rest
+    # settle, render again, until the bin is empty) and the cell shift (binpick/shift/cells.py:
+    # every configuration and the tuned weights in the cells of conf/cell_shift/default.yaml).
     cmd: stages/py stages/score.py --pipeline
     deps:
       - data/code/score.json
       - data/features/${dataset.name}/${proposals.backend}.parquet
+      - results/${dataset.name}/${proposals.backend}/tuned/weights.yaml  # the cell shift's `tuned` row
+      - ${synth.out_dir}/generator.json  # the generator's settings, as the synth stage wrote them
+      - models  # a SAM backend's checkpoint: the episodes and the cell shift propose live
     params:
       - dataset
       - filter
@@ -102,11 +111,20 @@ stages:
       - output
       - configurations
       - without_prefilter
+      - proposals
+      - pick
+      - trial
+      - episodes
+      - cell_shift
     outs:
       - results/${dataset.name}/${proposals.backend}/score
       - results/${dataset.name}/${proposals.backend}/chosen
+      - results/bin_clearing/${proposals.backend}
+      - results/cell_shift/${proposals.backend}/frames.csv
     metrics:
       - results/${dataset.name}/${proposals.backend}/metrics/score
+      - results/bin_clearing/metrics/${proposals.backend}
+      - results/cell_shift/metrics/${proposals.backend}.json
 
   tune:
     # Weights tuned on folds of scenes, each fold's masks chosen with weights tuned on the others
@@ -193,51 +211,6 @@ stages:
       - results/${dataset.name}/oracle/trial.csv
     metrics:
       - results/${dataset.name}/oracle/trial_metrics.json
-
-  episodes:
-    # Bin-clearing episodes on the generator's scenes (binpick/trial/episodes.py): propose,
-    # score, pick, lift, let the rest settle, render again, until the bin is empty.
-    foreach: ${episodes.configurations}
-    do:
-      cmd: stages/py stages/episodes.py --configuration ${item}
-      deps:
-        - data/code/episodes.json
-        - models  # a SAM backend's checkpoint: the episodes propose live
-        - ${synth.out_dir}/generator.json  # the generator's settings, as the synth stage wrote them
-      params:
-        - proposals
-        - filter
-        - area
-        - pick
-        - trial
-        - episodes.scenes
-        - episodes.attempts_per_object
-        - configurations.${item}
-      outs:
-        - results/bin_clearing/${proposals.backend}/${item}
-      metrics:
-        - results/bin_clearing/metrics/${proposals.backend}/${item}.json
-
-  cell_shift:
-    # Every weight configuration and the tuned weights in cells shifted from the default data's
-    # (binpick/shift/cells.py): the generator's settings of conf/cell_shift/default.yaml, Table 11
-    # and pick success per setting.
-    cmd: stages/py stages/cell_shift.py
-    deps:
-      - data/code/cell_shift.json
-      - results/${dataset.name}/${proposals.backend}/score/configurations.json  # the configurations, as scored
-      - results/${dataset.name}/${proposals.backend}/tuned/weights.yaml
-      - ${synth.out_dir}/generator.json  # the home setting: the generator's settings
-      - models  # a SAM backend's checkpoint: the benchmark proposes live
-    params:
-      - proposals
-      - pick
-      - trial
-      - cell_shift
-    outs:
-      - results/cell_shift/${proposals.backend}/frames.csv
-    metrics:
-      - results/cell_shift/metrics/${proposals.backend}.json
 
   report:
     cmd: stages/py stages/report.py

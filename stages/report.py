@@ -281,10 +281,10 @@ def write_tuning_clearing_and_comparison(config: Config, out: Path, results: dic
 
 def write_cell_shift(config: Config, out: Path) -> pd.DataFrame | None:
     """The cell-shift table (every configuration, CSV; CELL_SHIFT_SHOWN on the page), returned;
-    None when the cell_shift stage's rows are missing (the page says so)."""
+    None when the score stage's cell-shift rows are missing (the page says so)."""
     path = cell_shift_paths(config.proposals.backend)[0]
     if not path.is_file():
-        logger.warning("%s is missing: the report's cell-shift section says so (run the cell_shift stage)", path)
+        logger.warning("%s is missing: the report's cell-shift section says so (run the score stage)", path)
         return None
     frames = pd.read_csv(path, dtype={"frame_id": str})
     resamples, seed, baseline = config.report.bootstrap_resamples, config.report.seed, config.tune.baseline

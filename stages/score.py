@@ -1,14 +1,31 @@
 """Stage `score`: score every candidate with each weight configuration, pick the best and the
-topmost mask per frame, and evaluate both against ground truth.
+topmost mask per frame, and evaluate both against ground truth; and every result that reads
+the weights beyond the dataset's frames: the bin-clearing episodes and the cell shift.
 
-As DVC runs it (`--pipeline`), every configuration of the pipeline (`configurations` of
-params.yaml), each written to `results/<dataset>/<backend>/score/<name>/` with its metrics in
-`results/<dataset>/<backend>/metrics/score/<name>.json`; and the configurations of
-`without_prefilter` again with every proposal a candidate (thesis Tables 3 and 5), in the
-`without_prefilter/` folders of both; the chosen masks of each configuration, what the pick
-stage reads, in `results/<dataset>/<backend>/chosen/<name>.csv`; and the configurations with
-their weights, what the report and the cell-shift stage read, in
-`results/<dataset>/<backend>/score/configurations.json`:
+As DVC runs it (`--pipeline`), one process for every weight configuration (an edit of one
+reruns this stage once, and what the store of results computed once holds for the others is
+read back, binpick/core/memo.py):
+1. The configurations of the pipeline (`configurations` of params.yaml) on the dataset's
+   features, each written to `results/<dataset>/<backend>/score/<name>/` with its metrics in
+   `results/<dataset>/<backend>/metrics/score/<name>.json`; the configurations of
+   `without_prefilter` again with every proposal a candidate (thesis Tables 3 and 5), in the
+   `without_prefilter/` folders of both; the chosen masks of each configuration, what the pick
+   stage reads, in `results/<dataset>/<backend>/chosen/<name>.csv`; and the configurations with
+   their weights, what the report reads, in `results/<dataset>/<backend>/score/configurations.json`.
+2. The bin-clearing episodes of each configuration of `episodes.configurations` on the
+   generator's scenes 0 .. `episodes.scenes` - 1, built live in pybullet (binpick/trial/episodes.py):
+   `attempts.csv` and `episodes.csv` in `results/bin_clearing/<backend>/<name>/`, the summary in
+   `results/bin_clearing/metrics/<backend>/<name>.json`. With `area.mode=gt_relative` (a sweep's
+   point) no episode runs: that area term reads the dataset's ground truth when it scores, and a
+   cell's frames come without; the summary then holds only `{"not_run": <why>}`, the CSVs are
+   not written, and the report's bin-clearing table says so.
+3. The cell shift (binpick/shift/cells.py, conf/cell_shift/default.yaml): every configuration and
+   the tune stage's weights (`tuned`, tuned on the default data's frames, never on a setting) in
+   cells shifted from the default data's, with the benchmark's own pre-filter and area mode
+   (`cell_shift.filter`, `cell_shift.area`), so that a sweep of the pipeline's leaves them as
+   they are: one row per setting, configuration and frame in
+   `results/cell_shift/<backend>/frames.csv`, the means per setting and configuration in
+   `results/cell_shift/metrics/<backend>.json`.
 
     python stages/score.py --pipeline
 
@@ -25,16 +42,29 @@ chosen mask ids) and `ranked_candidates.csv` (the top candidates of one frame wi
 weighted term).
 """
 
+import dataclasses
 import json
 import logging
 import sys
 from pathlib import Path
 
+import yaml
 from omegaconf import DictConfig
 
 from binpick.core.compose import bad_input_in_one_line, run_stage, to_config
 from binpick.core.config import Config, ConfigValueError, FilterConfig, WeightsConfig
-from binpick.core.paths import chosen_masks_path, configurations_path, results_dir, score_metrics_path
+from binpick.core.memo import Memo
+from binpick.core.paths import (
+    TUNED,
+    cell_shift_paths,
+    chosen_masks_path,
+    configurations_path,
+    episode_paths,
+    results_dir,
+    score_metrics_path,
+    tune_paths,
+)
+from binpick.picking.picker import Picker
 from binpick.scoring.features import read_proposer_features
 from binpick.scoring.scorer import (
     CHOSEN_MASK_COLUMNS,
@@ -47,6 +77,9 @@ from binpick.scoring.scorer import (
     weight_vector,
     write_configurations,
 )
+from binpick.shift.cells import cell_shift_results, cell_shift_summary
+from binpick.synth.generator import require_generated_with
+from binpick.trial.episodes import episode_summary, run_episodes
 
 logger = logging.getLogger(__name__)
 NO_PREFILTER = FilterConfig(predicted_iou_above=None, stability_score_above=None)  # every proposal a candidate
@@ -101,9 +134,62 @@ def hydra_app() -> None:
     main()
 
 
+NOT_RUN = (
+    "area.mode=gt_relative reads the ground truth when it scores, and a cell's frames come without it "
+    "(the pick command refuses it too)"
+)
+
+
+def bin_clearing(config: Config, memo: Memo) -> None:
+    """The bin-clearing episodes of every configuration of `episodes.configurations` (module docstring, 2)."""
+    for name in config.episodes.configurations:
+        attempts_csv, episodes_csv, metrics_json = episode_paths(config.proposals.backend, name)
+        for path in (attempts_csv, metrics_json):
+            path.parent.mkdir(parents=True, exist_ok=True)
+        if config.area.mode == "gt_relative":
+            metrics_json.write_text(json.dumps({"not_run": NOT_RUN}, indent=1) + "\n")
+            logger.warning("%s: no bin-clearing episodes: %s -> %s", name, NOT_RUN, metrics_json)
+            continue
+        picker = Picker(dataclasses.replace(config, weights=config.configurations[name]), name)
+        attempts, episodes = run_episodes(config.synth, picker, config.episodes, config.trial, memo)
+        attempts.to_csv(attempts_csv, index=False)
+        episodes.to_csv(episodes_csv, index=False)
+        summary = episode_summary(attempts, episodes)[name]
+        metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
+        logger.info(
+            "%s: %d bin-clearing episodes, %d of %d objects cleared in %d attempts -> %s",
+            name,
+            summary["episodes"],
+            summary["cleared"],
+            summary["objects"],
+            summary["attempts"],
+            episodes_csv,
+        )
+
+
+def cell_shift(config: Config, memo: Memo) -> None:
+    """Every configuration and the tuned weights in the shifted cells (module docstring, 3)."""
+    first = next(iter(config.configurations))
+    shift = config.cell_shift  # its own pre-filter and area mode (conf/cell_shift/default.yaml)
+    analysed = dataclasses.replace(config, weights=config.configurations[first], filter=shift.filter, area=shift.area)
+    weights = {name: weight_vector(w) for name, w in config.configurations.items()}
+    tuned = yaml.safe_load(tune_paths(config.dataset.name, config.proposals.backend)["weights"].read_text())
+    if isinstance(tuned, dict):  # else the tune stage wrote why it did not tune
+        weights[TUNED] = weight_vector(WeightsConfig(**tuned))
+    frames = cell_shift_results(config.synth, shift, Picker(analysed, first), weights, config.trial, memo)
+    frames_csv, metrics_json = cell_shift_paths(config.proposals.backend)
+    for path in (frames_csv, metrics_json):
+        path.parent.mkdir(parents=True, exist_ok=True)
+    frames.to_csv(frames_csv, index=False)
+    metrics_json.write_text(json.dumps(cell_shift_summary(frames), indent=1) + "\n")
+    logger.info(
+        "%d settings x %d configurations x %d scenes -> %s", len(shift.settings), len(weights), shift.scenes, frames_csv
+    )
+
+
 def pipeline(config: Config) -> None:
     """The DVC stage (module docstring): the features are read once, the candidates built once
-    per pre-filter setting."""
+    per pre-filter setting; then the episodes and the cell shift, on one store of results computed once."""
     table, metadata = read_proposer_features(config)
     dataset, backend = config.dataset.name, config.proposals.backend
     write_configurations(configurations_path(dataset, backend), config.configurations)
@@ -116,6 +202,11 @@ def pipeline(config: Config) -> None:
                 out_dir / "chosen_masks.csv" if without_prefilter else chosen_masks_path(dataset, backend, name)
             )  # the pick stage's input: only the configurations' own
             score(config, cands, config.configurations[name], name, out_dir, metrics, chosen)
+    require_generated_with(config.synth)
+    memo = Memo()
+    bin_clearing(config, memo)
+    cell_shift(config, memo)
+    logger.info("results computed once: %s", memo.summary())
 
 
 if __name__ == "__main__":

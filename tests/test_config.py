@@ -175,15 +175,15 @@ def test_the_keys_dvc_yaml_interpolates_are_the_ones_the_config_stage_watches() 
 def test_a_conf_edit_of_an_interpolated_key_stops_the_running_repro(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """DVC resolved dvc.yaml's stage list before the config stage ran: it must start again."""
+    """DVC resolved dvc.yaml's stage list and paths before the config stage ran: it must start again."""
     monkeypatch.chdir(PROJECT)
     params, composed_path = tmp_path / "params.yaml", tmp_path / "conf_composed.yaml"
-    old_conf = ["episodes.configurations=[final]"]  # the episodes of one configuration when params.yaml was composed
+    old_conf = ["synth.out_dir=data/other_bricks"]  # the generator's folder when params.yaml was composed
     params.write_text(params_text(compose_conf(old_conf)))
     composed_path.write_text(params_text(compose_conf(old_conf)))
-    with pytest.raises(ParamsRecomposed, match="episodes.configurations"):
+    with pytest.raises(ParamsRecomposed, match="synth.out_dir"):
         refresh_params(params, composed_path)
-    assert load_params(params).episodes.configurations == ["final", "depth_only"]  # written before it stops
+    assert load_params(params).synth.out_dir == compose_conf().synth.out_dir  # written before it stops
 
 
 def test_unknown_format_is_refused_and_every_format_has_a_loader() -> None:

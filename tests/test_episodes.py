@@ -2,6 +2,7 @@
 rendered again, and an episode ends for the reason it reports."""
 
 import dataclasses
+import importlib.util
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -11,7 +12,7 @@ import pandas as pd
 import pytest
 
 import binpick.trial.episodes
-from binpick.core.compose import compose_conf, params_text
+from binpick.core.compose import compose_conf, to_config
 from binpick.core.frame import Frame
 from binpick.core.memo import Memo
 from binpick.core.paths import episode_paths
@@ -22,8 +23,8 @@ from binpick.report.tables import bin_clearing_table
 from binpick.scoring.features import frame_entry
 from binpick.synth.generator import build_scene, render_scene, scene_frame
 from binpick.trial import ATTACHED
-from binpick.trial.episodes import END_REASONS, LIFTED, episode_summary, run_episode
-from tests.conftest import PROJECT, composed, stage
+from binpick.trial.episodes import END_REASONS, LIFTED, episode_summary, run_episode, run_episodes
+from tests.conftest import PROJECT, composed
 
 CONFIG = composed("synth.min_bricks=3", "synth.max_bricks=3")
 
@@ -123,6 +124,26 @@ def test_episodes_from_the_store_are_the_episodes_computed_afresh(tmp_path: Path
     assert again.hits["episode_analysis"] >= 1 and not again.misses
 
 
+def test_a_whole_episode_is_read_back_while_its_answers_hold_and_run_again_when_the_weights_change(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """What the score stage does for every configuration of `episodes.configurations` on each
+    weight edit: an unchanged configuration reads its episodes back in one store read each."""
+    one_scene = dataclasses.replace(CONFIG.episodes, scenes=1)
+    first = run_episodes(CONFIG.synth, FINAL, one_scene, CONFIG.trial, Memo(tmp_path))
+    with monkeypatch.context() as patched:
+        patched.setattr(binpick.trial.episodes, "run_episode", lambda *_: pytest.fail("ran a stored episode"))
+        again = Memo(tmp_path)
+        for frame, stored in zip(first, run_episodes(CONFIG.synth, FINAL, one_scene, CONFIG.trial, again)):
+            pd.testing.assert_frame_equal(stored, frame)
+        assert again.hits == {"episode": 1} and not again.misses
+    weights = dataclasses.replace(FINAL.config.weights, border=FINAL.config.weights.border + 1)
+    heavier = Picker(dataclasses.replace(FINAL.config, weights=weights), "final")
+    changed = Memo(tmp_path)
+    run_episodes(CONFIG.synth, heavier, one_scene, CONFIG.trial, changed)
+    assert changed.misses["episode"] == 1 and changed.hits["episode_analysis"] >= 1  # its first frame is stored
+
+
 def test_the_first_frame_is_the_datasets_and_a_later_one_has_noise_of_its_state() -> None:
     """The first frame of an episode draws the dataset frame's noise; the frame of a later state its own."""
     from binpick.trial.episodes import frame_noise
@@ -193,15 +214,22 @@ def test_the_summary_counts_objects_attempts_outcomes_and_ends() -> None:
     assert summary["b"]["attempts_per_object"] is None and summary["b"]["cleared_share"] == 0.0
 
 
-@pytest.mark.stage
-def test_the_stage_runs_no_episode_with_an_area_term_that_reads_the_ground_truth(tmp_path: Path) -> None:
+def test_the_score_stage_runs_no_episode_with_an_area_term_that_reads_the_ground_truth(
+    tmp_path: Path, monkeypatch
+) -> None:
     """A sweep's `area=gt_relative` point: the stage says why in the summary the report reads, and
     the experiment goes on (it used to fail on the features' missing ground-truth area)."""
-    (tmp_path / "params.yaml").write_text(params_text(compose_conf(["area=gt_relative"], conf_dir=PROJECT / "conf")))
-    result = stage("episodes", "--configuration", "final", cwd=tmp_path)
-    assert result.returncode == 0, result.stderr[-2000:]
-    attempts_csv, episodes_csv, metrics_json = episode_paths("geometric", "final")
-    summary = json.loads((tmp_path / metrics_json).read_text())
-    assert list(summary) == ["not_run"] and "gt_relative" in summary["not_run"]
-    assert not (tmp_path / attempts_csv).exists() and not (tmp_path / episodes_csv).exists()
+    spec = importlib.util.spec_from_file_location("score_stage", PROJECT / "stages" / "score.py")
+    score_stage = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(score_stage)
+    monkeypatch.chdir(tmp_path)
+    config = to_config(compose_conf(["area=gt_relative"], conf_dir=PROJECT / "conf"))
+    memo = Memo(tmp_path / "memo")
+    score_stage.bin_clearing(config, memo)
+    assert not memo.hits and not memo.misses  # nothing was rendered, proposed or simulated
+    for name in config.episodes.configurations:
+        attempts_csv, episodes_csv, metrics_json = episode_paths("geometric", name)
+        summary = json.loads((tmp_path / metrics_json).read_text())
+        assert list(summary) == ["not_run"] and "gt_relative" in summary["not_run"]
+        assert not (tmp_path / attempts_csv).exists() and not (tmp_path / episodes_csv).exists()
     assert bin_clearing_table({"final": summary}).loc[0, "main_failure"].startswith("not run: area.mode=gt_relative")

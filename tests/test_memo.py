@@ -150,7 +150,11 @@ def test_a_library_the_code_loads_is_in_the_key_and_one_it_never_loads_is_not(mo
         found = real(name)
         return SimpleNamespace(version="0.0.1", requires=found.requires) if name == "pybullet" else found
 
+    installed = installed_metadata_folders()
+    renamed = [f.replace("pybullet-", "pybullet-0.0.1.") if "/pybullet-" in f else f for f in installed]
+    assert renamed != installed  # pip's upgrade renames the metadata folder: a new key of the stored versions
     monkeypatch.setattr(metadata, "distribution", upgraded)
+    monkeypatch.setattr(code, "installed_metadata_folders", lambda: renamed)
     for cached in (library_versions, code_and_libraries_sha256):
         cached.cache_clear()
     try:
@@ -160,6 +164,35 @@ def test_a_library_the_code_loads_is_in_the_key_and_one_it_never_loads_is_not(mo
         for cached in (library_versions, code_and_libraries_sha256):
             cached.cache_clear()
     assert {m: code_and_libraries_sha256(m) for m in modules} == before
+
+
+def test_import_statements_are_parsed_once_per_content_and_again_after_an_edit(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """What a closure is made of comes from the store while a module's bytes hold; an edit is parsed afresh."""
+    monkeypatch.setenv("BINPICK_CACHE_DIR", str(tmp_path))
+    module = "binpick/trial/episodes.py"
+    parsed = code.parsed_import_statements((code.PROJECT / module).read_bytes(), module)
+    assert any(s.is_from and s.module == "binpick.core.memo" and not s.in_function for s in parsed)
+    code.every_import_statement.cache_clear()
+    try:
+        assert code.every_import_statement(module) == parsed and (tmp_path / "import_statements").is_dir()
+        with monkeypatch.context() as patched:
+            patched.setattr(code, "parsed_import_statements", lambda *_: pytest.fail("parsed a stored module"))
+            code.every_import_statement.cache_clear()
+            assert code.every_import_statement(module) == parsed
+        real_read, edit = Path.read_bytes, b"\ndef later():\n    import binpick.report.tables\n"
+        monkeypatch.setattr(
+            Path, "read_bytes", lambda f: real_read(f) + (edit if f.as_posix().endswith(module) else b"")
+        )
+        code.every_import_statement.cache_clear()
+        assert code.every_import_statement(module)[-1] == code.ImportStatement(
+            False, None, 0, ("binpick.report.tables",), True
+        )
+        assert "binpick/report/tables.py" in code.module_imports.__wrapped__(module)
+        assert "binpick/report/tables.py" not in code.module_imports.__wrapped__(module, in_functions=False)
+    finally:
+        code.every_import_statement.cache_clear()
 
 
 def test_the_store_and_its_keys_are_not_the_code_of_a_result(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -4,8 +4,8 @@
   (`full_pipeline_copy`, the nightly tier; the rest on the small default data, `pipeline_copy`);
 - each stage's code dependency is its script's code identity, the script's import closure;
 - editing any library module or config file makes exactly the stages that read it stale;
-- a weight edit reruns the score stage, the episodes of that configuration and the report,
-  the pick and trial stages only when the chosen masks changed;
+- a weight edit reruns the config stage, the score stage (which also runs the episodes and the
+  cell shift) and the report, the pick and trial stages only when the chosen masks changed;
 - the commands run with the project's interpreter without an activated environment;
 - a checkpoint is a dependency of the masks stage and reaches it through `dvc exp run -S`;
 - a sweep's point runs as a DVC experiment and shows in `dvc exp show` and `dvc metrics diff`.
@@ -118,8 +118,7 @@ def test_a_code_identity_is_the_import_closure_and_holds_what_the_script_loads()
     assert simulating == {
         "stages/synth.py",
         "stages/trial.py",
-        "stages/episodes.py",
-        "stages/cell_shift.py",
+        "stages/score.py",  # the episodes and the cell shift
     }  # pybullet
     assert not any("hardware" in m for s in scripts for m in module_closure(s))  # the capture program
 
@@ -196,7 +195,7 @@ def test_the_stages_that_pose_track_every_pick_setting_the_pose_reads() -> None:
     read = {f"pick.{key}" for key in re.findall(r"\bcfg\.(\w+)", inspect.getsource(pose))}
     assert "pick.surface_tolerance_mm" in read
     stages = dvc_stages()
-    for name in ("pick", "trial_oracle", "episodes"):
+    for name in ("pick", "trial_oracle", "score"):  # score: its episodes and cell shift pose
         params = set(stages[name]["params"])
         assert "pick" in params or read <= params, (name, read - params)
 
@@ -238,18 +237,16 @@ def test_editing_a_library_module_makes_exactly_its_importers_stale(pipeline_cop
 
 
 CONFIGURATIONS = (*THESIS_CONFIGURATIONS, "final_occlusion_separation", "final_metric_area")  # of conf/config.yaml
-EPISODE_CONFIGURATIONS = ("final", "depth_only")  # `episodes.configurations` of conf/episodes/default.yaml
-ALL_EPISODES = {f"episodes@{c}" for c in EPISODE_CONFIGURATIONS}
 TRIALS = {"trial", "trial_oracle"}
 TUNE = {"tune"}  # reads the features and the candidates' settings, not the weight configurations
-SHIFT = {"cell_shift"}  # renders, proposes, scores and tries on the generator's shifted settings
+SCORE = {"score"}  # scores every configuration, runs the episodes and the cell shift (live, on the generator's scenes)
 FRAME_READERS = {"preview", "masks", "proposal_quality", "features", "score", "pick", "report"} | TRIALS | TUNE
 # conf file -> (text replaced, replacement, stages that track the changed value). A stage that reads
 # a value through an earlier stage's output tracks that output instead, and goes stale once that
 # stage has run (dvc.yaml's header): the synth settings through the dataset folder's
-# generator.json (trials, episodes, the cell shift), the weight configurations through the score
-# stage's configurations.json (the report, the cell shift), the proposer settings through the
-# proposal cache and the features table.
+# generator.json (the trials), the weight configurations through the score stage's
+# configurations.json (the report), the proposer settings through the proposal cache and the
+# features table.
 CONF_EDITS = {
     "conf/config.yaml": ("n_frames: 4", "n_frames: 3", {"preview"}),
     "conf/score.yaml": ("outputs/score", "outputs/scores", set()),  # manual score runs only
@@ -261,7 +258,7 @@ CONF_EDITS = {
     "conf/proposals/geometric.yaml": (
         "nms_iou: 0.9",
         "nms_iou: 0.8",
-        {"masks", "features"} | ALL_EPISODES | SHIFT,  # the others read it through the cache and features
+        {"masks", "features"} | SCORE,  # the others read it through the cache and features; score proposes live
     ),
     "conf/proposals/sam.yaml": ("points_per_side: 32", "points_per_side: 16", set()),
     "conf/proposals/sam_prompted.yaml": ("max_prompts: 256", "max_prompts: 128", set()),
@@ -269,34 +266,27 @@ CONF_EDITS = {
     "conf/filter/sam_confidence.yaml": (
         "predicted_iou_above: 0.8",
         "predicted_iou_above: 0.7",
-        {"score", "report"} | ALL_EPISODES | TUNE | SHIFT,
+        SCORE | {"report"} | TUNE,
     ),  # Table 5 names it
     "conf/filter/none.yaml": ("stability_score_above: null", "stability_score_above: 0.5", set()),
-    "conf/area/range.yaml": ("mode: range", "mode: upper_limit", {"score"} | ALL_EPISODES | TUNE | SHIFT),
+    "conf/area/range.yaml": ("mode: range", "mode: upper_limit", SCORE | TUNE),
     "conf/area/upper_limit.yaml": ("mode: upper_limit", "mode: range", set()),
     "conf/area/gt_relative.yaml": ("mode: gt_relative", "mode: range", set()),
     "conf/report/default.yaml": ("overlay_frames: 6", "overlay_frames: 4", {"report"}),
     "conf/pick/default.yaml": (
         "disc_radius_mm: 10.0",
         "disc_radius_mm: 9.0",
-        {"pick", "trial_oracle"} | ALL_EPISODES | SHIFT,
+        {"pick", "trial_oracle"} | SCORE,
     ),
-    "conf/trial/default.yaml": ("lift_height_mm: 100.0", "lift_height_mm: 90.0", TRIALS | ALL_EPISODES | SHIFT),
-    "conf/episodes/default.yaml": ("attempts_per_object: 2.0", "attempts_per_object: 3.0", ALL_EPISODES | {"report"}),
+    "conf/trial/default.yaml": ("lift_height_mm: 100.0", "lift_height_mm: 90.0", TRIALS | SCORE),
+    "conf/episodes/default.yaml": ("attempts_per_object: 2.0", "attempts_per_object: 3.0", SCORE | {"report"}),
     "conf/tune/default.yaml": ("trials_per_fold: 200", "trials_per_fold: 100", TUNE),
-    "conf/cell_shift/default.yaml": ("seed: 1", "seed: 2", SHIFT),
+    "conf/cell_shift/default.yaml": ("seed: 1", "seed: 2", SCORE),
     # The executor changes no result: no stage tracks it, switching the default's kind included.
     "conf/executor/serial.yaml": ("kind: serial", "kind: processes\nworkers: 2", set()),
     "conf/executor/processes.yaml": ("workers: null", "workers: 2", set()),
     "conf/executor/ray.yaml": ("max_retries: 3", "max_retries: 1", set()),
-    **{
-        f"conf/weights/{c}.yaml": (
-            "depth: 30",
-            "depth: 31",
-            {"score"} | ({f"episodes@{c}"} & ALL_EPISODES),
-        )
-        for c in CONFIGURATIONS
-    },
+    **{f"conf/weights/{c}.yaml": ("depth: 30", "depth: 31", SCORE) for c in CONFIGURATIONS},
 }
 
 
@@ -391,7 +381,7 @@ def test_a_weight_edit_reruns_the_score_stage_and_the_report_and_changes_only_it
             )
             if output in changed
         }
-        assert ran_stages(repro.stdout) == {"config", "score", "report"} | SHIFT | downstream
+        assert ran_stages(repro.stdout) == {"config", "score", "report"} | downstream
     assert stale(pipeline_copy) == set()
 
 
@@ -463,7 +453,7 @@ def test_a_checkpoint_is_a_tracked_dependency_that_reaches_the_stages_that_propo
     checkpoint = pipeline_copy / "models" / "sam_vit_b_01ec64.pth"
     checkpoint.write_bytes(b"not a checkpoint")
     try:
-        assert stale(pipeline_copy) == {"masks"} | ALL_EPISODES | SHIFT  # the episodes and the cell shift propose live
+        assert stale(pipeline_copy) == {"masks"} | SCORE  # its episodes and cell shift propose live
         result = dvc(
             "exp",
             "run",
@@ -506,7 +496,7 @@ def test_the_whole_pipeline_runs_on_a_sam2_checkpoint_of_the_official_format(pip
             result = dvc("exp", "run", *(a for s in settings for a in ("-S", s)), cwd=pipeline_copy)
             assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
             ran = ran_stages(result.stdout)
-            assert {"masks", "proposal_quality", "features", "pick", "trial", "report"} | ALL_EPISODES | SHIFT <= ran
+            assert {"masks", "proposal_quality", "features", "score", "pick", "trial", "report"} <= ran
             assert "SAM 2 sam2.1_hiera_t (`sam2`)" in (pipeline_copy / "reports/synthetic_bricks/README.md").read_text()
     finally:
         checkpoint.unlink()
@@ -515,11 +505,11 @@ def test_the_whole_pipeline_runs_on_a_sam2_checkpoint_of_the_official_format(pip
 
 def test_an_experiment_runs_as_a_dvc_experiment_shown_with_its_metrics(pipeline_copy: Path) -> None:
     """A point of a sweep: depth_var's area weight (a configuration no episode or unfiltered run
-    reads) by `dvc exp run --temp -S`: it reruns the score stage, the cell shift and the report, and the pick and
+    reads) by `dvc exp run --temp -S`: it reruns the score stage and the report, and the pick and
     trial stages when the chosen masks changed, and shows in `dvc exp show` and `dvc metrics diff`."""
     result = dvc("exp", "run", "--temp", "-n", "area-5", "-S", "configurations.depth_var.area=5", cwd=pipeline_copy)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    assert ran_stages(result.stdout) - {"pick", "trial"} == {"score", "report"} | SHIFT
+    assert ran_stages(result.stdout) - {"pick", "trial"} == {"score", "report"}
     shown = dvc("exp", "show", "--json", cwd=pipeline_copy)
     assert shown.returncode == 0, shown.stderr
     experiments = {e["name"]: e for row in json.loads(shown.stdout) for e in row.get("experiments") or []}
@@ -544,7 +534,7 @@ def test_a_prefilter_edit_reruns_the_filtered_score_stages_and_the_report_only(p
     with rerun(pipeline_copy, relative, text.replace("stability_score_above: 0.9", "stability_score_above: 0.8")):
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
-        expected = {"config", "score", "report"} | ALL_EPISODES | TUNE | SHIFT  # cell_shift.filter is this file too
+        expected = {"config", "score", "report"} | TUNE  # cell_shift.filter is this file too
         assert ran_stages(repro.stdout) - {"pick", "trial"} == expected
         changed = {name for name, data in before.items() if (reports / name).read_bytes() != data}
         assert "table5.csv" in changed and "table3.csv" not in changed

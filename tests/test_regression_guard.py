@@ -60,7 +60,7 @@ def test_a_planted_regression_fails_naming_the_metric(pipeline_copy: Path) -> No
             repro = dvc("repro", cwd=pipeline_copy)
             assert repro.returncode == 0, repro.stderr[-3000:]
             # area 0 changes the chosen masks of final: the pick stage reruns, the trial when the poses change
-            expected = {"config", "score", "pick", "episodes@final", "cell_shift", "report"}
+            expected = {"config", "score", "pick", "report"}
             assert ran_stages(repro.stdout) - {"trial"} == expected
             result = check(pipeline_copy)
             assert result.returncode == 1

@@ -258,7 +258,7 @@ def test_report_stage_end_to_end_with_a_missing_configuration_and_one_without_ca
         oracle,
     ]
     assert table["missing"].tolist() == [False, False, True, True, True, False, True, True, False, False, True]
-    assert "**Missing**: the `cell_shift` stage's rows" in page  # no cell_shift stage ran either
+    assert "**Missing**: the cell shift's rows" in page  # no score stage ran either
     tuning = pd.read_csv(out / "tuning.csv").set_index("configuration")  # 2 folds: each frame chosen by the other's
     assert tuning.loc["final", "f1_diff"] == 0 and tuning.loc["tuned", ["f1", "f1_diff"]].notna().all()
     assert tuning.loc[unscored, "missing"].all() and "## Beyond the thesis" in page

@@ -16,6 +16,7 @@ import json
 import os
 import sys
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
@@ -27,30 +28,54 @@ PROJECT = Path(__file__).resolve().parents[2]  # the project root: binpick/ and 
 STORE_MODULES = frozenset({"binpick/core/code.py", "binpick/core/memo.py"})
 
 
-def _statements(node: ast.AST, in_functions: bool = True) -> Iterator[ast.stmt]:
-    """Every statement under `node`, at any depth (in branches, handlers and cases too, and in
-    function bodies unless `in_functions` is False), without visiting the expressions, where no
-    import can stand."""
+@dataclass(frozen=True)
+class ImportStatement:
+    """One import statement of a module: `from <module> import <names>` (`is_from`, with its
+    relative `level`; `module` None for `from . import x`) or `import <names>`, and whether it
+    stands inside a function (an import on demand)."""
+
+    is_from: bool
+    module: str | None
+    level: int
+    names: tuple[str, ...]
+    in_function: bool
+
+
+def _import_nodes(node: ast.AST, in_function: bool = False) -> Iterator[ImportStatement]:
+    """The import statements under `node`, at any depth (in branches, handlers, cases and
+    function bodies), without visiting the expressions, where no import can stand."""
     for field in ("body", "orelse", "finalbody", "handlers", "cases"):
         for child in getattr(node, field, ()):
-            if isinstance(child, ast.stmt):
-                yield child
-            if in_functions or not isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef):
-                yield from _statements(child, in_functions)
+            if isinstance(child, ast.Import | ast.ImportFrom):
+                names = tuple(alias.name for alias in child.names)
+                is_from = isinstance(child, ast.ImportFrom)
+                module, level = (child.module, child.level) if is_from else (None, 0)
+                yield ImportStatement(is_from, module, level, names, in_function)
+            inside = in_function or isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef)
+            yield from _import_nodes(child, inside)
+
+
+def parsed_import_statements(source: bytes, name: str) -> tuple[ImportStatement, ...]:
+    """Every import statement of the module source `source` (its path `name` for errors)."""
+    return tuple(_import_nodes(ast.parse(source, filename=name)))
 
 
 @functools.cache
-def _syntax_tree(name: str) -> ast.Module:
-    """The parsed module `name` (a path relative to the project root), parsed once per process."""
-    return ast.parse((PROJECT / name).read_text(), filename=name)
+def every_import_statement(name: str) -> tuple[ImportStatement, ...]:
+    """The import statements of the module `name` (a path relative to the project root): parsed
+    once per content, kept in the store of results computed once (`binpick.core.memo`) under the
+    SHA-256 of its bytes, since parsing a stage's closure costs 0.3 s a process."""
+    from binpick.core.memo import Memo
+
+    source = (PROJECT / name).read_bytes()
+    fields = list(ImportStatement.__dataclass_fields__)  # what a stored statement holds
+    key = {"source": hashlib.sha256(source).hexdigest(), "python": list(sys.version_info[:2]), "fields": fields}
+    return Memo().get("import_statements", key, lambda: parsed_import_statements(source, name))
 
 
-@functools.cache
-def import_statements(name: str, in_functions: bool = True) -> tuple[ast.Import | ast.ImportFrom, ...]:
-    """The import statements of the module `name` (a path relative to the project root), inside
-    functions too unless `in_functions` is False."""
-    nodes = _statements(_syntax_tree(name), in_functions)
-    return tuple(node for node in nodes if isinstance(node, ast.Import | ast.ImportFrom))
+def import_statements(name: str, in_functions: bool = True) -> tuple[ImportStatement, ...]:
+    """The import statements of the module `name`, inside functions too unless `in_functions` is False."""
+    return tuple(s for s in every_import_statement(name) if in_functions or not s.in_function)
 
 
 @functools.cache
@@ -60,17 +85,17 @@ def module_imports(name: str, in_functions: bool = True) -> tuple[str, ...]:
     (`from binpick.trial import ATTACHED`) is the package's `__init__.py`."""
     imported = []
     for node in import_statements(name, in_functions):
-        if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "binpick":
+        if node.is_from and node.module and node.module.split(".")[0] == "binpick":
             base = node.module.replace(".", "/")
             if (PROJECT / base).is_dir():
-                modules = [f"{base}/{alias.name}.py" for alias in node.names]
+                modules = [f"{base}/{alias}.py" for alias in node.names]
                 imported += [m for m in modules if (PROJECT / m).is_file()]
                 if not all((PROJECT / m).is_file() for m in modules):
                     imported.append(f"{base}/__init__.py")
             else:
                 imported.append(f"{base}.py")
-        elif isinstance(node, ast.Import):
-            imported += [a.name.replace(".", "/") + ".py" for a in node.names if a.name.split(".")[0] == "binpick"]
+        elif not node.is_from:
+            imported += [a.replace(".", "/") + ".py" for a in node.names if a.split(".")[0] == "binpick"]
     return tuple(m for m in imported if (PROJECT / m).is_file())
 
 
@@ -79,10 +104,10 @@ def imported_libraries(name: str) -> set[str]:
     is imported (`numpy`, `cv2`, `json`; not inside functions); relative imports are left out."""
     names = set()
     for node in import_statements(name, in_functions=False):
-        if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+        if node.is_from and node.module and not node.level:
             names.add(node.module.split(".")[0])
-        elif isinstance(node, ast.Import):
-            names |= {alias.name.split(".")[0] for alias in node.names}
+        elif not node.is_from:
+            names |= {alias.split(".")[0] for alias in node.names}
     return names - {"binpick"}
 
 
@@ -148,13 +173,12 @@ def distribution_providers() -> dict[str, list[str]]:
     return Memo().get("distribution_providers", installed_metadata_folders(), metadata.packages_distributions)
 
 
-@functools.cache
-def library_versions(module: str) -> dict[str, str]:
-    """The installed version of every distribution whose code importing `module` loads: the
-    distributions of `closure_libraries(module)` and, recursively, what they require (extras left
-    out), by canonical name. The standard library and what is not installed are not in it."""
+def installed_versions(libraries: tuple[str, ...]) -> dict[str, str]:
+    """The installed version of every distribution that provides one of the top-level module
+    names `libraries` and, recursively, of what it requires (extras left out), by canonical
+    name. The standard library and what is not installed are not in it."""
     providers = distribution_providers()
-    todo = [d for name in closure_libraries(module) for d in providers.get(name, ())]
+    todo = [d for name in libraries for d in providers.get(name, ())]
     versions: dict[str, str] = {}
     while todo:
         name = canonicalize_name(todo.pop())
@@ -168,6 +192,18 @@ def library_versions(module: str) -> dict[str, str]:
         requirements = (Requirement(line) for line in distribution.requires or ())
         todo += [r.name for r in requirements if r.marker is None or r.marker.evaluate({"extra": ""})]
     return dict(sorted(versions.items()))
+
+
+@functools.cache
+def library_versions(module: str) -> dict[str, str]:
+    """`installed_versions` of the libraries whose code importing `module` loads
+    (`closure_libraries`): what they require is read from every distribution's metadata (0.15 s),
+    so it is kept in the store of results computed once under `installed_metadata_folders()`."""
+    from binpick.core.memo import Memo
+
+    libraries = closure_libraries(module)
+    key = {"installed": installed_metadata_folders(), "libraries": libraries}
+    return Memo().get("library_versions", key, lambda: installed_versions(libraries))
 
 
 @functools.cache

@@ -10,7 +10,6 @@ overrides, a stage composes `conf/` itself (`stage_config`).
 Paths are relative to the project root, the working directory of every stage.
 """
 
-import argparse
 import logging
 import sys
 from collections.abc import Callable, Iterator, Sequence
@@ -146,32 +145,6 @@ def run_stage(main: Callable[[Config], None], script: str) -> None:
         main(stage_config(sys.argv[1:], Path(script).resolve().parents[1] / CONF_DIR))
 
 
-def configuration_parser(stage: str) -> argparse.ArgumentParser:
-    """The command line of a stage that DVC runs once per weight configuration: `--configuration NAME`
-    (a key of `configurations` in params.yaml)."""
-    parser = argparse.ArgumentParser(prog=stage, description=f"The {stage} stage as DVC runs it (see dvc.yaml).")
-    parser.add_argument("--configuration", required=True, help="a key of `configurations` in params.yaml")
-    return parser
-
-
-def run_configuration_stage(main: Callable[..., None], parser: argparse.ArgumentParser) -> None:
-    """Run a stage that DVC runs once per weight configuration as DVC runs it: `main(config, **arguments)`,
-    the arguments of `parser` (`configuration_parser`) and the configuration of params.yaml
-    (`load_params`), its `--configuration` checked against `configurations`; logging to stdout, bad
-    input in one line (`bad_input_in_one_line`)."""
-    arguments = parser.parse_args()
-    configure_logging()
-    with bad_input_in_one_line(parser.prog):
-        config = load_params()
-        name = arguments.configuration
-        if name not in config.configurations:
-            raise ConfigValueError(
-                f"{PARAMS_FILE}: no weight configuration {name!r} in configurations "
-                f"({', '.join(config.configurations)})"
-            )
-        main(config, **vars(arguments))
-
-
 CONF_COMPOSED = Path("data") / "conf_composed.yaml"  # what conf/ composed to at the last refresh (config stage output)
 INTERPOLATED_KEYS = (
     "dataset.name",
@@ -179,7 +152,6 @@ INTERPOLATED_KEYS = (
     "dataset.models",
     "proposals.backend",
     "synth.out_dir",
-    "episodes.configurations",
 )  # what dvc.yaml interpolates into its paths and stage names
 MISSING_VALUE = object()  # a key absent from one side of `merge_conf_edit`
 

@@ -573,7 +573,7 @@ class CellShiftConfig:
 class EpisodesConfig:
     """Bin-clearing episodes (binpick/trial/episodes.py, conf/episodes/default.yaml)."""
 
-    configurations: list[str] = MISSING  # keys of `configurations` cleared with (one episodes stage each)
+    configurations: list[str] = MISSING  # keys of `configurations` cleared with (by the score stage)
     scenes: int = MISSING  # the generator's scenes 0 .. scenes - 1, each cleared once per configuration, >= 1
     attempts_per_object: float = MISSING  # an episode stops after ceil(this x its bricks) attempts, >= 1
 

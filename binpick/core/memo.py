@@ -24,13 +24,13 @@ import json
 import logging
 import os
 import pickle
+import sys
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
-import pandas as pd
 
 from binpick.core.files import write_atomically
 
@@ -54,7 +54,8 @@ def _canonical(value: Any) -> Any:
         return {"ndarray": [array.dtype.str, list(array.shape), hashlib.sha256(array.tobytes()).hexdigest()]}
     if isinstance(value, np.generic):
         return value.item()
-    if isinstance(value, pd.DataFrame):
+    pd = sys.modules.get("pandas")  # a data frame exists only once pandas is loaded: a key without one does not load it
+    if pd is not None and isinstance(value, pd.DataFrame):
         rows = pd.util.hash_pandas_object(value, index=True).to_numpy()
         return {"DataFrame": [[str(c) for c in value.columns], [str(t) for t in value.dtypes], _canonical(rows)]}
     if dataclasses.is_dataclass(value) and not isinstance(value, type):

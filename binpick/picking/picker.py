@@ -146,6 +146,12 @@ class Picker:
         """What decides `analyse`'s output besides the frame: the proposer and the pre-filter."""
         return {**self.proposer_identity(), "filter": asdict(self.config.filter)}
 
+    def answer_identity(self) -> dict:
+        """What decides a frame's answer besides the frame: the analysis, the area term, the
+        weights and the pick settings (`pick.top_k` and the pose's)."""
+        area, pick = asdict(self.config.area), asdict(self.config.pick)
+        return {**self.analysis_identity(), "area": area, "weights": self.weights, "pick": pick}
+
     def analyse(self, frame: Frame, records: list[MaskRecord] | None = None) -> FrameAnalysis:
         """The frame's analysis; `records`: its proposals when they are known (else proposed here)."""
         start = time.perf_counter()

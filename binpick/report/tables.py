@@ -862,10 +862,15 @@ def cell_shift_section(
 ) -> list[str]:
     """The page's section on the cell-shift benchmark (`tables/cell_shift.md`, `figures/cell_shift.png`,
     `tables/cell_shift_summary.md`, its F1 differences to configuration `baseline`); with
-    `missing` (the cell_shift stage's rows are not there) it says so."""
+    `missing` (the score stage's cell-shift rows are not there) it says so."""
     title = "## Cell shift: the pick in cells it was never tuned for"
     if missing:
-        return [title, "", "**Missing**: the `cell_shift` stage's rows; run it (`dvc repro cell_shift`).", ""]
+        return [
+            title,
+            "",
+            "**Missing**: the cell shift's rows, which the `score` stage writes (`dvc repro score`).",
+            "",
+        ]
     return [
         title,
         "",

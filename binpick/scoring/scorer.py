@@ -76,11 +76,6 @@ def write_configurations(path: Path, configurations: dict[str, WeightsConfig]) -
     path.write_text(json.dumps({name: asdict(w) for name, w in configurations.items()}, indent=1) + "\n")
 
 
-def read_configurations(path: Path) -> dict[str, WeightsConfig]:
-    """The weight configurations `write_configurations` wrote, in their order."""
-    return {name: WeightsConfig(**weights) for name, weights in json.loads(path.read_text()).items()}
-
-
 @dataclass(frozen=True)
 class Candidates:
     """The candidates of every frame, grouped by frame (frames in dataset order).

@@ -33,7 +33,9 @@ frames after it. The tries of a frame are kept under its state and the picks tri
 (`episode_tries`): an episode that the store holds up to a state is replayed without
 simulating anything, and the scene is built in the simulation only at the first frame or try
 the store lacks, where the tries so far are simulated again in their order (`EpisodeBin`:
-pybullet is deterministic, so the bin is then in the state its next frame shows).
+pybullet is deterministic, so the bin is then in the state its next frame shows). A whole
+episode is kept too, under its first state and what decides every answer of it
+(`episode_key`): a configuration whose weights and settings did not change reads it back at once.
 """
 
 import functools
@@ -267,6 +269,13 @@ def run_episode(
         episode_bin.close()
 
 
+def episode_key(synth: SynthConfig, scene: int, picker: Picker, cfg: EpisodesConfig, trial: TrialConfig) -> dict:
+    """What decides a whole episode (`run_episode`): the bin's first state (`state_key`), the
+    attempt limit and what decides each of its answers (`Picker.answer_identity`)."""
+    first = state_key(synth, scene, trial, [], code_and_libraries_sha256(EPISODE_CODE))
+    return {**first, "attempts_per_object": cfg.attempts_per_object, **picker.answer_identity()}
+
+
 def run_episodes(
     synth: SynthConfig, picker: Picker, cfg: EpisodesConfig, trial: TrialConfig, memo: Memo
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -275,7 +284,8 @@ def run_episodes(
     attempts, episodes = [], []
     name = picker.summary["weights_name"]
     for scene in tqdm(range(cfg.scenes), desc=f"bin-clearing episodes ({name})", unit="scene"):
-        result = run_episode(synth, scene, picker, cfg, trial, memo)
+        compute = functools.partial(run_episode, synth, scene, picker, cfg, trial, memo)
+        result = memo.get("episode", episode_key(synth, scene, picker, cfg, trial), compute)
         attempts += [{"configuration": name, **row} for row in result.attempts]
         episodes.append({"configuration": name, **result.episode})
     return (
