@@ -106,8 +106,14 @@ def test_each_frame_is_chosen_with_the_weights_of_its_fold() -> None:
     for i in range(6):
         expected = per_frame_table(c, fold_weights[folds[i]]).iloc[i]
         assert table.iloc[i].drop("fold").equals(expected) and table["fold"].iloc[i] == folds[i]
-    tunings = cross_validate(c, folds, tune_config(folds=2, trials_per_fold=3))
+    tune = tune_config(folds=2, trials_per_fold=20)
+    tunings = cross_validate(c, folds, tune)
     assert len(tunings) == 2 and all(t.weights[WEIGHT_NAMES.index("depth")] == 30 for t in tunings)
+    one_after_another = [tune_weights(c, folds != k, tune) for k in range(2)]  # the tunings ran in processes
+    for parallel, serial in zip(tunings, one_after_another):
+        assert np.array_equal(parallel.weights, serial.weights)
+        assert parallel.trial_objectives == serial.trial_objectives
+    assert tunings[0].trial_objectives != tunings[1].trial_objectives  # each on its own frames, in order
 
 
 def test_the_tune_config_is_checked() -> None:

@@ -11,13 +11,16 @@ ever reported on frames it was not tuned on:
   the frames that define it, as the scorer's; with none, the objective is the mean F1).
 - *Search* (`tune_weights`): Optuna's TPE sampler (seeded), `tune.trials_per_fold` trials;
   each trial draws the weights of `tune.max_weight` uniformly in [0, max], the others are
-  `tune.fixed_weight`'s; the best trial's weights win (the first on ties). It runs in
-  process, a trial costing the objective's evaluation only (benchmarks/tune_speed.py).
+  `tune.fixed_weight`'s; the best trial's weights win (the first on ties). A trial costs the
+  objective's evaluation and Optuna's sampler; the tunings of a run share the machine's cores
+  (`tune_many`; benchmarks/tune_speed.py).
 - *Cross-validation* (`cross_validate`): for each fold, weights tuned on the other folds;
   `cross_validated_rows` chooses each frame's mask with the weights of its fold.
 """
 
 import logging
+import os
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,9 +120,22 @@ def tune_weights(c: Candidates, frames: np.ndarray, tune: TuneConfig) -> Tuning:
     return Tuning(trial_weights(tune, best.params), float(best.value), [float(t.value) for t in study.trials])
 
 
+def tune_many(c: Candidates, frame_sets: list[np.ndarray], tune: TuneConfig) -> list[Tuning]:
+    """`tune_weights` on each of `frame_sets` ((F,) bool each), in order: each tuning in a process
+    of its own, as many at once as the machine has cores (forked: the candidates are not copied).
+    Every tuning is seeded, so the result is the one of the tunings one after another."""
+    import multiprocessing
+
+    workers = min(len(frame_sets), os.cpu_count() or 1)
+    if workers < 2:
+        return [tune_weights(c, frames, tune) for frames in frame_sets]
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        return list(pool.map(tune_weights, [c] * len(frame_sets), frame_sets, [tune] * len(frame_sets)))
+
+
 def cross_validate(c: Candidates, folds: np.ndarray, tune: TuneConfig) -> list[Tuning]:
-    """One tuning per fold k of `folds` ((F,) fold per frame): on every frame outside fold k."""
-    return [tune_weights(c, folds != k, tune) for k in range(tune.folds)]
+    """One tuning per fold k of `folds` ((F,) fold per frame): on every frame outside fold k (`tune_many`)."""
+    return tune_many(c, [folds != k for k in range(tune.folds)], tune)
 
 
 def cross_validated_rows(c: Candidates, folds: np.ndarray, fold_weights: np.ndarray) -> np.ndarray:
