@@ -29,6 +29,9 @@ read back, binpick/core/memo.py):
 
     python stages/score.py --pipeline
 
+The episodes' and the cell shift's modules are imported where they run: they load pybullet,
+which prints a line to stderr on import, and a run by hand keeps its errors in one line.
+
 By hand, a Hydra app on conf/score.yaml (the pipeline's config plus `weights`), written to
 Hydra's output folder (each sweep job its own, with its overrides in `.hydra/`):
 
@@ -77,9 +80,6 @@ from binpick.scoring.scorer import (
     weight_vector,
     write_configurations,
 )
-from binpick.shift.cells import cell_shift_results, cell_shift_summary
-from binpick.synth.generator import require_generated_with
-from binpick.trial.episodes import episode_summary, run_episodes
 
 logger = logging.getLogger(__name__)
 NO_PREFILTER = FilterConfig(predicted_iou_above=None, stability_score_above=None)  # every proposal a candidate
@@ -142,6 +142,8 @@ NOT_RUN = (
 
 def bin_clearing(config: Config, memo: Memo) -> None:
     """The bin-clearing episodes of every configuration of `episodes.configurations` (module docstring, 2)."""
+    from binpick.trial.episodes import episode_summary, run_episodes  # pybullet: see the module docstring
+
     for name in config.episodes.configurations:
         attempts_csv, episodes_csv, metrics_json = episode_paths(config.proposals.backend, name)
         for path in (attempts_csv, metrics_json):
@@ -169,6 +171,8 @@ def bin_clearing(config: Config, memo: Memo) -> None:
 
 def cell_shift(config: Config, memo: Memo) -> None:
     """Every configuration and the tuned weights in the shifted cells (module docstring, 3)."""
+    from binpick.shift.cells import cell_shift_results, cell_shift_summary  # pybullet: see the module docstring
+
     first = next(iter(config.configurations))
     shift = config.cell_shift  # its own pre-filter and area mode (conf/cell_shift/default.yaml)
     analysed = dataclasses.replace(config, weights=config.configurations[first], filter=shift.filter, area=shift.area)
@@ -202,6 +206,8 @@ def pipeline(config: Config) -> None:
                 out_dir / "chosen_masks.csv" if without_prefilter else chosen_masks_path(dataset, backend, name)
             )  # the pick stage's input: only the configurations' own
             score(config, cands, config.configurations[name], name, out_dir, metrics, chosen)
+    from binpick.synth.generator import require_generated_with  # pybullet: see the module docstring
+
     require_generated_with(config.synth)
     memo = Memo()
     bin_clearing(config, memo)

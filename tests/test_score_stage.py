@@ -118,14 +118,25 @@ def test_a_missing_features_table_ends_the_run_in_one_line(name: str, arguments:
 
 def test_the_dvc_stage_scores_every_configuration_of_params_yaml(workdir) -> None:
     """Each configuration with its own weights, the runs without the pre-filter with every
-    proposal a candidate, and the chosen masks apart, for the pick stage."""
+    proposal a candidate, and the chosen masks apart, for the pick stage; then the episodes and
+    the cell shift (one scene each here, the tune stage's weights not tuned on 3 scenes)."""
     work, data = workdir
+    small = ["synth.n_scenes=3", "episodes.scenes=1", "cell_shift.scenes=1"]
     params = OmegaConf.merge(
-        compose_conf(data, conf_dir=PROJECT / "conf"), {"configurations": {"final": {"border": 4}}}
+        compose_conf([*data, *small], conf_dir=PROJECT / "conf"), {"configurations": {"final": {"border": 4}}}
     )
+    params.cell_shift.settings = {"home": {}, "clutter_2": params.cell_shift.settings.clutter_2}
     (work / "params.yaml").write_text(OmegaConf.to_yaml(params))
-    result = stage("score", "--pipeline", cwd=work)
-    assert result.returncode == 0, result.stderr[-2000:]
+    for arguments in (("tune", "--cross-validate"), ("score", "--pipeline")):
+        result = stage(*arguments, cwd=work)
+        assert result.returncode == 0, result.stderr[-2000:]
+    shift = pd.read_csv(work / "results/cell_shift/geometric/frames.csv")
+    assert sorted(set(shift["setting"])) == ["clutter_2", "home"] and set(shift["configuration"]) == set(
+        params.configurations
+    )  # no `tuned` row: the tune stage wrote why it did not tune
+    for name in params.episodes.configurations:
+        summary = json.loads((work / "results/bin_clearing/metrics/geometric" / f"{name}.json").read_text())
+        assert summary["episodes"] == 1 and summary["attempts"] >= 1
     results = work / "results/synthetic_bricks/geometric"
     frames = pd.read_csv(results / "score/final/per_frame.csv")
     assert (frames["best_border_weighted"] == 4 * frames["best_border_term"]).all()
@@ -141,13 +152,13 @@ def test_the_dvc_stage_scores_every_configuration_of_params_yaml(workdir) -> Non
     assert unfiltered["candidates"] > filtered["candidates"]  # every proposal a candidate
 
 
-def test_an_unknown_configuration_ends_a_dvc_stage_in_one_line(tmp_path: Path) -> None:
-    """The stage that DVC runs once per weight configuration checks the name against params.yaml."""
-    name = "episodes"
-    (tmp_path / "params.yaml").write_text(OmegaConf.to_yaml(compose_conf([], conf_dir=PROJECT / "conf")))
-    result = stage(name, "--configuration", "tuned", cwd=tmp_path)
+def test_an_unknown_configuration_of_the_episodes_ends_the_dvc_stage_in_one_line(tmp_path: Path) -> None:
+    """`episodes.configurations` is checked against `configurations` when params.yaml is read."""
+    params = compose_conf(["episodes.configurations=[final,tuned]"], conf_dir=PROJECT / "conf")
+    (tmp_path / "params.yaml").write_text(OmegaConf.to_yaml(params))
+    result = stage("score", "--pipeline", cwd=tmp_path)
     assert result.returncode == 2, result.stderr[-2000:]
     errors = [line for line in result.stderr.splitlines() if "error" in line.lower() or "Traceback" in line]
     assert len(errors) == 1 and errors[0].startswith(
-        f"{name}: error: params.yaml: no weight configuration 'tuned' in configurations (depth_only, depth_var, "
+        "score: error: config value episodes.configurations: 'tuned' is not a key of configurations ['depth_only', "
     )
