@@ -175,6 +175,7 @@ def test_import_statements_are_parsed_once_per_content_and_again_after_an_edit(
     parsed = code.parsed_import_statements((code.PROJECT / module).read_bytes(), module)
     assert any(s.is_from and s.module == "binpick.core.memo" and not s.in_function for s in parsed)
     code.every_import_statement.cache_clear()
+    code.statements_store.cache_clear()
     try:
         assert code.every_import_statement(module) == parsed and (tmp_path / "import_statements").is_dir()
         with monkeypatch.context() as patched:
@@ -193,6 +194,7 @@ def test_import_statements_are_parsed_once_per_content_and_again_after_an_edit(
         assert "binpick/report/tables.py" not in code.module_imports.__wrapped__(module, in_functions=False)
     finally:
         code.every_import_statement.cache_clear()
+        code.statements_store.cache_clear()
 
 
 def test_the_store_and_its_keys_are_not_the_code_of_a_result(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -23,6 +23,8 @@ from pathlib import Path
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
+from binpick.core.memo import Memo
+
 PROJECT = Path(__file__).resolve().parents[2]  # the project root: binpick/ and stages/ lie in it
 # The store of results computed once and its keys: they decide where a result is kept, never what it is.
 STORE_MODULES = frozenset({"binpick/core/code.py", "binpick/core/memo.py"})
@@ -61,16 +63,21 @@ def parsed_import_statements(source: bytes, name: str) -> tuple[ImportStatement,
 
 
 @functools.cache
+def statements_store() -> Memo:
+    """The store of results computed once that keeps the parsed import statements, one per process
+    (a store that cannot be written is then reported once, not once per module)."""
+    return Memo()
+
+
+@functools.cache
 def every_import_statement(name: str) -> tuple[ImportStatement, ...]:
     """The import statements of the module `name` (a path relative to the project root): parsed
     once per content, kept in the store of results computed once (`binpick.core.memo`) under the
     SHA-256 of its bytes, since parsing a stage's closure costs 0.3 s a process."""
-    from binpick.core.memo import Memo
-
     source = (PROJECT / name).read_bytes()
     fields = list(ImportStatement.__dataclass_fields__)  # what a stored statement holds
     key = {"source": hashlib.sha256(source).hexdigest(), "python": list(sys.version_info[:2]), "fields": fields}
-    return Memo().get("import_statements", key, lambda: parsed_import_statements(source, name))
+    return statements_store().get("import_statements", key, lambda: parsed_import_statements(source, name))
 
 
 def import_statements(name: str, in_functions: bool = True) -> tuple[ImportStatement, ...]:
@@ -168,8 +175,6 @@ def distribution_providers() -> dict[str, list[str]]:
     """`importlib.metadata.packages_distributions()`, the distributions that provide each top-level
     module name. It reads every distribution's file list (0.3-0.5 s), so it is kept in the store of
     results computed once (`binpick.core.memo`) under `installed_metadata_folders()`."""
-    from binpick.core.memo import Memo
-
     return Memo().get("distribution_providers", installed_metadata_folders(), metadata.packages_distributions)
 
 
@@ -199,8 +204,6 @@ def library_versions(module: str) -> dict[str, str]:
     """`installed_versions` of the libraries whose code importing `module` loads
     (`closure_libraries`): what they require is read from every distribution's metadata (0.15 s),
     so it is kept in the store of results computed once under `installed_metadata_folders()`."""
-    from binpick.core.memo import Memo
-
     libraries = closure_libraries(module)
     key = {"installed": installed_metadata_folders(), "libraries": libraries}
     return Memo().get("library_versions", key, lambda: installed_versions(libraries))
