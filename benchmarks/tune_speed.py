@@ -15,7 +15,7 @@ import numpy as np
 from arguments import PROJECT, benchmark_arguments  # benchmarks/arguments.py, beside this script
 
 from binpick.core.compose import load_params
-from binpick.scoring.tuning import cross_validated_rows, scene_folds, tune_many, tune_weights, tuning_candidates
+from binpick.scoring.tuning import cross_validate, cross_validated_rows, scene_folds, tune_weights, tuning_candidates
 
 GOAL_S = 60.0
 
@@ -28,13 +28,13 @@ def main() -> None:
     start = time.perf_counter()
     c, scenes = tuning_candidates(config)
     folds = scene_folds(scenes, tune.folds, tune.seed)
-    frame_sets = [*(folds != k for k in range(tune.folds)), np.ones(len(c.frame_ids), dtype=bool)]
-    *tunings, _ = tune_many(c, frame_sets, tune)
+    tunings, _ = cross_validate(c, folds, tune)
     cross_validated_rows(c, folds, np.array([t.weights for t in tunings]))
     stage_s = time.perf_counter() - start
     start = time.perf_counter()
-    for frames in frame_sets:
-        tune_weights(c, frames, tune)
+    for k in range(tune.folds):
+        tune_weights(c, folds != k, tune)
+    tune_weights(c, np.ones(len(c.frame_ids), dtype=bool), tune)
     serial_s = time.perf_counter() - start
     print(f"{len(c.frame_ids)} frames, {len(c.mask_id)} candidates, {os.cpu_count()} CPUs")
     print(

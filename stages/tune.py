@@ -32,10 +32,10 @@ from binpick.core.config import Config
 from binpick.core.paths import tune_paths
 from binpick.scoring.scorer import WEIGHT_NAMES, choices_summary, per_frame_columns
 from binpick.scoring.tuning import (
+    cross_validate,
     cross_validated_per_frame,
     cross_validated_rows,
     scene_folds,
-    tune_many,
     tuning_candidates,
     tuning_objective,
     untunable_reason,
@@ -55,8 +55,7 @@ def main(config: Config) -> None:
         write_skipped(paths, reason)
         return
     folds = scene_folds(scenes, tune.folds, tune.seed)
-    every_frame = np.ones(len(c.frame_ids), dtype=bool)
-    *tunings, everything = tune_many(c, [*(folds != k for k in range(tune.folds)), every_frame], tune)
+    tunings, everything = cross_validate(c, folds, tune)
     fold_weights = np.array([t.weights for t in tunings])
     seconds = time.perf_counter() - start
     paths["weights"].write_text(

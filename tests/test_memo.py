@@ -175,7 +175,7 @@ def test_import_statements_are_parsed_once_per_content_and_again_after_an_edit(
     parsed = code.parsed_import_statements((code.PROJECT / module).read_bytes(), module)
     assert any(s.is_from and s.module == "binpick.core.memo" and not s.in_function for s in parsed)
     code.every_import_statement.cache_clear()
-    code.statements_store.cache_clear()
+    code.code_store.cache_clear()
     try:
         assert code.every_import_statement(module) == parsed and (tmp_path / "import_statements").is_dir()
         with monkeypatch.context() as patched:
@@ -194,7 +194,7 @@ def test_import_statements_are_parsed_once_per_content_and_again_after_an_edit(
         assert "binpick/report/tables.py" not in code.module_imports.__wrapped__(module, in_functions=False)
     finally:
         code.every_import_statement.cache_clear()
-        code.statements_store.cache_clear()
+        code.code_store.cache_clear()
 
 
 def test_the_store_and_its_keys_are_not_the_code_of_a_result(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -223,6 +223,7 @@ def test_which_distribution_provides_a_module_is_read_once_per_installed_set(
     """The name-to-distribution map (every distribution's file list, 0.3-0.5 s) comes from the store
     while the installed distributions stay, and is read again when one is installed or removed."""
     monkeypatch.setenv("BINPICK_CACHE_DIR", str(tmp_path))
+    code.code_store.cache_clear()  # the store of this test's folder
     distribution_providers.cache_clear()
     first = distribution_providers()
     assert first == metadata.packages_distributions() and "opencv-python-headless" in first["cv2"]
@@ -235,4 +236,5 @@ def test_which_distribution_provides_a_module_is_read_once_per_installed_set(
     distribution_providers.cache_clear()
     assert distribution_providers() == {"new": ["new"]}
     monkeypatch.undo()
+    code.code_store.cache_clear()
     distribution_providers.cache_clear()

@@ -107,10 +107,10 @@ def test_each_frame_is_chosen_with_the_weights_of_its_fold() -> None:
         expected = per_frame_table(c, fold_weights[folds[i]]).iloc[i]
         assert table.iloc[i].drop("fold").equals(expected) and table["fold"].iloc[i] == folds[i]
     tune = tune_config(folds=2, trials_per_fold=20)
-    tunings = cross_validate(c, folds, tune)
+    tunings, everything = cross_validate(c, folds, tune)
     assert len(tunings) == 2 and all(t.weights[WEIGHT_NAMES.index("depth")] == 30 for t in tunings)
-    one_after_another = [tune_weights(c, folds != k, tune) for k in range(2)]  # the tunings ran in processes
-    for parallel, serial in zip(tunings, one_after_another):
+    one_after_another = [tune_weights(c, frames, tune) for frames in (folds != 0, folds != 1, np.ones(6, dtype=bool))]
+    for parallel, serial in zip([*tunings, everything], one_after_another):  # the tunings ran in processes
         assert np.array_equal(parallel.weights, serial.weights)
         assert parallel.trial_objectives == serial.trial_objectives
     assert tunings[0].trial_objectives != tunings[1].trial_objectives  # each on its own frames, in order

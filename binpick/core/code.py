@@ -63,9 +63,9 @@ def parsed_import_statements(source: bytes, name: str) -> tuple[ImportStatement,
 
 
 @functools.cache
-def statements_store() -> Memo:
-    """The store of results computed once that keeps the parsed import statements, one per process
-    (a store that cannot be written is then reported once, not once per module)."""
+def code_store() -> Memo:
+    """The store of results computed once that keeps this module's results (parsed import
+    statements, library versions), one per process: a store that cannot be written is reported once."""
     return Memo()
 
 
@@ -77,7 +77,7 @@ def every_import_statement(name: str) -> tuple[ImportStatement, ...]:
     source = (PROJECT / name).read_bytes()
     fields = list(ImportStatement.__dataclass_fields__)  # what a stored statement holds
     key = {"source": hashlib.sha256(source).hexdigest(), "python": list(sys.version_info[:2]), "fields": fields}
-    return statements_store().get("import_statements", key, lambda: parsed_import_statements(source, name))
+    return code_store().get("import_statements", key, lambda: parsed_import_statements(source, name))
 
 
 def import_statements(name: str, in_functions: bool = True) -> tuple[ImportStatement, ...]:
@@ -175,7 +175,7 @@ def distribution_providers() -> dict[str, list[str]]:
     """`importlib.metadata.packages_distributions()`, the distributions that provide each top-level
     module name. It reads every distribution's file list (0.3-0.5 s), so it is kept in the store of
     results computed once (`binpick.core.memo`) under `installed_metadata_folders()`."""
-    return Memo().get("distribution_providers", installed_metadata_folders(), metadata.packages_distributions)
+    return code_store().get("distribution_providers", installed_metadata_folders(), metadata.packages_distributions)
 
 
 def installed_versions(libraries: tuple[str, ...]) -> dict[str, str]:
@@ -206,7 +206,7 @@ def library_versions(module: str) -> dict[str, str]:
     so it is kept in the store of results computed once under `installed_metadata_folders()`."""
     libraries = closure_libraries(module)
     key = {"installed": installed_metadata_folders(), "libraries": libraries}
-    return Memo().get("library_versions", key, lambda: installed_versions(libraries))
+    return code_store().get("library_versions", key, lambda: installed_versions(libraries))
 
 
 @functools.cache

@@ -14,8 +14,9 @@ ever reported on frames it was not tuned on:
   `tune.fixed_weight`'s; the best trial's weights win (the first on ties). A trial costs the
   objective's evaluation and Optuna's sampler; the tunings of a run share the machine's cores
   (`tune_many`; benchmarks/tune_speed.py).
-- *Cross-validation* (`cross_validate`): for each fold, weights tuned on the other folds;
-  `cross_validated_rows` chooses each frame's mask with the weights of its fold.
+- *Cross-validation* (`cross_validate`): for each fold, weights tuned on the other folds (and
+  the weights tuned on every frame beside them); `cross_validated_rows` chooses each frame's
+  mask with the weights of its fold.
 """
 
 import logging
@@ -133,9 +134,13 @@ def tune_many(c: Candidates, frame_sets: list[np.ndarray], tune: TuneConfig) -> 
         return list(pool.map(tune_weights, [c] * len(frame_sets), frame_sets, [tune] * len(frame_sets)))
 
 
-def cross_validate(c: Candidates, folds: np.ndarray, tune: TuneConfig) -> list[Tuning]:
-    """One tuning per fold k of `folds` ((F,) fold per frame): on every frame outside fold k (`tune_many`)."""
-    return tune_many(c, [folds != k for k in range(tune.folds)], tune)
+def cross_validate(c: Candidates, folds: np.ndarray, tune: TuneConfig) -> tuple[list[Tuning], Tuning]:
+    """One tuning per fold k of `folds` ((F,) fold per frame), on every frame outside fold k, and
+    the tuning on every frame (the `tuned` configuration), all at once (`tune_many`)."""
+    *per_fold, everything = tune_many(
+        c, [*(folds != k for k in range(tune.folds)), np.ones(len(c.frame_ids), dtype=bool)], tune
+    )
+    return per_fold, everything
 
 
 def cross_validated_rows(c: Candidates, folds: np.ndarray, fold_weights: np.ndarray) -> np.ndarray:
