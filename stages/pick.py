@@ -9,7 +9,8 @@ table (which ground-truth object each mask matched), the cached proposals and th
 (with, for Siléane folders, the object poses and `mesh.ply`); writes `pick_poses.csv`
 (binpick/picking/evaluation.py) to `results/<dataset>/<backend>/pick/<name>/` and its summary
 to `results/<dataset>/<backend>/metrics/pick/<name>.json`. A mask several configurations
-chose is posed once.
+chose is posed once, and a mask any run, configuration or experiment posed before on the same
+frame comes from the store of results computed once (binpick/core/memo.py).
 """
 
 import json
@@ -19,6 +20,7 @@ import pandas as pd
 
 from binpick.core.compose import run_stage
 from binpick.core.config import Config
+from binpick.core.memo import Memo
 from binpick.core.paths import features_path, pick_paths, proposals_dir, step_dir
 from binpick.data.datasets import open_dataset
 from binpick.picking.evaluation import chosen_pick_poses, ground_truth_geometry, pick_summary
@@ -40,14 +42,17 @@ def main(config: Config) -> None:
     dataset = open_dataset(config.dataset)
     proposer_hash, cache = config_hash(proposer_identity(config.proposals)), proposals_dir(dataset_name, backend)
     object_poses, mesh = ground_truth_geometry(dataset)
+    memo = Memo()
     poses = chosen_pick_poses(
         chosen,
         matched,
         dataset.load,
         lambda frame: load_frame_proposals(cache, frame, proposer_hash).records,
+        proposer_hash,
         object_poses,
         mesh,
         config.pick,
+        memo,
     )
     for name, configuration_poses in poses.items():
         poses_csv, metrics_json = pick_paths(dataset_name, backend, name)
@@ -64,6 +69,7 @@ def main(config: Config) -> None:
             poses_csv,
             summary["best"],
         )
+    logger.info("results computed once: %s", memo.summary())
 
 
 if __name__ == "__main__":

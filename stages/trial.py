@@ -21,7 +21,7 @@ import argparse
 import json
 import logging
 import sys
-from functools import partial
+from functools import cache, partial
 from pathlib import Path
 
 import pandas as pd
@@ -29,7 +29,6 @@ import pandas as pd
 from binpick.core.code import code_and_libraries_sha256
 from binpick.core.compose import run_stage
 from binpick.core.config import Config
-from binpick.core.figures import figure_png, save_figure
 from binpick.core.memo import Memo
 from binpick.core.paths import pick_paths, step_dir, trial_figures_dir, trial_paths
 from binpick.data.datasets import open_dataset, spread_frame_ids
@@ -43,7 +42,6 @@ from binpick.trial.evaluation import (
     oracle_trials,
     trial_summary,
 )
-from binpick.trial.figures import lift_figure
 
 logger = logging.getLogger(__name__)
 LIFT_FIGURE_CODE = "binpick/trial/figures.py"  # its import closure draws the lift figure
@@ -57,14 +55,20 @@ def write_trials(trials: pd.DataFrame, summary: dict, paths: tuple[Path, Path]) 
     metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
 
 
-def draw_lift_figure(panels: list, name: str) -> bytes:
-    return figure_png(lift_figure(panels, name))
+def draw_lift_figure(panels: list, name: str, *empty_note: str) -> bytes:
+    """The PNG of the lift figure; Matplotlib is loaded only when a figure is drawn (most come
+    from the store)."""
+    from binpick.core.figures import figure_png
+    from binpick.trial.figures import lift_figure
+
+    return figure_png(lift_figure(panels, name, *empty_note))
 
 
 def main(config: Config, oracle: bool) -> None:
     require_generated_with(config.synth)
     dataset_name, backend = config.dataset.name, config.proposals.backend
     dataset = open_dataset(config.dataset)
+    load_frame = cache(dataset.load)  # the trials and the lift figures read the same frames
     object_poses, mesh = ground_truth_geometry(dataset)
     generator = generator_scenes(config.dataset, config.synth)
     posed = sorted(p.parent.name for p in step_dir(dataset_name, backend, "pick").glob("*/pick_poses.csv"))
@@ -83,25 +87,25 @@ def main(config: Config, oracle: bool) -> None:
                 pd.DataFrame(columns=TRIAL_COLUMNS), {"skipped": skipped}, trial_paths(dataset_name, backend, name)
             )
             if name is not None:
-                save_figure(lift_figure([], name, skipped), figures / f"{name}.png")
+                (figures / f"{name}.png").write_bytes(draw_lift_figure([], name, skipped))
         return
     memo = Memo()
     if oracle:
         trials = {
             None: oracle_trials(
-                dataset.frame_ids, dataset.load, object_poses, mesh, generator, config.pick, config.trial, memo
+                dataset.frame_ids, load_frame, object_poses, mesh, generator, config.pick, config.trial, memo
             )
         }
     else:
         poses = {name: read_pick_poses(pick_paths(dataset_name, backend, name)[0]) for name in names}
-        trials = chosen_mask_trials(poses, dataset.load, object_poses, mesh, generator, config.trial, memo)
+        trials = chosen_mask_trials(poses, load_frame, object_poses, mesh, generator, config.trial, memo)
         figure_code = code_and_libraries_sha256(LIFT_FIGURE_CODE)
         for name, configuration_poses in poses.items():
             frame_ids = spread_frame_ids(
                 list(dict.fromkeys(configuration_poses["frame_id"])), config.trial.figure_frames
             )
             panels = lift_panels(
-                configuration_poses, frame_ids, dataset.load, object_poses, mesh, generator, config.trial, memo
+                configuration_poses, frame_ids, load_frame, object_poses, mesh, generator, config.trial, memo
             )
             key = {"panels": panels, "configuration": name, "code": figure_code}
             png = memo.get("lift_figure", key, partial(draw_lift_figure, panels, name))

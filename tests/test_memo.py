@@ -19,7 +19,7 @@ from binpick.core.code import (
     installed_metadata_folders,
     library_versions,
 )
-from binpick.core.memo import Memo, key_sha256, memo_dir
+from binpick.core.memo import Memo, canonical, key_sha256, memo_dir
 from binpick.shift.cells import SHIFT_CODE
 from binpick.trial.episodes import EPISODE_CODE
 from binpick.trial.evaluation import TRIAL_CODE, trial_key
@@ -92,6 +92,18 @@ def test_a_store_that_cannot_be_written_warns_once_and_loses_nothing(
     assert memo.misses["kind"] == 3 and isinstance(memo.unwritable, OSError)
 
 
+def test_a_key_part_made_canonical_once_keeps_the_key() -> None:
+    part = {
+        "scene": TrialScene(BRICK, {1: on_floor(), 2: on_floor(x=0.15)}, FLOOR),
+        "table": pd.DataFrame({"a": [1.0, np.nan], "b": ["x", "y"]}),
+        "where": (Path("data") / "f.png", np.float32(0.5), None, True),
+    }
+    once = canonical(part)
+    assert canonical(once) == once
+    assert key_sha256({"part": once, "n": 1}) == key_sha256({"part": part, "n": 1})
+    assert key_sha256({"part": once, "n": 2}) != key_sha256({"part": part, "n": 1})
+
+
 def test_the_store_lives_where_the_environment_says(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.setenv("BINPICK_CACHE_DIR", str(tmp_path / "mine"))
     assert memo_dir() == tmp_path / "mine" and Memo().root == tmp_path / "mine"
@@ -113,6 +125,7 @@ def test_a_stored_trial_is_the_trial_simulated_again_and_its_key_is_what_decides
     again = Memo(tmp_path).get("trial", trial_key(scene, pick, CFG, code), lambda: pytest.fail("simulated again"))
     assert repr(again) == repr(stored) == repr(run_trial(scene, pick, CFG))
     key = key_sha256(trial_key(scene, pick, CFG, code))
+    assert key_sha256(trial_key(canonical(scene), pick, CFG, code)) == key  # a scene made canonical once keeps it
     assert key_sha256(trial_key(scene, pick, dataclasses.replace(CFG, figure_frames=9), code)) == key  # the figure's
     raised = dataclasses.replace(FLOOR, heights_m=FLOOR.heights_m + 0.001)
     for other in (

@@ -15,9 +15,10 @@ from pycocotools import mask as mask_utils
 import binpick
 from binpick.core.config import PickConfig
 from binpick.core.frame import Frame, Instance, Intrinsics
+from binpick.core.memo import Memo
 from binpick.data.mesh import Pose
 from binpick.picking.answer import SCHEMA, answer_json, overlay_image
-from binpick.picking.evaluation import POSE_COLUMNS, pick_summary, pose_errors, pose_row
+from binpick.picking.evaluation import POSE_COLUMNS, chosen_pick_poses, pick_summary, pose_errors, pose_row
 from binpick.picking.picker import Picker, pick_config
 from binpick.picking.pose import NoPose, PickPose, pick_pose
 from binpick.service.files import frame_files
@@ -329,8 +330,8 @@ def test_pose_errors_against_a_posed_box_and_its_instance() -> None:
     other = Frame("f", frame.rgb, depth, K, (elsewhere,), camera_to_world=camera_to_world)
     assert pose_errors(other, pose, 4, None, None)["on_object"] == 0.0
     rows = [
-        pose_row(frame, "best", 0, 3, pose, Pose(np.eye(3), np.zeros(3)), box),
-        pose_row(frame, "topmost", 1, 3, NoPose("too little valid depth"), None, None),
+        {**pose_row(frame, 0, 3, pose, Pose(np.eye(3), np.zeros(3)), box), "choice": "best"},
+        {**pose_row(frame, 1, 3, NoPose("too little valid depth"), None, None), "choice": "topmost"},
     ]
     summary = pick_summary(pd.DataFrame(rows).reindex(columns=POSE_COLUMNS))
     assert summary["best"]["frames_with_pose"] == 1 and summary["best"]["contact_on_object_rate"] == 1.0
@@ -341,6 +342,41 @@ def test_pose_errors_against_a_posed_box_and_its_instance() -> None:
         "median_surface_distance_mm": None,
         "median_normal_error_deg": None,
     }
+
+
+def test_a_chosen_mask_is_posed_once_and_read_back_from_the_store_until_what_decides_it_changes(
+    tmp_path: Path,
+) -> None:
+    """Two configurations choosing the same mask pose it once; a second run reads every row back
+    without the frame's records; a frame whose depth changed, or other pick settings, pose again."""
+    rle = mask_utils.encode(np.asfortranarray(MASK.astype(np.uint8)))
+    records = [{"segmentation": {"size": list(rle["size"]), "counts": rle["counts"].decode()}}]
+    depth = plane_depth(TILTED, np.array([0.0, 0.0, 0.8]))
+    chosen = {n: pd.DataFrame({"frame_id": ["f"], "best_mask_id": [0], "topmost_mask_id": [0]}) for n in ("a", "b")}
+    matched = pd.Series({("f", 0): -1})
+    reads: list[str] = []
+
+    def poses(frame: Frame, cfg: PickConfig, memo: Memo) -> dict[str, pd.DataFrame]:
+        def load_records(frame: Frame) -> list:
+            reads.append(frame.frame_id)
+            return records
+
+        return chosen_pick_poses(
+            chosen, matched, lambda frame_id: frame, load_records, "proposer", lambda frame_id: {}, None, cfg, memo
+        )
+
+    memo = Memo(tmp_path)
+    first = poses(frame_of(depth), CFG, memo)
+    assert memo.misses["pick_pose"] == 1 and memo.hits["pick_pose"] == 0 and reads == ["f"]  # posed once
+    assert list(first["a"]["choice"]) == ["best", "topmost"] and first["a"].equals(first["b"])
+    assert first["a"]["normal_z"].notna().all() and first["a"]["no_pose_reason"].isna().all()
+    again = Memo(tmp_path)
+    assert poses(frame_of(depth), CFG, again)["a"].equals(first["a"]) and again.misses["pick_pose"] == 0
+    assert reads == ["f"]  # read back without the records
+    for frame, cfg in ((frame_of(depth + 0.01), CFG), (frame_of(depth), PickConfig(2.0, 10.0, 100_000, 5))):
+        other = Memo(tmp_path)
+        moved = poses(frame, cfg, other)["a"]
+        assert other.misses["pick_pose"] == 1 and not moved.equals(first["a"])
 
 
 def test_the_command_refuses_an_output_that_would_overwrite_an_input_or_the_other_output(tmp_path: Path) -> None:

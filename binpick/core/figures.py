@@ -4,7 +4,6 @@ The stages' figures are drawn with matplotlib's Agg backend (no display) and wri
 """
 
 import io
-from pathlib import Path
 
 import matplotlib
 
@@ -19,11 +18,6 @@ def figure_png(figure: Figure, dpi: int = 110) -> bytes:
     figure.savefig(buffer, format="png", dpi=dpi, pil_kwargs={"compress_level": 1})
     plt.close(figure)
     return buffer.getvalue()
-
-
-def save_figure(figure: Figure, path: Path, dpi: int = 110) -> None:
-    """Write a figure as PNG (`figure_png`) and close it."""
-    Path(path).write_bytes(figure_png(figure, dpi))
 
 
 def note_figure(note: str, title: str) -> Figure:

@@ -45,10 +45,12 @@ def memo_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "binpick"
 
 
-def _canonical(value: Any) -> Any:
+def canonical(value: Any) -> Any:
     """`value` as JSON-serialisable data that two equal values share: arrays by dtype, shape and
     the SHA-256 of their bytes, data frames by their columns, dtypes and pandas' hash of each
-    row, dataclasses as dicts, tuples as lists, paths as strings."""
+    row, dataclasses as dicts, tuples as lists, paths as strings. A canonical value is its own
+    canonical form, so a key part that many keys share (a frame, a scene) can be made canonical
+    once and put in each key as it is: the keys' SHA-256 stay the same."""
     if isinstance(value, np.ndarray):
         array = np.ascontiguousarray(value)
         return {"ndarray": [array.dtype.str, list(array.shape), hashlib.sha256(array.tobytes()).hexdigest()]}
@@ -57,13 +59,13 @@ def _canonical(value: Any) -> Any:
     pd = sys.modules.get("pandas")  # a data frame exists only once pandas is loaded: a key without one does not load it
     if pd is not None and isinstance(value, pd.DataFrame):
         rows = pd.util.hash_pandas_object(value, index=True).to_numpy()
-        return {"DataFrame": [[str(c) for c in value.columns], [str(t) for t in value.dtypes], _canonical(rows)]}
+        return {"DataFrame": [[str(c) for c in value.columns], [str(t) for t in value.dtypes], canonical(rows)]}
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {type(value).__name__: {f.name: _canonical(getattr(value, f.name)) for f in dataclasses.fields(value)}}
+        return {type(value).__name__: {f.name: canonical(getattr(value, f.name)) for f in dataclasses.fields(value)}}
     if isinstance(value, dict):
-        return {str(k): _canonical(v) for k, v in value.items()}
+        return {str(k): canonical(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_canonical(v) for v in value]
+        return [canonical(v) for v in value]
     if isinstance(value, Path):
         return str(value)
     if value is None or isinstance(value, bool | int | float | str):
@@ -73,7 +75,7 @@ def _canonical(value: Any) -> Any:
 
 def key_sha256(key: Any) -> str:
     """SHA-256 of a key (module docstring); floats by their exact repr, dict keys sorted."""
-    return hashlib.sha256(json.dumps(_canonical(key), sort_keys=True, allow_nan=True).encode()).hexdigest()
+    return hashlib.sha256(json.dumps(canonical(key), sort_keys=True, allow_nan=True).encode()).hexdigest()
 
 
 class Memo:

@@ -15,15 +15,18 @@ Both are undefined (NaN) where the data has no mesh, poses or camera pose (captu
 
 import math
 from collections.abc import Callable
+from functools import cache, partial
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from binpick.core.code import code_and_libraries_sha256
 from binpick.core.config import PickConfig
 from binpick.core.errors import DatasetError
 from binpick.core.frame import Frame
+from binpick.core.memo import Memo, canonical
 from binpick.data.bop import BopDataset
 from binpick.data.capture import CaptureDataset
 from binpick.data.mesh import Pose, TriangleMesh, read_ply, surface_error
@@ -51,6 +54,7 @@ POSE_COLUMNS = [
     "surface_distance_mm",
     "normal_error_deg",
 ]
+POSE_CODE = "binpick/picking/evaluation.py"  # the module whose import closure decides a pose row
 
 
 def read_pick_poses(path: Path) -> pd.DataFrame | None:
@@ -81,14 +85,14 @@ def pose_errors(
 
 def pose_row(
     frame: Frame,
-    choice: str,
     mask_id: int,
     gt_instance_id: int,
     result: PickPose | NoPose,
     object_to_world: Pose | None,
     mesh: TriangleMesh | None,
 ) -> dict:
-    row = {"frame_id": frame.frame_id, "choice": choice, "mask_id": mask_id, "gt_instance_id": gt_instance_id}
+    """A mask's row of `pick_poses.csv` without its choice (POSE_COLUMNS but `choice`)."""
+    row = {"frame_id": frame.frame_id, "mask_id": mask_id, "gt_instance_id": gt_instance_id}
     if isinstance(result, NoPose):
         return {**row, "no_pose_reason": result.reason}
     (u, v), p, n = result.contact_px, result.point_m, result.normal
@@ -107,23 +111,70 @@ def pose_row(
     }
 
 
+def pose_key(
+    frame: Frame | dict,
+    proposer_hash: str,
+    mask_id: int,
+    gt_instance_id: int,
+    object_to_world: Pose | None,
+    mesh: TriangleMesh | dict | None,
+    cfg: PickConfig,
+    code: str,
+) -> dict:
+    """What decides a chosen mask's pose row (the memo's key): the frame, the proposer's SHA-256
+    and the mask's index among its records, the matched instance and its object-to-world pose,
+    the mesh, the pick settings and `code` (`code_and_libraries_sha256(POSE_CODE)`). The frame
+    and the mesh may be given in their canonical form (`binpick.core.memo.canonical`), made once
+    for all of a frame's masks."""
+    return {
+        "frame": frame,
+        "proposer": proposer_hash,
+        "mask_id": mask_id,
+        "gt_instance_id": gt_instance_id,
+        "object_to_world": object_to_world,
+        "mesh": mesh,
+        "pick": cfg,
+        "code": code,
+    }
+
+
+def posed_mask_row(
+    frame: Frame,
+    records: Callable[[], list[MaskRecord]],
+    mask_id: int,
+    gt_instance_id: int,
+    object_to_world: Pose | None,
+    mesh: TriangleMesh | None,
+    cfg: PickConfig,
+) -> dict:
+    """`pose_row` of the pick pose of mask `mask_id` of `records()` on `frame`."""
+    result = pick_pose(frame, decode_mask(records()[mask_id]), cfg)
+    return pose_row(frame, mask_id, gt_instance_id, result, object_to_world, mesh)
+
+
 def chosen_pick_poses(
     chosen: dict[str, pd.DataFrame],
     matched: pd.Series,
     load_frame: Callable[[str], Frame],
     load_records: Callable[[Frame], list[MaskRecord]],
+    proposer_hash: str,
     object_poses: Callable[[str], dict[int, Pose]],
     mesh: TriangleMesh | None,
     cfg: PickConfig,
+    memo: Memo,
 ) -> dict[str, pd.DataFrame]:
     """Per weight configuration, one row per frame and choice with a chosen mask (columns
     POSE_COLUMNS, frames in its table's order, best before topmost).
 
     `chosen[name]` holds a score stage's chosen masks (`frame_id`, `<choice>_mask_id`); `matched`
     maps (frame_id, mask_id) to the matched ground-truth instance (-1: none), as the features
-    table has it; `object_poses(frame_id)` gives segmentation id -> object-to-world pose
-    (empty without ground-truth poses). Each frame is loaded once and each of its masks posed
-    once, whichever configurations and choices chose it.
+    table has it; `load_records(frame)` gives the frame's records as the proposer of SHA-256
+    `proposer_hash` made them (its cache); `object_poses(frame_id)` gives segmentation id ->
+    object-to-world pose (empty without ground-truth poses). Each frame is loaded once and each
+    of its masks posed once, whichever configurations and choices chose it; a mask's pose row is
+    kept in `memo` under the frame, the proposer, the mask, its match, the mesh, the pick settings
+    and POSE_CODE (`pose_key`), so a mask any run posed before is not posed again, and a frame's
+    records are read only for a mask not posed before.
     """
     masks = {
         name: {
@@ -134,17 +185,20 @@ def chosen_pick_poses(
     }
     frame_ids = list(dict.fromkeys(frame_id for by_frame in masks.values() for frame_id in by_frame))
     rows: dict[str, dict[str, list[dict]]] = {name: {} for name in chosen}
+    code, mesh_key = code_and_libraries_sha256(POSE_CODE), canonical(mesh)
     for frame_id in tqdm(frame_ids, desc="pick poses", unit="frame"):
         if not any(by_frame.get(frame_id) for by_frame in masks.values()):
             continue
         frame = load_frame(frame_id)
-        records, poses, posed = load_records(frame), object_poses(frame.frame_id), {}
+        frame_key, poses, posed = canonical(frame), object_poses(frame.frame_id), {}
+        records = cache(partial(load_records, frame))
         for name, by_frame in masks.items():
             for choice, mask_id in by_frame.get(frame_id, {}).items():
                 if mask_id not in posed:
                     gt = int(matched.get((frame.frame_id, mask_id), -1))
-                    result = pick_pose(frame, decode_mask(records[mask_id]), cfg)
-                    posed[mask_id] = pose_row(frame, choice, mask_id, gt, result, poses.get(gt), mesh)
+                    key = pose_key(frame_key, proposer_hash, mask_id, gt, poses.get(gt), mesh_key, cfg, code)
+                    compute = partial(posed_mask_row, frame, records, mask_id, gt, poses.get(gt), mesh, cfg)
+                    posed[mask_id] = memo.get("pick_pose", key, compute)
                 rows[name].setdefault(frame_id, []).append({**posed[mask_id], "choice": choice})
     return {
         name: pd.DataFrame([row for frame_id in by_frame for row in rows[name].get(frame_id, [])]).reindex(

@@ -27,7 +27,7 @@ from tqdm import tqdm
 from binpick.core.code import code_and_libraries_sha256
 from binpick.core.config import DatasetConfig, PickConfig, SynthConfig, TrialConfig
 from binpick.core.frame import Frame
-from binpick.core.memo import Memo
+from binpick.core.memo import Memo, canonical
 from binpick.data.mesh import Pose, TriangleMesh
 from binpick.picking.pose import PickPose, pick_pose, to_world
 from binpick.synth.generator import BOP_SPLIT
@@ -70,9 +70,10 @@ def trial_settings(cfg: TrialConfig) -> dict:
     return {k: v for k, v in asdict(cfg).items() if k != "figure_frames"}
 
 
-def trial_key(scene: TrialScene, pick: SuctionPick, cfg: TrialConfig, code: str) -> dict:
+def trial_key(scene: TrialScene | dict, pick: SuctionPick, cfg: TrialConfig, code: str) -> dict:
     """What decides a trial's result and its lift snapshots (the memo's key, module docstring):
-    the scene, the pick, `trial_settings` and `code`, the SHA-256 of the trial's code
+    the scene (or its canonical form, `binpick.core.memo.canonical`, made once for all of a
+    frame's picks), the pick, `trial_settings` and `code`, the SHA-256 of the trial's code
     (`code_and_libraries_sha256(TRIAL_CODE)`)."""
     return {"scene": scene, "pick": pick, "trial": trial_settings(cfg), "code": code}
 
@@ -87,8 +88,9 @@ def frame_trials(
 ) -> list[dict]:
     """Rows (TRIAL_COLUMNS) of a frame's picks, given as (choice, matched id, pick or None: no
     pose), tried on the frame's trial `scene` (`trial_key`'s `code`)."""
+    scene_key = canonical(scene)
     by_choice = {
-        choice: memo.get("trial", trial_key(scene, pick, cfg, code), partial(run_trial, scene, pick, cfg))
+        choice: memo.get("trial", trial_key(scene_key, pick, cfg, code), partial(run_trial, scene, pick, cfg))
         for choice, _, pick in picks
         if pick is not None
     }
@@ -116,19 +118,12 @@ def frame_trials(
 
 def pose_picks(frame: Frame, rows: pd.DataFrame) -> list[tuple[str, int, SuctionPick | None]]:
     """The picks of a frame's rows of `pick_poses.csv` (binpick/picking/evaluation.py)."""
+    points = rows[["point_x_m", "point_y_m", "point_z_m"]].to_numpy(np.float64)
+    normals = rows[["normal_x", "normal_y", "normal_z"]].to_numpy(np.float64)
     picks = []
-    for _, r in rows.iterrows():
-        pick = (
-            None
-            if pd.notna(r["no_pose_reason"])
-            else world_pick(
-                frame.camera_to_world,
-                r[["point_x_m", "point_y_m", "point_z_m"]].to_numpy(np.float64),
-                r[["normal_x", "normal_y", "normal_z"]].to_numpy(np.float64),
-                int(r["gt_instance_id"]),
-            )
-        )
-        picks.append((r["choice"], int(r["gt_instance_id"]), pick))
+    for i, (choice, matched, reason) in enumerate(zip(rows["choice"], rows["gt_instance_id"], rows["no_pose_reason"])):
+        pick = None if pd.notna(reason) else world_pick(frame.camera_to_world, points[i], normals[i], int(matched))
+        picks.append((choice, int(matched), pick))
     return picks
 
 
@@ -176,11 +171,12 @@ def lift_panels(
     for frame_id in tqdm(frame_ids, desc="lift snapshots", unit="frame"):
         frame = load_frame(frame_id)
         scene = trial_scene(frame, object_poses(frame_id), mesh, generator)
+        scene_key = canonical(scene)
         for choice, _, pick in pose_picks(frame, poses[poses["frame_id"] == frame_id]):
             if pick is None:
                 panels.append((frame_id, choice, None))
                 continue
-            key = trial_key(scene, pick, cfg, code)
+            key = trial_key(scene_key, pick, cfg, code)
             panels.append(
                 (frame_id, choice, memo.get("lift_snapshots", key, partial(lift_snapshots, scene, pick, cfg)))
             )
