@@ -7,10 +7,11 @@
 # configurations.json. A stage's code dependency is `data/code/<script>.json`, the modules its
 # script imports with their hashes, which the `config` stage writes (a test keeps them equal to
 # the import closure), so every stage comes after `config` in the DAG. The stages of a step
-# (score, pick, trial) serve every weight configuration in one process, one folder per
+# (score, trial) serve every weight configuration in one process, one folder per
 # configuration, and the score stage runs everything that reads the weights (the episodes and
-# the cell shift too), so that a weight edit runs `config`, `score` and `report` (and `pick`
-# and `trial` where the chosen masks changed); physics is computed once (binpick/core/memo.py).
+# the cell shift too), so that a weight edit runs `config`, `score` and `report` (and `trial`,
+# the chosen masks' poses and trials, where the chosen masks changed); poses and physics are
+# computed once (binpick/core/memo.py).
 # Every command runs through stages/py, the project's interpreter.
 stages:
   config:
@@ -150,47 +151,34 @@ stages:
     metrics:
       - results/${dataset.name}/${proposals.backend}/tuned/metrics.json
 
-  pick:
+  trial:
     # The pick pose of each frame's best and topmost mask under every configuration the score
-    # stage scored, and its errors against the ground-truth object poses and mesh
-    # (binpick/picking/evaluation.py). It reads no weights: a weight edit that keeps the chosen
-    # masks leaves its inputs as they were.
-    cmd: stages/py stages/pick.py
+    # stage scored, with its errors against the ground-truth object poses and mesh
+    # (binpick/picking/evaluation.py); then a physics pick trial (pybullet) of each pose
+    # (binpick/trial/). It reads no weights: a weight edit that keeps the chosen masks leaves
+    # its inputs as they were.
+    cmd: stages/py stages/trial.py
     deps:
-      - data/code/pick.json
+      - data/code/trial.json
       - results/${dataset.name}/${proposals.backend}/chosen
       - data/features/${dataset.name}/${proposals.backend}.parquet
       - data/proposals/${dataset.name}/${proposals.backend}
       - ${dataset.root}
       - ${dataset.models}  # the object mesh: BOP keeps it beside the split
+      - ${synth.out_dir}/generator.json  # the generator's bin: the `synth` settings it wrote the scenes with
     params:
       - dataset
       - pick.surface_tolerance_mm
       - pick.disc_radius_mm
       - pick.min_plane_points
-    outs:
-      - results/${dataset.name}/${proposals.backend}/pick
-    metrics:
-      - results/${dataset.name}/${proposals.backend}/metrics/pick
-
-  trial:
-    # A physics pick trial (pybullet) of each frame's best and topmost pick pose under every
-    # configuration the pick stage posed (binpick/trial/).
-    cmd: stages/py stages/trial.py
-    deps:
-      - data/code/trial.json
-      - results/${dataset.name}/${proposals.backend}/pick
-      - ${dataset.root}
-      - ${dataset.models}
-      - ${synth.out_dir}/generator.json  # the generator's bin: the `synth` settings it wrote the scenes with
-    params:
-      - dataset
       - trial
     outs:
+      - results/${dataset.name}/${proposals.backend}/pick
       - results/${dataset.name}/${proposals.backend}/trial
       - reports/${dataset.name}/trial_lifts:
           cache: false
     metrics:
+      - results/${dataset.name}/${proposals.backend}/metrics/pick
       - results/${dataset.name}/${proposals.backend}/metrics/trial
 
   trial_oracle:

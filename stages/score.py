@@ -204,7 +204,7 @@ def pipeline(config: Config) -> None:
             metrics = score_metrics_path(dataset, backend, name, without_prefilter)
             chosen = (
                 out_dir / "chosen_masks.csv" if without_prefilter else chosen_masks_path(dataset, backend, name)
-            )  # the pick stage's input: only the configurations' own
+            )  # the trial stage's input: only the configurations' own
             score(config, cands, config.configurations[name], name, out_dir, metrics, chosen)
     from binpick.synth.generator import require_generated_with  # pybullet: see the module docstring
 

@@ -1,26 +1,36 @@
-"""Stage `trial`: a physics pick trial (pybullet) of each chosen mask's pick pose, or of the oracle's.
+"""Stage `trial`: the pick pose of each chosen mask, then a physics pick trial (pybullet) of it; or the oracle's trials.
 
-    python stages/trial.py            # the best and topmost masks of every configuration the pick stage posed
+    python stages/trial.py            # the best and topmost masks of every configuration the score stage scored
     python stages/trial.py --oracle   # per frame the most visible, topmost object
 
-Reads the pick stage's `pick_poses.csv` of each configuration (or, for the oracle, the
-frames' ground truth), the frames, the ground-truth object poses and `mesh.ply`; writes
-`trial.csv` to `results/<dataset>/<backend>/trial/<name>/` and its summary to
-`results/<dataset>/<backend>/metrics/trial/<name>.json` (binpick/trial/evaluation.py), or
-both to `results/<dataset>/oracle/`; for a configuration also the figure of
-`trial.figure_frames` frames' picks before and after the lift,
-`reports/<dataset>/trial_lifts/<name>.png`. A pick any configuration, run or experiment
-already tried on the same scene comes from the store of results computed once
-(binpick/core/memo.py). Data without a mesh and object poses (captures) has no trials: the
-files say why. The project's synthetic scenes (the generator's output, in either format) are
-rebuilt in the generator's own bin (`synth` params), other data in the surroundings their
-depth shows.
+1. Pick poses: reads each configuration's chosen masks (the score stage's
+   `results/<dataset>/<backend>/chosen/<name>.csv`), the features table (which ground-truth
+   object each mask matched), the cached proposals and the frames; writes `pick_poses.csv`
+   (binpick/picking/evaluation.py) to `results/<dataset>/<backend>/pick/<name>/` and its
+   summary to `results/<dataset>/<backend>/metrics/pick/<name>.json`. A mask several
+   configurations chose is posed once.
+2. Trials: a trial of each pose of `pick_poses.csv` (or, for the oracle, of the frames' ground
+   truth) on the frame's scene (the ground-truth object poses and `mesh.ply`); writes
+   `trial.csv` to `results/<dataset>/<backend>/trial/<name>/` and its summary to
+   `results/<dataset>/<backend>/metrics/trial/<name>.json` (binpick/trial/evaluation.py), or
+   both to `results/<dataset>/oracle/`; for a configuration also the figure of
+   `trial.figure_frames` frames' picks before and after the lift,
+   `reports/<dataset>/trial_lifts/<name>.png`.
+
+A pose or a pick any configuration, run or experiment already computed on the same frame comes
+from the store of results computed once (binpick/core/memo.py). Data without a mesh and object
+poses (captures) has poses without surface errors and no trials: the files say why. The
+project's synthetic scenes (the generator's output, in either format) are rebuilt in the
+generator's own bin (`synth` params), other data in the surroundings their depth shows. One
+stage does both steps: they read the same frames, and a stage run costs more than the poses
+read back from the store.
 """
 
 import argparse
 import json
 import logging
 import sys
+from collections.abc import Callable
 from functools import cache, partial
 from pathlib import Path
 
@@ -29,10 +39,15 @@ import pandas as pd
 from binpick.core.code import code_and_libraries_sha256
 from binpick.core.compose import run_stage
 from binpick.core.config import Config
+from binpick.core.frame import Frame
 from binpick.core.memo import Memo
-from binpick.core.paths import pick_paths, step_dir, trial_figures_dir, trial_paths
+from binpick.core.paths import features_path, pick_paths, proposals_dir, step_dir, trial_figures_dir, trial_paths
 from binpick.data.datasets import open_dataset, spread_frame_ids
-from binpick.picking.evaluation import ground_truth_geometry, read_pick_poses
+from binpick.data.mesh import Pose, TriangleMesh
+from binpick.picking.evaluation import chosen_pick_poses, ground_truth_geometry, pick_summary, read_pick_poses
+from binpick.proposals.cache import config_hash, load_frame_proposals
+from binpick.proposals.identity import proposer_identity
+from binpick.scoring.features import read_features
 from binpick.synth.generator import require_generated_with
 from binpick.trial.evaluation import (
     TRIAL_COLUMNS,
@@ -47,7 +62,8 @@ logger = logging.getLogger(__name__)
 LIFT_FIGURE_CODE = "binpick/trial/figures.py"  # its import closure draws the lift figure
 
 
-def write_trials(trials: pd.DataFrame, summary: dict, paths: tuple[Path, Path]) -> None:
+def write_table_and_summary(trials: pd.DataFrame, summary: dict, paths: tuple[Path, Path]) -> None:
+    """A table as CSV and its summary as JSON (`paths`), their folders made."""
     trials_csv, metrics_json = paths
     for path in paths:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -64,6 +80,49 @@ def draw_lift_figure(panels: list, name: str, *empty_note: str) -> bytes:
     return figure_png(lift_figure(panels, name, *empty_note))
 
 
+def write_pick_poses(
+    config: Config,
+    load_frame: Callable[[str], Frame],
+    object_poses: Callable[[str], dict[int, Pose]],
+    mesh: TriangleMesh | None,
+    memo: Memo,
+) -> list[str]:
+    """Step 1 (module docstring): the pick poses of every configuration's chosen masks, written;
+    returns the configurations' names."""
+    dataset_name, backend = config.dataset.name, config.proposals.backend
+    chosen = {
+        path.stem: pd.read_csv(path, dtype={"frame_id": str})
+        for path in sorted(step_dir(dataset_name, backend, "chosen").glob("*.csv"))
+    }
+    table, _ = read_features(features_path(dataset_name, backend))
+    matched = table.set_index(["frame_id", "mask_id"])["gt_instance_id"]
+    proposer_hash, cache = config_hash(proposer_identity(config.proposals)), proposals_dir(dataset_name, backend)
+    poses = chosen_pick_poses(
+        chosen,
+        matched,
+        load_frame,
+        lambda frame: load_frame_proposals(cache, frame, proposer_hash).records,
+        proposer_hash,
+        object_poses,
+        mesh,
+        config.pick,
+        memo,
+    )
+    for name, configuration_poses in poses.items():
+        poses_csv, metrics_json = pick_paths(dataset_name, backend, name)
+        summary = pick_summary(configuration_poses)
+        write_table_and_summary(configuration_poses, summary, (poses_csv, metrics_json))
+        logger.info(
+            "%s: pick poses of %d chosen masks (%s) -> %s; best mask: %s",
+            name,
+            len(configuration_poses),
+            "with a mesh" if mesh is not None else "no mesh: no surface errors",
+            poses_csv,
+            summary["best"],
+        )
+    return list(poses)
+
+
 def main(config: Config, oracle: bool) -> None:
     require_generated_with(config.synth)
     dataset_name, backend = config.dataset.name, config.proposals.backend
@@ -71,8 +130,8 @@ def main(config: Config, oracle: bool) -> None:
     load_frame = cache(dataset.load)  # the trials and the lift figures read the same frames
     object_poses, mesh = ground_truth_geometry(dataset)
     generator = generator_scenes(config.dataset, config.synth)
-    posed = sorted(p.parent.name for p in step_dir(dataset_name, backend, "pick").glob("*/pick_poses.csv"))
-    names = [None] if oracle else posed
+    memo = Memo()
+    names = [None] if oracle else write_pick_poses(config, load_frame, object_poses, mesh, memo)
     figures = trial_figures_dir(dataset_name)
     if not oracle:
         figures.mkdir(parents=True, exist_ok=True)
@@ -83,13 +142,12 @@ def main(config: Config, oracle: bool) -> None:
         )
         logger.warning("no pick trials: %s", skipped)
         for name in names:
-            write_trials(
+            write_table_and_summary(
                 pd.DataFrame(columns=TRIAL_COLUMNS), {"skipped": skipped}, trial_paths(dataset_name, backend, name)
             )
             if name is not None:
                 (figures / f"{name}.png").write_bytes(draw_lift_figure([], name, skipped))
         return
-    memo = Memo()
     if oracle:
         trials = {
             None: oracle_trials(
@@ -112,7 +170,7 @@ def main(config: Config, oracle: bool) -> None:
             (figures / f"{name}.png").write_bytes(png)
     for name, configuration_trials in trials.items():
         summary = trial_summary(configuration_trials)
-        write_trials(configuration_trials, summary, trial_paths(dataset_name, backend, name))
+        write_table_and_summary(configuration_trials, summary, trial_paths(dataset_name, backend, name))
         logger.info(
             "%s: %d pick trials (%s) -> %s; %s",
             name or "oracle",

@@ -136,7 +136,9 @@ def test_the_benchmark_rows_are_computed_once_and_a_rerun_renders_nothing(tmp_pa
     assert rows["proposal_best_iou"].between(0, 1).all()
     again = Memo(tmp_path)
     assert cell_shift_results(CONFIG.synth, cfg, picker, weights, CONFIG.trial, again).equals(rows)
-    assert "shift_analysis: 2 of 2" in again.summary() and "shift_pick: 6 of 6" in again.summary()
+    chosen = rows.dropna(subset=["best_mask_id"]).drop_duplicates(["setting", "frame_id", "best_mask_id"])
+    assert not again.misses and again.hits["shift_analysis"] == 2
+    assert again.hits["shift_pick"] == len(chosen)  # a mask several configurations chose is read once
 
 
 def test_the_cell_shift_table_has_an_interval_per_setting_and_configuration() -> None:

@@ -3,6 +3,7 @@ conf/; every stage takes any dataset through the same overrides."""
 
 import json
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -12,10 +13,13 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, MissingMandatoryValue, ValidationError
 
+from binpick.core import compose
 from binpick.core.compose import (
     INTERPOLATED_KEYS,
     ParamsRecomposed,
+    checked_config,
     compose_conf,
+    composed_container,
     load_params,
     merge_conf_edit,
     params_text,
@@ -164,6 +168,32 @@ def test_refresh_keeps_experiment_overrides_and_carries_conf_edits(
     assert load_params(params).filter.predicted_iou_above is None
     assert changed == (["report.seed"] if composed_before else [])
     assert composed_path.read_text() == params_text(compose_conf())
+
+
+def test_a_composition_and_a_checked_config_come_from_the_store_until_a_conf_file_or_the_config_changes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("BINPICK_CACHE_DIR", str(tmp_path / "store"))
+    conf = tmp_path / "conf"
+    shutil.copytree(CONF, conf)
+    first = composed_container(conf)
+    assert first == OmegaConf.to_container(compose_conf(conf_dir=conf))
+    real_compose, real_check = compose.compose_conf, compose.to_config
+    monkeypatch.setattr(compose, "compose_conf", lambda **kwargs: pytest.fail("composed again"))
+    assert composed_container(conf) == first
+    report = conf / "report" / "default.yaml"
+    report.write_text(report.read_text().replace("seed: 0", "seed: 7"))
+    monkeypatch.setattr(compose, "compose_conf", real_compose)
+    edited = composed_container(conf)
+    assert edited["report"]["seed"] == 7 and {**edited, "report": first["report"]} == first
+    checked = checked_config(first)
+    monkeypatch.setattr(compose, "to_config", lambda cfg: pytest.fail("checked again"))
+    assert checked_config(first) == checked == real_check(first)
+    monkeypatch.setattr(compose, "to_config", real_check)
+    bad = {**first, "report": {**first["report"], "bootstrap_resamples": "many"}}
+    for _ in range(2):  # refused each time: a config that fails its checks is not kept
+        with pytest.raises(ValidationError, match="bootstrap_resamples"):
+            checked_config(bad)
 
 
 def test_the_keys_dvc_yaml_interpolates_are_the_ones_the_config_stage_watches() -> None:

@@ -5,7 +5,7 @@
 - each stage's code dependency is its script's code identity, the script's import closure;
 - editing any library module or config file makes exactly the stages that read it stale;
 - a weight edit reruns the config stage, the score stage (which also runs the episodes and the
-  cell shift) and the report, the pick and trial stages only when the chosen masks changed;
+  cell shift) and the report, the trial stage (the poses and trials) only when the chosen masks changed;
 - the commands run with the project's interpreter without an activated environment;
 - a checkpoint is a dependency of the masks stage and reaches it through `dvc exp run -S`;
 - a sweep's point runs as a DVC experiment and shows in `dvc exp show` and `dvc metrics diff`.
@@ -195,7 +195,7 @@ def test_the_stages_that_pose_track_every_pick_setting_the_pose_reads() -> None:
     read = {f"pick.{key}" for key in re.findall(r"\bcfg\.(\w+)", inspect.getsource(pose))}
     assert "pick.surface_tolerance_mm" in read
     stages = dvc_stages()
-    for name in ("pick", "trial_oracle", "score"):  # score: its episodes and cell shift pose
+    for name in ("trial", "trial_oracle", "score"):  # score: its episodes and cell shift pose
         params = set(stages[name]["params"])
         assert "pick" in params or read <= params, (name, read - params)
 
@@ -240,7 +240,7 @@ CONFIGURATIONS = (*THESIS_CONFIGURATIONS, "final_occlusion_separation", "final_m
 TRIALS = {"trial", "trial_oracle"}
 TUNE = {"tune"}  # reads the features and the candidates' settings, not the weight configurations
 SCORE = {"score"}  # scores every configuration, runs the episodes and the cell shift (live, on the generator's scenes)
-FRAME_READERS = {"preview", "masks", "proposal_quality", "features", "score", "pick", "report"} | TRIALS | TUNE
+FRAME_READERS = {"preview", "masks", "proposal_quality", "features", "score", "report"} | TRIALS | TUNE
 # conf file -> (text replaced, replacement, stages that track the changed value). A stage that reads
 # a value through an earlier stage's output tracks that output instead, and goes stale once that
 # stage has run (dvc.yaml's header): the synth settings through the dataset folder's
@@ -276,7 +276,7 @@ CONF_EDITS = {
     "conf/pick/default.yaml": (
         "disc_radius_mm: 10.0",
         "disc_radius_mm: 9.0",
-        {"pick", "trial_oracle"} | SCORE,
+        TRIALS | SCORE,
     ),
     "conf/trial/default.yaml": ("lift_height_mm: 100.0", "lift_height_mm: 90.0", TRIALS | SCORE),
     "conf/episodes/default.yaml": ("attempts_per_object: 2.0", "attempts_per_object: 3.0", SCORE | {"report"}),
@@ -372,15 +372,8 @@ def test_a_weight_edit_reruns_the_score_stage_and_the_report_and_changes_only_it
         changed -= shift | {listing.relative_to(pipeline_copy / "results")}
         assert changed and all("depth_var" in p.parts or p.stem == "depth_var" for p in changed), changed
         changed = {p.relative_to(results.relative_to(pipeline_copy / "results")) for p in changed}
-        # the pick and trial stages rerun only when the chosen masks (and so the poses) changed
-        downstream = {
-            stage
-            for stage, output in (
-                ("pick", Path("chosen/depth_var.csv")),
-                ("trial", Path("pick/depth_var/pick_poses.csv")),
-            )
-            if output in changed
-        }
+        # the trial stage (the poses, then the trials) reruns only when the chosen masks changed
+        downstream = {"trial"} if Path("chosen/depth_var.csv") in changed else set()
         assert ran_stages(repro.stdout) == {"config", "score", "report"} | downstream
     assert stale(pipeline_copy) == set()
 
@@ -496,7 +489,7 @@ def test_the_whole_pipeline_runs_on_a_sam2_checkpoint_of_the_official_format(pip
             result = dvc("exp", "run", *(a for s in settings for a in ("-S", s)), cwd=pipeline_copy)
             assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
             ran = ran_stages(result.stdout)
-            assert {"masks", "proposal_quality", "features", "score", "pick", "trial", "report"} <= ran
+            assert {"masks", "proposal_quality", "features", "score", "trial", "report"} <= ran
             assert "SAM 2 sam2.1_hiera_t (`sam2`)" in (pipeline_copy / "reports/synthetic_bricks/README.md").read_text()
     finally:
         checkpoint.unlink()
@@ -505,11 +498,11 @@ def test_the_whole_pipeline_runs_on_a_sam2_checkpoint_of_the_official_format(pip
 
 def test_an_experiment_runs_as_a_dvc_experiment_shown_with_its_metrics(pipeline_copy: Path) -> None:
     """A point of a sweep: depth_var's area weight (a configuration no episode or unfiltered run
-    reads) by `dvc exp run --temp -S`: it reruns the score stage and the report, and the pick and
-    trial stages when the chosen masks changed, and shows in `dvc exp show` and `dvc metrics diff`."""
+    reads) by `dvc exp run --temp -S`: it reruns the score stage and the report, and the trial
+    stage when the chosen masks changed, and shows in `dvc exp show` and `dvc metrics diff`."""
     result = dvc("exp", "run", "--temp", "-n", "area-5", "-S", "configurations.depth_var.area=5", cwd=pipeline_copy)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    assert ran_stages(result.stdout) - {"pick", "trial"} == {"score", "report"}
+    assert ran_stages(result.stdout) - {"trial"} == {"score", "report"}
     shown = dvc("exp", "show", "--json", cwd=pipeline_copy)
     assert shown.returncode == 0, shown.stderr
     experiments = {e["name"]: e for row in json.loads(shown.stdout) for e in row.get("experiments") or []}
@@ -535,7 +528,7 @@ def test_a_prefilter_edit_reruns_the_filtered_score_stages_and_the_report_only(p
         repro = dvc("repro", cwd=pipeline_copy)
         assert repro.returncode == 0, repro.stdout[-2000:] + repro.stderr[-2000:]
         expected = {"config", "score", "report"} | TUNE  # cell_shift.filter is this file too
-        assert ran_stages(repro.stdout) - {"pick", "trial"} == expected
+        assert ran_stages(repro.stdout) - {"trial"} == expected
         changed = {name for name, data in before.items() if (reports / name).read_bytes() != data}
         assert "table5.csv" in changed and "table3.csv" not in changed
         assert "stability_score > 0.8" in (reports / "table5.md").read_text()

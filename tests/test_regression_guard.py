@@ -59,9 +59,8 @@ def test_a_planted_regression_fails_naming_the_metric(pipeline_copy: Path) -> No
         with rerun(pipeline_copy, FINAL, text.replace("area: 5", "area: 0")):
             repro = dvc("repro", cwd=pipeline_copy)
             assert repro.returncode == 0, repro.stderr[-3000:]
-            # area 0 changes the chosen masks of final: the pick stage reruns, the trial when the poses change
-            expected = {"config", "score", "pick", "report"}
-            assert ran_stages(repro.stdout) - {"trial"} == expected
+            # area 0 changes the chosen masks of final: the trial stage (its poses and trials) reruns
+            assert ran_stages(repro.stdout) == {"config", "score", "trial", "report"}
             result = check(pipeline_copy)
             assert result.returncode == 1
             assert "final/best.f1:" in result.stderr and "worse than the baseline" in result.stderr

@@ -118,7 +118,7 @@ def test_a_missing_features_table_ends_the_run_in_one_line(name: str, arguments:
 
 def test_the_dvc_stage_scores_every_configuration_of_params_yaml(workdir) -> None:
     """Each configuration with its own weights, the runs without the pre-filter with every
-    proposal a candidate, and the chosen masks apart, for the pick stage; then the episodes and
+    proposal a candidate, and the chosen masks apart, for the trial stage's poses; then the episodes and
     the cell shift (one scene each here, the tune stage's weights not tuned on 3 scenes)."""
     work, data = workdir
     small = ["synth.n_scenes=3", "episodes.scenes=1", "cell_shift.scenes=1"]

@@ -10,6 +10,7 @@ overrides, a stage composes `conf/` itself (`stage_config`).
 Paths are relative to the project root, the working directory of every stage.
 """
 
+import hashlib
 import logging
 import sys
 from collections.abc import Callable, Iterator, Sequence
@@ -19,14 +20,17 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from binpick.core.code import code_and_libraries_sha256, installed_versions
 from binpick.core.config import EXECUTOR_SCHEMAS, PROPOSAL_SCHEMAS, Config, ConfigValueError
 from binpick.core.errors import DatasetError
+from binpick.core.memo import Memo
 from binpick.core.paths import MODELS
 
 logger = logging.getLogger(__name__)
 
 CONF_DIR = Path("conf")
 PARAMS_FILE = Path("params.yaml")
+COMPOSE_CODE = "binpick/core/compose.py"  # its import closure (the schema, OmegaConf) checks and composes configs
 
 
 @contextmanager
@@ -56,6 +60,24 @@ def compose_conf(overrides: Sequence[str] = (), config_name: str = "config", con
     return cfg
 
 
+def conf_files_sha256(conf_dir: Path) -> dict[str, str]:
+    """SHA-256 of the bytes of every file under `conf_dir`, by its path there."""
+    files = sorted(p for p in Path(conf_dir).rglob("*") if p.is_file())
+    return {p.relative_to(conf_dir).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest() for p in files}
+
+
+def composed_container(conf_dir: Path = CONF_DIR) -> dict:
+    """`compose_conf()` of `conf_dir` as plain dicts and lists, from the store of results computed
+    once (`binpick.core.memo`) when the files of `conf_dir`, the composing code and Hydra's
+    version are as before: Hydra's import and composition take 0.4 s of a config stage."""
+    key = {
+        "conf": conf_files_sha256(conf_dir),
+        "code": code_and_libraries_sha256(COMPOSE_CODE),
+        "hydra": installed_versions(("hydra",)),
+    }
+    return Memo().get("conf_composition", key, lambda: OmegaConf.to_container(compose_conf(conf_dir=conf_dir)))
+
+
 def params_text(cfg: DictConfig) -> str:
     """The text of `params.yaml` for a composed config, byte for byte as DVC writes it."""
     return OmegaConf.to_yaml(cfg)
@@ -80,14 +102,25 @@ def to_config(cfg: DictConfig | dict) -> Config:
     return config
 
 
+def checked_config(cfg: dict | Path) -> Config:
+    """`to_config` of a composed config (plain dicts and lists, or a YAML file of it), from the
+    store of results computed once (`binpick.core.memo`) when the same config was checked by the
+    same code (the schema's checks take 0.1-0.2 s a stage); a config that fails them is not kept."""
+    code = code_and_libraries_sha256(COMPOSE_CODE)
+    if isinstance(cfg, Path):
+        key = {"yaml_sha256": hashlib.sha256(cfg.read_bytes()).hexdigest(), "code": code}
+        return Memo().get("checked_config", key, lambda: to_config(OmegaConf.load(cfg)))
+    return Memo().get("checked_config", {"config": cfg, "code": code}, lambda: to_config(cfg))
+
+
 def load_params(path: Path = PARAMS_FILE) -> Config:
-    """The pipeline's configuration as DVC tracks it: `params.yaml`, checked."""
+    """The pipeline's configuration as DVC tracks it: `params.yaml`, checked (`checked_config`)."""
     if not Path(path).is_file():
         raise FileNotFoundError(
             f"{path}: no pipeline configuration; run `dvc repro` or `dvc exp run` from the "
             f"project root (they compose it from conf/)"
         )
-    config = to_config(OmegaConf.load(path))
+    config = checked_config(Path(path))
     checkpoint = getattr(config.proposals, "checkpoint", None)
     if checkpoint is not None and MODELS.absolute() not in Path(checkpoint).absolute().parents:
         raise ConfigValueError(
@@ -201,11 +234,11 @@ def refresh_params(params_path: Path = PARAMS_FILE, composed_path: Path = CONF_C
     configuration, and `ParamsRecomposed` when a key that dvc.yaml interpolates changed
     (DVC resolved dvc.yaml before this stage ran: `dvc repro` has to start again).
     """
-    after = OmegaConf.to_container(compose_conf())
+    after = composed_container()
     params = OmegaConf.to_container(OmegaConf.load(params_path)) if Path(params_path).is_file() else after
     before = OmegaConf.to_container(OmegaConf.load(composed_path)) if Path(composed_path).is_file() else after
     merged = merge_conf_edit(before, after, params)
-    to_config(merged)
+    checked_config(merged)
     changed = changed_keys(params, merged)
     text = params_text(OmegaConf.create(merged))
     if not Path(params_path).is_file() or Path(params_path).read_text() != text:

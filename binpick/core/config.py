@@ -74,7 +74,7 @@ class DatasetConfig:
     # the OSD captures are), so elsewhere the ground truth is undefined and the metrics ignore
     # those pixels (`Frame.ground_truth_defined`); false for the other formats.
     masks_on_depth_only: bool = MISSING
-    # The object models that the pick and trial stages read, which DVC tracks for them: a BOP
+    # The object models that the trial stages read, which DVC tracks for them: a BOP
     # split's `models/` folder beside it (`<root>/../models`); the other formats keep theirs in
     # the root (Siléane: `mesh.ply`; captures have none), so there it is the root.
     models: str = MISSING

@@ -26,7 +26,7 @@ TUNED = "tuned"  # the tune stage's configuration (weights tuned on folds of sce
 
 def step_dir(dataset: str, backend: str, step: str) -> Path:
     """The tables of a step (`score`, `pick`, `trial`) of every weight configuration, one folder per
-    configuration: a DVC output of the step's stage."""
+    configuration: a DVC output of the step's stage (the trial stage writes `pick` and `trial`)."""
     return RESULTS / dataset / backend / step
 
 
@@ -51,8 +51,8 @@ def configurations_path(dataset: str, backend: str) -> Path:
 
 def chosen_masks_path(dataset: str, backend: str, configuration: str) -> Path:
     """The score stage's chosen masks of one configuration (frame ids, best and topmost mask ids):
-    what the pick stage reads, in a folder of their own, so that a weight edit that keeps the
-    choices leaves the pick stage's inputs as they were."""
+    what the trial stage poses, in a folder of their own, so that a weight edit that keeps the
+    choices leaves the trial stage's inputs as they were."""
     return step_dir(dataset, backend, "chosen") / f"{configuration}.csv"
 
 
@@ -76,7 +76,7 @@ def tune_paths(dataset: str, backend: str) -> dict[str, Path]:
 
 
 def pick_paths(dataset: str, backend: str, configuration: str) -> tuple[Path, Path]:
-    """(per-frame pick poses CSV, summary JSON) of the pick stage of one weight configuration."""
+    """(per-frame pick poses CSV, summary JSON) of one weight configuration's chosen masks (the trial stage's)."""
     return (
         step_dir(dataset, backend, "pick") / configuration / "pick_poses.csv",
         step_metrics_path(dataset, backend, "pick", configuration),

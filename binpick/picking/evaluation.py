@@ -58,7 +58,7 @@ POSE_CODE = "binpick/picking/evaluation.py"  # the module whose import closure d
 
 
 def read_pick_poses(path: Path) -> pd.DataFrame | None:
-    """A pick stage's `pick_poses.csv` (columns POSE_COLUMNS), None when missing."""
+    """The trial stage's `pick_poses.csv` of a configuration (columns POSE_COLUMNS), None when missing."""
     try:
         return pd.read_csv(path, dtype={"frame_id": str, "no_pose_reason": object})
     except (FileNotFoundError, pd.errors.EmptyDataError):
@@ -214,7 +214,7 @@ def ground_truth_geometry(
     """(frame id -> {instance id: object-to-world pose}, the object mesh) of a dataset: a
     Siléane folder's gt json poses and `mesh.ply`; a BOP split's scene_gt poses (where the
     scene gives the camera pose) and its one model, when `models/` holds exactly one (the
-    pick and trial stages simulate one object kind); nothing for a capture folder."""
+    trial stages simulate one object kind); nothing for a capture folder."""
     if isinstance(dataset, BopDataset):
         models = sorted(dataset.models.glob("obj_*.ply"))
         if len(models) != 1:
@@ -228,7 +228,7 @@ def ground_truth_geometry(
                 raise DatasetError(
                     dataset.models,
                     f"frame {frame_id}: its ground truth names obj_id {other} without a model here "
-                    f"(only {models[0].name}): the pick and trial stages need each object's mesh",
+                    f"(only {models[0].name}): the trial stages need each object's mesh",
                 )
             return {o.instance_id: o.object_to_world for o in objects if o.object_to_world is not None}
 

@@ -128,7 +128,7 @@ def _row(configuration: str, per_frame: pd.DataFrame, who: str, metrics: dict, n
 
 
 def pose_metrics(poses: pd.DataFrame | None, who: str, n_resamples: int, seed: int) -> dict:
-    """The POSE_METRICS of one choice (`who`) from a pick stage's `pick_poses.csv` (None:
+    """The POSE_METRICS of one choice (`who`) from a `pick_poses.csv` (None:
     missing, all undefined), with intervals, and `frames_no_pose`."""
     row: dict = {}
     rows = poses[poses["choice"] == who] if poses is not None else pd.DataFrame(columns=["no_pose_reason"])
@@ -160,7 +160,7 @@ def trial_metrics(trials: pd.DataFrame | None, who: str, n_resamples: int, seed:
 
 @dataclass(frozen=True)
 class PickResults:
-    """The pick and trial stages' files per configuration (None where missing), and the oracle's trials."""
+    """The trial stage's pose and trial files per configuration (None where missing), and the oracle's trials."""
 
     poses: dict[str, pd.DataFrame | None]
     trials: dict[str, pd.DataFrame | None]
@@ -680,7 +680,7 @@ def table11_intro() -> str:
         "(`undefined` where no frame could be evaluated). `pickable_rate`: share of frames whose chosen mask "
         f"is an object at least {percent_text(PICKABLE_VISIBLE_FRACTION)} visible (IoU >= {PICKABLE_MIN_IOU:g} "
         "with it); frames whose ground truth gives no visible fractions are left out of it and counted in "
-        "`frames_pickability_unknown`. The pick pose of each chosen mask (the `pick` stages): "
+        "`frames_pickability_unknown`. The pick pose of each chosen mask (the `trial` stage): "
         "`contact_on_object`, the share of frames whose contact point lies on the object the mask matched "
         "(frames whose mask matched one); `surface_distance_mm` and `normal_error_deg`, the medians of the "
         "contact point's distance to that object's posed mesh and of the angle between the estimated normal "

@@ -131,6 +131,7 @@ def shifted_frame(
     settings = {"pick": pose_settings(pick), "trial": trial_settings(trial)}
     frame_key = key_sha256({**state, **settings})  # hashed once for the frame's chosen masks
 
+    @functools.cache  # configurations often choose the same mask
     def chosen(mask_id: int) -> str:
         compute = functools.partial(_chosen_pick, frame_and_scene, proposals, analysis, pick, trial, mask_id)
         return memo.get("shift_pick", {"frame": frame_key, "mask_id": mask_id}, compute)

@@ -1,7 +1,7 @@
 """Pick trials of the chosen masks' poses, of the oracle's, and their summary.
 
 For each frame: the trial scene (`binpick.trial.suction`), then one trial per chosen mask
-with a pick pose (the pick stage's `pick_poses.csv`: best and topmost mask), each from the
+with a pick pose (the trial stage's `pick_poses.csv`: best and topmost mask), each from the
 freshly settled scene. A chosen mask without a pose is the outcome `no_pose`.
 
 Physics is computed once: a trial's result and a pick's lift snapshots are kept in the
