@@ -9,8 +9,8 @@ read back, binpick/core/memo.py):
    features, each written to `results/<dataset>/<backend>/score/<name>/` with its metrics in
    `results/<dataset>/<backend>/metrics/score/<name>.json`; the configurations of
    `without_prefilter` again with every proposal a candidate (thesis Tables 3 and 5), in the
-   `without_prefilter/` folders of both; the chosen masks of each configuration, what the pick
-   stage reads, in `results/<dataset>/<backend>/chosen/<name>.csv`; and the configurations with
+   `without_prefilter/` folders of both; the chosen masks of each configuration, what the trial
+   stage poses, in `results/<dataset>/<backend>/chosen/<name>.csv`; and the configurations with
    their weights, what the report reads, in `results/<dataset>/<backend>/score/configurations.json`.
 2. The bin-clearing episodes of each configuration of `episodes.configurations` on the
    generator's scenes 0 .. `episodes.scenes` - 1, built live in pybullet (binpick/trial/episodes.py):
@@ -26,6 +26,7 @@ read back, binpick/core/memo.py):
    they are: one row per setting, configuration and frame in
    `results/cell_shift/<backend>/frames.csv`, the means per setting and configuration in
    `results/cell_shift/metrics/<backend>.json`.
+Steps 2 and 3 are independent and run at once, 3 in a forked process (`side_by_side`).
 
     python stages/score.py --pipeline
 
@@ -49,6 +50,7 @@ import dataclasses
 import json
 import logging
 import sys
+from functools import partial
 from pathlib import Path
 
 import yaml
@@ -67,6 +69,7 @@ from binpick.core.paths import (
     score_metrics_path,
     tune_paths,
 )
+from binpick.core.processes import side_by_side
 from binpick.picking.picker import Picker
 from binpick.scoring.features import read_proposer_features
 from binpick.scoring.scorer import (
@@ -140,10 +143,11 @@ NOT_RUN = (
 )
 
 
-def bin_clearing(config: Config, memo: Memo) -> None:
+def bin_clearing(config: Config) -> None:
     """The bin-clearing episodes of every configuration of `episodes.configurations` (module docstring, 2)."""
     from binpick.trial.episodes import episode_summary, run_episodes  # pybullet: see the module docstring
 
+    memo = Memo()
     for name in config.episodes.configurations:
         attempts_csv, episodes_csv, metrics_json = episode_paths(config.proposals.backend, name)
         for path in (attempts_csv, metrics_json):
@@ -167,12 +171,14 @@ def bin_clearing(config: Config, memo: Memo) -> None:
             summary["attempts"],
             episodes_csv,
         )
+    logger.info("bin clearing, results computed once: %s", memo.summary())
 
 
-def cell_shift(config: Config, memo: Memo) -> None:
+def cell_shift(config: Config) -> None:
     """Every configuration and the tuned weights in the shifted cells (module docstring, 3)."""
     from binpick.shift.cells import cell_shift_results, cell_shift_summary  # pybullet: see the module docstring
 
+    memo = Memo()
     first = next(iter(config.configurations))
     shift = config.cell_shift  # its own pre-filter and area mode (conf/cell_shift/default.yaml)
     analysed = dataclasses.replace(config, weights=config.configurations[first], filter=shift.filter, area=shift.area)
@@ -189,11 +195,13 @@ def cell_shift(config: Config, memo: Memo) -> None:
     logger.info(
         "%d settings x %d configurations x %d scenes -> %s", len(shift.settings), len(weights), shift.scenes, frames_csv
     )
+    logger.info("cell shift, results computed once: %s", memo.summary())
 
 
 def pipeline(config: Config) -> None:
     """The DVC stage (module docstring): the features are read once, the candidates built once
-    per pre-filter setting; then the episodes and the cell shift, on one store of results computed once."""
+    per pre-filter setting; then the episodes and the cell shift, at once (`side_by_side`: each
+    writes its own files)."""
     table, metadata = read_proposer_features(config)
     dataset, backend = config.dataset.name, config.proposals.backend
     write_configurations(configurations_path(dataset, backend), config.configurations)
@@ -209,10 +217,7 @@ def pipeline(config: Config) -> None:
     from binpick.synth.generator import require_generated_with  # pybullet: see the module docstring
 
     require_generated_with(config.synth)
-    memo = Memo()
-    bin_clearing(config, memo)
-    cell_shift(config, memo)
-    logger.info("results computed once: %s", memo.summary())
+    side_by_side(partial(bin_clearing, config), partial(cell_shift, config))  # independent: at once
 
 
 if __name__ == "__main__":

@@ -13,3 +13,6 @@ class DatasetError(ValueError):
         self.path = Path(path)
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")
+
+    def __reduce__(self) -> tuple:
+        return DatasetError, (self.path, self.problem)  # raised in a worker process, raised again in its parent
