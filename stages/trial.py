@@ -62,12 +62,12 @@ logger = logging.getLogger(__name__)
 LIFT_FIGURE_CODE = "binpick/trial/figures.py"  # its import closure draws the lift figure
 
 
-def write_table_and_summary(trials: pd.DataFrame, summary: dict, paths: tuple[Path, Path]) -> None:
+def write_table_and_summary(table: pd.DataFrame, summary: dict, paths: tuple[Path, Path]) -> None:
     """A table as CSV and its summary as JSON (`paths`), their folders made."""
-    trials_csv, metrics_json = paths
+    table_csv, metrics_json = paths
     for path in paths:
         path.parent.mkdir(parents=True, exist_ok=True)
-    trials.to_csv(trials_csv, index=False)
+    table.to_csv(table_csv, index=False)
     metrics_json.write_text(json.dumps(summary, indent=1) + "\n")
 
 
@@ -96,12 +96,12 @@ def write_pick_poses(
     }
     table, _ = read_features(features_path(dataset_name, backend))
     matched = table.set_index(["frame_id", "mask_id"])["gt_instance_id"]
-    proposer_hash, cache = config_hash(proposer_identity(config.proposals)), proposals_dir(dataset_name, backend)
+    proposer_hash, cache_dir = config_hash(proposer_identity(config.proposals)), proposals_dir(dataset_name, backend)
     poses = chosen_pick_poses(
         chosen,
         matched,
         load_frame,
-        lambda frame: load_frame_proposals(cache, frame, proposer_hash).records,
+        lambda frame: load_frame_proposals(cache_dir, frame, proposer_hash).records,
         proposer_hash,
         object_poses,
         mesh,

@@ -224,9 +224,11 @@ def test_the_score_stage_runs_no_episode_with_an_area_term_that_reads_the_ground
     spec.loader.exec_module(score_stage)
     monkeypatch.chdir(tmp_path)
     config = to_config(compose_conf(["area=gt_relative"], conf_dir=PROJECT / "conf"))
-    memo = Memo(tmp_path / "memo")
-    score_stage.bin_clearing(config, memo)
-    assert not memo.hits and not memo.misses  # nothing was rendered, proposed or simulated
+    monkeypatch.setenv("BINPICK_CACHE_DIR", str(tmp_path / "memo"))  # the stage's store
+    score_stage.bin_clearing(config)
+    kept = {p.parent.parent.name for p in (tmp_path / "memo").rglob("*.pickle")}
+    assert kept <= {"import_statements", "distribution_providers", "library_versions"}  # code identities only:
+    # nothing was rendered, proposed or simulated
     for name in config.episodes.configurations:
         attempts_csv, episodes_csv, metrics_json = episode_paths("geometric", name)
         summary = json.loads((tmp_path / metrics_json).read_text())
