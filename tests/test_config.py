@@ -186,6 +186,11 @@ def test_a_composition_and_a_checked_config_come_from_the_store_until_a_conf_fil
     monkeypatch.setattr(compose, "compose_conf", real_compose)
     edited = composed_container(conf)
     assert edited["report"]["seed"] == 7 and {**edited, "report": first["report"]} == first
+    seed_file = conf / "synth" / "default.yaml"  # a value from the environment: its value is in the key
+    seed_file.write_text(seed_file.read_text().replace("seed: 0", "seed: ${oc.env:BINPICK_TEST_SEED}"))
+    for seed in ("3", "4"):
+        monkeypatch.setenv("BINPICK_TEST_SEED", seed)
+        assert composed_container(conf)["synth"]["seed"] == seed
     checked = checked_config(first)
     monkeypatch.setattr(compose, "to_config", lambda cfg: pytest.fail("checked again"))
     assert checked_config(first) == checked == real_check(first)

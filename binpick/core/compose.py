@@ -12,6 +12,8 @@ Paths are relative to the project root, the working directory of every stage.
 
 import hashlib
 import logging
+import os
+import re
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -31,6 +33,7 @@ logger = logging.getLogger(__name__)
 CONF_DIR = Path("conf")
 PARAMS_FILE = Path("params.yaml")
 COMPOSE_CODE = "binpick/core/compose.py"  # its import closure (the schema, OmegaConf) checks and composes configs
+ENV_INTERPOLATION = re.compile(rb"\$\{oc\.env:([A-Za-z_][A-Za-z0-9_]*)")  # a value conf/ takes from the environment
 
 
 @contextmanager
@@ -66,12 +69,21 @@ def conf_files_sha256(conf_dir: Path) -> dict[str, str]:
     return {p.relative_to(conf_dir).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest() for p in files}
 
 
+def conf_environment(conf_dir: Path) -> dict[str, str | None]:
+    """The environment variables that the files of `conf_dir` read (`${oc.env:NAME}`), with their values."""
+    files = (p for p in Path(conf_dir).rglob("*") if p.is_file())
+    names = {m.decode() for p in files for m in ENV_INTERPOLATION.findall(p.read_bytes())}
+    return {name: os.environ.get(name) for name in sorted(names)}
+
+
 def composed_container(conf_dir: Path = CONF_DIR) -> dict:
     """`compose_conf()` of `conf_dir` as plain dicts and lists, from the store of results computed
-    once (`binpick.core.memo`) when the files of `conf_dir`, the composing code and Hydra's
-    version are as before: Hydra's import and composition take 0.4 s of a config stage."""
+    once (`binpick.core.memo`) when the files of `conf_dir`, the environment variables they read,
+    the composing code and Hydra's version are as before: Hydra's import and composition take
+    0.4 s of a config stage."""
     key = {
         "conf": conf_files_sha256(conf_dir),
+        "environment": conf_environment(conf_dir),
         "code": code_and_libraries_sha256(COMPOSE_CODE),
         "hydra": installed_versions(("hydra",)),
     }

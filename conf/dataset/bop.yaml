@@ -9,4 +9,4 @@ format: bop
 root: ???
 scenes: []  # BOP scene ids (the folder names as numbers) to read; [] = every scene of the split
 masks_on_depth_only: false  # captures only (conf/dataset/capture.yaml)
-models: ${dataset.root}/../models  # the meshes, beside the split (BOP's layout) (DVC tracks it for the pick and trial stages)
+models: ${dataset.root}/../models  # the meshes, beside the split (BOP's layout) (DVC tracks it for the trial stages)

@@ -7,4 +7,4 @@ format: capture
 root: ???
 scenes: []  # BOP scene ids only (conf/dataset/bop.yaml); this format has none
 masks_on_depth_only: false  # true: the masks label only pixels with measured depth; metrics ignore the rest
-models: ${dataset.root}  # the object models: none for captures (DVC tracks it for the pick and trial stages)
+models: ${dataset.root}  # the object models: none for captures (DVC tracks it for the trial stages)

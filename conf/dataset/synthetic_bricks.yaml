@@ -4,4 +4,4 @@ format: sileane
 root: ${synth.out_dir}  # where the synth stage writes it
 scenes: []  # BOP scene ids only (conf/dataset/bop.yaml); this format has none
 masks_on_depth_only: false  # captures only (conf/dataset/capture.yaml)
-models: ${dataset.root}  # the object model, mesh.ply, lies in the root (DVC tracks it for the pick and trial stages)
+models: ${dataset.root}  # the object model, mesh.ply, lies in the root (DVC tracks it for the trial stages)
