@@ -26,7 +26,7 @@ read back, binpick/core/memo.py):
    they are: one row per setting, configuration and frame in
    `results/cell_shift/<backend>/frames.csv`, the means per setting and configuration in
    `results/cell_shift/metrics/<backend>.json`.
-Steps 2 and 3 are independent and run at once, 3 in a forked process (`side_by_side`).
+Steps 2 and 3 are independent and run at once, each in a forked process (`at_once`).
 
     python stages/score.py --pipeline
 
@@ -69,7 +69,7 @@ from binpick.core.paths import (
     score_metrics_path,
     tune_paths,
 )
-from binpick.core.processes import side_by_side
+from binpick.core.processes import at_once
 from binpick.picking.picker import Picker
 from binpick.scoring.features import read_proposer_features
 from binpick.scoring.scorer import (
@@ -200,7 +200,7 @@ def cell_shift(config: Config) -> None:
 
 def pipeline(config: Config) -> None:
     """The DVC stage (module docstring): the features are read once, the candidates built once
-    per pre-filter setting; then the episodes and the cell shift, at once (`side_by_side`: each
+    per pre-filter setting; then the episodes and the cell shift, at once (`at_once`: each
     writes its own files)."""
     table, metadata = read_proposer_features(config)
     dataset, backend = config.dataset.name, config.proposals.backend
@@ -217,7 +217,7 @@ def pipeline(config: Config) -> None:
     from binpick.synth.generator import require_generated_with  # pybullet: see the module docstring
 
     require_generated_with(config.synth)
-    side_by_side(partial(bin_clearing, config), partial(cell_shift, config))  # independent: at once
+    at_once([partial(bin_clearing, config), partial(cell_shift, config)])  # independent
 
 
 if __name__ == "__main__":

@@ -155,6 +155,7 @@ def main(config: Config, oracle: bool) -> None:
             )
         }
     else:
+        # read back as written, so that the trials see the values a reader of pick_poses.csv gets
         poses = {name: read_pick_poses(pick_paths(dataset_name, backend, name)[0]) for name in names}
         trials = chosen_mask_trials(poses, load_frame, object_poses, mesh, generator, config.trial, memo)
         figure_code = code_and_libraries_sha256(LIFT_FIGURE_CODE)

@@ -63,27 +63,27 @@ def compose_conf(overrides: Sequence[str] = (), config_name: str = "config", con
     return cfg
 
 
-def conf_files_sha256(conf_dir: Path) -> dict[str, str]:
-    """SHA-256 of the bytes of every file under `conf_dir`, by its path there."""
-    files = sorted(p for p in Path(conf_dir).rglob("*") if p.is_file())
-    return {p.relative_to(conf_dir).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest() for p in files}
-
-
-def conf_environment(conf_dir: Path) -> dict[str, str | None]:
-    """The environment variables that the files of `conf_dir` read (`${oc.env:NAME}`), with their values."""
-    files = (p for p in Path(conf_dir).rglob("*") if p.is_file())
-    names = {m.decode() for p in files for m in ENV_INTERPOLATION.findall(p.read_bytes())}
-    return {name: os.environ.get(name) for name in sorted(names)}
+def conf_identity(conf_dir: Path) -> dict:
+    """What decides the composition of `conf_dir` besides the code: the SHA-256 of the bytes of
+    every file under it, by its path there (`files`), and the environment variables the files
+    read (`${oc.env:NAME}`) with their values (`environment`)."""
+    contents = {
+        p.relative_to(conf_dir).as_posix(): p.read_bytes() for p in sorted(Path(conf_dir).rglob("*")) if p.is_file()
+    }
+    names = {m.decode() for data in contents.values() for m in ENV_INTERPOLATION.findall(data)}
+    return {
+        "files": {name: hashlib.sha256(data).hexdigest() for name, data in contents.items()},
+        "environment": {name: os.environ.get(name) for name in sorted(names)},
+    }
 
 
 def composed_container(conf_dir: Path = CONF_DIR) -> dict:
     """`compose_conf()` of `conf_dir` as plain dicts and lists, from the store of results computed
-    once (`binpick.core.memo`) when the files of `conf_dir`, the environment variables they read,
-    the composing code and Hydra's version are as before: Hydra's import and composition take
-    0.4 s of a config stage."""
+    once (`binpick.core.memo`) when the files of `conf_dir`, the environment variables they read
+    (`conf_identity`), the composing code and Hydra's version are as before: Hydra's import and
+    composition take 0.4 s of a config stage."""
     key = {
-        "conf": conf_files_sha256(conf_dir),
-        "environment": conf_environment(conf_dir),
+        "conf": conf_identity(conf_dir),
         "code": code_and_libraries_sha256(COMPOSE_CODE),
         "hydra": installed_versions(("hydra",)),
     }

@@ -20,14 +20,14 @@ ever reported on frames it was not tuned on:
 """
 
 import logging
-import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 import pandas as pd
 
 from binpick.core.config import Config, TuneConfig
+from binpick.core.processes import at_once
 from binpick.scoring.features import read_proposer_features
 from binpick.scoring.scorer import WEIGHT_NAMES, Candidates, best_rows, candidates, per_frame_table, pickable
 
@@ -123,15 +123,9 @@ def tune_weights(c: Candidates, frames: np.ndarray, tune: TuneConfig) -> Tuning:
 
 def tune_many(c: Candidates, frame_sets: list[np.ndarray], tune: TuneConfig) -> list[Tuning]:
     """`tune_weights` on each of `frame_sets` ((F,) bool each), in order: each tuning in a process
-    of its own, as many at once as the machine has cores (forked: the candidates are not copied).
+    of its own, as many at once as the machine has cores (`binpick.core.processes.at_once`).
     Every tuning is seeded, so the result is the one of the tunings one after another."""
-    import multiprocessing
-
-    workers = min(len(frame_sets), os.cpu_count() or 1)
-    if workers < 2:
-        return [tune_weights(c, frames, tune) for frames in frame_sets]
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
-        return list(pool.map(tune_weights, [c] * len(frame_sets), frame_sets, [tune] * len(frame_sets)))
+    return at_once([partial(tune_weights, c, frames, tune) for frames in frame_sets])
 
 
 def cross_validate(c: Candidates, folds: np.ndarray, tune: TuneConfig) -> tuple[list[Tuning], Tuning]:
